@@ -1,0 +1,7 @@
+add_subdirectory(common)
+add_subdirectory(geometry)
+add_subdirectory(model)
+add_subdirectory(scene)
+add_subdirectory(collision)
+add_subdirectory(interpolation)
+add_subdirectory(planning)

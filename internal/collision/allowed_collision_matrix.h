@@ -1,0 +1,45 @@
+// Which pairs of robot links are never checked against each other, built the way MoveIt's setup
+// assistant does it.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "internal/model/robot_model.h"
+
+namespace vrc::collision {
+
+class AllowedCollisionMatrix {
+ public:
+  enum class Reason : uint8_t { kNone = 0, kAdjacent, kDefault, kAlways, kNever };
+
+  AllowedCollisionMatrix() = default;
+  explicit AllowedCollisionMatrix(int num_links);
+
+  int num_links() const { return n_; }
+  void Allow(int a, int b, Reason why);
+  bool IsAllowed(int a, int b) const { return reason(a, b) != Reason::kNone; }
+  Reason reason(int a, int b) const { return reasons_[static_cast<size_t>(a) * n_ + b]; }
+  // Pairs (a < b) that are checked.
+  std::vector<std::pair<int, int>> CheckedPairs() const;
+  static const char* ReasonName(Reason r);
+
+ private:
+  int n_ = 0;
+  std::vector<Reason> reasons_;
+};
+
+struct AcmOptions {
+  int num_samples = 2000;  // random configurations for the "always" and "never" tests
+  uint64_t seed = 1;       // fixed so that two processes build the same matrix
+  bool disable_never_colliding = true;  // MoveIt's default; off: only adjacent/default/always
+};
+
+// Allows: adjacent links (joined by a joint, through chains of fixed joints, and links without
+// geometry); pairs in contact at the default configuration (0 clamped to the limits); pairs in
+// contact in every sample; and pairs in contact in no sample. Deterministic for given options.
+AllowedCollisionMatrix ComputeAllowedCollisionMatrix(const model::RobotModel& robot,
+                                                     const AcmOptions& options = {});
+
+}  // namespace vrc::collision

@@ -1,0 +1,61 @@
+// In-process collision checking with FCL (BVH meshes with OBBRSS bounding volumes, a dynamic AABB
+// tree broad phase over the workspace, self-collision between pairs the allowed-collision matrix
+// does not allow).
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "internal/collision/allowed_collision_matrix.h"
+#include "internal/collision/collision_checker.h"
+#include "internal/model/robot_model.h"
+#include "internal/scene/scene.h"
+
+namespace vrc::collision {
+
+struct FclOptions {
+  // Robot links (and attached objects) grow by this much (m, >= 0), see geometry::Padded.
+  double padding_m = 0.0;
+  // Pairs of robot links never checked against each other. Unset: computed by
+  // ComputeAllowedCollisionMatrix with its defaults (deterministic).
+  std::optional<AllowedCollisionMatrix> acm;
+};
+
+class FclCollisionChecker final : public CollisionChecker {
+ public:
+  // Builds the BVHs. Errors: INVALID_ARGUMENT for a negative padding, an attached object on an
+  // unknown link or with unknown touch links (named).
+  static absl::StatusOr<std::unique_ptr<FclCollisionChecker>> Create(
+      const model::RobotModel& robot, const scene::Scene& scene, const FclOptions& options = {});
+  ~FclCollisionChecker() override;
+
+  // A checker sharing this one's (immutable) geometry, for another thread. Cheap: no BVH rebuild.
+  std::unique_ptr<FclCollisionChecker> Clone() const;
+
+  int num_positions() const override;
+  int num_links() const override;
+  absl::StatusOr<bool> IsLinkPoseFree(int link_index, const Eigen::Isometry3d& X_WL) override;
+  absl::StatusOr<bool> AreLinkPosesFree(absl::Span<const Eigen::Isometry3d> X_WL) override;
+  absl::StatusOr<bool> IsConfigurationFree(const Eigen::VectorXd& q) override;
+  absl::StatusOr<std::vector<bool>> AreConfigurationsFree(const Eigen::MatrixXd& q_batch) override;
+  absl::StatusOr<int> FirstFreeConfiguration(const Eigen::MatrixXd& q_batch) override;
+  absl::StatusOr<bool> IsMotionFree(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,
+                                    double max_step) override;
+  absl::StatusOr<Contact> FindContact(const Eigen::VectorXd& q) override;
+  std::string model_hash() const override;
+  QueryStats stats() const override { return stats_; }
+
+  const AllowedCollisionMatrix& acm() const;
+
+ private:
+  struct Shared;
+  struct State;
+  FclCollisionChecker(std::shared_ptr<const Shared> shared);
+  const std::shared_ptr<const Shared> shared_;
+  std::unique_ptr<State> state_;
+  QueryStats stats_;
+};
+
+}  // namespace vrc::collision

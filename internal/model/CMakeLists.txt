@@ -1,0 +1,2 @@
+vrc_library(model SRCS robot_model.cc DEPS vrc::geometry vrc::common urdfdom::urdfdom_model yaml-cpp absl::status absl::statusor absl::strings)
+vrc_test(model_test SRCS robot_model_test.cc DEPS vrc::model)

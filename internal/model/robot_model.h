@@ -1,0 +1,157 @@
+// A serial-chain robot loaded from URDF: kinematics (forward, Jacobian, inverse), joint limits and
+// the collision geometry of every link. Knows nothing of collision checking or the network.
+//
+// Frames: W is the world, which is the URDF root link's frame. L_i is link i's frame, E the end
+// effector (the tip link's frame, moved by an optional TCP offset). q is the vector of the chain's
+// movable joints from base to tip: radians for revolute/continuous, metres for prismatic.
+//
+// Thread-safety: a RobotModel is immutable after loading; every const method may be called from
+// many threads at once.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "internal/common/rng.h"
+#include "internal/geometry/geometry.h"
+
+namespace vrc::model {
+
+enum class JointType { kFixed, kRevolute, kContinuous, kPrismatic };
+
+struct JointLimits {
+  double lower = 0;             // position (rad or m); -inf/+inf style wide range for continuous
+  double upper = 0;
+  double max_velocity = 0;      // > 0, rad/s or m/s
+  double max_acceleration = 0;  // > 0, rad/s^2 or m/s^2
+};
+
+// One link and the joint that connects it to its parent.
+struct Link {
+  std::string name;
+  int parent = -1;                                      // parent link index; -1 for the root
+  std::string joint_name;                               // empty for the root
+  JointType joint_type = JointType::kFixed;
+  Eigen::Isometry3d X_PJ = Eigen::Isometry3d::Identity();  // parent frame -> joint frame (<origin>)
+  Eigen::Vector3d axis_J = Eigen::Vector3d::UnitZ();    // unit axis in the joint frame
+  // Index into q when this is a movable joint of the chain; -1 for fixed joints and for movable
+  // joints off the base-to-tip path, which are held at `frozen_position`.
+  int q_index = -1;
+  double frozen_position = 0;
+  std::vector<geometry::Geometry> collision;  // in this link's frame
+};
+
+// One movable joint of the chain, for planners that propagate kinematics incrementally.
+// X_{prev,J}: from the previous chain joint's moving frame (for the first joint: the world) to
+// this joint's frame; the joint then moves about/along axis_J by q.
+struct ChainJoint {
+  int link = -1;  // the link this joint moves
+  JointType type = JointType::kRevolute;
+  Eigen::Isometry3d X_prev_J = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d axis_J = Eigen::Vector3d::UnitZ();
+};
+
+struct LoadOptions {
+  // Directories searched for package://NAME/...: each is tried as DIR/NAME and, when DIR's own
+  // name (or its package.xml <name>) is NAME, as DIR. ROS_PACKAGE_PATH is appended when set. When
+  // nothing matches, an ancestor directory of the URDF named NAME is used.
+  std::vector<std::string> package_paths;
+  std::string base_link;  // empty: the URDF root
+  std::string tip_link;   // empty: the end of the movable chain (see LoadUrdfFile)
+  // Tool centre point in the tip frame (E relative to the tip link). Identity: the tip origin.
+  Eigen::Isometry3d X_TipE = Eigen::Isometry3d::Identity();
+  // Joint limits in MoveIt's joint_limits.yaml format. Empty: "joint_limits.yaml" beside the URDF
+  // (or in ../config/ of it) when present. Velocity: the YAML's max_velocity, else URDF's <limit
+  // velocity>, else 1 rad/s (0.5 m/s prismatic). Acceleration: the YAML's max_acceleration, else
+  // 2 x max_velocity per second (full speed in 0.5 s).
+  std::string joint_limits_yaml;
+};
+
+struct IkOptions {
+  int max_iterations = 200;
+  int num_random_restarts = 16;  // tries after the seed, each from a uniform sample in the limits
+  double position_tolerance_m = 1e-6;
+  double orientation_tolerance_rad = 1e-5;
+  double damping = 1e-2;         // lambda of damped least squares
+  bool position_only = false;    // ignore orientation
+};
+
+class RobotModel {
+ public:
+  // Loads a URDF file (urdfdom), its meshes (assimp) and joint limits. The chain runs from the
+  // base link to the tip link; when no tip is given the movable joints must form one path, and the
+  // tip is its last link followed through a unique chain of fixed children. Links hanging off the
+  // chain by fixed joints move with their parent; movable joints off the chain are held at 0
+  // (clamped to their limits). Errors (INVALID_ARGUMENT, NOT_FOUND for missing files), each naming
+  // the file and element: malformed XML, a missing mesh, an unknown link, a tip with no path from
+  // the base, movable joints that branch with no tip given, a chain with no movable joint,
+  // inconsistent limits (lower > upper, non-positive velocity), NaN in any number.
+  static absl::StatusOr<RobotModel> LoadUrdfFile(const std::string& urdf_path,
+                                                 const LoadOptions& options = {});
+  // As LoadUrdfFile, for XML in memory; relative mesh paths resolve against `base_dir`.
+  static absl::StatusOr<RobotModel> LoadUrdfString(const std::string& urdf_xml,
+                                                   const std::string& base_dir,
+                                                   const LoadOptions& options = {});
+
+  const std::string& name() const { return name_; }
+  int num_positions() const { return static_cast<int>(chain_.size()); }
+  int num_links() const { return static_cast<int>(links_.size()); }
+  const std::vector<Link>& links() const { return links_; }
+  const Link& link(int i) const { return links_[i]; }
+  // Index of the named link, or -1.
+  int FindLink(std::string_view name) const;
+  const std::vector<ChainJoint>& chain() const { return chain_; }
+  const std::vector<std::string>& joint_names() const { return joint_names_; }
+  const std::vector<JointLimits>& limits() const { return limits_; }
+  int tip_link() const { return tip_link_; }
+  // Tip link frame -> E, and, for incremental kinematics, the last chain joint's moving frame -> E.
+  const Eigen::Isometry3d& X_TipE() const { return X_TipE_; }
+  const Eigen::Isometry3d& X_LastE() const { return X_LastE_; }
+
+  // OK when q has num_positions() finite entries within the limits. INVALID_ARGUMENT otherwise,
+  // naming the joint and value ("joint 'a3' = 2.5 outside [-2.1, 2.1]"). `what` prefixes the
+  // message ("goal").
+  absl::Status CheckConfiguration(const Eigen::VectorXd& q, std::string_view what = "q") const;
+
+  // Poses of every link in the world for q. Precondition: q.size() == num_positions() (checked).
+  void CalcLinkPoses(const Eigen::VectorXd& q, std::vector<Eigen::Isometry3d>* X_WL) const;
+  Eigen::Isometry3d CalcEndEffectorPose(const Eigen::VectorXd& q) const;
+  // Geometric Jacobian of E in the world: rows 0-2 angular velocity, rows 3-5 the velocity of E's
+  // origin; one column per entry of q.
+  Eigen::Matrix<double, 6, Eigen::Dynamic> CalcEndEffectorJacobian(const Eigen::VectorXd& q) const;
+
+  // Numerical IK by damped least squares with joints clamped to their limits, from q_seed first
+  // and then from random restarts drawn from `rng`; returns the first solution within tolerance.
+  // Errors: INVALID_ARGUMENT for a bad seed or a non-finite target; NOT_FOUND ("pose unreachable")
+  // when no try converges, with the best residual in the message.
+  absl::StatusOr<Eigen::VectorXd> SolveIk(const Eigen::Isometry3d& X_WE_target,
+                                          const Eigen::VectorXd& q_seed, const IkOptions& options,
+                                          Rng* rng) const;
+
+  // SHA-256 over the kinematics, limits and every link's collision geometry (mesh content, not
+  // file names). Collision checkers extend it with their own settings (allowed-collision matrix,
+  // padding) for the full collision-model hash.
+  const std::string& content_hash() const { return content_hash_; }
+
+ private:
+  RobotModel() = default;
+  static absl::StatusOr<RobotModel> Build(const std::string& urdf_xml, const std::string& origin,
+                                          const std::string& base_dir,
+                                          const LoadOptions& options);
+
+  std::string name_;
+  std::vector<Link> links_;  // topological order: parent index < own index
+  std::vector<ChainJoint> chain_;
+  std::vector<std::string> joint_names_;
+  std::vector<JointLimits> limits_;
+  int tip_link_ = -1;
+  Eigen::Isometry3d X_TipE_ = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d X_LastE_ = Eigen::Isometry3d::Identity();
+  std::string content_hash_;
+};
+
+}  // namespace vrc::model
