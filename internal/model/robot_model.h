@@ -24,7 +24,9 @@ namespace vrc::model {
 enum class JointType { kFixed, kRevolute, kContinuous, kPrismatic };
 
 struct JointLimits {
-  double lower = 0;             // position (rad or m); -inf/+inf style wide range for continuous
+  // Position (rad or m). Continuous joints get [-pi, pi]: one full turn, so that planners sampling
+  // uniformly within the limits cover every orientation exactly once (IK wraps them into it).
+  double lower = 0;
   double upper = 0;
   double max_velocity = 0;      // > 0, rad/s or m/s
   double max_acceleration = 0;  // > 0, rad/s^2 or m/s^2
@@ -33,11 +35,11 @@ struct JointLimits {
 // One link and the joint that connects it to its parent.
 struct Link {
   std::string name;
-  int parent = -1;                                      // parent link index; -1 for the root
-  std::string joint_name;                               // empty for the root
+  int parent = -1;         // parent link index; -1 for the root
+  std::string joint_name;  // empty for the root
   JointType joint_type = JointType::kFixed;
   Eigen::Isometry3d X_PJ = Eigen::Isometry3d::Identity();  // parent frame -> joint frame (<origin>)
-  Eigen::Vector3d axis_J = Eigen::Vector3d::UnitZ();    // unit axis in the joint frame
+  Eigen::Vector3d axis_J = Eigen::Vector3d::UnitZ();       // unit axis in the joint frame
   // Index into q when this is a movable joint of the chain; -1 for fixed joints and for movable
   // joints off the base-to-tip path, which are held at `frozen_position`.
   int q_index = -1;
@@ -76,8 +78,8 @@ struct IkOptions {
   int num_random_restarts = 16;  // tries after the seed, each from a uniform sample in the limits
   double position_tolerance_m = 1e-6;
   double orientation_tolerance_rad = 1e-5;
-  double damping = 1e-2;         // lambda of damped least squares
-  bool position_only = false;    // ignore orientation
+  double damping = 1e-2;       // lambda of damped least squares
+  bool position_only = false;  // ignore orientation
 };
 
 class RobotModel {
@@ -140,8 +142,7 @@ class RobotModel {
  private:
   RobotModel() = default;
   static absl::StatusOr<RobotModel> Build(const std::string& urdf_xml, const std::string& origin,
-                                          const std::string& base_dir,
-                                          const LoadOptions& options);
+                                          const std::string& base_dir, const LoadOptions& options);
 
   std::string name_;
   std::vector<Link> links_;  // topological order: parent index < own index

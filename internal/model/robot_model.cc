@@ -1,0 +1,841 @@
+#include "internal/model/robot_model.h"
+
+#include <console_bridge/console.h>
+#include <urdf_parser/urdf_parser.h>
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <numbers>
+#include <optional>
+#include <sstream>
+#include <system_error>
+#include <utility>
+
+#include "absl/status/status.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
+#include "internal/common/check.h"
+#include "internal/common/sha256.h"
+#include "internal/common/status_macros.h"
+
+namespace vrc::model {
+namespace {
+
+namespace fs = std::filesystem;
+using Matrix6X = Eigen::Matrix<double, 6, Eigen::Dynamic>;
+
+constexpr double kPi = std::numbers::pi;
+
+// Debian's Abseil has its own string_view type, which std::string_view does not convert to.
+absl::string_view Sv(std::string_view s) { return absl::string_view(s.data(), s.size()); }
+
+bool IsMovable(JointType type) { return type != JointType::kFixed; }
+
+// Moves the frame X (the joint frame J) by the joint's motion, turning it into the child link's
+// frame. In place and allocation-free: this is the inner loop of every planner.
+inline void ApplyJointMotion(JointType type, const Eigen::Vector3d& axis_J, double q,
+                             Eigen::Isometry3d* X) {
+  switch (type) {
+    case JointType::kRevolute:
+    case JointType::kContinuous:
+      X->linear() = X->linear() * Eigen::AngleAxisd(q, axis_J).toRotationMatrix();
+      break;
+    case JointType::kPrismatic:
+      X->translation() += X->linear() * (q * axis_J);
+      break;
+    case JointType::kFixed:
+      break;
+  }
+}
+
+// One pass down the chain: the end-effector pose and, when J is given, its geometric Jacobian.
+void ChainKinematics(const std::vector<ChainJoint>& chain, const Eigen::Isometry3d& X_LastE,
+                     const Eigen::VectorXd& q, Eigen::Isometry3d* X_WE, Matrix6X* J) {
+  const int n = static_cast<int>(chain.size());
+  Eigen::Isometry3d X_WM = Eigen::Isometry3d::Identity();  // moving frame of the last joint seen
+  // Joint axes and origins in the world; Jacobian columns need E's final position first.
+  Eigen::Matrix<double, 3, Eigen::Dynamic> a_W(3, J != nullptr ? n : 0);
+  Eigen::Matrix<double, 3, Eigen::Dynamic> p_WJ(3, J != nullptr ? n : 0);
+  for (int k = 0; k < n; ++k) {
+    const ChainJoint& joint = chain[k];
+    X_WM = X_WM * joint.X_prev_J;
+    if (J != nullptr) {
+      a_W.col(k) = X_WM.linear() * joint.axis_J;
+      p_WJ.col(k) = X_WM.translation();
+    }
+    ApplyJointMotion(joint.type, joint.axis_J, q[k], &X_WM);
+  }
+  *X_WE = X_WM * X_LastE;
+  if (J == nullptr) return;
+  J->resize(6, n);
+  const Eigen::Vector3d p_WE = X_WE->translation();
+  for (int k = 0; k < n; ++k) {
+    if (chain[k].type == JointType::kPrismatic) {
+      J->col(k).head<3>().setZero();
+      J->col(k).tail<3>() = a_W.col(k);
+    } else {
+      J->col(k).head<3>() = a_W.col(k);
+      J->col(k).tail<3>() = a_W.col(k).cross(p_WE - p_WJ.col(k));
+    }
+  }
+}
+
+// ----------------------------------------------------------------------------------------------
+// URDF parsing
+
+// urdfdom reports why it failed only through console_bridge; collect that text so that the
+// status can say what is wrong instead of pointing at the console.
+class CollectingOutputHandler : public console_bridge::OutputHandler {
+ public:
+  void log(const std::string& text, console_bridge::LogLevel level, const char* /*filename*/,
+           int /*line*/) override {
+    if (level < console_bridge::CONSOLE_BRIDGE_LOG_ERROR) return;
+    if (!errors_.empty()) errors_ += "; ";
+    errors_ += text;
+  }
+  const std::string& errors() const { return errors_; }
+
+ private:
+  std::string errors_;
+};
+
+absl::StatusOr<urdf::ModelInterfaceSharedPtr> ParseUrdf(const std::string& xml,
+                                                        const std::string& origin) {
+  // The console_bridge output handler is process-global; loads on several threads take turns.
+  static std::mutex* const mu = new std::mutex;
+  std::lock_guard<std::mutex> lock(*mu);
+  CollectingOutputHandler handler;
+  console_bridge::useOutputHandler(&handler);
+  urdf::ModelInterfaceSharedPtr model;
+  std::string exception;
+  try {
+    model = urdf::parseURDF(xml);
+  } catch (const std::exception& e) {
+    exception = e.what();
+  } catch (...) {
+    exception = "unknown exception";
+  }
+  console_bridge::restorePreviousOutputHandler();
+  // urdfdom logs some errors and carries on, e.g. it drops a <collision> whose numbers do not
+  // parse; a robot silently missing collision geometry is worse than a rejected file.
+  if (model != nullptr && model->getRoot() != nullptr && handler.errors().empty() &&
+      exception.empty()) {
+    return model;
+  }
+  std::string reason = handler.errors();
+  if (!exception.empty())
+    reason = reason.empty() ? exception : absl::StrCat(reason, "; ", exception);
+  if (reason.empty()) reason = "urdfdom rejected it";
+  return absl::InvalidArgumentError(absl::StrCat(origin, ": malformed URDF: ", reason));
+}
+
+bool Finite(const urdf::Vector3& v) {
+  return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+}
+
+absl::StatusOr<Eigen::Isometry3d> ToIsometry(const urdf::Pose& pose, std::string_view what) {
+  const urdf::Rotation& r = pose.rotation;
+  if (!Finite(pose.position) || !std::isfinite(r.x) || !std::isfinite(r.y) || !std::isfinite(r.z) ||
+      !std::isfinite(r.w)) {
+    return absl::InvalidArgumentError(absl::StrCat(Sv(what), ": <origin> is not finite"));
+  }
+  Eigen::Quaterniond quat(r.w, r.x, r.y, r.z);
+  if (quat.norm() < 1e-9) {
+    return absl::InvalidArgumentError(absl::StrCat(Sv(what), ": <origin> has no valid rotation"));
+  }
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  X.linear() = quat.normalized().toRotationMatrix();
+  X.translation() = Eigen::Vector3d(pose.position.x, pose.position.y, pose.position.z);
+  return X;
+}
+
+// ----------------------------------------------------------------------------------------------
+// Files: package:// resolution, joint_limits.yaml
+
+std::string ReadPackageXmlName(const fs::path& dir) {
+  std::ifstream in(dir / "package.xml");
+  if (!in) return "";
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  const std::string xml = buffer.str();
+  // Good enough for package.xml: the first <name> element is the package's name.
+  const size_t open = xml.find("<name>");
+  if (open == std::string::npos) return "";
+  const size_t begin = open + 6;
+  const size_t close = xml.find("</name>", begin);
+  if (close == std::string::npos) return "";
+  std::string name = xml.substr(begin, close - begin);
+  const auto not_space = [](unsigned char c) { return !std::isspace(c); };
+  name.erase(name.begin(), std::find_if(name.begin(), name.end(), not_space));
+  name.erase(std::find_if(name.rbegin(), name.rend(), not_space).base(), name.end());
+  return name;
+}
+
+bool IsFile(const fs::path& p) {
+  std::error_code ec;
+  return fs::is_regular_file(p, ec);
+}
+bool IsDirectory(const fs::path& p) {
+  std::error_code ec;
+  return fs::is_directory(p, ec);
+}
+
+// Candidate files for a mesh URI, most preferred first (see LoadOptions::package_paths).
+std::vector<fs::path> MeshCandidates(const std::string& uri, const std::string& base_dir,
+                                     const LoadOptions& options) {
+  constexpr std::string_view kPackage = "package://";
+  constexpr std::string_view kFile = "file://";
+  if (uri.rfind(kFile, 0) == 0) return {fs::path(uri.substr(kFile.size()))};
+  if (uri.rfind(kPackage, 0) != 0) {
+    const fs::path p(uri);
+    return {p.is_absolute() ? p : fs::path(base_dir) / p};
+  }
+  const std::string rest = uri.substr(kPackage.size());
+  const size_t slash = rest.find('/');
+  const std::string package = rest.substr(0, slash);
+  const std::string relative = slash == std::string::npos ? "" : rest.substr(slash + 1);
+
+  std::vector<std::string> dirs = options.package_paths;
+  if (const char* env = std::getenv("ROS_PACKAGE_PATH"); env != nullptr) {
+    for (absl::string_view d : absl::StrSplit(env, ':', absl::SkipEmpty())) dirs.emplace_back(d);
+  }
+  std::vector<fs::path> candidates;
+  for (const std::string& d : dirs) {
+    const fs::path dir(d);
+    if (IsDirectory(dir / package)) candidates.push_back(dir / package / relative);
+    fs::path name = dir.lexically_normal();
+    if (name.filename().empty()) name = name.parent_path();  // "dir/" names no file
+    if (IsDirectory(dir) && (name.filename() == package || ReadPackageXmlName(dir) == package)) {
+      candidates.push_back(dir / relative);
+    }
+  }
+  std::error_code ec;
+  fs::path ancestor = fs::absolute(fs::path(base_dir), ec).lexically_normal();
+  while (!ec && !ancestor.empty()) {
+    if (ancestor.filename() == package) candidates.push_back(ancestor / relative);
+    if (ancestor == ancestor.parent_path()) break;
+    ancestor = ancestor.parent_path();
+  }
+  return candidates;
+}
+
+struct YamlLimits {
+  std::optional<double> max_velocity;
+  std::optional<double> max_acceleration;
+};
+
+absl::StatusOr<std::map<std::string, YamlLimits>> ReadJointLimitsYaml(const std::string& path) {
+  std::map<std::string, YamlLimits> result;
+  if (!IsFile(path)) {
+    return absl::NotFoundError(absl::StrCat("joint limits file '", path, "' does not exist"));
+  }
+  try {
+    const YAML::Node root = YAML::LoadFile(path);
+    const YAML::Node limits = root["joint_limits"];
+    if (!limits.IsMap()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(path, ": no 'joint_limits' map (MoveIt joint_limits.yaml format)"));
+    }
+    for (const auto& entry : limits) {
+      const std::string joint = entry.first.as<std::string>();
+      const YAML::Node& node = entry.second;
+      YamlLimits& out = result[joint];
+      const auto read = [&](const char* has_key, const char* value_key,
+                            std::optional<double>* value) -> absl::Status {
+        if (!node[has_key] || !node[has_key].as<bool>()) return absl::OkStatus();
+        if (!node[value_key]) {
+          return absl::InvalidArgumentError(
+              absl::StrCat(path, ": joint '", joint, "' sets ", has_key, " but no ", value_key));
+        }
+        const double v = node[value_key].as<double>();
+        if (!std::isfinite(v) || v <= 0) {
+          return absl::InvalidArgumentError(
+              absl::StrCat(path, ": joint '", joint, "' ", value_key, " = ", v, " must be > 0"));
+        }
+        *value = v;
+        return absl::OkStatus();
+      };
+      VRC_RETURN_IF_ERROR(read("has_velocity_limits", "max_velocity", &out.max_velocity));
+      VRC_RETURN_IF_ERROR(
+          read("has_acceleration_limits", "max_acceleration", &out.max_acceleration));
+    }
+  } catch (const YAML::Exception& e) {
+    return absl::InvalidArgumentError(absl::StrCat(path, ": bad joint limits YAML: ", e.what()));
+  }
+  return result;
+}
+
+// ----------------------------------------------------------------------------------------------
+// Hashing
+
+void HashIsometry(const Eigen::Isometry3d& X, Sha256* hash) {
+  const Eigen::Matrix<double, 3, 4> m = X.affine();
+  for (int c = 0; c < 4; ++c) {
+    for (int r = 0; r < 3; ++r) hash->UpdateDouble(m(r, c));
+  }
+}
+
+}  // namespace
+
+// ------------------------------------------------------------------------------------------------
+// Loading
+
+absl::StatusOr<RobotModel> RobotModel::LoadUrdfFile(const std::string& urdf_path,
+                                                    const LoadOptions& options) {
+  if (!IsFile(urdf_path)) {
+    return absl::NotFoundError(absl::StrCat("URDF file '", urdf_path, "' does not exist"));
+  }
+  std::ifstream in(urdf_path, std::ios::binary);
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  if (!in && !in.eof()) {
+    return absl::NotFoundError(absl::StrCat("URDF file '", urdf_path, "' cannot be read"));
+  }
+  std::error_code ec;
+  const fs::path dir = fs::absolute(fs::path(urdf_path), ec).parent_path();
+  return Build(buffer.str(), urdf_path, dir.string(), options);
+}
+
+absl::StatusOr<RobotModel> RobotModel::LoadUrdfString(const std::string& urdf_xml,
+                                                      const std::string& base_dir,
+                                                      const LoadOptions& options) {
+  return Build(urdf_xml, "URDF string", base_dir, options);
+}
+
+absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const std::string& origin,
+                                             const std::string& base_dir,
+                                             const LoadOptions& options) {
+  VRC_ASSIGN_OR_RETURN(const urdf::ModelInterfaceSharedPtr urdf, ParseUrdf(urdf_xml, origin));
+  RobotModel model;
+  model.name_ = urdf->getName();
+
+  // Links in depth-first order from the root, so that a parent always precedes its children.
+  std::vector<urdf::LinkConstSharedPtr> urdf_links;
+  {
+    std::vector<urdf::LinkConstSharedPtr> stack = {urdf->getRoot()};
+    std::vector<int> parents = {-1};
+    while (!stack.empty()) {
+      urdf::LinkConstSharedPtr l = stack.back();
+      const int parent = parents.back();
+      stack.pop_back();
+      parents.pop_back();
+      const int index = static_cast<int>(urdf_links.size());
+      urdf_links.push_back(l);
+      Link link;
+      link.name = l->name;
+      link.parent = parent;
+      model.links_.push_back(std::move(link));
+      // Reverse so that children come out in urdfdom's (joint-name) order.
+      for (auto it = l->child_links.rbegin(); it != l->child_links.rend(); ++it) {
+        stack.push_back(*it);
+        parents.push_back(index);
+      }
+    }
+  }
+  const int num_links = static_cast<int>(model.links_.size());
+
+  // Joints: frames, axes and raw URDF limits. Planar and floating joints are not supported on
+  // the chain; elsewhere they are held at their zero pose, i.e. treated as fixed.
+  std::vector<JointLimits> urdf_limits(num_links);
+  std::vector<bool> has_urdf_velocity(num_links, false);
+  std::vector<bool> unsupported(num_links, false);
+  for (int i = 1; i < num_links; ++i) {
+    const urdf::JointConstSharedPtr j = urdf_links[i]->parent_joint;
+    VRC_CHECK(j != nullptr) << "urdfdom link without parent joint: " << urdf_links[i]->name;
+    Link& link = model.links_[i];
+    link.joint_name = j->name;
+    const std::string what = absl::StrCat(origin, ": joint '", j->name, "'");
+    VRC_ASSIGN_OR_RETURN(link.X_PJ, ToIsometry(j->parent_to_joint_origin_transform, what));
+    switch (j->type) {
+      case urdf::Joint::REVOLUTE:
+        link.joint_type = JointType::kRevolute;
+        break;
+      case urdf::Joint::CONTINUOUS:
+        link.joint_type = JointType::kContinuous;
+        break;
+      case urdf::Joint::PRISMATIC:
+        link.joint_type = JointType::kPrismatic;
+        break;
+      case urdf::Joint::FIXED:
+        link.joint_type = JointType::kFixed;
+        break;
+      default:
+        link.joint_type = JointType::kFixed;
+        unsupported[i] = true;
+        break;
+    }
+    if (!IsMovable(link.joint_type)) continue;
+    const Eigen::Vector3d axis(j->axis.x, j->axis.y, j->axis.z);
+    if (!axis.allFinite() || axis.norm() < 1e-9) {
+      return absl::InvalidArgumentError(absl::StrCat(what, ": <axis> (", axis.x(), " ", axis.y(),
+                                                     " ", axis.z(),
+                                                     ") must be finite and non-zero"));
+    }
+    link.axis_J = axis.normalized();
+    JointLimits& limits = urdf_limits[i];
+    if (link.joint_type == JointType::kContinuous) {
+      // See JointLimits: one full turn, so that uniform sampling covers every orientation once.
+      limits.lower = -kPi;
+      limits.upper = kPi;
+    } else if (j->limits == nullptr) {
+      return absl::InvalidArgumentError(absl::StrCat(what, ": no <limit>"));
+    } else {
+      limits.lower = j->limits->lower;
+      limits.upper = j->limits->upper;
+      if (!std::isfinite(limits.lower) || !std::isfinite(limits.upper)) {
+        return absl::InvalidArgumentError(absl::StrCat(what, ": <limit> lower/upper not finite"));
+      }
+      if (limits.lower > limits.upper) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(what, ": <limit> lower ", limits.lower, " > upper ", limits.upper));
+      }
+    }
+    if (j->limits != nullptr) {
+      // Checked once we know whether joint_limits.yaml overrides it.
+      limits.max_velocity = j->limits->velocity;
+      has_urdf_velocity[i] = true;
+    }
+  }
+
+  // Base and tip.
+  const auto find = [&](const std::string& name) {
+    for (int i = 0; i < num_links; ++i) {
+      if (model.links_[i].name == name) return i;
+    }
+    return -1;
+  };
+  const int base = options.base_link.empty() ? 0 : find(options.base_link);
+  if (base < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(origin, ": base link '", options.base_link, "' is not in the URDF"));
+  }
+  const auto is_ancestor = [&](int ancestor, int link) {
+    for (int l = link; l >= 0; l = model.links_[l].parent) {
+      if (l == ancestor) return true;
+    }
+    return false;
+  };
+  int tip = -1;
+  if (!options.tip_link.empty()) {
+    tip = find(options.tip_link);
+    if (tip < 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(origin, ": tip link '", options.tip_link, "' is not in the URDF"));
+    }
+  } else {
+    // The movable joints below the base must lie on one path; the deepest one ends it.
+    int deepest = -1;
+    for (int i = 0; i < num_links; ++i) {
+      if (!IsMovable(model.links_[i].joint_type) || !is_ancestor(base, i) || i == base) continue;
+      if (deepest < 0 || is_ancestor(deepest, i)) {
+        deepest = i;
+      } else if (!is_ancestor(i, deepest)) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            origin, ": movable joints '", model.links_[deepest].joint_name, "' and '",
+            model.links_[i].joint_name, "' are on different branches; give a tip link"));
+      }
+    }
+    if (deepest < 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(origin, ": no movable joint below base '", model.links_[base].name, "'"));
+    }
+    // Follow a unique chain of fixed children (flange, tool0, ...).
+    tip = deepest;
+    while (true) {
+      int only_child = -1;
+      int children = 0;
+      for (int i = tip + 1; i < num_links; ++i) {
+        if (model.links_[i].parent == tip) {
+          ++children;
+          only_child = i;
+        }
+      }
+      if (children != 1) break;
+      tip = only_child;
+    }
+  }
+  if (!is_ancestor(base, tip)) {
+    return absl::InvalidArgumentError(absl::StrCat(origin, ": no path from base '",
+                                                   model.links_[base].name, "' to tip '",
+                                                   model.links_[tip].name, "'"));
+  }
+  model.tip_link_ = tip;
+
+  // The chain: movable joints on the path from base to tip.
+  std::vector<int> chain_links;
+  for (int l = tip; l != base; l = model.links_[l].parent) {
+    if (unsupported[l]) {
+      return absl::InvalidArgumentError(absl::StrCat(origin, ": joint '",
+                                                     model.links_[l].joint_name,
+                                                     "' on the chain is planar or floating, "
+                                                     "which is not supported"));
+    }
+    if (IsMovable(model.links_[l].joint_type)) chain_links.push_back(l);
+  }
+  std::reverse(chain_links.begin(), chain_links.end());
+  if (chain_links.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(origin, ": the chain from base '", model.links_[base].name, "' to tip '",
+                     model.links_[tip].name, "' has no movable joint"));
+  }
+
+  // Limits: URDF position limits, velocity and acceleration from joint_limits.yaml when present.
+  std::string yaml_path = options.joint_limits_yaml;
+  if (yaml_path.empty()) {
+    for (const fs::path& p : {fs::path(base_dir) / "joint_limits.yaml",
+                              fs::path(base_dir) / ".." / "config" / "joint_limits.yaml"}) {
+      if (IsFile(p)) {
+        yaml_path = p.string();
+        break;
+      }
+    }
+  }
+  std::map<std::string, YamlLimits> yaml_limits;
+  if (!yaml_path.empty()) {
+    VRC_ASSIGN_OR_RETURN(yaml_limits, ReadJointLimitsYaml(yaml_path));
+  }
+  for (int k = 0; k < static_cast<int>(chain_links.size()); ++k) {
+    const int l = chain_links[k];
+    Link& link = model.links_[l];
+    link.q_index = k;
+    JointLimits limits = urdf_limits[l];
+    const auto yaml = yaml_limits.find(link.joint_name);
+    if (yaml != yaml_limits.end() && yaml->second.max_velocity.has_value()) {
+      limits.max_velocity = *yaml->second.max_velocity;
+    } else if (!has_urdf_velocity[l]) {
+      limits.max_velocity = link.joint_type == JointType::kPrismatic ? 0.5 : 1.0;
+    } else if (!std::isfinite(limits.max_velocity) || limits.max_velocity <= 0) {
+      return absl::InvalidArgumentError(absl::StrCat(origin, ": joint '", link.joint_name,
+                                                     "': <limit> velocity ", limits.max_velocity,
+                                                     " must be > 0"));
+    }
+    if (yaml != yaml_limits.end() && yaml->second.max_acceleration.has_value()) {
+      limits.max_acceleration = *yaml->second.max_acceleration;
+    } else {
+      limits.max_acceleration = 2 * limits.max_velocity;
+    }
+    model.chain_.push_back(
+        ChainJoint{l, link.joint_type, Eigen::Isometry3d::Identity(), link.axis_J});
+    model.joint_names_.push_back(link.joint_name);
+    model.limits_.push_back(limits);
+  }
+  // Movable joints off the chain stay at 0, or at the limit nearest to it.
+  for (int i = 1; i < num_links; ++i) {
+    Link& link = model.links_[i];
+    if (IsMovable(link.joint_type) && link.q_index < 0) {
+      link.frozen_position = std::clamp(0.0, urdf_limits[i].lower, urdf_limits[i].upper);
+    }
+  }
+
+  // Constant transforms between consecutive chain joints, for incremental kinematics.
+  const auto X_parent_child = [&](int l) {
+    Eigen::Isometry3d X = model.links_[l].X_PJ;
+    ApplyJointMotion(model.links_[l].joint_type, model.links_[l].axis_J,
+                     model.links_[l].frozen_position, &X);
+    return X;
+  };
+  // Pose of `link` in the frame of its ancestor `above` (-1: the world) at frozen positions; the
+  // path between them holds no chain joint.
+  const auto X_above_link = [&](int above, int link) {
+    Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+    for (int l = link; l != above && l > 0; l = model.links_[l].parent) X = X_parent_child(l) * X;
+    return X;
+  };
+  for (size_t k = 0; k < model.chain_.size(); ++k) {
+    const int l = model.chain_[k].link;
+    const int previous = k == 0 ? -1 : model.chain_[k - 1].link;
+    model.chain_[k].X_prev_J =
+        X_above_link(previous, model.links_[l].parent) * model.links_[l].X_PJ;
+  }
+  if (!options.X_TipE.matrix().allFinite()) {
+    return absl::InvalidArgumentError(absl::StrCat(origin, ": X_TipE is not finite"));
+  }
+  model.X_TipE_ = options.X_TipE;
+  model.X_LastE_ = X_above_link(model.chain_.back().link, tip) * options.X_TipE;
+
+  // Collision geometry.
+  std::map<std::pair<std::string, std::string>, std::shared_ptr<const geometry::TriangleMesh>>
+      mesh_cache;
+  for (int i = 0; i < num_links; ++i) {
+    const urdf::LinkConstSharedPtr& l = urdf_links[i];
+    std::vector<urdf::CollisionSharedPtr> collisions = l->collision_array;
+    if (collisions.empty() && l->collision != nullptr) collisions.push_back(l->collision);
+    for (const urdf::CollisionSharedPtr& c : collisions) {
+      if (c == nullptr || c->geometry == nullptr) continue;
+      const std::string what = absl::StrCat(origin, ": link '", l->name, "' collision");
+      geometry::Geometry g;
+      VRC_ASSIGN_OR_RETURN(g.X_FG, ToIsometry(c->origin, what));
+      const urdf::Geometry& ug = *c->geometry;
+      const auto bad_size = [&](std::string_view shape) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(what, ": ", Sv(shape), " dimensions must be finite and >= 0"));
+      };
+      switch (ug.type) {
+        case urdf::Geometry::BOX: {
+          const auto& box = static_cast<const urdf::Box&>(ug);
+          const Eigen::Vector3d size(box.dim.x, box.dim.y, box.dim.z);
+          if (!size.allFinite() || (size.array() < 0).any()) return bad_size("box");
+          g.shape = geometry::Box{size};
+          break;
+        }
+        case urdf::Geometry::SPHERE: {
+          const auto& sphere = static_cast<const urdf::Sphere&>(ug);
+          if (!std::isfinite(sphere.radius) || sphere.radius < 0) return bad_size("sphere");
+          g.shape = geometry::Sphere{sphere.radius};
+          break;
+        }
+        case urdf::Geometry::CYLINDER: {
+          const auto& cyl = static_cast<const urdf::Cylinder&>(ug);
+          if (!std::isfinite(cyl.radius) || !std::isfinite(cyl.length) || cyl.radius < 0 ||
+              cyl.length < 0) {
+            return bad_size("cylinder");
+          }
+          g.shape = geometry::Cylinder{cyl.radius, cyl.length};
+          break;
+        }
+        case urdf::Geometry::MESH: {
+          const auto& mesh = static_cast<const urdf::Mesh&>(ug);
+          const Eigen::Vector3d scale(mesh.scale.x, mesh.scale.y, mesh.scale.z);
+          const std::vector<fs::path> candidates = MeshCandidates(mesh.filename, base_dir, options);
+          const auto found = std::find_if(candidates.begin(), candidates.end(), IsFile);
+          if (found == candidates.end()) {
+            std::vector<std::string> tried;
+            for (const fs::path& p : candidates) tried.push_back(p.string());
+            return absl::NotFoundError(absl::StrCat(
+                what, ": mesh '", mesh.filename, "' not found",
+                tried.empty() ? std::string(" (package not found)")
+                              : absl::StrCat(" (tried ", absl::StrJoin(tried, ", "), ")")));
+          }
+          const std::string path = found->lexically_normal().string();
+          const auto key =
+              std::make_pair(path, absl::StrCat(scale.x(), " ", scale.y(), " ", scale.z()));
+          auto cached = mesh_cache.find(key);
+          if (cached == mesh_cache.end()) {
+            absl::StatusOr<std::shared_ptr<const geometry::TriangleMesh>> loaded =
+                geometry::LoadMesh(path, scale);
+            if (!loaded.ok()) {
+              return absl::Status(
+                  loaded.status().code(),
+                  absl::StrCat(what, ": mesh '", mesh.filename, "': ", loaded.status().message()));
+            }
+            cached = mesh_cache.emplace(key, *std::move(loaded)).first;
+          }
+          g.shape = geometry::Mesh{mesh.filename, cached->second};
+          break;
+        }
+        default:
+          return absl::InvalidArgumentError(absl::StrCat(what, ": unsupported geometry type"));
+      }
+      model.links_[i].collision.push_back(std::move(g));
+    }
+  }
+
+  // Content hash: everything that changes what the robot is, nothing about where it came from.
+  Sha256 hash;
+  hash.UpdateString("vrc.RobotModel.v1");
+  hash.UpdateInt(num_links);
+  for (const Link& link : model.links_) {
+    hash.UpdateString(link.name);
+    hash.UpdateInt(link.parent);
+    hash.UpdateString(link.joint_name);
+    hash.UpdateInt(static_cast<int>(link.joint_type));
+    HashIsometry(link.X_PJ, &hash);
+    for (int k = 0; k < 3; ++k) hash.UpdateDouble(link.axis_J[k]);
+    hash.UpdateInt(link.q_index);
+    hash.UpdateDouble(link.frozen_position);
+    hash.UpdateInt(static_cast<int64_t>(link.collision.size()));
+    for (const geometry::Geometry& g : link.collision) geometry::HashGeometry(g, &hash);
+  }
+  hash.UpdateInt(model.tip_link_);
+  HashIsometry(model.X_TipE_, &hash);
+  hash.UpdateInt(static_cast<int64_t>(model.chain_.size()));
+  for (size_t k = 0; k < model.chain_.size(); ++k) {
+    hash.UpdateInt(model.chain_[k].link);
+    const JointLimits& limits = model.limits_[k];
+    hash.UpdateDouble(limits.lower);
+    hash.UpdateDouble(limits.upper);
+    hash.UpdateDouble(limits.max_velocity);
+    hash.UpdateDouble(limits.max_acceleration);
+  }
+  model.content_hash_ = hash.HexDigest();
+  return model;
+}
+
+// ------------------------------------------------------------------------------------------------
+// Queries and kinematics
+
+int RobotModel::FindLink(std::string_view name) const {
+  for (int i = 0; i < num_links(); ++i) {
+    if (links_[i].name == name) return i;
+  }
+  return -1;
+}
+
+absl::Status RobotModel::CheckConfiguration(const Eigen::VectorXd& q, std::string_view what) const {
+  if (q.size() != num_positions()) {
+    return absl::InvalidArgumentError(absl::StrCat(Sv(what), " has ", q.size(), " entries, robot '",
+                                                   name_, "' has ", num_positions(), " joints"));
+  }
+  for (int k = 0; k < num_positions(); ++k) {
+    if (!std::isfinite(q[k])) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(Sv(what), ": joint '", joint_names_[k], "' = ", q[k], " is not finite"));
+    }
+    if (q[k] < limits_[k].lower || q[k] > limits_[k].upper) {
+      return absl::InvalidArgumentError(absl::StrCat(Sv(what), ": joint '", joint_names_[k],
+                                                     "' = ", q[k], " outside [", limits_[k].lower,
+                                                     ", ", limits_[k].upper, "]"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+void RobotModel::CalcLinkPoses(const Eigen::VectorXd& q,
+                               std::vector<Eigen::Isometry3d>* X_WL) const {
+  VRC_CHECK(q.size() == num_positions())
+      << "CalcLinkPoses: q has " << q.size() << " entries, expected " << num_positions();
+  if (X_WL->size() != links_.size()) X_WL->resize(links_.size());
+  (*X_WL)[0].setIdentity();
+  for (size_t i = 1; i < links_.size(); ++i) {
+    const Link& link = links_[i];
+    Eigen::Isometry3d& X = (*X_WL)[i];
+    X = (*X_WL)[link.parent] * link.X_PJ;
+    const double position = link.q_index >= 0 ? q[link.q_index] : link.frozen_position;
+    ApplyJointMotion(link.joint_type, link.axis_J, position, &X);
+  }
+}
+
+Eigen::Isometry3d RobotModel::CalcEndEffectorPose(const Eigen::VectorXd& q) const {
+  VRC_CHECK(q.size() == num_positions())
+      << "CalcEndEffectorPose: q has " << q.size() << " entries, expected " << num_positions();
+  Eigen::Isometry3d X_WE;
+  ChainKinematics(chain_, X_LastE_, q, &X_WE, nullptr);
+  return X_WE;
+}
+
+Eigen::Matrix<double, 6, Eigen::Dynamic> RobotModel::CalcEndEffectorJacobian(
+    const Eigen::VectorXd& q) const {
+  VRC_CHECK(q.size() == num_positions())
+      << "CalcEndEffectorJacobian: q has " << q.size() << " entries, expected " << num_positions();
+  Eigen::Isometry3d X_WE;
+  Matrix6X J;
+  ChainKinematics(chain_, X_LastE_, q, &X_WE, &J);
+  return J;
+}
+
+// ------------------------------------------------------------------------------------------------
+// Inverse kinematics
+
+absl::StatusOr<Eigen::VectorXd> RobotModel::SolveIk(const Eigen::Isometry3d& X_WE_target,
+                                                    const Eigen::VectorXd& q_seed,
+                                                    const IkOptions& options, Rng* rng) const {
+  VRC_RETURN_IF_ERROR(CheckConfiguration(q_seed, "IK seed"));
+  if (!X_WE_target.matrix().allFinite()) {
+    return absl::InvalidArgumentError("IK target pose is not finite");
+  }
+  const int n = num_positions();
+  const double lambda2 = options.damping * options.damping;
+  const Eigen::Vector3d p_target = X_WE_target.translation();
+  const Eigen::Matrix3d R_target = X_WE_target.linear();
+
+  // Keeps q inside the limits; continuous joints wrap instead, since +pi and -pi are the same.
+  const auto project = [&](Eigen::VectorXd* q) {
+    for (int k = 0; k < n; ++k) {
+      double& v = (*q)[k];
+      if (chain_[k].type == JointType::kContinuous) v = std::remainder(v, 2 * kPi);
+      v = std::clamp(v, limits_[k].lower, limits_[k].upper);
+    }
+  };
+  // Error twist from the current pose to the target, in the world: angular then linear.
+  struct Error {
+    Eigen::Matrix<double, 6, 1> e;
+    double position_m;
+    double orientation_rad;
+    double cost;
+  };
+  const auto error_of = [&](const Eigen::Isometry3d& X_WE) {
+    Error err;
+    err.e.tail<3>() = p_target - X_WE.translation();
+    const Eigen::AngleAxisd rot(R_target * X_WE.linear().transpose());
+    err.e.head<3>() = rot.angle() * rot.axis();
+    err.position_m = err.e.tail<3>().norm();
+    err.orientation_rad = options.position_only ? 0.0 : err.e.head<3>().norm();
+    err.cost = err.position_m * err.position_m + err.orientation_rad * err.orientation_rad;
+    return err;
+  };
+  const auto converged = [&](const Error& err) {
+    return err.position_m <= options.position_tolerance_m &&
+           err.orientation_rad <= options.orientation_tolerance_rad;
+  };
+
+  double best_position = std::numeric_limits<double>::infinity();
+  double best_orientation = std::numeric_limits<double>::infinity();
+  double best_cost = std::numeric_limits<double>::infinity();
+  const int tries = 1 + (rng != nullptr ? std::max(0, options.num_random_restarts) : 0);
+  Eigen::VectorXd q(n), q_new(n), dq(n);
+  Matrix6X J(6, n);
+  Eigen::Isometry3d X_WE;
+  for (int attempt = 0; attempt < tries; ++attempt) {
+    if (attempt == 0) {
+      q = q_seed;
+    } else {
+      for (int k = 0; k < n; ++k) q[k] = rng->Uniform(limits_[k].lower, limits_[k].upper);
+    }
+    project(&q);
+    ChainKinematics(chain_, X_LastE_, q, &X_WE, &J);
+    Error err = error_of(X_WE);
+    for (int iteration = 0; iteration < options.max_iterations && !converged(err); ++iteration) {
+      // Damped least squares: dq = J^T (J J^T + lambda^2 I)^-1 e.
+      if (options.position_only) {
+        const Eigen::Matrix<double, 3, Eigen::Dynamic> Jp = J.bottomRows<3>();
+        const Eigen::Matrix3d A = Jp * Jp.transpose() + lambda2 * Eigen::Matrix3d::Identity();
+        dq = Jp.transpose() * A.ldlt().solve(err.e.tail<3>());
+      } else {
+        const Eigen::Matrix<double, 6, 6> A =
+            J * J.transpose() + lambda2 * Eigen::Matrix<double, 6, 6>::Identity();
+        dq = J.transpose() * A.ldlt().solve(err.e);
+      }
+      // Far from the target the linearisation is poor; cap the step so one iteration cannot
+      // throw the arm into another branch.
+      const double max_step = dq.cwiseAbs().maxCoeff();
+      if (max_step > 0.5) dq *= 0.5 / max_step;
+      // Backtrack when the step does not improve (joint limits, strong nonlinearity).
+      bool improved = false;
+      for (double step = 1.0; step > 1.0 / 64; step *= 0.5) {
+        q_new = q + step * dq;
+        project(&q_new);
+        Eigen::Isometry3d X_new;
+        ChainKinematics(chain_, X_LastE_, q_new, &X_new, nullptr);
+        const Error err_new = error_of(X_new);
+        if (err_new.cost < err.cost) {
+          q = q_new;
+          err = err_new;
+          improved = true;
+          break;
+        }
+      }
+      if (!improved) break;  // stuck in a local minimum or against a limit: restart
+      ChainKinematics(chain_, X_LastE_, q, &X_WE, &J);
+    }
+    if (converged(err)) return q;
+    if (err.cost < best_cost) {
+      best_cost = err.cost;
+      best_position = err.position_m;
+      best_orientation = err.orientation_rad;
+    }
+  }
+  return absl::NotFoundError(absl::StrCat("pose unreachable: no IK solution in ", tries,
+                                          " tries; best residual ", best_position, " m, ",
+                                          best_orientation, " rad"));
+}
+
+}  // namespace vrc::model
