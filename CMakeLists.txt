@@ -43,6 +43,6 @@ include(CTest)
 include(cmake/vrc.cmake)
 
 add_subdirectory(internal)
-#add_subdirectory(tools)
+add_subdirectory(tools)
 add_subdirectory(cmd)
 add_subdirectory(tests)
