@@ -6,12 +6,13 @@
 //   robot: ../robots/powercube6/powercube6.urdf   # required
 //   scene: ../scenes/pick-place.yaml              # optional; no scene: an empty workspace
 //   tip_link: tool                                # optional; empty: the model's default tip
-//   tcp: {xyz: [0, 0, 0.06], rpy: [0, 0, 0]}      # optional; X_TipE, identity by default
-//   start_joints: [0, 0.3, 1.2, 0, 1.64, 0]       # required, radians (A)
-//   goal_joints: [3.1, 0.3, 1.2, 0, 1.64, 0]      # required, same length (B)
+//   tcp: {xyz: [0, 0, 0.095], rpy: [3.14159, 0, 0]}  # optional; X_TipE, identity by default
+//   start_joints: [1.5708, 0.6, 1.4, 0, 1.1416, 0]   # required, radians (A)
+//   goal_joints: [-1.5708, 0.3, 1.7, 0, 1.1416, 0]   # required, same length (B)
 //   horizontal_constraint:                        # optional; absent: no constraint (Con=0)
-//     tool_axis: [0, 0, -1]                       # in E; must stay within tolerance of world +z
+//     tool_axis: [0, 0, 1]                        # in E; must stay within tolerance of world +z
 //     tolerance_deg: 10                           # in (0, 180]
+//     enabled: true                               # optional; false keeps it written but off
 //
 // The horizontal constraint (the paper's Con=1, the carried box stays level): with R_WE the
 // end-effector orientation, the angle between R_WE * tool_axis_E and the world +z axis must not

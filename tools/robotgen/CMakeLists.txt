@@ -49,3 +49,10 @@ vrc_test(robotgen_test SRCS robotgen_test.cc DEPS vrc_robotgen_design vrc::scene
 if(TARGET robotgen_test)
   add_dependencies(robotgen_test vrc_robot_data vrc_data)
 endif()
+
+# The generated URDF as vrc::model loads it (FK, limits, triangle counts, A and B).
+vrc_test(powercube6_model_test SRCS powercube6_model_test.cc
+         DEPS vrc_robotgen_design vrc::model vrc::scene)
+if(TARGET powercube6_model_test)
+  add_dependencies(powercube6_model_test vrc_robot_data vrc_data)
+endif()
