@@ -303,7 +303,8 @@ class CartesianPlanner {
       const double step = q[k][joint] - q[k - 1][joint];
       return absl::FailedPreconditionError(absl::StrFormat(
           "%s: IK branch jump at t=%.4f s (%.1f%% along the path): joint %s moves %.6g in one "
-          "cycle, its velocity limit allows %.6g (a singularity or a joint limit on the path)",
+          "cycle, its velocity limit allows %.6g (a singularity, a joint limit or the +-pi seam of "
+          "a continuous joint on the path)",
           path_.name, static_cast<double>(k) * options_.cycle_s, 100 * sigma[k],
           JointName(model_, joint), step,
           model_.limits()[static_cast<size_t>(joint)].max_velocity * options_.cycle_s));

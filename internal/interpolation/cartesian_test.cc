@@ -322,5 +322,27 @@ TEST_F(CartesianTest, LinThroughWristSingularityIsValidOrRefused) {
   }
 }
 
+TEST(CartesianBranchJumpTest, LinAcrossTheSeamOfAContinuousJointIsRefused) {
+  // With a continuous waist the model's IK wraps a1 into [-pi, pi]: a LIN that turns the waist
+  // through pi needs a1 to jump by 2 pi in one cycle.
+  std::string urdf = kArmUrdf;
+  const std::string revolute = R"(<joint name="a1" type="revolute">)";
+  urdf.replace(urdf.find(revolute), revolute.size(), R"(<joint name="a1" type="continuous">)");
+  auto model = model::RobotModel::LoadUrdfString(urdf, "/tmp");
+  ASSERT_TRUE(model.ok()) << model.status();
+  const Eigen::VectorXd q_start = Vec({2.9, 0.3, 0.6, 0.2, 0.8, 0.1});
+  const Eigen::VectorXd q_goal = Vec({-2.9, 0.3, 0.6, 0.2, 0.8, 0.1});  // 0.48 rad further on
+  auto traj = PlanLin(*model, q_start, model->CalcEndEffectorPose(q_goal), TimingOptions{});
+  EXPECT_EQ(traj.status().code(), absl::StatusCode::kFailedPrecondition) << traj.status();
+  EXPECT_THAT(std::string(traj.status().message()), HasSubstr("LIN: IK branch jump at t="));
+  EXPECT_THAT(std::string(traj.status().message()), HasSubstr("joint 'a1'"));
+  // Away from the seam the same motion is fine.
+  const Eigen::VectorXd q_a = Vec({0.2, 0.3, 0.6, 0.2, 0.8, 0.1});
+  const Eigen::VectorXd q_b = Vec({0.68, 0.3, 0.6, 0.2, 0.8, 0.1});
+  auto ok = PlanLin(*model, q_a, model->CalcEndEffectorPose(q_b), TimingOptions{});
+  ASSERT_TRUE(ok.ok()) << ok.status();
+  EXPECT_TRUE(CheckTrajectoryLimits(*ok, model->limits()).ok());
+}
+
 }  // namespace
 }  // namespace vrc::interpolation
