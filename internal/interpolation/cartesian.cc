@@ -167,7 +167,7 @@ class CartesianPlanner {
 
   absl::StatusOr<Trajectory> Plan(const Eigen::VectorXd& q_start,
                                   const CartesianLimits& cartesian_limits) {
-    const TrapezoidProfile fastest = FastestProfile(cartesian_limits);
+    VRC_ASSIGN_OR_RETURN(const TrapezoidProfile fastest, FastestProfile(cartesian_limits));
     double stretch = 1;
     for (int iteration = 0;; ++iteration) {
       const TrapezoidProfile unrounded = fastest.Stretched(stretch);
@@ -238,7 +238,10 @@ class CartesianPlanner {
     return model_.SolveIk(X_WE, q_seed, ik_loose_, &rng_);
   }
 
-  TrapezoidProfile FastestProfile(const CartesianLimits& cl) const {
+  absl::StatusOr<TrapezoidProfile> FastestProfile(const CartesianLimits& cl) const {
+    if (!std::isfinite(path_.length_m) || !std::isfinite(path_.angle_rad)) {
+      return absl::InvalidArgumentError(absl::StrCat(path_.name, ": path length overflows"));
+    }
     double v_linear = cl.max_linear_velocity * options_.velocity_scaling;
     double a_linear = cl.max_linear_acceleration * options_.acceleration_scaling;
     const double v_angular = cl.max_angular_velocity * options_.velocity_scaling;
@@ -257,6 +260,10 @@ class CartesianPlanner {
     if (path_.angle_rad > 0) {
       max_rate = std::min(max_rate, v_angular / path_.angle_rad);
       max_acceleration = std::min(max_acceleration, a_angular / path_.angle_rad);
+    }
+    if (!(max_rate > 0 && max_acceleration > 0)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(path_.name, ": path too long for the Cartesian limits"));
     }
     return FastestTrapezoid(max_rate, max_acceleration);
   }

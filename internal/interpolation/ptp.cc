@@ -42,6 +42,9 @@ TrajectoryPoint RestPoint(double t, const Eigen::VectorXd& q) {
 // whole cycles. Precondition: dq is not all zero and limits are valid.
 absl::StatusOr<std::pair<TrapezoidProfile, int64_t>> PtpProfile(
     absl::Span<const model::JointLimits> limits, const Eigen::VectorXd& dq, double cycle_s) {
+  if (!dq.allFinite()) {
+    return absl::InvalidArgumentError("motion overflows: the joint distance is not finite");
+  }
   double max_rate = kMaxRate;
   double max_acceleration = kMaxRate;
   for (Eigen::Index i = 0; i < dq.size(); ++i) {
@@ -50,6 +53,9 @@ absl::StatusOr<std::pair<TrapezoidProfile, int64_t>> PtpProfile(
     max_rate = std::min(max_rate, limits[static_cast<size_t>(i)].max_velocity / d);
     max_acceleration =
         std::min(max_acceleration, limits[static_cast<size_t>(i)].max_acceleration / d);
+  }
+  if (!(max_rate > 0 && max_acceleration > 0)) {  // limits tiny against the distance
+    return absl::InvalidArgumentError("motion too long for the joint limits");
   }
   const TrapezoidProfile fastest = FastestTrapezoid(max_rate, max_acceleration);
   VRC_ASSIGN_OR_RETURN(const int64_t cycles, CyclesCovering(fastest.duration_s, cycle_s));

@@ -101,7 +101,8 @@ struct PathTimingOptions {
 // blend stays inside the triangle of the waypoint and the two blend end points on the adjacent
 // segments, so positions stay within the joint limits. The whole motion is then stretched
 // uniformly in time to a whole number of cycles (which keeps the geometric path) and sampled
-// every cycle_s.
+// every cycle_s. If stopping at every waypoint (as for max_blend_deviation == 0) would be faster
+// (very short segments force slow blends), that is returned instead.
 //
 // Errors: as PlanPtp (naming the waypoint index), plus an empty waypoint list or a negative or
 // non-finite max_blend_deviation.

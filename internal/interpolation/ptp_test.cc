@@ -258,6 +258,12 @@ TEST(PtpTest, BadInputs) {
   bad_limits[0].lower = 4;
   expect_invalid(PlanPtp(bad_limits, {}, q0, q1, {}), "joint #0: position limits");
   expect_invalid(PlanPtp({}, {}, Eigen::VectorXd(), Eigen::VectorXd(), {}), "no joints");
+  // Overflowing distances on joints with unbounded positions.
+  const double inf = std::numeric_limits<double>::infinity();
+  const std::vector<model::JointLimits> unbounded = {Limits(-inf, inf, 1, 1)};
+  expect_invalid(PlanPtp(unbounded, {}, Vec({-1e308}), Vec({1e308}), {}), "not finite");
+  expect_invalid(PlanPtp(unbounded, {}, Vec({-1e300}), Vec({1e300}), {}), "cycles");
+  EXPECT_FALSE(TimeParameterizePath(unbounded, {}, {Vec({-1e308}), Vec({1e308})}, {}).ok());
   // Far too many samples.
   expect_invalid(PlanPtp(limits, {}, q0, q1, {1e-9, 1, 1}), "cycles");
 }
