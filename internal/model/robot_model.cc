@@ -747,11 +747,21 @@ absl::StatusOr<Eigen::VectorXd> RobotModel::SolveIk(const Eigen::Isometry3d& X_W
   const Eigen::Vector3d p_target = X_WE_target.translation();
   const Eigen::Matrix3d R_target = X_WE_target.linear();
 
-  // Keeps q inside the limits; continuous joints wrap instead, since +pi and -pi are the same.
+  // Keeps q inside the limits. A rotary joint whose range spans a full turn (every continuous
+  // joint, and e.g. a UR arm's +-2pi) wraps instead of clamping: q and q + 2pi are the same pose,
+  // and a clamp there would only be an artificial wall that traps the solver.
+  std::vector<bool> wraps(n);
+  for (int k = 0; k < n; ++k) {
+    wraps[k] = chain_[k].type != JointType::kPrismatic &&
+               limits_[k].upper - limits_[k].lower >= 2 * kPi - 1e-12;
+  }
   const auto project = [&](Eigen::VectorXd* q) {
     for (int k = 0; k < n; ++k) {
       double& v = (*q)[k];
-      if (chain_[k].type == JointType::kContinuous) v = std::remainder(v, 2 * kPi);
+      if (wraps[k] && (v < limits_[k].lower || v > limits_[k].upper)) {
+        v = limits_[k].lower + std::fmod(v - limits_[k].lower, 2 * kPi);
+        if (v < limits_[k].lower) v += 2 * kPi;
+      }
       v = std::clamp(v, limits_[k].lower, limits_[k].upper);
     }
   };
@@ -781,8 +791,8 @@ absl::StatusOr<Eigen::VectorXd> RobotModel::SolveIk(const Eigen::Isometry3d& X_W
   double best_orientation = std::numeric_limits<double>::infinity();
   double best_cost = std::numeric_limits<double>::infinity();
   const int tries = 1 + (rng != nullptr ? std::max(0, options.num_random_restarts) : 0);
-  Eigen::VectorXd q(n), q_new(n), dq(n);
-  Matrix6X J(6, n);
+  Eigen::VectorXd q(n), q_new(n), dq(n), active(n);
+  Matrix6X J(6, n), J_new(6, n), J_active(6, n);
   Eigen::Isometry3d X_WE;
   for (int attempt = 0; attempt < tries; ++attempt) {
     if (attempt == 0) {
@@ -793,38 +803,56 @@ absl::StatusOr<Eigen::VectorXd> RobotModel::SolveIk(const Eigen::Isometry3d& X_W
     project(&q);
     ChainKinematics(chain_, X_LastE_, q, &X_WE, &J);
     Error err = error_of(X_WE);
+    // Levenberg-Marquardt style: the damping starts at options.damping, grows while steps fail
+    // to reduce the error (strong nonlinearity) and shrinks on success. Shrinking below the
+    // starting value matters near singular poses, where a fixed damping converges only linearly
+    // and slowly along the weak direction.
+    double mu = lambda2;
     for (int iteration = 0; iteration < options.max_iterations && !converged(err); ++iteration) {
-      // Damped least squares: dq = J^T (J J^T + lambda^2 I)^-1 e.
-      if (options.position_only) {
-        const Eigen::Matrix<double, 3, Eigen::Dynamic> Jp = J.bottomRows<3>();
-        const Eigen::Matrix3d A = Jp * Jp.transpose() + lambda2 * Eigen::Matrix3d::Identity();
-        dq = Jp.transpose() * A.ldlt().solve(err.e.tail<3>());
-      } else {
-        const Eigen::Matrix<double, 6, 6> A =
-            J * J.transpose() + lambda2 * Eigen::Matrix<double, 6, 6>::Identity();
-        dq = J.transpose() * A.ldlt().solve(err.e);
+      // Joints resting on a limit that the step would push further are taken out of the
+      // problem, so the other joints make up for them instead of the step being clipped away.
+      active.setOnes();
+      for (int pass = 0; pass < 2; ++pass) {
+        J_active = J * active.asDiagonal();
+        // Damped least squares: dq = J^T (J J^T + mu I)^-1 e.
+        if (options.position_only) {
+          const Eigen::Matrix3d A =
+              J_active.bottomRows<3>() * J_active.bottomRows<3>().transpose() +
+              mu * Eigen::Matrix3d::Identity();
+          dq = J_active.bottomRows<3>().transpose() * A.ldlt().solve(err.e.tail<3>());
+        } else {
+          const Eigen::Matrix<double, 6, 6> A =
+              J_active * J_active.transpose() + mu * Eigen::Matrix<double, 6, 6>::Identity();
+          dq = J_active.transpose() * A.ldlt().solve(err.e);
+        }
+        bool blocked = false;
+        for (int k = 0; k < n; ++k) {
+          if (wraps[k] || active[k] == 0) continue;
+          if ((q[k] <= limits_[k].lower && dq[k] < 0) || (q[k] >= limits_[k].upper && dq[k] > 0)) {
+            active[k] = 0;
+            blocked = true;
+          }
+        }
+        if (!blocked) break;
       }
       // Far from the target the linearisation is poor; cap the step so one iteration cannot
       // throw the arm into another branch.
       const double max_step = dq.cwiseAbs().maxCoeff();
       if (max_step > 0.5) dq *= 0.5 / max_step;
-      // Backtrack when the step does not improve (joint limits, strong nonlinearity).
-      bool improved = false;
-      for (double step = 1.0; step > 1.0 / 64; step *= 0.5) {
-        q_new = q + step * dq;
-        project(&q_new);
-        Eigen::Isometry3d X_new;
-        ChainKinematics(chain_, X_LastE_, q_new, &X_new, nullptr);
-        const Error err_new = error_of(X_new);
-        if (err_new.cost < err.cost) {
-          q = q_new;
-          err = err_new;
-          improved = true;
-          break;
-        }
+      q_new = q + dq;
+      project(&q_new);
+      Eigen::Isometry3d X_new;
+      ChainKinematics(chain_, X_LastE_, q_new, &X_new, &J_new);
+      const Error err_new = error_of(X_new);
+      if (err_new.cost < err.cost) {
+        q = q_new;
+        err = err_new;
+        J = J_new;
+        mu = std::max(lambda2 * 1e-6, mu * 0.1);
+      } else {
+        mu *= 10;
+        if (mu > 1e6) break;  // no descent direction left: a local minimum, try a restart
       }
-      if (!improved) break;  // stuck in a local minimum or against a limit: restart
-      ChainKinematics(chain_, X_LastE_, q, &X_WE, &J);
     }
     if (converged(err)) return q;
     if (err.cost < best_cost) {

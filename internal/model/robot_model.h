@@ -78,7 +78,7 @@ struct IkOptions {
   int num_random_restarts = 16;  // tries after the seed, each from a uniform sample in the limits
   double position_tolerance_m = 1e-6;
   double orientation_tolerance_rad = 1e-5;
-  double damping = 1e-2;       // lambda of damped least squares
+  double damping = 1e-2;       // initial lambda of damped least squares, adapted per step
   bool position_only = false;  // ignore orientation
 };
 

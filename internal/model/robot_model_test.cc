@@ -431,7 +431,7 @@ TEST(RobotModelTest, JacobianMatchesFiniteDifferences) {
 void ExpectIkRoundTrips(const RobotModel& robot, uint64_t seed) {
   Rng rng(seed);
   IkOptions options;
-  for (int trial = 0; trial < 20; ++trial) {
+  for (int trial = 0; trial < 100; ++trial) {
     const Eigen::VectorXd q_true = RandomConfiguration(robot, &rng);
     const Eigen::Isometry3d X_target = robot.CalcEndEffectorPose(q_true);
     const Eigen::VectorXd q_seed = RandomConfiguration(robot, &rng);
