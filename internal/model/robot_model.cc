@@ -749,11 +749,14 @@ absl::StatusOr<Eigen::VectorXd> RobotModel::SolveIk(const Eigen::Isometry3d& X_W
 
   // Keeps q inside the limits. A rotary joint whose range spans a full turn (every continuous
   // joint, and e.g. a UR arm's +-2pi) wraps instead of clamping: q and q + 2pi are the same pose,
-  // and a clamp there would only be an artificial wall that traps the solver.
+  // and a clamp there would only be an artificial wall that traps the solver. URDFs write such
+  // ranges with few digits ("-3.14159 3.14159"), hence the slack; a value wrapped into the
+  // remaining sliver is clamped, which costs the solver at most that much in one step.
+  constexpr double kFullTurnSlackRad = 1e-3;
   std::vector<bool> wraps(n);
   for (int k = 0; k < n; ++k) {
     wraps[k] = chain_[k].type != JointType::kPrismatic &&
-               limits_[k].upper - limits_[k].lower >= 2 * kPi - 1e-12;
+               limits_[k].upper - limits_[k].lower >= 2 * kPi - kFullTurnSlackRad;
   }
   const auto project = [&](Eigen::VectorXd* q) {
     for (int k = 0; k < n; ++k) {
