@@ -31,8 +31,8 @@ class AllowedCollisionMatrix {
 };
 
 struct AcmOptions {
-  int num_samples = 2000;  // random configurations for the "always" and "never" tests
-  uint64_t seed = 1;       // fixed so that two processes build the same matrix
+  int num_samples = 2000;               // random configurations for the "always" and "never" tests
+  uint64_t seed = 1;                    // fixed so that two processes build the same matrix
   bool disable_never_colliding = true;  // MoveIt's default; off: only adjacent/default/always
 };
 

@@ -42,8 +42,8 @@ struct Contact {
 };
 
 // How a straight joint-space motion from q0 to q1 is sampled: n = max(1, ceil(max_j |q1_j - q0_j|
-// / max_step)) steps, configurations q0 + (q1 - q0) * i / n for i = 1..n (q0 itself is not checked).
-// Shared by checkers and planners so that both look at the same configurations.
+// / max_step)) steps, configurations q0 + (q1 - q0) * i / n for i = 1..n (q0 itself is not
+// checked). Shared by checkers and planners so that both look at the same configurations.
 int MotionSteps(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double max_step);
 
 class CollisionChecker {
@@ -61,7 +61,8 @@ class CollisionChecker {
   // Service_angles: one configuration.
   virtual absl::StatusOr<bool> IsConfigurationFree(const Eigen::VectorXd& q) = 0;
   // One verdict per column of q_batch (num_positions() rows, >= 1 column).
-  virtual absl::StatusOr<std::vector<bool>> AreConfigurationsFree(const Eigen::MatrixXd& q_batch) = 0;
+  virtual absl::StatusOr<std::vector<bool>> AreConfigurationsFree(
+      const Eigen::MatrixXd& q_batch) = 0;
   // Index of the first free column, checking columns in order and stopping there; -1 when none
   // is free. Counts only the columns it examined.
   virtual absl::StatusOr<int> FirstFreeConfiguration(const Eigen::MatrixXd& q_batch) = 0;

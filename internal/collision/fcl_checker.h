@@ -4,8 +4,11 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
+#include "absl/strings/string_view.h"
 
 #include "absl/status/statusor.h"
 #include "internal/collision/allowed_collision_matrix.h"
@@ -52,7 +55,16 @@ class FclCollisionChecker final : public CollisionChecker {
  private:
   struct Shared;
   struct State;
-  FclCollisionChecker(std::shared_ptr<const Shared> shared);
+  friend AllowedCollisionMatrix ComputeAllowedCollisionMatrix(const model::RobotModel&,
+                                                              const AcmOptions&);
+  explicit FclCollisionChecker(std::shared_ptr<const Shared> shared);
+  absl::Status CheckSize(const Eigen::VectorXd& q) const;
+  absl::Status CheckBatch(const Eigen::MatrixXd& q_batch) const;
+  absl::Status LoadConfiguration(const double* q, absl::string_view what);
+  bool PosesFree(bool self, int only_link, Contact* contact);
+  std::vector<std::pair<int, int>> LinkPairsInContact(const Eigen::VectorXd& q,
+                                                      const std::vector<bool>& undecided);
+
   const std::shared_ptr<const Shared> shared_;
   std::unique_ptr<State> state_;
   QueryStats stats_;

@@ -1,0 +1,46 @@
+#include "internal/collision/allowed_collision_matrix.h"
+
+#include "internal/common/check.h"
+
+namespace vrc::collision {
+
+AllowedCollisionMatrix::AllowedCollisionMatrix(int num_links)
+    : n_(num_links), reasons_(static_cast<size_t>(num_links) * num_links, Reason::kNone) {
+  for (int i = 0; i < n_; ++i) reasons_[static_cast<size_t>(i) * n_ + i] = Reason::kAdjacent;
+}
+
+void AllowedCollisionMatrix::Allow(int a, int b, Reason why) {
+  VRC_CHECK(a >= 0 && a < n_ && b >= 0 && b < n_) << "link pair (" << a << ", " << b << ")";
+  // The first reason found is kept: it is the one a user would look for ("adjacent" over "never").
+  if (reasons_[static_cast<size_t>(a) * n_ + b] != Reason::kNone) return;
+  reasons_[static_cast<size_t>(a) * n_ + b] = why;
+  reasons_[static_cast<size_t>(b) * n_ + a] = why;
+}
+
+std::vector<std::pair<int, int>> AllowedCollisionMatrix::CheckedPairs() const {
+  std::vector<std::pair<int, int>> pairs;
+  for (int a = 0; a < n_; ++a) {
+    for (int b = a + 1; b < n_; ++b) {
+      if (!IsAllowed(a, b)) pairs.emplace_back(a, b);
+    }
+  }
+  return pairs;
+}
+
+const char* AllowedCollisionMatrix::ReasonName(Reason r) {
+  switch (r) {
+    case Reason::kNone:
+      return "checked";
+    case Reason::kAdjacent:
+      return "adjacent";
+    case Reason::kDefault:
+      return "default";
+    case Reason::kAlways:
+      return "always";
+    case Reason::kNever:
+      return "never";
+  }
+  return "unknown";
+}
+
+}  // namespace vrc::collision

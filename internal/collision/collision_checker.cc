@@ -1,0 +1,13 @@
+#include "internal/collision/collision_checker.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace vrc::collision {
+
+int MotionSteps(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double max_step) {
+  const double longest = (q1 - q0).cwiseAbs().maxCoeff();
+  return std::max(1, static_cast<int>(std::ceil(longest / max_step)));
+}
+
+}  // namespace vrc::collision

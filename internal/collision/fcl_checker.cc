@@ -1,0 +1,558 @@
+#include "internal/collision/fcl_checker.h"
+
+#include <fcl/fcl.h>
+
+#include <cmath>
+#include <exception>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "internal/common/check.h"
+#include "internal/common/rng.h"
+#include "internal/common/sha256.h"
+
+namespace vrc::collision {
+namespace {
+
+using fcl::CollisionGeometryd;
+using fcl::CollisionObjectd;
+
+// The 12 triangles of a box's surface.
+geometry::Mesh BoxSurface(const geometry::Box& b) {
+  auto mesh = std::make_shared<geometry::TriangleMesh>();
+  const Eigen::Vector3d h = 0.5 * b.size;
+  for (int i = 0; i < 8; ++i) {
+    mesh->vertices.emplace_back((i & 1) ? h.x() : -h.x(), (i & 2) ? h.y() : -h.y(),
+                                (i & 4) ? h.z() : -h.z());
+  }
+  mesh->triangles = {{0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}, {0, 1, 5}, {0, 5, 4},
+                     {2, 6, 7}, {2, 7, 3}, {0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5}};
+  return geometry::Mesh{"box", std::move(mesh)};
+}
+
+// Converts a shape to FCL geometry. Meshes become BVHs with OBBRSS bounding volumes (fast for
+// mesh-vs-primitive and mesh-vs-mesh overlap tests); primitives stay primitives, so that boxes in
+// the workspace are exact and cheap. Boxes that ride on the robot (a carried box) become their
+// surface mesh instead: FCL tests a box against a mesh triangle by triangle with GJK, which
+// measured 60-180 us per link pair when the carried box comes near the arm, against 14-24 us as
+// mesh-vs-mesh. (Fixed workspace boxes measured the other way round: 3 us as primitives, 8 us as
+// meshes, since they are mostly near, not inside, a link.)
+std::shared_ptr<CollisionGeometryd> ToFcl(const geometry::Shape& shape, bool box_as_mesh) {
+  struct Visitor {
+    bool box_as_mesh;
+    std::shared_ptr<CollisionGeometryd> operator()(const geometry::Box& b) const {
+      if (box_as_mesh) return (*this)(BoxSurface(b));
+      return std::make_shared<fcl::Boxd>(b.size.x(), b.size.y(), b.size.z());
+    }
+    std::shared_ptr<CollisionGeometryd> operator()(const geometry::Sphere& s) const {
+      return std::make_shared<fcl::Sphered>(s.radius);
+    }
+    std::shared_ptr<CollisionGeometryd> operator()(const geometry::Cylinder& c) const {
+      return std::make_shared<fcl::Cylinderd>(c.radius, c.length);
+    }
+    std::shared_ptr<CollisionGeometryd> operator()(const geometry::Mesh& m) const {
+      auto bvh = std::make_shared<fcl::BVHModel<fcl::OBBRSSd>>();
+      std::vector<fcl::Vector3d> points(m.mesh->vertices.begin(), m.mesh->vertices.end());
+      std::vector<fcl::Triangle> triangles;
+      triangles.reserve(m.mesh->triangles.size());
+      for (const Eigen::Vector3i& t : m.mesh->triangles) triangles.emplace_back(t[0], t[1], t[2]);
+      bvh->beginModel(static_cast<int>(triangles.size()), static_cast<int>(points.size()));
+      bvh->addSubModel(points, triangles);
+      bvh->endModel();
+      return bvh;
+    }
+  };
+  auto geometry = std::visit(Visitor{box_as_mesh}, shape);
+  geometry->computeLocalAABB();
+  return geometry;
+}
+
+// A collision object whose world AABB is the exact box around its rotated local AABB. FCL's own
+// computeAABB() bounds a rotated object by a cube around its bounding sphere, which for an
+// elongated link is several times larger: the broad phase then sends most links to the narrow
+// phase (measured on Pick & Place: link_4 against the workspace 20 us a query with FCL's box, 6.7
+// us with this one).
+class PlacedObject : public CollisionObjectd {
+ public:
+  using CollisionObjectd::CollisionObjectd;
+  void Place(const Eigen::Isometry3d& X_WG) {
+    setTransform(X_WG);
+    const fcl::AABBd& local = collisionGeometry()->aabb_local;
+    const Eigen::Vector3d center = X_WG * (0.5 * (local.min_ + local.max_));
+    const Eigen::Vector3d half = X_WG.linear().cwiseAbs() * (0.5 * (local.max_ - local.min_));
+    aabb.min_ = center - half;
+    aabb.max_ = center + half;
+  }
+};
+
+bool Collide(const CollisionObjectd* a, const CollisionObjectd* b) {
+  static const fcl::CollisionRequestd kRequest(/*num_max_contacts=*/1, /*enable_contact=*/false);
+  fcl::CollisionResultd result;
+  fcl::collide(a, b, kRequest, result);
+  return result.isCollision();
+}
+
+struct BroadphaseHit {
+  const CollisionObjectd* body = nullptr;
+  const CollisionObjectd* hit = nullptr;
+};
+
+// Broad-phase callback: narrow phase on each candidate pair, stop at the first contact.
+bool NarrowPhase(CollisionObjectd* o1, CollisionObjectd* o2, void* data) {
+  auto* hit = static_cast<BroadphaseHit*>(data);
+  if (!Collide(o1, o2)) return false;
+  hit->hit = (o1 == hit->body) ? o2 : o1;
+  return true;
+}
+
+}  // namespace
+
+// One collision geometry riding on a robot link: a link's own <collision> element or an attached
+// object. `owner` indexes the owners: robot links [0, num_links), attached objects after them.
+struct Body {
+  int link = -1;
+  int owner = -1;
+  std::shared_ptr<CollisionGeometryd> geometry;
+  Eigen::Isometry3d X_LG = Eigen::Isometry3d::Identity();
+};
+
+struct SceneBody {
+  std::string name;
+  std::shared_ptr<CollisionGeometryd> geometry;
+  Eigen::Isometry3d X_WO = Eigen::Isometry3d::Identity();
+};
+
+struct FclCollisionChecker::Shared {
+  model::RobotModel robot;
+  AllowedCollisionMatrix acm;
+  std::vector<std::string> owner_names;
+  std::vector<Body> bodies;
+  std::vector<std::vector<int>> bodies_of_link;  // robot link -> bodies riding on it
+  std::vector<std::pair<int, int>> self_pairs;   // body pairs to check against each other
+  std::vector<SceneBody> scene;
+  std::string hash;
+};
+
+struct FclCollisionChecker::State {
+  Eigen::VectorXd q;
+  std::vector<Eigen::Isometry3d> X_WL;
+  std::vector<std::unique_ptr<PlacedObject>> body_objects;
+  std::vector<std::unique_ptr<PlacedObject>> scene_objects;
+  fcl::DynamicAABBTreeCollisionManagerd manager;
+
+  explicit State(const Shared& shared) {
+    q.resize(shared.robot.num_positions());
+    X_WL.resize(shared.robot.num_links());
+    for (const Body& body : shared.bodies) {
+      body_objects.push_back(std::make_unique<PlacedObject>(body.geometry));
+    }
+    std::vector<CollisionObjectd*> raw;
+    for (size_t i = 0; i < shared.scene.size(); ++i) {
+      auto object = std::make_unique<PlacedObject>(shared.scene[i].geometry);
+      object->Place(shared.scene[i].X_WO);
+      object->setUserData(reinterpret_cast<void*>(i));
+      raw.push_back(object.get());
+      scene_objects.push_back(std::move(object));
+    }
+    manager.registerObjects(raw);
+    manager.setup();
+  }
+};
+
+namespace {
+
+absl::StatusOr<AllowedCollisionMatrix> ResolveAcm(const model::RobotModel& robot,
+                                                  const FclOptions& options) {
+  if (!options.acm.has_value()) return ComputeAllowedCollisionMatrix(robot);
+  if (options.acm->num_links() != robot.num_links()) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("allowed-collision matrix has %d links, robot '%s' has %d",
+                        options.acm->num_links(), robot.name(), robot.num_links()));
+  }
+  return *options.acm;
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<FclCollisionChecker>> FclCollisionChecker::Create(
+    const model::RobotModel& robot, const scene::Scene& scene, const FclOptions& options) {
+  if (!(options.padding_m >= 0.0) || !std::isfinite(options.padding_m)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("padding_m must be finite and >= 0, got ", options.padding_m));
+  }
+  auto shared = std::make_shared<Shared>(Shared{robot, {}, {}, {}, {}, {}, {}, {}});
+  auto acm = ResolveAcm(robot, options);
+  if (!acm.ok()) return acm.status();
+  shared->acm = *std::move(acm);
+
+  const int n = robot.num_links();
+  shared->bodies_of_link.resize(n);
+  try {
+    for (int i = 0; i < n; ++i) {
+      shared->owner_names.push_back(robot.link(i).name);
+      for (const geometry::Geometry& g : robot.link(i).collision) {
+        shared->bodies_of_link[i].push_back(static_cast<int>(shared->bodies.size()));
+        shared->bodies.push_back(
+            Body{i, i, ToFcl(geometry::Padded(g.shape, options.padding_m), true), g.X_FG});
+      }
+    }
+    // Owners that may touch: within the robot, the ACM; an attached object, its link and touch
+    // links. Attached objects are checked against every other robot link and each other.
+    std::vector<std::vector<bool>> allowed(n + scene.attached.size(),
+                                           std::vector<bool>(n + scene.attached.size(), false));
+    for (int a = 0; a < n; ++a) {
+      for (int b = 0; b < n; ++b) allowed[a][b] = shared->acm.IsAllowed(a, b);
+    }
+    for (size_t k = 0; k < scene.attached.size(); ++k) {
+      const scene::AttachedObject& object = scene.attached[k];
+      const int owner = n + static_cast<int>(k);
+      const int link = robot.FindLink(object.link);
+      if (link < 0) {
+        return absl::InvalidArgumentError(
+            absl::StrFormat("attached object '%s': unknown link '%s' on robot '%s'", object.name,
+                            object.link, robot.name()));
+      }
+      allowed[owner][owner] = true;
+      allowed[owner][link] = allowed[link][owner] = true;
+      for (const std::string& touch : object.touch_links) {
+        const int t = robot.FindLink(touch);
+        if (t < 0) {
+          return absl::InvalidArgumentError(
+              absl::StrFormat("attached object '%s': unknown touch link '%s'", object.name, touch));
+        }
+        allowed[owner][t] = allowed[t][owner] = true;
+      }
+      shared->owner_names.push_back(object.name);
+      shared->bodies_of_link[link].push_back(static_cast<int>(shared->bodies.size()));
+      shared->bodies.push_back(
+          Body{link, owner,
+               ToFcl(geometry::Padded(object.geometry.shape, options.padding_m),
+                     /*box_as_mesh=*/true),
+               object.geometry.X_FG});
+    }
+    for (size_t a = 0; a < shared->bodies.size(); ++a) {
+      for (size_t b = a + 1; b < shared->bodies.size(); ++b) {
+        if (!allowed[shared->bodies[a].owner][shared->bodies[b].owner]) {
+          shared->self_pairs.emplace_back(static_cast<int>(a), static_cast<int>(b));
+        }
+      }
+    }
+    for (const scene::Object& object : scene.objects) {
+      shared->scene.push_back(SceneBody{
+          object.name, ToFcl(object.geometry.shape, /*box_as_mesh=*/false), object.geometry.X_FG});
+    }
+  } catch (const std::exception& e) {
+    return absl::InternalError(absl::StrCat("FCL failed to build the collision model: ", e.what()));
+  }
+
+  Sha256 hash;
+  hash.UpdateString("vrc.fcl.v1");
+  hash.UpdateString(robot.content_hash());
+  hash.UpdateDouble(options.padding_m);
+  for (int a = 0; a < n; ++a) {
+    for (int b = 0; b < n; ++b) hash.UpdateInt(shared->acm.IsAllowed(a, b) ? 1 : 0);
+  }
+  hash.UpdateString(scene::SceneHash(scene));
+  shared->hash = hash.HexDigest();
+  return std::unique_ptr<FclCollisionChecker>(new FclCollisionChecker(std::move(shared)));
+}
+
+FclCollisionChecker::FclCollisionChecker(std::shared_ptr<const Shared> shared)
+    : shared_(std::move(shared)), state_(std::make_unique<State>(*shared_)) {}
+
+FclCollisionChecker::~FclCollisionChecker() = default;
+
+std::unique_ptr<FclCollisionChecker> FclCollisionChecker::Clone() const {
+  return std::unique_ptr<FclCollisionChecker>(new FclCollisionChecker(shared_));
+}
+
+int FclCollisionChecker::num_positions() const { return shared_->robot.num_positions(); }
+int FclCollisionChecker::num_links() const { return shared_->robot.num_links(); }
+std::string FclCollisionChecker::model_hash() const { return shared_->hash; }
+const AllowedCollisionMatrix& FclCollisionChecker::acm() const { return shared_->acm; }
+
+// The whole check for link poses already in state_->X_WL. Returns true when free; on contact fills
+// `contact` if given. The workspace comes first: in a planner's expansion step most contacts are
+// with obstacles, so this order finds them soonest.
+bool FclCollisionChecker::PosesFree(bool self, int only_link, Contact* contact) {
+  const Shared& s = *shared_;
+  State& st = *state_;
+  for (size_t i = 0; i < s.bodies.size(); ++i) {
+    if (only_link >= 0 && s.bodies[i].link != only_link) continue;
+    st.body_objects[i]->Place(st.X_WL[s.bodies[i].link] * s.bodies[i].X_LG);
+  }
+  for (size_t i = 0; i < s.bodies.size(); ++i) {
+    if (only_link >= 0 && s.bodies[i].link != only_link) continue;
+    BroadphaseHit hit{st.body_objects[i].get(), nullptr};
+    st.manager.collide(st.body_objects[i].get(), &hit, &NarrowPhase);
+    if (hit.hit != nullptr) {
+      if (contact != nullptr) {
+        *contact = Contact{s.owner_names[s.bodies[i].owner],
+                           s.scene[reinterpret_cast<size_t>(hit.hit->getUserData())].name};
+      }
+      return false;
+    }
+  }
+  if (!self) return true;
+  for (const auto& [a, b] : s.self_pairs) {
+    const CollisionObjectd* oa = st.body_objects[a].get();
+    const CollisionObjectd* ob = st.body_objects[b].get();
+    if (!oa->getAABB().overlap(ob->getAABB())) continue;
+    if (Collide(oa, ob)) {
+      if (contact != nullptr) {
+        *contact = Contact{s.owner_names[s.bodies[a].owner], s.owner_names[s.bodies[b].owner]};
+      }
+      return false;
+    }
+  }
+  return true;
+}
+
+absl::Status FclCollisionChecker::LoadConfiguration(const double* q, absl::string_view what) {
+  const int dof = shared_->robot.num_positions();
+  for (int j = 0; j < dof; ++j) {
+    if (!std::isfinite(q[j])) {
+      return absl::InvalidArgumentError(
+          absl::StrFormat("%s: joint '%s' is %f", what, shared_->robot.joint_names()[j], q[j]));
+    }
+    state_->q[j] = q[j];
+  }
+  shared_->robot.CalcLinkPoses(state_->q, &state_->X_WL);
+  return absl::OkStatus();
+}
+
+absl::Status FclCollisionChecker::CheckSize(const Eigen::VectorXd& q) const {
+  if (q.size() != shared_->robot.num_positions()) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("configuration has %d joints, robot '%s' has %d", q.size(),
+                        shared_->robot.name(), shared_->robot.num_positions()));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status FclCollisionChecker::CheckBatch(const Eigen::MatrixXd& q_batch) const {
+  if (q_batch.cols() == 0) return absl::InvalidArgumentError("batch is empty");
+  if (q_batch.rows() != shared_->robot.num_positions()) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("batch configurations have %d joints, robot '%s' has %d", q_batch.rows(),
+                        shared_->robot.name(), shared_->robot.num_positions()));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<bool> FclCollisionChecker::IsLinkPoseFree(int link_index,
+                                                         const Eigen::Isometry3d& X_WL) {
+  ++stats_.calls;
+  if (link_index < 0 || link_index >= num_links()) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("link index %d out of range [0, %d)", link_index, num_links()));
+  }
+  if (!X_WL.matrix().allFinite()) {
+    return absl::InvalidArgumentError(absl::StrFormat("pose of link %d is not finite", link_index));
+  }
+  ++stats_.link_queries;
+  state_->X_WL[link_index] = X_WL;
+  return PosesFree(/*self=*/false, link_index, nullptr);
+}
+
+absl::StatusOr<bool> FclCollisionChecker::AreLinkPosesFree(
+    absl::Span<const Eigen::Isometry3d> X_WL) {
+  ++stats_.calls;
+  if (static_cast<int>(X_WL.size()) != num_links()) {
+    return absl::InvalidArgumentError(
+        absl::StrFormat("got %d link poses, robot has %d links", X_WL.size(), num_links()));
+  }
+  for (size_t i = 0; i < X_WL.size(); ++i) {
+    if (!X_WL[i].matrix().allFinite()) {
+      return absl::InvalidArgumentError(absl::StrFormat("pose of link %d is not finite", i));
+    }
+    state_->X_WL[i] = X_WL[i];
+  }
+  ++stats_.configurations;
+  return PosesFree(/*self=*/true, -1, nullptr);
+}
+
+absl::StatusOr<bool> FclCollisionChecker::IsConfigurationFree(const Eigen::VectorXd& q) {
+  ++stats_.calls;
+  if (absl::Status s = CheckSize(q); !s.ok()) return s;
+  if (absl::Status s = LoadConfiguration(q.data(), "configuration"); !s.ok()) return s;
+  ++stats_.configurations;
+  return PosesFree(/*self=*/true, -1, nullptr);
+}
+
+absl::StatusOr<std::vector<bool>> FclCollisionChecker::AreConfigurationsFree(
+    const Eigen::MatrixXd& q_batch) {
+  ++stats_.calls;
+  if (absl::Status s = CheckBatch(q_batch); !s.ok()) return s;
+  std::vector<bool> free(q_batch.cols());
+  for (Eigen::Index i = 0; i < q_batch.cols(); ++i) {
+    if (absl::Status s = LoadConfiguration(q_batch.col(i).data(), absl::StrCat("batch[", i, "]"));
+        !s.ok()) {
+      return s;
+    }
+    ++stats_.configurations;
+    free[i] = PosesFree(/*self=*/true, -1, nullptr);
+  }
+  return free;
+}
+
+absl::StatusOr<int> FclCollisionChecker::FirstFreeConfiguration(const Eigen::MatrixXd& q_batch) {
+  ++stats_.calls;
+  if (absl::Status s = CheckBatch(q_batch); !s.ok()) return s;
+  for (Eigen::Index i = 0; i < q_batch.cols(); ++i) {
+    if (absl::Status s = LoadConfiguration(q_batch.col(i).data(), absl::StrCat("batch[", i, "]"));
+        !s.ok()) {
+      return s;
+    }
+    ++stats_.configurations;
+    if (PosesFree(/*self=*/true, -1, nullptr)) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+absl::StatusOr<bool> FclCollisionChecker::IsMotionFree(const Eigen::VectorXd& q0,
+                                                       const Eigen::VectorXd& q1, double max_step) {
+  ++stats_.calls;
+  if (absl::Status s = CheckSize(q0); !s.ok()) return s;
+  if (absl::Status s = CheckSize(q1); !s.ok()) return s;
+  if (!(max_step > 0.0) || !std::isfinite(max_step)) {
+    return absl::InvalidArgumentError(absl::StrCat("motion max_step must be > 0, got ", max_step));
+  }
+  if (!q0.allFinite() || !q1.allFinite()) {
+    return absl::InvalidArgumentError("motion end points must be finite");
+  }
+  const int steps = MotionSteps(q0, q1, max_step);
+  Eigen::VectorXd q(q0.size());
+  for (int i = 1; i <= steps; ++i) {
+    q = q0 + (q1 - q0) * (static_cast<double>(i) / steps);
+    if (absl::Status s = LoadConfiguration(q.data(), "motion"); !s.ok()) return s;
+    ++stats_.configurations;
+    if (!PosesFree(/*self=*/true, -1, nullptr)) return false;
+  }
+  return true;
+}
+
+absl::StatusOr<Contact> FclCollisionChecker::FindContact(const Eigen::VectorXd& q) {
+  if (absl::Status s = CheckSize(q); !s.ok()) return s;
+  if (absl::Status s = LoadConfiguration(q.data(), "configuration"); !s.ok()) return s;
+  Contact contact;
+  PosesFree(/*self=*/true, -1, &contact);
+  return contact;
+}
+
+// Of the link pairs marked in `undecided` (n x n, a < b), those in contact at q, for the
+// allowed-collision matrix: no workspace, no early exit.
+std::vector<std::pair<int, int>> FclCollisionChecker::LinkPairsInContact(
+    const Eigen::VectorXd& q, const std::vector<bool>& undecided) {
+  const Shared& s = *shared_;
+  State& st = *state_;
+  const int n = s.robot.num_links();
+  s.robot.CalcLinkPoses(q, &st.X_WL);
+  for (size_t i = 0; i < s.bodies.size(); ++i) {
+    st.body_objects[i]->Place(st.X_WL[s.bodies[i].link] * s.bodies[i].X_LG);
+  }
+  std::vector<std::pair<int, int>> pairs;
+  for (size_t a = 0; a < s.bodies.size(); ++a) {
+    for (size_t b = a + 1; b < s.bodies.size(); ++b) {
+      const int la = std::min(s.bodies[a].link, s.bodies[b].link);
+      const int lb = std::max(s.bodies[a].link, s.bodies[b].link);
+      if (la == lb || !undecided[static_cast<size_t>(la) * n + lb]) continue;
+      if (!pairs.empty() && pairs.back() == std::make_pair(la, lb)) continue;
+      const CollisionObjectd* oa = st.body_objects[a].get();
+      const CollisionObjectd* ob = st.body_objects[b].get();
+      if (oa->getAABB().overlap(ob->getAABB()) && Collide(oa, ob)) pairs.emplace_back(la, lb);
+    }
+  }
+  std::sort(pairs.begin(), pairs.end());
+  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+  return pairs;
+}
+
+AllowedCollisionMatrix ComputeAllowedCollisionMatrix(const model::RobotModel& robot,
+                                                     const AcmOptions& options) {
+  using Reason = AllowedCollisionMatrix::Reason;
+  const int n = robot.num_links();
+  AllowedCollisionMatrix acm(n);
+
+  // Adjacent: links joined by a joint, where links joined by fixed joints count as one rigid body.
+  std::vector<int> rigid(n);
+  for (int i = 0; i < n; ++i) {
+    const model::Link& link = robot.link(i);
+    rigid[i] =
+        (link.parent >= 0 && link.joint_type == model::JointType::kFixed) ? rigid[link.parent] : i;
+  }
+  for (int a = 0; a < n; ++a) {
+    for (int b = 0; b < n; ++b) {
+      const int pa = robot.link(rigid[a]).parent, pb = robot.link(rigid[b]).parent;
+      const bool joined = rigid[a] == rigid[b] || (pa >= 0 && rigid[pa] == rigid[b]) ||
+                          (pb >= 0 && rigid[pb] == rigid[a]);
+      if (a != b && joined) acm.Allow(a, b, Reason::kAdjacent);
+    }
+  }
+
+  // A checker with nothing allowed but adjacency, to see which other pairs touch.
+  FclOptions fcl_options;
+  fcl_options.acm = acm;
+  auto checker = FclCollisionChecker::Create(robot, scene::Scene{}, fcl_options);
+  VRC_CHECK(checker.ok()) << checker.status();
+
+  const int dof = robot.num_positions();
+  std::vector<bool> undecided(static_cast<size_t>(n) * n, false);
+  for (int a = 0; a < n; ++a) {
+    for (int b = a + 1; b < n; ++b) {
+      undecided[static_cast<size_t>(a) * n + b] = !acm.IsAllowed(a, b) &&
+                                                  !robot.link(a).collision.empty() &&
+                                                  !robot.link(b).collision.empty();
+    }
+  }
+  Eigen::VectorXd q_default(dof);
+  for (int j = 0; j < dof; ++j) {
+    q_default[j] = std::clamp(0.0, robot.limits()[j].lower, robot.limits()[j].upper);
+  }
+  for (const auto& [a, b] : (*checker)->LinkPairsInContact(q_default, undecided)) {
+    acm.Allow(a, b, Reason::kDefault);
+    undecided[static_cast<size_t>(a) * n + b] = false;
+  }
+
+  // A pair seen both in contact and apart is decided (checked) and is not tested again: that
+  // keeps the sampling cheap, since only pairs that might be "always" or "never" stay in it.
+  std::vector<int> contacts(static_cast<size_t>(n) * n, 0);
+  Rng rng(options.seed);
+  Eigen::VectorXd q(dof);
+  for (int k = 0; k < options.num_samples; ++k) {
+    for (int j = 0; j < dof; ++j)
+      q[j] = rng.Uniform(robot.limits()[j].lower, robot.limits()[j].upper);
+    const auto in_contact = (*checker)->LinkPairsInContact(q, undecided);
+    size_t next = 0;
+    for (int a = 0; a < n; ++a) {
+      for (int b = a + 1; b < n; ++b) {
+        const size_t ab = static_cast<size_t>(a) * n + b;
+        if (!undecided[ab]) continue;
+        const bool touching = next < in_contact.size() && in_contact[next] == std::make_pair(a, b);
+        if (touching) {
+          ++next;
+          ++contacts[ab];
+        }
+        if (contacts[ab] > 0 && contacts[ab] < k + 1) undecided[ab] = false;
+      }
+    }
+  }
+  for (int a = 0; a < n; ++a) {
+    for (int b = a + 1; b < n; ++b) {
+      const size_t ab = static_cast<size_t>(a) * n + b;
+      if (robot.link(a).collision.empty() || robot.link(b).collision.empty()) {
+        acm.Allow(a, b, Reason::kNever);  // a link without geometry touches nothing
+        continue;
+      }
+      if (!undecided[ab]) continue;
+      if (options.num_samples > 0 && contacts[ab] == options.num_samples) {
+        acm.Allow(a, b, Reason::kAlways);
+      } else if (options.disable_never_colliding && contacts[ab] == 0) {
+        acm.Allow(a, b, Reason::kNever);
+      }
+    }
+  }
+  return acm;
+}
+
+}  // namespace vrc::collision

@@ -1,0 +1,1 @@
+vrc_library(testing SRCS test_robots.cc DEPS absl::strings)

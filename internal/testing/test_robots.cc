@@ -1,0 +1,26 @@
+#include "internal/testing/test_robots.h"
+
+#include "absl/strings/str_cat.h"
+
+namespace vrc::testing {
+
+std::string PlanarArmUrdf(int num_links) {
+  std::string xml = "<robot name=\"planar" + std::to_string(num_links) + "\">\n";
+  xml += "  <link name=\"base_link\"/>\n";
+  std::string parent = "base_link";
+  for (int i = 1; i <= num_links; ++i) {
+    const std::string link = absl::StrCat("link_", i);
+    absl::StrAppend(&xml, "  <joint name=\"j", i, "\" type=\"revolute\">\n", "    <parent link=\"",
+                    parent, "\"/><child link=\"", link, "\"/>\n", "    <origin xyz=\"",
+                    i == 1 ? 0.0 : 0.4, " 0 0\" rpy=\"0 0 0\"/><axis xyz=\"0 0 1\"/>\n",
+                    "    <limit lower=\"-3\" upper=\"3\" effort=\"10\" velocity=\"1\"/>\n",
+                    "  </joint>\n", "  <link name=\"", link, "\"><collision>",
+                    "<origin xyz=\"0.2 0 0\"/><geometry><box size=\"0.4 0.05 0.05\"/></geometry>",
+                    "</collision></link>\n");
+    parent = link;
+  }
+  xml += "</robot>\n";
+  return xml;
+}
+
+}  // namespace vrc::testing
