@@ -1,0 +1,93 @@
+// One entry point for every planning type (PTP, LIN, CIRC, RRT): validates the start and the goal,
+// plans, collision-checks the whole result and returns it sampled at the interpolation cycle.
+// The planner service and `hmi plan --local` both call this, with any CollisionChecker.
+//
+// Thread-safety: Plan uses only its arguments; the checker must not be used by another thread
+// during the call.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+#include "absl/strings/string_view.h"
+
+#include "absl/status/statusor.h"
+#include "internal/collision/collision_checker.h"
+#include "internal/interpolation/cartesian.h"
+#include "internal/interpolation/trajectory.h"
+#include "internal/model/robot_model.h"
+#include "internal/planning/constraint.h"
+#include "internal/planning/rrt.h"
+
+namespace vrc::planning {
+
+enum class PlanningType { kPtp, kLin, kCirc, kRrt };
+
+// "ptp", "lin", "circ", "rrt" (any case). INVALID_ARGUMENT naming the text otherwise.
+absl::StatusOr<PlanningType> ParsePlanningType(absl::string_view text);
+const char* PlanningTypeName(PlanningType type);
+
+struct PlanRequest {
+  PlanningType type = PlanningType::kPtp;
+  Eigen::VectorXd q_start;
+  // The goal: joints, or a pose of E in the world (solved by IK for PTP and RRT; LIN and CIRC
+  // move the TCP to it along their path). Exactly one must be set; LIN and CIRC accept a joint
+  // goal too and move to its forward-kinematics pose.
+  std::optional<Eigen::VectorXd> q_goal;
+  std::optional<Eigen::Isometry3d> X_WE_goal;
+  std::optional<Eigen::Vector3d> p_W_via;  // CIRC only: a point of the arc (m, world)
+  std::optional<HorizontalConstraint> constraint;
+  interpolation::TimingOptions timing;
+  interpolation::CartesianLimits cartesian;
+  RrtOptions rrt;  // its seed is replaced by `seed`
+  uint64_t seed = 1;
+  // Random shortcut attempts on an RRT path before time parameterisation (0: none).
+  int shortcut_iterations = 200;
+  // Largest joint change (rad or m) between configurations checked along any motion.
+  double check_resolution = 0.01;
+};
+
+struct PlanStats {
+  double planning_time_s = 0;  // wall clock, the whole Plan call
+  double process_time_s = 0;   // CPU time of this process during the call
+  double rrt_time_s = 0;       // wall clock of the RRT search alone (0 for PTP/LIN/CIRC)
+  int iterations = 0;
+  int tree_size = 0;
+  uint64_t cd_queries = 0;      // configurations the checker examined, result checks included
+  uint64_t rrt_cd_queries = 0;  // of which the RRT search
+  uint64_t checker_calls = 0;
+  int raw_path_waypoints = 0;
+  int waypoints = 0;  // after shortcutting
+};
+
+struct PlanResult {
+  interpolation::Trajectory trajectory;
+  std::vector<Eigen::VectorXd> waypoints;  // the joint path the trajectory follows (RRT/PTP)
+  Eigen::VectorXd q_goal;                  // the goal configuration reached
+  PlanStats stats;
+};
+
+// Errors, each naming the value or the pair:
+//  INVALID_ARGUMENT: a start or goal of the wrong size, NaN, outside the limits ("goal: joint
+//    'joint_3' = 2.9 outside [-2.6, 2.6]"), violating the constraint, or in collision ("start in
+//    collision: link_3 vs table"); a missing or doubled goal; CIRC without a via point; bad
+//    timing or RRT options.
+//  NOT_FOUND: a goal pose with no collision-free IK solution; RRT found no path within Kmax.
+//  FAILED_PRECONDITION: an interpolated motion (PTP/LIN/CIRC) collides or breaks the constraint
+//    on its way, naming the time and the pair.
+//  CANCELLED: rrt.should_stop said so. Checker errors pass through.
+absl::StatusOr<PlanResult> Plan(const model::RobotModel& robot,
+                                collision::CollisionChecker& checker, const PlanRequest& request);
+
+// Random shortcutting (as OMPL's PathSimplifier does): `iterations` times, pick two waypoints at
+// random and, when the straight motion between them is feasible, drop those in between.
+// Deterministic for a given seed.
+absl::StatusOr<std::vector<Eigen::VectorXd>> ShortcutPath(
+    const model::RobotModel& robot, collision::CollisionChecker& checker,
+    std::vector<Eigen::VectorXd> path, const std::optional<HorizontalConstraint>& constraint,
+    int iterations, double resolution, uint64_t seed);
+
+}  // namespace vrc::planning

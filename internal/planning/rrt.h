@@ -1,0 +1,98 @@
+// The RRT of the paper's Alg. 1 (service-based motion planning of industrial robots): uniform
+// samples in the joint limits, nearest node by end-effector position, and an expansion step that
+// tries every joint-angle change u in a fixed set U from the nearest node, keeping the feasible
+// candidate nearest to the sample.
+//
+// Feasible means: within the joint limits, then the constraint (when given), then collision-free,
+// in that order. Ordering the candidates by distance to the sample and stopping at the first
+// feasible one selects exactly the node Alg. 1 selects while checking far fewer configurations;
+// the collision checker receives the candidates in that order through FirstFreeConfiguration, so a
+// remote checker can do a whole expansion step in one call.
+//
+// Distances are the 3D Euclidean distance between end-effector positions (the paper's metric).
+// The goal is reached when a new node's end effector is within goal_distance_m of the goal's and a
+// checked joint-space motion (constraint included) connects it to the exact goal configuration; if
+// that motion is not free, the tree keeps growing.
+//
+// Thread-safety: PlanRrt uses only its arguments; the checker must not be shared with another
+// thread during the call.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "internal/collision/collision_checker.h"
+#include "internal/model/robot_model.h"
+#include "internal/planning/constraint.h"
+
+namespace vrc::planning {
+
+enum class ExpansionSet {
+  kAllCombinations,  // every combination of -e, 0, +e per joint except all-zero: 3^n - 1
+  kSingleJoint,      // one joint by -e or +e: 2n
+};
+
+struct RrtProgress {
+  int iteration = 0;
+  int tree_size = 0;
+  uint64_t cd_queries = 0;
+  double best_goal_distance_m = 0;  // closest any node's end effector came to the goal's
+};
+
+struct RrtOptions {
+  // Joint change e of the expansion set (rad for revolute joints, m for prismatic ones). 0.05 rad
+  // moves a 1 m arm's end effector by at most about 5 cm per step.
+  double step = 0.05;
+  // d_goal: how close (m) a node's end effector must come to the goal's before the final
+  // connection is tried.
+  double goal_distance_m = 0.05;
+  int max_iterations = 150000;  // Kmax
+  ExpansionSet expansion = ExpansionSet::kAllCombinations;
+  // At most this many candidates, nearest to q_rand first, are examined in one expansion step;
+  // when none of them is feasible the step adds nothing. 0: all of them, exactly as Alg. 1.
+  // Samples that pull a node straight into an obstacle (the floor, a wall) otherwise make the
+  // step examine hundreds of candidates to add a node that slides sideways along it.
+  int max_candidates = 0;
+  // Largest joint change between checked configurations of the final connecting motion.
+  double motion_resolution = 0.01;
+  uint64_t seed = 1;
+  // Called every progress_every iterations (and never when empty).
+  std::function<void(const RrtProgress&)> on_progress;
+  int progress_every = 1000;
+  // Polled every iteration; planning stops with CANCELLED (or DEADLINE_EXCEEDED from the
+  // callback's caller) when it returns true.
+  std::function<bool()> should_stop;
+};
+
+struct RrtResult {
+  bool solved = false;
+  std::vector<Eigen::VectorXd> path;  // q_start ... q_goal when solved
+  int iterations = 0;
+  int tree_size = 0;
+  uint64_t cd_queries = 0;  // configurations handed to the checker, final connection included
+  uint64_t checker_calls = 0;
+};
+
+// Errors: INVALID_ARGUMENT for bad options (non-positive step, goal distance, iterations) or a
+// start/goal of the wrong size; CANCELLED when should_stop said so; a checker error is passed on.
+// Running out of iterations is not an error: the result says solved = false.
+absl::StatusOr<RrtResult> PlanRrt(const model::RobotModel& robot,
+                                  collision::CollisionChecker& checker,
+                                  const Eigen::VectorXd& q_start, const Eigen::VectorXd& q_goal,
+                                  const std::optional<HorizontalConstraint>& constraint,
+                                  const RrtOptions& options);
+
+// Checks the straight joint-space motion q0 -> q1 as collision::MotionSteps samples it: the
+// constraint at every sample (when given), then collision through the checker. Counts go to the
+// checker's stats.
+absl::StatusOr<bool> IsMotionFeasible(const model::RobotModel& robot,
+                                      collision::CollisionChecker& checker,
+                                      const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,
+                                      const std::optional<HorizontalConstraint>& constraint,
+                                      double resolution);
+
+}  // namespace vrc::planning
