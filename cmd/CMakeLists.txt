@@ -1,0 +1,2 @@
+add_subdirectory(hmi)
+add_subdirectory(vrcbench)

@@ -1,0 +1,2 @@
+add_executable(vrcbench main.cc)
+target_link_libraries(vrcbench PRIVATE vrc::cli vrc::collision vrc::planning vrc::peers)

@@ -1,0 +1,368 @@
+// vrcbench: the paper's experiments on this machine.
+//
+//   vrcbench paper [--services none,ompl-rrt,ompl-rrtconnect] [--constraints 0,1] [--runs 20]
+//                  [--json] [--scenario pick-place]
+//       Tables I/II of the paper: per service variant and constraint, N runs with seeds 1..N,
+//       process time, real time, tree size and CD queries (mean and standard deviation).
+//   vrcbench query [--samples 20000] [--json]
+//       The cost of one whole-robot collision query (Service_none), free and in collision.
+#include <time.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <iostream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "internal/cli/flags.h"
+#include "internal/cli/plan_command.h"
+#include "internal/cli/problem.h"
+#include "internal/collision/fcl_checker.h"
+#include "internal/common/rng.h"
+#include "internal/peers/ompl_planner.h"
+#include "internal/planning/rrt.h"
+
+namespace vrc {
+namespace {
+
+constexpr char kUsage[] =
+    "vrcbench <experiment> [flags]\n\nexperiments:\n"
+    "  paper   the paper's Tables I/II: service variants x constraints x runs\n"
+    "  query   cost of one whole-robot collision query\n";
+
+double CpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+struct MeanSd {
+  double mean = 0, sd = 0;
+};
+MeanSd Summarise(const std::vector<double>& v) {
+  MeanSd out;
+  if (v.empty()) return out;
+  for (double x : v) out.mean += x;
+  out.mean /= static_cast<double>(v.size());
+  if (v.size() > 1) {
+    for (double x : v) out.sd += (x - out.mean) * (x - out.mean);
+    out.sd = std::sqrt(out.sd / static_cast<double>(v.size() - 1));
+  }
+  return out;
+}
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const size_t m = v.size() / 2;
+  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
+}
+
+struct RunResult {
+  bool solved = false;
+  double process_s = 0, real_s = 0;
+  double tree_size = 0, cd_queries = 0, checker_calls = 0;
+};
+
+// One row of the table: a way to run the planning problem. New service variants (remote
+// checkers) add entries here: a checker factory plus the planner that uses it.
+struct Variant {
+  std::string name;
+  std::function<absl::StatusOr<RunResult>(
+      const cli::Problem&, const std::optional<planning::HorizontalConstraint>&, uint64_t seed)>
+      run;
+};
+
+int Fail(int code, const absl::Status& s) {
+  std::fprintf(stderr, "vrcbench: %s\n", std::string(s.message()).c_str());
+  return code;
+}
+
+int Paper(const std::vector<std::string>& args) {
+  cli::FlagSet flags("vrcbench paper [flags]");
+  std::string services = "none,ompl-rrt,ompl-rrtconnect", constraints = "0,1";
+  int runs = 20;
+  bool json = false;
+  double ompl_time_limit_s = 60;
+  cli::ProblemFlags problem_flags;
+  problem_flags.scenario = "pick-place";
+  cli::PlannerFlags planner_flags;
+  flags.Add("services", &services, "comma-separated rows: none, ompl-rrt, ompl-rrtconnect");
+  flags.Add("constraints", &constraints, "comma-separated Con values: 0 (free), 1 (box level)");
+  flags.Add("runs", &runs, "runs per row, seeds 1..N");
+  flags.Add("json", &json, "print JSON instead of the table");
+  flags.Add("ompl-time-limit", &ompl_time_limit_s, "time limit of one OMPL run (s)");
+  problem_flags.Register(&flags);
+  planner_flags.Register(&flags);
+  if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (flags.help_requested()) {
+    std::cout << flags.Help();
+    return 0;
+  }
+  if (runs <= 0) return Fail(2, absl::InvalidArgumentError("--runs must be > 0"));
+  problem_flags.constraint = "none";
+  absl::StatusOr<cli::Problem> problem = cli::LoadProblem(problem_flags);
+  if (!problem.ok()) return Fail(2, problem.status());
+  if (!problem->q_goal.has_value()) {
+    return Fail(2, absl::InvalidArgumentError("vrcbench paper needs a goal configuration"));
+  }
+  // The horizontal constraint of the scenario, used for Con=1 rows.
+  cli::ProblemFlags con_flags = problem_flags;
+  con_flags.constraint = "horizontal";
+  absl::StatusOr<cli::Problem> con_problem = cli::LoadProblem(con_flags);
+  if (!con_problem.ok()) return Fail(2, con_problem.status());
+  planner_flags.type = "rrt";
+  absl::StatusOr<planning::PlanRequest> base_request = cli::BuildRequest(*problem, planner_flags);
+  if (!base_request.ok()) return Fail(2, base_request.status());
+  collision::FclOptions fcl_options;
+  fcl_options.padding_m = planner_flags.padding_m;
+  auto checker =
+      collision::FclCollisionChecker::Create(*problem->robot, problem->scene, fcl_options);
+  if (!checker.ok()) return Fail(2, checker.status());
+  peers::SeedOmplOnce(1);
+
+  std::map<std::string, Variant> variants;
+  variants["none"] = Variant{
+      "none",
+      [&](const cli::Problem& p, const std::optional<planning::HorizontalConstraint>& con,
+          uint64_t seed) -> absl::StatusOr<RunResult> {
+        planning::RrtOptions options = base_request->rrt;
+        options.seed = seed;
+        const double cpu0 = CpuSeconds();
+        const auto t0 = std::chrono::steady_clock::now();
+        absl::StatusOr<planning::RrtResult> r =
+            planning::PlanRrt(*p.robot, **checker, p.q_start, *p.q_goal, con, options);
+        if (!r.ok()) return r.status();
+        RunResult out;
+        out.real_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        out.process_s = CpuSeconds() - cpu0;
+        out.solved = r->solved;
+        out.tree_size = r->tree_size;
+        out.cd_queries = static_cast<double>(r->cd_queries);
+        out.checker_calls = static_cast<double>(r->checker_calls);
+        return out;
+      }};
+  for (peers::OmplAlgorithm algorithm :
+       {peers::OmplAlgorithm::kRrt, peers::OmplAlgorithm::kRrtConnect}) {
+    const std::string name = peers::OmplAlgorithmName(algorithm);
+    variants[name] = Variant{
+        name,
+        [&, algorithm](const cli::Problem& p,
+                       const std::optional<planning::HorizontalConstraint>& con,
+                       uint64_t) -> absl::StatusOr<RunResult> {
+          peers::OmplOptions options;
+          options.algorithm = algorithm;
+          options.time_limit_s = ompl_time_limit_s;
+          options.motion_resolution = base_request->check_resolution;
+          const double cpu0 = CpuSeconds();
+          const auto t0 = std::chrono::steady_clock::now();
+          absl::StatusOr<peers::OmplResult> r =
+              peers::PlanWithOmpl(*p.robot, **checker, p.q_start, *p.q_goal, con, options);
+          if (!r.ok()) return r.status();
+          RunResult out;
+          out.real_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+          out.process_s = CpuSeconds() - cpu0;
+          out.solved = r->solved;
+          out.tree_size = r->tree_size;
+          out.cd_queries = static_cast<double>(r->cd_queries);
+          return out;
+        }};
+  }
+
+  std::vector<std::string> service_list = absl::StrSplit(services, ',', absl::SkipEmpty());
+  std::vector<int> constraint_list;
+  for (absl::string_view c : absl::StrSplit(constraints, ',', absl::SkipEmpty())) {
+    if (c != "0" && c != "1") {
+      return Fail(
+          2, absl::InvalidArgumentError(absl::StrCat("--constraints: '", c, "' is not 0 or 1")));
+    }
+    constraint_list.push_back(c == "1");
+  }
+  for (const std::string& s : service_list) {
+    if (!variants.contains(s)) {
+      return Fail(2, absl::InvalidArgumentError(absl::StrCat(
+                         "--services: unknown '", s, "' (none, ompl-rrt, ompl-rrtconnect)")));
+    }
+  }
+
+  nlohmann::json rows = nlohmann::json::array();
+  for (const std::string& service : service_list) {
+    for (int con : constraint_list) {
+      const cli::Problem& p = con ? *con_problem : *problem;
+      std::vector<double> process, real, tree, cd, calls;
+      int solved = 0;
+      for (int run = 1; run <= runs; ++run) {
+        absl::StatusOr<RunResult> r =
+            variants[service].run(p, p.constraint, static_cast<uint64_t>(run));
+        if (!r.ok()) return Fail(1, r.status());
+        solved += r->solved ? 1 : 0;
+        process.push_back(r->process_s);
+        real.push_back(r->real_s);
+        tree.push_back(r->tree_size);
+        cd.push_back(r->cd_queries);
+        calls.push_back(r->checker_calls);
+        if (!json) {
+          std::fprintf(stderr, "  %s Con=%d run %d/%d: %s in %.3f s, tree %.0f, %.0f CD queries\n",
+                       service.c_str(), con, run, runs, r->solved ? "solved" : "NOT solved",
+                       r->real_s, r->tree_size, r->cd_queries);
+        }
+      }
+      auto ms = [](const std::vector<double>& v) {
+        const MeanSd m = Summarise(v);
+        return nlohmann::json{{"mean", m.mean}, {"sd", m.sd}};
+      };
+      rows.push_back({{"service", service},
+                      {"constraint", con},
+                      {"runs", runs},
+                      {"solved", solved},
+                      {"process_s", ms(process)},
+                      {"real_s", ms(real)},
+                      {"real_s_median", Median(real)},
+                      {"tree_size", ms(tree)},
+                      {"cd_queries", ms(cd)},
+                      {"checker_calls", ms(calls)}});
+    }
+  }
+  nlohmann::json report = {{"experiment", "paper"},
+                           {"scenario", problem->name},
+                           {"model_hash", (*checker)->model_hash()},
+                           {"e", base_request->rrt.step},
+                           {"d_goal", base_request->rrt.goal_distance_m},
+                           {"Kmax", base_request->rrt.max_iterations},
+                           {"rows", rows}};
+  if (json) {
+    std::cout << report.dump(1) << "\n";
+    return 0;
+  }
+  // The paper's layout: one column per service, rows per quantity and constraint.
+  std::printf("\n%s, %d runs per cell: mean (sd); e=%.3g rad, d_goal=%.3g m, Kmax=%d\n",
+              problem->name.c_str(), runs, base_request->rrt.step,
+              base_request->rrt.goal_distance_m, base_request->rrt.max_iterations);
+  std::printf("%-18s %-4s", "", "Con.");
+  for (const std::string& s : service_list) std::printf(" %22s", s.c_str());
+  std::printf("\n");
+  const std::vector<std::pair<std::string, std::string>> quantities = {
+      {"Process time [s]", "process_s"},
+      {"Real time [s]", "real_s"},
+      {"Tree size", "tree_size"},
+      {"CD queries", "cd_queries"}};
+  for (const auto& [label, key] : quantities) {
+    for (int con : constraint_list) {
+      std::printf("%-18s %-4d", label.c_str(), con);
+      for (const std::string& s : service_list) {
+        for (const auto& row : rows) {
+          if (row["service"] != s || row["constraint"] != con) continue;
+          const double mean = row[key]["mean"], sd = row[key]["sd"];
+          const bool counts = key == "tree_size" || key == "cd_queries";
+          std::printf(" %22s", (counts ? absl::StrFormat("%.0f (%.0f)", mean, sd)
+                                       : absl::StrFormat("%.3f (%.3f)", mean, sd))
+                                   .c_str());
+        }
+      }
+      std::printf("\n");
+    }
+  }
+  std::printf("%-18s %-4s", "Solved", "");
+  for (const std::string& s : service_list) {
+    std::string cell;
+    for (const auto& row : rows) {
+      if (row["service"] == s)
+        absl::StrAppend(&cell, cell.empty() ? "" : " / ", row["solved"].get<int>(), "/", runs);
+    }
+    std::printf(" %22s", cell.c_str());
+  }
+  std::printf("\n");
+  return 0;
+}
+
+int Query(const std::vector<std::string>& args) {
+  cli::FlagSet flags("vrcbench query [flags]");
+  int samples = 20000;
+  bool json = false;
+  cli::ProblemFlags problem_flags;
+  problem_flags.scenario = "pick-place";
+  flags.Add("samples", &samples, "random configurations to time");
+  flags.Add("json", &json, "print JSON");
+  problem_flags.Register(&flags);
+  if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (flags.help_requested()) {
+    std::cout << flags.Help();
+    return 0;
+  }
+  absl::StatusOr<cli::Problem> problem = cli::LoadProblem(problem_flags);
+  if (!problem.ok()) return Fail(2, problem.status());
+  auto checker = collision::FclCollisionChecker::Create(*problem->robot, problem->scene);
+  if (!checker.ok()) return Fail(2, checker.status());
+  const model::RobotModel& robot = *problem->robot;
+  Rng rng(1);
+  std::vector<Eigen::VectorXd> qs;
+  for (int k = 0; k < samples; ++k) {
+    Eigen::VectorXd q(robot.num_positions());
+    for (int j = 0; j < q.size(); ++j)
+      q[j] = rng.Uniform(robot.limits()[j].lower, robot.limits()[j].upper);
+    qs.push_back(q);
+  }
+  // Also near the start: configurations a planner sees most (small steps around a free node).
+  std::vector<double> free_us, hit_us;
+  for (const Eigen::VectorXd& q : qs) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const bool free = *(*checker)->IsConfigurationFree(q);
+    const double us =
+        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+    (free ? free_us : hit_us).push_back(us);
+  }
+  std::vector<Eigen::Isometry3d> X_WL;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (const Eigen::VectorXd& q : qs) robot.CalcLinkPoses(q, &X_WL);
+  const double fk_us =
+      std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() /
+      samples;
+  nlohmann::json report = {{"experiment", "query"},
+                           {"scenario", problem->name},
+                           {"samples", samples},
+                           {"free",
+                            {{"count", free_us.size()},
+                             {"median_us", Median(free_us)},
+                             {"mean_us", Summarise(free_us).mean}}},
+                           {"in_collision",
+                            {{"count", hit_us.size()},
+                             {"median_us", Median(hit_us)},
+                             {"mean_us", Summarise(hit_us).mean}}},
+                           {"forward_kinematics_us", fk_us}};
+  if (json) {
+    std::cout << report.dump(1) << "\n";
+  } else {
+    std::printf("whole-robot collision query (%s, %d uniform samples)\n", problem->name.c_str(),
+                samples);
+    std::printf("  free          %6zu samples, median %.2f us, mean %.2f us\n", free_us.size(),
+                Median(free_us), Summarise(free_us).mean);
+    std::printf("  in collision  %6zu samples, median %.2f us, mean %.2f us\n", hit_us.size(),
+                Median(hit_us), Summarise(hit_us).mean);
+    std::printf("  forward kinematics of all links: %.3f us\n", fk_us);
+  }
+  return 0;
+}
+
+}  // namespace
+}  // namespace vrc
+
+int main(int argc, char** argv) {
+  std::vector<std::string> args(argv + 1, argv + argc);
+  if (args.empty() || args[0] == "--help" || args[0] == "-h") {
+    std::cout << vrc::kUsage;
+    return args.empty() ? 2 : 0;
+  }
+  const std::string experiment = args[0];
+  args.erase(args.begin());
+  if (experiment == "paper") return vrc::Paper(args);
+  if (experiment == "query") return vrc::Query(args);
+  std::fprintf(stderr, "vrcbench: unknown experiment '%s'\n%s", experiment.c_str(), vrc::kUsage);
+  return 2;
+}

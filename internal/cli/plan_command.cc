@@ -1,0 +1,145 @@
+#include "internal/cli/plan_command.h"
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "internal/common/status_macros.h"
+
+namespace vrc::cli {
+namespace {
+
+std::vector<double> ToVector(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
+
+}  // namespace
+
+void PlannerFlags::Register(FlagSet* flags) {
+  flags->Add("type", &type, "planning type: ptp | lin | circ | rrt");
+  flags->Add("seed", &seed, "random seed (same seed, same plan)");
+  flags->Add("step", &step, "RRT expansion step e (rad)");
+  flags->Add("goal-distance", &goal_distance_m, "RRT d_goal (m, end-effector distance)");
+  flags->Add("kmax", &max_iterations, "RRT Kmax, the iteration limit");
+  flags->Add("max-candidates", &max_candidates,
+             "RRT: candidates examined per expansion step, nearest first (0: all, as Alg. 1)");
+  flags->Add("expansion", &expansion, "RRT expansion set: all (3^n-1) | single (2n)");
+  flags->Add("shortcut-iterations", &shortcut_iterations, "RRT path shortcut attempts");
+  flags->Add("velocity-scaling", &velocity_scaling, "fraction of the velocity limits, (0, 1]");
+  flags->Add("acceleration-scaling", &acceleration_scaling,
+             "fraction of the acceleration limits, (0, 1]");
+  flags->Add("cycle-ms", &cycle_ms, "interpolation cycle of the returned trajectory (ms)");
+  flags->Add("padding", &padding_m, "robot link padding for collision checks (m)");
+}
+
+absl::StatusOr<planning::PlanRequest> BuildRequest(const Problem& problem,
+                                                   const PlannerFlags& flags) {
+  planning::PlanRequest request;
+  VRC_ASSIGN_OR_RETURN(request.type, planning::ParsePlanningType(flags.type));
+  request.q_start = problem.q_start;
+  request.q_goal = problem.q_goal;
+  request.X_WE_goal = problem.X_WE_goal;
+  request.p_W_via = problem.p_W_via;
+  request.constraint = problem.constraint;
+  request.seed = flags.seed;
+  request.rrt.step = flags.step;
+  request.rrt.goal_distance_m = flags.goal_distance_m;
+  request.rrt.max_iterations = flags.max_iterations;
+  if (flags.max_candidates < 0) return absl::InvalidArgumentError("--max-candidates must be >= 0");
+  request.rrt.max_candidates = flags.max_candidates;
+  if (flags.expansion == "all") {
+    request.rrt.expansion = planning::ExpansionSet::kAllCombinations;
+  } else if (flags.expansion == "single") {
+    request.rrt.expansion = planning::ExpansionSet::kSingleJoint;
+  } else {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--expansion: unknown '", flags.expansion, "' (all or single)"));
+  }
+  if (flags.shortcut_iterations < 0) {
+    return absl::InvalidArgumentError("--shortcut-iterations must be >= 0");
+  }
+  request.shortcut_iterations = flags.shortcut_iterations;
+  request.timing.cycle_s = flags.cycle_ms / 1000.0;
+  request.timing.velocity_scaling = flags.velocity_scaling;
+  request.timing.acceleration_scaling = flags.acceleration_scaling;
+  return request;
+}
+
+nlohmann::json PlanToJson(const planning::PlanRequest& request,
+                          const absl::StatusOr<planning::PlanResult>& result,
+                          const std::string& model_hash) {
+  nlohmann::json j;
+  j["success"] = result.ok();
+  nlohmann::json provenance;
+  provenance["seed"] = request.seed;
+  provenance["model_hash"] = model_hash;
+  provenance["planner"] = {
+      {"type", planning::PlanningTypeName(request.type)},
+      {"constraint", request.constraint.has_value() ? "horizontal" : "none"},
+      {"constraint_tolerance_deg",
+       request.constraint.has_value() ? request.constraint->tolerance_rad * 180 / M_PI : 0.0},
+      {"e", request.rrt.step},
+      {"d_goal", request.rrt.goal_distance_m},
+      {"Kmax", request.rrt.max_iterations},
+      {"max_candidates", request.rrt.max_candidates},
+      {"expansion",
+       request.rrt.expansion == planning::ExpansionSet::kAllCombinations ? "all" : "single"},
+      {"shortcut_iterations", request.shortcut_iterations},
+      {"check_resolution", request.check_resolution},
+      {"cycle_s", request.timing.cycle_s},
+      {"velocity_scaling", request.timing.velocity_scaling},
+      {"acceleration_scaling", request.timing.acceleration_scaling}};
+  j["provenance"] = provenance;
+  if (!result.ok()) {
+    j["error"] = absl::StrCat(absl::StatusCodeToString(result.status().code()), ": ",
+                              result.status().message());
+    return j;
+  }
+  const planning::PlanStats& s = result->stats;
+  j["planning_time_s"] = s.planning_time_s;
+  j["process_time_s"] = s.process_time_s;
+  j["rrt_time_s"] = s.rrt_time_s;
+  j["tree_size"] = s.tree_size;
+  j["iterations"] = s.iterations;
+  j["collision_queries"] = s.cd_queries;
+  j["rrt_collision_queries"] = s.rrt_cd_queries;
+  j["raw_path_waypoints"] = s.raw_path_waypoints;
+  j["waypoints"] = s.waypoints;
+  nlohmann::json points = nlohmann::json::array();
+  for (const auto& p : result->trajectory.points) {
+    points.push_back({{"time_from_start_s", p.time_from_start_s},
+                      {"positions", ToVector(p.positions)},
+                      {"velocities", ToVector(p.velocities)}});
+  }
+  j["trajectory"] = {{"joint_names", result->trajectory.joint_names},
+                     {"cycle_s", request.timing.cycle_s},
+                     {"points", points}};
+  return j;
+}
+
+std::string PlanSummary(const Problem& problem, const planning::PlanRequest& request,
+                        const absl::StatusOr<planning::PlanResult>& result) {
+  std::string out = absl::StrFormat("%s %s on %s (%d joints, seed %d)%s\n",
+                                    absl::AsciiStrToUpper(planning::PlanningTypeName(request.type)),
+                                    result.ok() ? "plan" : "planning failed", problem.name,
+                                    problem.robot->num_positions(), request.seed,
+                                    request.constraint.has_value() ? ", box kept level" : "");
+  if (!result.ok()) {
+    absl::StrAppend(&out, "  error: ", result.status().message(), "\n");
+    return out;
+  }
+  const planning::PlanStats& s = result->stats;
+  absl::StrAppendFormat(&out, "  planning time   %.3f s real, %.3f s process\n", s.planning_time_s,
+                        s.process_time_s);
+  if (request.type == planning::PlanningType::kRrt) {
+    absl::StrAppendFormat(&out, "  RRT             %.3f s, %d iterations, tree %d nodes\n",
+                          s.rrt_time_s, s.iterations, s.tree_size);
+    absl::StrAppendFormat(&out, "  path            %d nodes, %d after shortcutting\n",
+                          s.raw_path_waypoints, s.waypoints);
+  }
+  absl::StrAppendFormat(&out, "  CD queries      %d (%d in the search)\n", s.cd_queries,
+                        s.rrt_cd_queries);
+  absl::StrAppendFormat(&out, "  trajectory      %.3f s, %d points every %.0f ms\n",
+                        result->trajectory.duration_s(), result->trajectory.points.size(),
+                        request.timing.cycle_s * 1000);
+  return out;
+}
+
+}  // namespace vrc::cli
