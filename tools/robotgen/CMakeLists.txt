@@ -2,10 +2,6 @@
 # data/ tree (scenes, scenarios) is copied beside it, so that build/share/vrc/ holds
 #   robots/powercube6/{powercube6.urdf, meshes/*.stl, joint_limits.yaml, package.xml}
 #   scenes/*.yaml, scenarios/*.yaml, README.md
-if(NOT TARGET vrc::geometry)
-  message(STATUS "vrc: skipping tools/robotgen: vrc::geometry not built yet")
-  return()
-endif()
 
 add_library(vrc_robotgen_design powercube_design.cc)
 target_include_directories(vrc_robotgen_design PUBLIC ${PROJECT_SOURCE_DIR})
@@ -46,13 +42,9 @@ endforeach()
 add_custom_target(vrc_data ALL DEPENDS ${VRC_DATA_OUTPUTS})
 
 vrc_test(robotgen_test SRCS robotgen_test.cc DEPS vrc_robotgen_design vrc::scene)
-if(TARGET robotgen_test)
-  add_dependencies(robotgen_test vrc_robot_data vrc_data)
-endif()
+add_dependencies(robotgen_test vrc_robot_data vrc_data)
 
 # The generated URDF as vrc::model loads it (FK, limits, triangle counts, A and B).
 vrc_test(powercube6_model_test SRCS powercube6_model_test.cc
          DEPS vrc_robotgen_design vrc::model vrc::scene)
-if(TARGET powercube6_model_test)
-  add_dependencies(powercube6_model_test vrc_robot_data vrc_data)
-endif()
+add_dependencies(powercube6_model_test vrc_robot_data vrc_data)

@@ -49,8 +49,8 @@ TEST_F(Powercube6ModelTest, HasSixJointsWithTheDesignedLimits) {
   for (int i = 0; i < 6; ++i) {
     const model::JointLimits& limits = robot_->limits()[i];
     const JointDesign& joint = design_.joints[i];
-    EXPECT_NEAR(limits.lower, -170 * M_PI / 180, 1e-9) << joint.name;
-    EXPECT_NEAR(limits.upper, 170 * M_PI / 180, 1e-9) << joint.name;
+    EXPECT_NEAR(limits.lower, joint.lower, 1e-9) << joint.name;
+    EXPECT_NEAR(limits.upper, joint.upper, 1e-9) << joint.name;
     EXPECT_DOUBLE_EQ(limits.max_velocity, joint.max_velocity) << joint.name;
     // From joint_limits.yaml: the URDF has no acceleration, and the model's default would be
     // 2 x velocity, which differs for every joint.
@@ -100,13 +100,16 @@ TEST_F(Powercube6ModelTest, StartAndGoalAreWithinLimitsAndLevel) {
     EXPECT_TRUE(scene::SatisfiesHorizontal(scenario_.horizontal, X_WE.linear()));
     EXPECT_LT(scene::HorizontalDeviation(scenario_.horizontal, X_WE.linear()), 1e-9);
   }
-  // The TCP is the carried box's centre: A above the pick conveyor, B above the place table.
+  // The TCP is the carried box's centre: A and B are the approach poses 10 cm above the pick
+  // conveyor and the place table.
   EXPECT_TRUE(robot_->CalcEndEffectorPose(scenario_.q_start)
                   .translation()
-                  .isApprox(Eigen::Vector3d(0, 0.5441, 0.2595), 1e-3));
+                  .isApprox(Eigen::Vector3d(0, 0.5441, 0.3595), 1e-3))
+      << robot_->CalcEndEffectorPose(scenario_.q_start).translation().transpose();
   EXPECT_TRUE(robot_->CalcEndEffectorPose(scenario_.q_goal)
                   .translation()
-                  .isApprox(Eigen::Vector3d(0, -0.4365, 0.3115), 1e-3));
+                  .isApprox(Eigen::Vector3d(0, -0.4365, 0.4115), 1e-3))
+      << robot_->CalcEndEffectorPose(scenario_.q_goal).translation().transpose();
   // The check can fail: tilting the wrist by 15 degrees breaks the 10 degree constraint.
   Eigen::VectorXd tilted = scenario_.q_start;
   tilted[4] += 15 * M_PI / 180;

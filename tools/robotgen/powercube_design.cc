@@ -353,9 +353,18 @@ RobotDesign PowerCube6() {
   const Eigen::Vector3d z = Eigen::Vector3d::UnitZ(), y = Eigen::Vector3d::UnitY();
   d.joints.push_back(revolute("joint_1", "base_link", "link_1", {0, 0, 0.13}, z, 1.0, 2.0, 120));
   d.joints.push_back(revolute("joint_2", "link_1", "link_2", {0, 0, 0.22}, y, 1.0, 2.0, 120));
+  // The shoulder leans back at most 45 degrees (forward 125): cells mount such arms with their
+  // cable loom behind the shoulder, and it keeps the arm from reaching over its own top.
+  d.joints.back().lower = -45.0 * kPi / 180.0;
+  d.joints.back().upper = 125.0 * kPi / 180.0;
   d.joints.push_back(revolute("joint_3", "link_2", "link_3", {0, 0, 0.40}, y, 1.2, 2.5, 60));
+  // Elbow and wrist pitch bend one way only (10 degrees of the other for reach), as a controller's
+  // posture setting keeps them: every TCP pose then has one arm posture, and a straight joint
+  // move between two poses does not swing the elbow or flip the wrist through the cell.
+  d.joints.back().lower = -10.0 * kPi / 180.0;
   d.joints.push_back(revolute("joint_4", "link_3", "link_4", {0, 0, 0.20}, z, 1.5, 3.0, 20));
   d.joints.push_back(revolute("joint_5", "link_4", "link_5", {0, 0, 0.15}, y, 1.5, 3.0, 20));
+  d.joints.back().lower = -10.0 * kPi / 180.0;
   d.joints.push_back(revolute("joint_6", "link_5", "link_6", {0, 0, 0.15}, z, 1.5, 3.0, 10));
   JointDesign tool_joint;
   tool_joint.name = "tool_joint";

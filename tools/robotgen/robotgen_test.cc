@@ -191,8 +191,12 @@ TEST(DesignTest, KinematicsIsZYYZYZAndReachesAboutOneMetre) {
     EXPECT_FALSE(joint.fixed);
     EXPECT_EQ(joint.axis, (axes[i] == 'z' ? Eigen::Vector3d::UnitZ() : Eigen::Vector3d::UnitY()))
         << joint.name;
-    EXPECT_NEAR(joint.upper, 170 * M_PI / 180, 1e-12);
-    EXPECT_NEAR(joint.lower, -170 * M_PI / 180, 1e-12);
+    // +-170 degrees, but the shoulder leans back at most 45 (forward 125) and the elbow and the
+    // wrist pitch bend one way (-10 degrees the other): one arm posture per TCP pose.
+    const double lower_deg[] = {-170, -45, -10, -170, -10, -170};
+    const double upper_deg[] = {170, 125, 170, 170, 170, 170};
+    EXPECT_NEAR(joint.upper, upper_deg[i] * M_PI / 180, 1e-12) << joint.name;
+    EXPECT_NEAR(joint.lower, lower_deg[i] * M_PI / 180, 1e-12) << joint.name;
     EXPECT_GE(joint.max_velocity, 1.0);
     EXPECT_LE(joint.max_velocity, 1.5);
     EXPECT_GE(joint.max_acceleration, 2.0);
