@@ -11,7 +11,7 @@ PACKAGES=(
   libabsl-dev
   # math, model, collision
   libeigen3-dev libfcl-dev libccd-dev liburdfdom-dev liburdfdom-headers-dev libassimp-dev
-  libyaml-cpp-dev libnanoflann-dev
+  libyaml-cpp-dev libnanoflann-dev nlohmann-json3-dev
   # peers for the benchmark (OMPL's CMake config needs these Boost parts)
   libompl-dev libboost-serialization-dev libboost-filesystem-dev libboost-system-dev
   libboost-program-options-dev
