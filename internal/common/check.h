@@ -24,7 +24,7 @@ struct Voidify {
 
 }  // namespace vrc::internal
 
-#define VRC_CHECK(condition)                   \
-  (condition) ? (void)0                        \
-              : ::vrc::internal::Voidify() &   \
+#define VRC_CHECK(condition)                 \
+  (condition) ? (void)0                      \
+              : ::vrc::internal::Voidify() & \
                     ::vrc::internal::CheckFailure(__FILE__, __LINE__, #condition).stream()

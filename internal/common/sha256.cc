@@ -36,7 +36,8 @@ void Sha256::UpdateDouble(double v) {
 }
 void Sha256::UpdateInt(int64_t v) {
   unsigned char le[8];
-  for (int i = 0; i < 8; ++i) le[i] = static_cast<unsigned char>((static_cast<uint64_t>(v) >> (8 * i)) & 0xff);
+  for (int i = 0; i < 8; ++i)
+    le[i] = static_cast<unsigned char>((static_cast<uint64_t>(v) >> (8 * i)) & 0xff);
   Update(le, sizeof le);
 }
 

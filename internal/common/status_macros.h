@@ -9,10 +9,10 @@
 #define VRC_STATUS_CONCAT_(a, b) VRC_STATUS_CONCAT_INNER_(a, b)
 
 // Returns from the enclosing function when `expr` (an absl::Status) is not OK.
-#define VRC_RETURN_IF_ERROR(expr)                 \
-  do {                                            \
-    const ::absl::Status vrc_status_ = (expr);    \
-    if (!vrc_status_.ok()) return vrc_status_;    \
+#define VRC_RETURN_IF_ERROR(expr)              \
+  do {                                         \
+    const ::absl::Status vrc_status_ = (expr); \
+    if (!vrc_status_.ok()) return vrc_status_; \
   } while (0)
 
 // `lhs = value of expr`, or returns the error of the absl::StatusOr `expr`.
