@@ -9,7 +9,7 @@ echo "== PTP from A to B straight through the workspace (expected to be refused:
 build/bin/hmi plan --local --scenario pick-place --type ptp --quiet || true
 echo
 echo "== RRT from A to B, carried box kept level (Con=1)"
-build/bin/hmi plan --local --scenario pick-place --type rrt --constraint horizontal \
+build/bin/hmi plan --local --scenario pick-place --type rrt --constraint horizontal --seed 4 \
   --out out/pick-place-rrt.json
 echo
 echo "trajectory written to out/pick-place-rrt.json"
