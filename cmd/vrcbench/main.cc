@@ -27,6 +27,7 @@
 #include "internal/cli/problem.h"
 #include "internal/collision/fcl_checker.h"
 #include "internal/common/rng.h"
+#include "internal/common/status_macros.h"
 #include "internal/peers/ompl_planner.h"
 #include "internal/planning/rrt.h"
 
@@ -127,6 +128,24 @@ int Paper(const std::vector<std::string>& args) {
       collision::FclCollisionChecker::Create(*problem->robot, problem->scene, fcl_options);
   if (!checker.ok()) return Fail(2, checker.status());
   peers::SeedOmplOnce(1);
+  // A run counts as solved only when its path, checked apart from the planner on a separate
+  // checker (whose queries are not counted), connects start and goal through free space within
+  // the constraint at the check resolution.
+  auto validator = (*checker)->Clone();
+  auto PathIsValid = [&](const cli::Problem& p,
+                         const std::optional<planning::HorizontalConstraint>& con,
+                         const std::vector<Eigen::VectorXd>& path) -> absl::StatusOr<bool> {
+    if (path.size() < 2 || !path.front().isApprox(p.q_start) || !path.back().isApprox(*p.q_goal)) {
+      return false;
+    }
+    for (size_t k = 0; k + 1 < path.size(); ++k) {
+      VRC_ASSIGN_OR_RETURN(
+          bool free, planning::IsMotionFeasible(*p.robot, *validator, path[k], path[k + 1], con,
+                                                base_request->check_resolution));
+      if (!free) return false;
+    }
+    return true;
+  };
 
   std::map<std::string, Variant> variants;
   variants["none"] = Variant{
@@ -143,7 +162,9 @@ int Paper(const std::vector<std::string>& args) {
         RunResult out;
         out.real_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         out.process_s = CpuSeconds() - cpu0;
-        out.solved = r->solved;
+        if (r->solved) {
+          VRC_ASSIGN_OR_RETURN(out.solved, PathIsValid(p, con, r->path));
+        }
         out.tree_size = r->tree_size;
         out.cd_queries = static_cast<double>(r->cd_queries);
         out.checker_calls = static_cast<double>(r->checker_calls);
@@ -169,7 +190,9 @@ int Paper(const std::vector<std::string>& args) {
           RunResult out;
           out.real_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
           out.process_s = CpuSeconds() - cpu0;
-          out.solved = r->solved;
+          if (r->solved) {
+            VRC_ASSIGN_OR_RETURN(out.solved, PathIsValid(p, con, r->path));
+          }
           out.tree_size = r->tree_size;
           out.cd_queries = static_cast<double>(r->cd_queries);
           return out;
