@@ -133,7 +133,15 @@ struct FclCollisionChecker::Shared {
   std::string hash;
 };
 
+// The last pair found in contact: a robot body and a workspace object or another body.
+struct LastHit {
+  enum Kind { kNone, kWorld, kSelf } kind = kNone;
+  int body = -1;
+  int other = -1;
+};
+
 struct FclCollisionChecker::State {
+  LastHit last_hit;
   Eigen::VectorXd q;
   std::vector<Eigen::Isometry3d> X_WL;
   std::vector<std::unique_ptr<PlacedObject>> body_objects;
@@ -281,15 +289,28 @@ bool FclCollisionChecker::PosesFree(bool self, int only_link, Contact* contact) 
     if (only_link >= 0 && s.bodies[i].link != only_link) continue;
     st.body_objects[i]->Place(st.X_WL[s.bodies[i].link] * s.bodies[i].X_LG);
   }
+  // The pair that was in contact last time goes first: a planner asks about runs of nearby
+  // configurations (an expansion step, a motion), which mostly hit the same thing. Only the order
+  // changes, never the verdict; FindContact (contact != nullptr) keeps the fixed order so that its
+  // message does not depend on history.
+  const bool use_cache = contact == nullptr && self && only_link < 0;
+  if (use_cache && st.last_hit.kind != LastHit::kNone) {
+    const CollisionObjectd* oa = st.body_objects[st.last_hit.body].get();
+    const CollisionObjectd* ob = st.last_hit.kind == LastHit::kWorld
+                                     ? st.scene_objects[st.last_hit.other].get()
+                                     : st.body_objects[st.last_hit.other].get();
+    if (oa->getAABB().overlap(ob->getAABB()) && Collide(oa, ob)) return false;
+  }
   for (size_t i = 0; i < s.bodies.size(); ++i) {
     if (only_link >= 0 && s.bodies[i].link != only_link) continue;
     BroadphaseHit hit{st.body_objects[i].get(), nullptr};
     st.manager.collide(st.body_objects[i].get(), &hit, &NarrowPhase);
     if (hit.hit != nullptr) {
+      const size_t object = reinterpret_cast<size_t>(hit.hit->getUserData());
       if (contact != nullptr) {
-        *contact = Contact{s.owner_names[s.bodies[i].owner],
-                           s.scene[reinterpret_cast<size_t>(hit.hit->getUserData())].name};
+        *contact = Contact{s.owner_names[s.bodies[i].owner], s.scene[object].name};
       }
+      if (use_cache) st.last_hit = {LastHit::kWorld, static_cast<int>(i), static_cast<int>(object)};
       return false;
     }
   }
@@ -302,6 +323,7 @@ bool FclCollisionChecker::PosesFree(bool self, int only_link, Contact* contact) 
       if (contact != nullptr) {
         *contact = Contact{s.owner_names[s.bodies[a].owner], s.owner_names[s.bodies[b].owner]};
       }
+      if (use_cache) st.last_hit = {LastHit::kSelf, a, b};
       return false;
     }
   }
