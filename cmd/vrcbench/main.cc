@@ -147,55 +147,62 @@ int Paper(const std::vector<std::string>& args) {
     return true;
   };
 
+  // What one planner run reports, whatever planner it was.
+  struct Outcome {
+    bool solved = false;
+    std::vector<Eigen::VectorXd> path;
+    int tree_size = 0;
+    uint64_t cd_queries = 0, checker_calls = 0;
+  };
+  // Times one run (process and wall clock around the planner alone, as the paper does) and
+  // validates its path.
+  auto measure =
+      [&](const cli::Problem& p, const std::optional<planning::HorizontalConstraint>& con,
+          const std::function<absl::StatusOr<Outcome>()>& plan) -> absl::StatusOr<RunResult> {
+    const double cpu0 = CpuSeconds();
+    const auto t0 = std::chrono::steady_clock::now();
+    VRC_ASSIGN_OR_RETURN(Outcome outcome, plan());
+    RunResult out;
+    out.real_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    out.process_s = CpuSeconds() - cpu0;
+    if (outcome.solved) {
+      VRC_ASSIGN_OR_RETURN(out.solved, PathIsValid(p, con, outcome.path));
+    }
+    out.tree_size = outcome.tree_size;
+    out.cd_queries = static_cast<double>(outcome.cd_queries);
+    out.checker_calls = static_cast<double>(outcome.checker_calls);
+    return out;
+  };
+
   std::map<std::string, Variant> variants;
   variants["none"] = Variant{
-      "none",
-      [&](const cli::Problem& p, const std::optional<planning::HorizontalConstraint>& con,
-          uint64_t seed) -> absl::StatusOr<RunResult> {
-        planning::RrtOptions options = base_request->rrt;
-        options.seed = seed;
-        const double cpu0 = CpuSeconds();
-        const auto t0 = std::chrono::steady_clock::now();
-        absl::StatusOr<planning::RrtResult> r =
-            planning::PlanRrt(*p.robot, **checker, p.q_start, *p.q_goal, con, options);
-        if (!r.ok()) return r.status();
-        RunResult out;
-        out.real_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        out.process_s = CpuSeconds() - cpu0;
-        if (r->solved) {
-          VRC_ASSIGN_OR_RETURN(out.solved, PathIsValid(p, con, r->path));
-        }
-        out.tree_size = r->tree_size;
-        out.cd_queries = static_cast<double>(r->cd_queries);
-        out.checker_calls = static_cast<double>(r->checker_calls);
-        return out;
+      "none", [&](const cli::Problem& p, const std::optional<planning::HorizontalConstraint>& con,
+                  uint64_t seed) {
+        return measure(p, con, [&]() -> absl::StatusOr<Outcome> {
+          planning::RrtOptions options = base_request->rrt;
+          options.seed = seed;
+          VRC_ASSIGN_OR_RETURN(
+              planning::RrtResult r,
+              planning::PlanRrt(*p.robot, **checker, p.q_start, *p.q_goal, con, options));
+          return Outcome{r.solved, std::move(r.path), r.tree_size, r.cd_queries, r.checker_calls};
+        });
       }};
   for (peers::OmplAlgorithm algorithm :
        {peers::OmplAlgorithm::kRrt, peers::OmplAlgorithm::kRrtConnect}) {
     const std::string name = peers::OmplAlgorithmName(algorithm);
     variants[name] = Variant{
-        name,
-        [&, algorithm](const cli::Problem& p,
-                       const std::optional<planning::HorizontalConstraint>& con,
-                       uint64_t) -> absl::StatusOr<RunResult> {
-          peers::OmplOptions options;
-          options.algorithm = algorithm;
-          options.time_limit_s = ompl_time_limit_s;
-          options.motion_resolution = base_request->check_resolution;
-          const double cpu0 = CpuSeconds();
-          const auto t0 = std::chrono::steady_clock::now();
-          absl::StatusOr<peers::OmplResult> r =
-              peers::PlanWithOmpl(*p.robot, **checker, p.q_start, *p.q_goal, con, options);
-          if (!r.ok()) return r.status();
-          RunResult out;
-          out.real_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-          out.process_s = CpuSeconds() - cpu0;
-          if (r->solved) {
-            VRC_ASSIGN_OR_RETURN(out.solved, PathIsValid(p, con, r->path));
-          }
-          out.tree_size = r->tree_size;
-          out.cd_queries = static_cast<double>(r->cd_queries);
-          return out;
+        name, [&, algorithm](const cli::Problem& p,
+                             const std::optional<planning::HorizontalConstraint>& con, uint64_t) {
+          return measure(p, con, [&]() -> absl::StatusOr<Outcome> {
+            peers::OmplOptions options;
+            options.algorithm = algorithm;
+            options.time_limit_s = ompl_time_limit_s;
+            options.motion_resolution = base_request->check_resolution;
+            VRC_ASSIGN_OR_RETURN(
+                peers::OmplResult r,
+                peers::PlanWithOmpl(*p.robot, **checker, p.q_start, *p.q_goal, con, options));
+            return Outcome{r.solved, std::move(r.path), r.tree_size, r.cd_queries, 0};
+          });
         }};
   }
 
