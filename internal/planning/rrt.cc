@@ -320,9 +320,27 @@ absl::StatusOr<RrtResult> PlanRrt(const model::RobotModel& robot,
         expander.Configuration(q_near, chunk_ids[k],
                                batch.col(static_cast<Eigen::Index>(k)).data());
       }
-      absl::StatusOr<int> first = checker.FirstFreeConfiguration(batch);
-      if (!first.ok()) return first.status();
-      if (*first >= 0) chosen = chunk_ids[*first];
+      // The first free candidate of the chunk; with check_edges, its edge from q_near must be
+      // free too, else the search goes on after it.
+      Eigen::Index offset = 0;
+      while (chosen < 0 && offset < batch.cols()) {
+        absl::StatusOr<int> first =
+            offset == 0 ? checker.FirstFreeConfiguration(batch)
+                        : checker.FirstFreeConfiguration(batch.rightCols(batch.cols() - offset));
+        if (!first.ok()) return first.status();
+        if (*first < 0) break;
+        const Eigen::Index found = offset + *first;
+        if (options.check_edges) {
+          absl::StatusOr<bool> edge = IsMotionFeasible(robot, checker, q_near, batch.col(found),
+                                                       constraint, options.motion_resolution);
+          if (!edge.ok()) return edge.status();
+          if (!*edge) {
+            offset = found + 1;
+            continue;
+          }
+        }
+        chosen = chunk_ids[static_cast<size_t>(found)];
+      }
       examined += static_cast<int>(chunk_ids.size());
     }
     if (chosen < 0) continue;  // R is empty: every candidate infeasible

@@ -57,7 +57,13 @@ struct RrtOptions {
   // Samples that pull a node straight into an obstacle (the floor, a wall) otherwise make the
   // step examine hundreds of candidates to add a node that slides sideways along it.
   int max_candidates = 0;
-  // Largest joint change between checked configurations of the final connecting motion.
+  // Also check the edge q_near -> q_new at motion_resolution (constraint included) before a
+  // candidate is taken; a candidate whose edge is not free counts as infeasible. Alg. 1 checks
+  // only the nodes, and on Pick & Place half of its paths then graze an obstacle between two
+  // nodes (found by checking the paths at 0.01 rad); false gives the paper's exact behaviour.
+  bool check_edges = true;
+  // Largest joint change between checked configurations of the final connecting motion and,
+  // with check_edges, of every tree edge.
   double motion_resolution = 0.01;
   uint64_t seed = 1;
   // Called every progress_every iterations (and never when empty).

@@ -50,9 +50,11 @@ TEST_F(TwoJointWorld, FindsACollisionFreePathAroundThePillar) {
   for (size_t i = 0; i + 1 < result->path.size(); ++i) {
     EXPECT_TRUE(*checker_->IsConfigurationFree(result->path[i]));
     if (i + 2 < result->path.size()) {
-      // Tree edges change each joint by at most e.
+      // Tree edges change each joint by at most e, and are free (check_edges).
       EXPECT_LE((result->path[i + 1] - result->path[i]).cwiseAbs().maxCoeff(),
                 options.step + 1e-12);
+      EXPECT_TRUE(
+          *checker_->IsMotionFree(result->path[i], result->path[i + 1], options.motion_resolution));
     }
   }
   EXPECT_TRUE(*checker_->IsMotionFree(result->path[result->path.size() - 2], goal_, 0.01));
@@ -132,6 +134,7 @@ TEST_F(TwoJointWorld, OrderedFirstFeasibleBuildsExactlyAlg1sTree) {
   options.seed = 5;
   options.max_iterations = 400;
   options.goal_distance_m = 1e-9;  // never stop early: compare whole trees
+  options.check_edges = false;     // the paper checks nodes only
   auto fast = PlanRrt(*robot_, *checker_, start_, goal_, std::nullopt, options);
   ASSERT_TRUE(fast.ok());
   auto reference_checker = checker_->Clone();
