@@ -13,6 +13,7 @@
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/string_view.h"
+#include "internal/common/file.h"
 #include "internal/common/status_macros.h"
 #include "internal/geometry/geometry.h"
 
@@ -175,19 +176,13 @@ absl::StatusOr<Scenario> ParseScenario(const YAML::Node& root, const std::filesy
 }  // namespace
 
 absl::StatusOr<Scenario> LoadScenarioFile(const std::string& path) {
+  VRC_ASSIGN_OR_RETURN(const std::string text, ReadTextFile(path, "scenario"));
   std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) {
-    return absl::NotFoundError(absl::StrCat("scenario file '", path, "' not found"));
-  }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError(absl::StrCat("scenario file '", path, "' cannot be opened"));
-  std::ostringstream text;
-  text << in.rdbuf();
   const std::filesystem::path base =
       std::filesystem::absolute(std::filesystem::path(path), ec).parent_path();
   absl::StatusOr<Scenario> scenario;
   try {
-    scenario = ParseScenario(YAML::Load(text.str()), base);
+    scenario = ParseScenario(YAML::Load(text), base);
   } catch (const YAML::Exception& e) {
     scenario = absl::InvalidArgumentError(absl::StrCat(
         "malformed YAML at line ", e.mark.line + 1, ", column ", e.mark.column + 1, ": ", e.msg));

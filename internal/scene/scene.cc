@@ -14,6 +14,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/string_view.h"
+#include "internal/common/file.h"
 #include "internal/common/sha256.h"
 #include "internal/common/status_macros.h"
 
@@ -311,16 +312,9 @@ absl::StatusOr<Scene> ParseScene(const std::string& yaml_text, const std::string
 }
 
 absl::StatusOr<Scene> LoadSceneFile(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) {
-    return absl::NotFoundError(absl::StrCat("scene file '", path, "' not found"));
-  }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError(absl::StrCat("scene file '", path, "' cannot be opened"));
-  std::ostringstream text;
-  text << in.rdbuf();
+  VRC_ASSIGN_OR_RETURN(const std::string text, ReadTextFile(path, "scene"));
   const std::string base_dir = std::filesystem::path(path).parent_path().string();
-  absl::StatusOr<Scene> scene = ParseScene(text.str(), base_dir);
+  absl::StatusOr<Scene> scene = ParseScene(text, base_dir);
   if (!scene.ok()) return Prefixed(scene.status(), absl::StrCat("scene file '", path, "': "));
   return scene;
 }
