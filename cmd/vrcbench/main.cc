@@ -339,7 +339,6 @@ int Query(const std::vector<std::string>& args) {
       q[j] = rng.Uniform(robot.limits()[j].lower, robot.limits()[j].upper);
     qs.push_back(q);
   }
-  // Also near the start: configurations a planner sees most (small steps around a free node).
   std::vector<double> free_us, hit_us;
   for (const Eigen::VectorXd& q : qs) {
     const auto t0 = std::chrono::steady_clock::now();
