@@ -74,7 +74,8 @@ TEST_F(TwoJointWorld, SameSeedSamePlanOtherSeedOtherTree) {
   options.seed = 12;
   auto c = PlanRrt(*robot_, *checker_, start_, goal_, std::nullopt, options);
   ASSERT_TRUE(c.ok());
-  EXPECT_NE(a->tree_size * 1000003 + a->cd_queries, c->tree_size * 1000003 + c->cd_queries);
+  EXPECT_NE(std::make_pair(a->tree_size, a->cd_queries),
+            std::make_pair(c->tree_size, c->cd_queries));
 }
 
 // The straightforward reading of Alg. 1: check every candidate of the expansion set, keep the
