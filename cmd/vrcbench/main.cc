@@ -6,8 +6,6 @@
 //       process time, real time, tree size and CD queries (mean and standard deviation).
 //   vrcbench query [--samples 20000] [--json]
 //       The cost of one whole-robot collision query (Service_none), free and in collision.
-#include <time.h>
-
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -26,6 +24,7 @@
 #include "internal/cli/plan_command.h"
 #include "internal/cli/problem.h"
 #include "internal/collision/fcl_checker.h"
+#include "internal/common/cpu_clock.h"
 #include "internal/common/rng.h"
 #include "internal/common/status_macros.h"
 #include "internal/peers/ompl_planner.h"
@@ -38,12 +37,6 @@ constexpr char kUsage[] =
     "vrcbench <experiment> [flags]\n\nexperiments:\n"
     "  paper   the paper's Tables I/II: service variants x constraints x runs\n"
     "  query   cost of one whole-robot collision query\n";
-
-double CpuSeconds() {
-  timespec ts{};
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
 
 struct MeanSd {
   double mean = 0, sd = 0;
@@ -159,12 +152,12 @@ int Paper(const std::vector<std::string>& args) {
   auto measure =
       [&](const cli::Problem& p, const std::optional<planning::HorizontalConstraint>& con,
           const std::function<absl::StatusOr<Outcome>()>& plan) -> absl::StatusOr<RunResult> {
-    const double cpu0 = CpuSeconds();
+    const double cpu0 = ProcessCpuSeconds();
     const auto t0 = std::chrono::steady_clock::now();
     VRC_ASSIGN_OR_RETURN(Outcome outcome, plan());
     RunResult out;
     out.real_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    out.process_s = CpuSeconds() - cpu0;
+    out.process_s = ProcessCpuSeconds() - cpu0;
     if (outcome.solved) {
       VRC_ASSIGN_OR_RETURN(out.solved, PathIsValid(p, con, outcome.path));
     }

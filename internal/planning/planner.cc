@@ -1,13 +1,12 @@
 #include "internal/planning/planner.h"
 
-#include <time.h>
-
 #include <chrono>
 #include <cmath>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "internal/common/cpu_clock.h"
 #include "internal/common/rng.h"
 #include "internal/common/status_macros.h"
 #include "internal/interpolation/ptp.h"
@@ -15,12 +14,6 @@
 
 namespace vrc::planning {
 namespace {
-
-double ProcessCpuSeconds() {
-  timespec ts{};
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
 
 std::string ContactText(const collision::Contact& c) { return absl::StrCat(c.a, " vs ", c.b); }
 
