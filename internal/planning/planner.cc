@@ -44,9 +44,6 @@ absl::Status CheckEndpoint(const model::RobotModel& robot, collision::CollisionC
 absl::StatusOr<Eigen::VectorXd> SolveGoal(const model::RobotModel& robot,
                                           collision::CollisionChecker& checker,
                                           const PlanRequest& request, Rng* rng) {
-  if (!request.X_WE_goal->matrix().allFinite()) {
-    return absl::InvalidArgumentError("goal pose has a non-finite entry");
-  }
   constexpr int kTries = 24;
   std::string last_problem;
   Eigen::VectorXd seed = request.q_start;
@@ -167,6 +164,9 @@ absl::StatusOr<PlanResult> Plan(const model::RobotModel& robot,
   if (request.q_goal.has_value() == request.X_WE_goal.has_value()) {
     return absl::InvalidArgumentError("give exactly one goal: joints or a pose");
   }
+  if (request.X_WE_goal.has_value() && !request.X_WE_goal->matrix().allFinite()) {
+    return absl::InvalidArgumentError("goal pose has a non-finite entry");
+  }
   if (absl::Status s = interpolation::ValidateTimingOptions(request.timing); !s.ok()) return s;
   if (!(request.check_resolution > 0) || !std::isfinite(request.check_resolution)) {
     return absl::InvalidArgumentError(
@@ -197,9 +197,6 @@ absl::StatusOr<PlanResult> Plan(const model::RobotModel& robot,
     X_WE_goal = robot.CalcEndEffectorPose(*request.q_goal);
   } else if (cartesian) {
     X_WE_goal = *request.X_WE_goal;
-    if (!X_WE_goal.matrix().allFinite()) {
-      return absl::InvalidArgumentError("goal pose has a non-finite entry");
-    }
   } else {
     VRC_ASSIGN_OR_RETURN(result.q_goal, SolveGoal(robot, checker, request, &rng));
   }
