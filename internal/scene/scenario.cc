@@ -16,15 +16,12 @@
 #include "internal/common/file.h"
 #include "internal/common/status_macros.h"
 #include "internal/geometry/geometry.h"
+#include "internal/scene/yaml_errors.h"
 
 namespace vrc::scene {
 namespace {
 
-std::string LineOf(const YAML::Node& node) {
-  const YAML::Mark mark = node.Mark();
-  if (mark.line < 0) return "";
-  return absl::StrCat(" (line ", mark.line + 1, ")");
-}
+using internal::LineOf;
 
 absl::Status FieldError(absl::string_view field, const YAML::Node& node,
                         absl::string_view problem) {
@@ -184,8 +181,7 @@ absl::StatusOr<Scenario> LoadScenarioFile(const std::string& path) {
   try {
     scenario = ParseScenario(YAML::Load(text), base);
   } catch (const YAML::Exception& e) {
-    scenario = absl::InvalidArgumentError(absl::StrCat(
-        "malformed YAML at line ", e.mark.line + 1, ", column ", e.mark.column + 1, ": ", e.msg));
+    scenario = internal::MalformedYaml(e);
   }
   if (!scenario.ok()) {
     return absl::Status(scenario.status().code(),

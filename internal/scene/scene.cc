@@ -17,16 +17,12 @@
 #include "internal/common/file.h"
 #include "internal/common/sha256.h"
 #include "internal/common/status_macros.h"
+#include "internal/scene/yaml_errors.h"
 
 namespace vrc::scene {
 namespace {
 
-// yaml-cpp marks are 0-based; people count lines from 1.
-std::string LineOf(const YAML::Node& node) {
-  const YAML::Mark mark = node.Mark();
-  if (mark.line < 0) return "";
-  return absl::StrCat(" (line ", mark.line + 1, ")");
-}
+using internal::LineOf;
 
 // Everything a field error needs to name: which list, which entry, which object.
 struct Where {
@@ -306,8 +302,7 @@ absl::StatusOr<Scene> ParseScene(const std::string& yaml_text, const std::string
     const YAML::Node root = YAML::Load(yaml_text);
     return ParseRoot(root, base_dir);
   } catch (const YAML::Exception& e) {
-    return absl::InvalidArgumentError(absl::StrCat("malformed YAML at line ", e.mark.line + 1,
-                                                   ", column ", e.mark.column + 1, ": ", e.msg));
+    return internal::MalformedYaml(e);
   }
 }
 
