@@ -10,4 +10,9 @@ int MotionSteps(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double max
   return std::max(1, static_cast<int>(std::ceil(longest / max_step)));
 }
 
+void MotionConfiguration(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, int i, int steps,
+                         Eigen::VectorXd* q) {
+  *q = q0 + (q1 - q0) * (static_cast<double>(i) / steps);
+}
+
 }  // namespace vrc::collision

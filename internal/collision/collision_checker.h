@@ -45,6 +45,10 @@ struct Contact {
 // / max_step)) steps, configurations q0 + (q1 - q0) * i / n for i = 1..n (q0 itself is not
 // checked). Shared by checkers and planners so that both look at the same configurations.
 int MotionSteps(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double max_step);
+// Configuration i of `steps` on that motion, q0 + (q1 - q0) * i / steps, into *q (sized here).
+// Checkers and planners both call it, so they look at bit-identical configurations.
+void MotionConfiguration(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, int i, int steps,
+                         Eigen::VectorXd* q);
 
 class CollisionChecker {
  public:

@@ -446,7 +446,7 @@ absl::StatusOr<bool> FclCollisionChecker::IsMotionFree(const Eigen::VectorXd& q0
   const int steps = MotionSteps(q0, q1, max_step);
   Eigen::VectorXd q(q0.size());
   for (int i = 1; i <= steps; ++i) {
-    q = q0 + (q1 - q0) * (static_cast<double>(i) / steps);
+    MotionConfiguration(q0, q1, i, steps, &q);
     if (absl::Status s = LoadConfiguration(q.data(), "motion"); !s.ok()) return s;
     ++stats_.configurations;
     if (!PosesFree(/*self=*/true, -1, nullptr)) return false;

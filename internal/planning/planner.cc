@@ -88,8 +88,9 @@ absl::Status CheckTrajectory(const model::RobotModel& robot, collision::Collisio
     const Eigen::VectorXd& q0 = points[k].positions;
     const Eigen::VectorXd& q1 = points[k + 1].positions;
     const int steps = collision::MotionSteps(q0, q1, resolution);
+    Eigen::VectorXd q;
     for (int i = 1; i <= steps; ++i) {
-      const Eigen::VectorXd q = q0 + (q1 - q0) * (static_cast<double>(i) / steps);
+      collision::MotionConfiguration(q0, q1, i, steps, &q);
       if (constraint.has_value() && !constraint->IsSatisfied(robot.CalcEndEffectorPose(q))) {
         return absl::FailedPreconditionError(absl::StrFormat(
             "%s breaks the horizontal constraint at t=%.3f s (tool tilted %.2f deg)", what,

@@ -180,7 +180,7 @@ absl::StatusOr<bool> IsMotionFeasible(const model::RobotModel& robot,
     Eigen::VectorXd q(q0.size());
     Eigen::Vector3d p, axis;
     for (int i = 1; i <= steps; ++i) {
-      q = q0 + (q1 - q0) * (static_cast<double>(i) / steps);
+      collision::MotionConfiguration(q0, q1, i, steps, &q);
       CalcTipPositionAndAxis(robot, q, axis_E, &p, &axis);
       if (!constraint->IsSatisfiedByAxis(axis)) return false;
     }
