@@ -3,7 +3,17 @@
 #include <algorithm>
 #include <cmath>
 
+#include "internal/common/sha256.h"
+
 namespace vrc::collision {
+
+std::string CheckerHash(const std::string& collision_model_hash, const std::string& scene_hash) {
+  Sha256 hash;
+  hash.UpdateString("vrc.checker.v1");
+  hash.UpdateString(collision_model_hash);
+  hash.UpdateString(scene_hash);
+  return hash.HexDigest();
+}
 
 int MotionSteps(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double max_step) {
   const double longest = (q1 - q0).cwiseAbs().maxCoeff();

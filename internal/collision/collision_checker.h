@@ -50,6 +50,11 @@ int MotionSteps(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double max
 void MotionConfiguration(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, int i, int steps,
                          Eigen::VectorXd* q);
 
+// The hash CollisionChecker::model_hash() returns: a collision model hash (robot, allowed-collision
+// matrix, padding) and a scene hash (scene::SceneHash) combined, so that an in-process and a
+// remote checker of the same model and scene report the same value.
+std::string CheckerHash(const std::string& collision_model_hash, const std::string& scene_hash);
+
 class CollisionChecker {
  public:
   virtual ~CollisionChecker() = default;

@@ -131,6 +131,7 @@ struct FclCollisionChecker::Shared {
   std::vector<std::pair<int, int>> self_pairs;   // body pairs to check against each other
   std::vector<SceneBody> scene;
   std::string hash;
+  std::string collision_model_hash;
 };
 
 // The last pair found in contact: a robot body and a workspace object or another body.
@@ -188,7 +189,7 @@ absl::StatusOr<std::unique_ptr<FclCollisionChecker>> FclCollisionChecker::Create
     return absl::InvalidArgumentError(
         absl::StrCat("padding_m must be finite and >= 0, got ", options.padding_m));
   }
-  auto shared = std::make_shared<Shared>(Shared{robot, {}, {}, {}, {}, {}, {}, {}});
+  auto shared = std::make_shared<Shared>(Shared{robot, {}, {}, {}, {}, {}, {}, {}, {}});
   auto acm = ResolveAcm(robot, options);
   if (!acm.ok()) return acm.status();
   shared->acm = *std::move(acm);
@@ -253,15 +254,8 @@ absl::StatusOr<std::unique_ptr<FclCollisionChecker>> FclCollisionChecker::Create
     return absl::InternalError(absl::StrCat("FCL failed to build the collision model: ", e.what()));
   }
 
-  Sha256 hash;
-  hash.UpdateString("vrc.fcl.v1");
-  hash.UpdateString(robot.content_hash());
-  hash.UpdateDouble(options.padding_m);
-  for (int a = 0; a < n; ++a) {
-    for (int b = 0; b < n; ++b) hash.UpdateInt(shared->acm.IsAllowed(a, b) ? 1 : 0);
-  }
-  hash.UpdateString(scene::SceneHash(scene));
-  shared->hash = hash.HexDigest();
+  shared->collision_model_hash = CollisionModelHash(robot, options.padding_m, shared->acm);
+  shared->hash = CheckerHash(shared->collision_model_hash, scene::SceneHash(scene));
   return std::unique_ptr<FclCollisionChecker>(new FclCollisionChecker(std::move(shared)));
 }
 
@@ -276,7 +270,23 @@ std::unique_ptr<FclCollisionChecker> FclCollisionChecker::Clone() const {
 
 int FclCollisionChecker::num_positions() const { return shared_->robot.num_positions(); }
 int FclCollisionChecker::num_links() const { return shared_->robot.num_links(); }
+std::string CollisionModelHash(const model::RobotModel& robot, double padding_m,
+                               const AllowedCollisionMatrix& acm) {
+  const int n = acm.num_links();
+  Sha256 hash;
+  hash.UpdateString("vrc.fcl.v1");
+  hash.UpdateString(robot.content_hash());
+  hash.UpdateDouble(padding_m);
+  for (int a = 0; a < n; ++a) {
+    for (int b = 0; b < n; ++b) hash.UpdateInt(acm.IsAllowed(a, b) ? 1 : 0);
+  }
+  return hash.HexDigest();
+}
+
 std::string FclCollisionChecker::model_hash() const { return shared_->hash; }
+const std::string& FclCollisionChecker::collision_model_hash() const {
+  return shared_->collision_model_hash;
+}
 const AllowedCollisionMatrix& FclCollisionChecker::acm() const { return shared_->acm; }
 
 // The whole check for link poses already in state_->X_WL. Returns true when free; on contact fills

@@ -26,6 +26,11 @@ struct FclOptions {
   std::optional<AllowedCollisionMatrix> acm;
 };
 
+// SHA-256 over what a verdict depends on apart from the scene: the robot's content hash, the
+// padding and the allowed-collision matrix. A collision pod reports it as its model hash.
+std::string CollisionModelHash(const model::RobotModel& robot, double padding_m,
+                               const AllowedCollisionMatrix& acm);
+
 class FclCollisionChecker final : public CollisionChecker {
  public:
   // Builds the BVHs. Errors: INVALID_ARGUMENT for a negative padding, an attached object on an
@@ -51,6 +56,8 @@ class FclCollisionChecker final : public CollisionChecker {
   QueryStats stats() const override { return stats_; }
 
   const AllowedCollisionMatrix& acm() const;
+  // The robot part of model_hash(): CollisionModelHash of this checker's robot, padding and ACM.
+  const std::string& collision_model_hash() const;
 
  private:
   struct Shared;
