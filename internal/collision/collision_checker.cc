@@ -25,4 +25,22 @@ void MotionConfiguration(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, i
   *q = q0 + (q1 - q0) * (static_cast<double>(i) / steps);
 }
 
+absl::StatusOr<int> CollisionChecker::FirstFreeConfigurationWithMotion(
+    const Eigen::VectorXd& q_from, const Eigen::MatrixXd& q_batch, double max_step) {
+  Eigen::Index offset = 0;
+  while (offset < q_batch.cols()) {
+    absl::StatusOr<int> first =
+        offset == 0 ? FirstFreeConfiguration(q_batch)
+                    : FirstFreeConfiguration(q_batch.rightCols(q_batch.cols() - offset));
+    if (!first.ok()) return first.status();
+    if (*first < 0) return -1;
+    const Eigen::Index found = offset + *first;
+    absl::StatusOr<bool> motion_free = IsMotionFree(q_from, q_batch.col(found), max_step);
+    if (!motion_free.ok()) return motion_free.status();
+    if (*motion_free) return static_cast<int>(found);
+    offset = found + 1;
+  }
+  return -1;
+}
+
 }  // namespace vrc::collision

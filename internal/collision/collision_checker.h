@@ -33,6 +33,14 @@ struct QueryStats {
   uint64_t configurations = 0;  // configurations examined (the paper's CD queries)
   uint64_t link_queries = 0;    // single-link pose queries
   uint64_t calls = 0;           // calls to any entry point
+  // Remote checkers only (0 in-process):
+  uint64_t remote_calls = 0;  // round trips to a collision service (stream messages included)
+  // Configurations a batch split across pods checked beyond what the answer needed (not in
+  // `configurations`: the algorithm did not ask about them).
+  uint64_t speculative_configurations = 0;
+  uint64_t bytes_sent = 0;      // serialized request bytes
+  uint64_t bytes_received = 0;  // serialized response bytes
+  uint64_t retries = 0;         // calls repeated after a pod failed or lacked the scene
 };
 
 // Names of the first contact found, for messages ("link_3 vs table").
@@ -75,6 +83,14 @@ class CollisionChecker {
   // Index of the first free column, checking columns in order and stopping there; -1 when none
   // is free. Counts only the columns it examined.
   virtual absl::StatusOr<int> FirstFreeConfiguration(const Eigen::MatrixXd& q_batch) = 0;
+  // The whole expansion step of an RRT that checks its edges: the index of the first column c, in
+  // order, that is free and whose motion q_from -> c (IsMotionFree at max_step) is free as well;
+  // -1 when there is none. Equivalent to FirstFreeConfiguration, then IsMotionFree for the column
+  // found, going on after it when its motion is not free; counts what those calls examine. The
+  // default does exactly that; a remote checker overrides it to answer in one round trip.
+  virtual absl::StatusOr<int> FirstFreeConfigurationWithMotion(const Eigen::VectorXd& q_from,
+                                                               const Eigen::MatrixXd& q_batch,
+                                                               double max_step);
   // The straight motion q0 -> q1 sampled as MotionSteps says (max_step in rad or m, > 0). Stops at
   // the first configuration in collision.
   virtual absl::StatusOr<bool> IsMotionFree(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,

@@ -124,6 +124,32 @@ TEST(FclCheckerTest, MotionThroughObstacleIsNotFreeWhileEndsAre) {
   EXPECT_TRUE(*checker->IsMotionFree(b, Eigen::Vector2d(1.2, 0), 0.01));
 }
 
+// Columns: in collision, free but reached through the pillar from a, free with a free motion.
+TEST(FclCheckerTest, FirstFreeWithMotionSkipsAColumnWhoseMotionCollides) {
+  const auto robot = Planar(2);
+  auto checker = Make(robot, BoxAt({0.6, 0, 0}, 0.1));
+  const Eigen::Vector2d a(-0.6, 0);
+  Eigen::MatrixXd batch(2, 3);
+  batch.col(0) = Eigen::Vector2d(0, 0);
+  batch.col(1) = Eigen::Vector2d(0.6, 0);
+  batch.col(2) = Eigen::Vector2d(-0.7, 0);
+  ASSERT_FALSE(*checker->IsConfigurationFree(batch.col(0)));
+  const uint64_t before = checker->stats().configurations;
+  absl::StatusOr<int> found = checker->FirstFreeConfigurationWithMotion(a, batch, 0.01);
+  ASSERT_TRUE(found.ok()) << found.status();
+  EXPECT_EQ(*found, 2);
+  // Sequential semantics: columns 0 and 1, the motion to column 1 up to its first contact, then
+  // column 2 and its whole motion (10 samples of 0.01 rad).
+  const uint64_t motion_to_1 = [&] {
+    auto probe = checker->Clone();
+    (void)*probe->IsMotionFree(a, batch.col(1), 0.01);
+    return probe->stats().configurations;
+  }();
+  EXPECT_EQ(checker->stats().configurations - before, 2 + motion_to_1 + 1 + 10);
+  Eigen::MatrixXd none = batch.leftCols(2);
+  EXPECT_EQ(*checker->FirstFreeConfigurationWithMotion(a, none, 0.01), -1);
+}
+
 TEST(FclCheckerTest, PaperVariantsAgree) {
   const auto robot = Planar(3);
   auto checker = Make(robot, BoxAt({0.6, 0.2, 0}, 0.1));

@@ -159,8 +159,7 @@ absl::StatusOr<PlanResult> Plan(const model::RobotModel& robot,
                                 collision::CollisionChecker& checker, const PlanRequest& request) {
   const auto wall_start = std::chrono::steady_clock::now();
   const double cpu_start = ProcessCpuSeconds();
-  const uint64_t queries_before = checker.stats().configurations;
-  const uint64_t calls_before = checker.stats().calls;
+  const collision::QueryStats before = checker.stats();
 
   if (request.q_goal.has_value() == request.X_WE_goal.has_value()) {
     return absl::InvalidArgumentError("give exactly one goal: joints or a pose");
@@ -299,8 +298,14 @@ absl::StatusOr<PlanResult> Plan(const model::RobotModel& robot,
                                         request.check_resolution, what));
   }
   result.stats.waypoints = static_cast<int>(result.waypoints.size());
-  result.stats.cd_queries = checker.stats().configurations - queries_before;
-  result.stats.checker_calls = checker.stats().calls - calls_before;
+  const collision::QueryStats after = checker.stats();
+  result.stats.cd_queries = after.configurations - before.configurations;
+  result.stats.checker_calls = after.calls - before.calls;
+  result.stats.remote_calls = after.remote_calls - before.remote_calls;
+  result.stats.speculative_checks =
+      after.speculative_configurations - before.speculative_configurations;
+  result.stats.bytes_sent = after.bytes_sent - before.bytes_sent;
+  result.stats.bytes_received = after.bytes_received - before.bytes_received;
   result.stats.planning_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   result.stats.process_time_s = ProcessCpuSeconds() - cpu_start;
