@@ -3,3 +3,8 @@
 vrc_library(rpc
   SRCS convert.cc status.cc
   DEPS vrc::proto vrc::scene vrc::model vrc::interpolation vrc::geometry absl::status absl::statusor)
+
+# vrc::rpc_server: the bootstrap every server shares (flags, health, reflection, limits, metrics,
+# graceful SIGTERM). Links gRPC's reflection plugin, so test clients of reflection stay apart.
+vrc_library(rpc_server SRCS server.cc
+  DEPS vrc::cli vrc::metrics vrc::common gRPC::grpc++ gRPC::grpc++_reflection absl::status absl::statusor absl::strings)

@@ -1,0 +1,220 @@
+#include "internal/rpc/server.h"
+
+#include <fcntl.h>
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <mutex>
+#include <thread>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "internal/common/check.h"
+#include "internal/metrics/metrics.h"
+
+namespace vrc::rpc {
+namespace {
+
+// Threads gRPC may run beyond --threads: each open CheckStream (or other streaming call) holds a
+// sync-server thread while it waits for its next message, and a sync server answers
+// RESOURCE_EXHAUSTED when its thread quota is used up, so the quota leaves room for many idle
+// streams. Concurrent CPU work is bounded by the services themselves (see collision_service.h).
+constexpr int kStreamThreadHeadroom = 256;
+
+// Self-pipe for SIGTERM/SIGINT: the handler only writes a byte; a watcher thread reads it.
+int g_signal_pipe[2] = {-1, -1};
+
+extern "C" void OnTerminationSignal(int) {
+  const int saved_errno = errno;
+  const char byte = 1;
+  [[maybe_unused]] ssize_t n = write(g_signal_pipe[1], &byte, 1);
+  errno = saved_errno;
+}
+
+}  // namespace
+
+void ServerFlags::Register(cli::FlagSet* flags) {
+  flags->Add("listen", &listen, "gRPC address HOST:PORT (port 0: pick a free port, printed)");
+  flags->Add("metrics-listen", &metrics_listen,
+             "Prometheus /metrics address HOST:PORT (port 0: pick one, printed), or none");
+  flags->Add("threads", &threads, "worker threads (0: one per core)");
+  flags->Add("shutdown-grace-s", &shutdown_grace_s,
+             "on SIGTERM, seconds in-flight calls get before they are cancelled");
+}
+
+int ServerFlags::ResolvedThreads() const {
+  if (threads > 0) return threads;
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
+
+struct Server::Impl {
+  std::unique_ptr<metrics::MetricsExposer> exposer;
+  std::mutex mu;
+  std::condition_variable cv;
+  bool stop_requested = false;
+  bool drained = false;
+  bool signals_installed = false;
+  struct sigaction old_term {};
+  struct sigaction old_int {};
+  std::thread signal_watcher;
+};
+
+Server::Server(ServerOptions options)
+    : options_(std::move(options)), impl_(std::make_unique<Impl>()) {}
+
+absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
+  const ServerFlags& f = options.flags;
+  std::string host;
+  int requested_port = 0;
+  if (absl::Status s = metrics::ParseHostPort(f.listen, "--listen", &host, &requested_port);
+      !s.ok()) {
+    return s;
+  }
+  if (f.threads < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("--threads must be >= 0, got ", f.threads));
+  }
+  if (!(f.shutdown_grace_s >= 0) || f.shutdown_grace_s > 3600) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--shutdown-grace-s must be in [0, 3600], got ", f.shutdown_grace_s));
+  }
+  if (options.registry == nullptr) options.registry = std::make_shared<prometheus::Registry>();
+
+  std::unique_ptr<Server> server(new Server(std::move(options)));
+  const ServerOptions& o = server->options_;
+  absl::StatusOr<std::unique_ptr<metrics::MetricsExposer>> exposer =
+      metrics::MetricsExposer::Start(o.flags.metrics_listen, o.registry);
+  if (!exposer.ok()) return exposer.status();
+  server->impl_->exposer = *std::move(exposer);
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  int bound_port = 0;
+  builder.AddListeningPort(o.flags.listen, grpc::InsecureServerCredentials(), &bound_port);
+  for (const ServiceEntry& entry : o.services) {
+    VRC_CHECK(entry.service != nullptr) << "ServerOptions.services: null service";
+    builder.RegisterService(entry.service);
+  }
+  builder.SetMaxReceiveMessageSize(o.max_message_bytes);
+  builder.SetMaxSendMessageSize(o.max_message_bytes);
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_MS, o.max_connection_age_ms);
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_GRACE_MS, o.max_connection_age_grace_ms);
+  // Sync server: one completion queue, up to --threads threads polling for new calls; a call
+  // runs on the thread that picked it up and a new poller is spawned meanwhile.
+  const int threads = o.flags.ResolvedThreads();
+  builder.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::NUM_CQS, 1);
+  builder.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MIN_POLLERS, 1);
+  builder.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MAX_POLLERS, threads);
+  grpc::ResourceQuota quota(absl::StrCat(o.name, "-threads"));
+  quota.SetMaxThreads(threads + kStreamThreadHeadroom);
+  builder.SetResourceQuota(quota);
+
+  server->server_ = builder.BuildAndStart();
+  if (server->server_ == nullptr || bound_port == 0) {
+    if (server->server_ != nullptr) server->server_->Shutdown();
+    return absl::UnavailableError(
+        absl::StrCat("--listen: cannot listen on ", o.flags.listen, " (address in use?)"));
+  }
+  server->port_ = bound_port;
+  server->address_ = absl::StrCat(host, ":", bound_port);
+
+  grpc::HealthCheckServiceInterface* health = server->server_->GetHealthCheckService();
+  VRC_CHECK(health != nullptr) << "default health service missing";
+  for (const ServiceEntry& entry : o.services) health->SetServingStatus(entry.full_name, true);
+  health->SetServingStatus(true);
+
+  if (o.handle_signals) {
+    Impl& impl = *server->impl_;
+    VRC_CHECK(g_signal_pipe[0] < 0) << "only one Server may handle signals at a time";
+    VRC_CHECK(pipe2(g_signal_pipe, O_CLOEXEC) == 0) << "pipe2 failed";
+    struct sigaction action {};
+    action.sa_handler = OnTerminationSignal;
+    sigemptyset(&action.sa_mask);
+    action.sa_flags = SA_RESTART;
+    sigaction(SIGTERM, &action, &impl.old_term);
+    sigaction(SIGINT, &action, &impl.old_int);
+    impl.signals_installed = true;
+    Server* self = server.get();
+    impl.signal_watcher = std::thread([self] {
+      char byte = 0;
+      ssize_t n;
+      do {
+        n = read(g_signal_pipe[0], &byte, 1);
+      } while (n < 0 && errno == EINTR);
+      self->Stop();
+    });
+  }
+
+  if (o.print_addresses) {
+    std::printf("%s listening on %s\n", o.name.c_str(), server->address_.c_str());
+    if (server->impl_->exposer->enabled()) {
+      std::printf("%s metrics on %s\n", o.name.c_str(), server->impl_->exposer->address().c_str());
+    }
+    std::fflush(stdout);
+  }
+  return server;
+}
+
+int Server::metrics_port() const { return impl_->exposer->port(); }
+
+void Server::Stop() {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  impl_->stop_requested = true;
+  impl_->cv.notify_all();
+}
+
+absl::Status Server::Wait() {
+  std::unique_lock<std::mutex> lock(impl_->mu);
+  impl_->cv.wait(lock, [this] { return impl_->stop_requested; });
+  if (impl_->drained) return absl::OkStatus();
+  lock.unlock();
+
+  // Report NOT_SERVING first (probes and health-checking clients move away), then stop accepting
+  // calls and give those in flight the grace period; Shutdown cancels what is left after it.
+  grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService();
+  for (const ServiceEntry& entry : options_.services) {
+    health->SetServingStatus(entry.full_name, false);
+  }
+  health->SetServingStatus(false);
+  const auto deadline =
+      std::chrono::system_clock::now() +
+      std::chrono::microseconds(static_cast<int64_t>(options_.flags.shutdown_grace_s * 1e6));
+  server_->Shutdown(deadline);
+  server_->Wait();
+
+  if (impl_->signals_installed) {
+    sigaction(SIGTERM, &impl_->old_term, nullptr);
+    sigaction(SIGINT, &impl_->old_int, nullptr);
+    OnTerminationSignal(0);  // wakes the watcher if no signal came
+    impl_->signal_watcher.join();
+    close(g_signal_pipe[0]);
+    close(g_signal_pipe[1]);
+    g_signal_pipe[0] = g_signal_pipe[1] = -1;
+    impl_->signals_installed = false;
+  }
+  lock.lock();
+  impl_->drained = true;
+  return absl::OkStatus();
+}
+
+Server::~Server() {
+  if (server_ != nullptr) {
+    Stop();
+    (void)Wait();
+  }
+}
+
+absl::Status RunServer(ServerOptions options) {
+  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(std::move(options));
+  if (!server.ok()) return server.status();
+  return (*server)->Wait();
+}
+
+}  // namespace vrc::rpc

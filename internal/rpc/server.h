@@ -1,0 +1,115 @@
+// The bootstrap every vrc server shares (collisiond, planner, machinebox): flags, a gRPC server
+// with health checking, reflection, message size limits, a maximum connection age and a sync
+// thread pool; a Prometheus exposer on its own port; and a graceful stop on SIGTERM/SIGINT.
+//
+//   rpc::ServerFlags server_flags{.listen = "127.0.0.1:50051", .metrics_listen = "127.0.0.1:9151"};
+//   server_flags.Register(&flags);                       // --listen --metrics-listen --threads ...
+//   ... parse flags, load the model ...
+//   auto registry = std::make_shared<prometheus::Registry>();
+//   MyServiceImpl service(..., registry.get());          // builds its metric families
+//   rpc::ServerOptions options{.name = "collisiond", .flags = server_flags, .registry = registry};
+//   options.services.push_back({&service, vrc::v1::CollisionService::service_full_name()});
+//   absl::Status s = rpc::RunServer(options);            // returns OK after SIGTERM: exit 0
+//
+// On start it prints one line per bound address to stdout and flushes, for scripts and tests:
+//   collisiond listening on 127.0.0.1:50051
+//   collisiond metrics on 127.0.0.1:9151          (no line with --metrics-listen none)
+// then serves until SIGTERM or SIGINT (or Server::Stop()): health turns NOT_SERVING, the gRPC
+// server stops accepting calls and gives those in flight the grace period to finish; calls still
+// running then are cancelled (handlers see ServerContext::IsCancelled()). Run/Wait return OK.
+//
+// Default addresses (loopback; containers pass --listen 0.0.0.0:PORT): collisiond 50051 / 9151,
+// planner 50052 / 9152, machinebox 50053 / 9153.
+#pragma once
+
+#include <grpcpp/grpcpp.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "internal/cli/flags.h"
+#include "prometheus/registry.h"
+
+namespace vrc::rpc {
+
+// Largest request or response message a server accepts or sends (a batch of 65536 six-joint
+// configurations is 3 MiB; a scene with meshes inline can be tens of MiB).
+inline constexpr int kMaxMessageBytes = 64 << 20;
+// Connections are closed (GOAWAY) after this age so that clients re-resolve DNS and new pods get
+// traffic; calls running at that moment get the grace period to finish.
+inline constexpr int kMaxConnectionAgeMs = 30'000;
+inline constexpr int kMaxConnectionAgeGraceMs = 10'000;
+
+struct ServerFlags {
+  std::string listen = "127.0.0.1:50051";         // HOST:PORT; port 0 picks a free port
+  std::string metrics_listen = "127.0.0.1:9151";  // HOST:PORT, port 0 picks one; "none": off
+  int threads = 0;                                // gRPC worker threads; 0: the machine's cores
+  double shutdown_grace_s = 5.0;                  // time in-flight calls get after SIGTERM
+
+  // Registers --listen, --metrics-listen, --threads and --shutdown-grace-s, with the values above
+  // as the defaults shown by --help.
+  void Register(cli::FlagSet* flags);
+  // threads, or the number of cores when 0 (at least 1).
+  int ResolvedThreads() const;
+};
+
+struct ServiceEntry {
+  grpc::Service* service = nullptr;  // not owned; outlives the server
+  std::string full_name;             // "vrc.v1.CollisionService": health reports it SERVING
+};
+
+struct ServerOptions {
+  std::string name;  // program name, first word of the printed lines ("collisiond")
+  ServerFlags flags;
+  std::vector<ServiceEntry> services;
+  // Served by the exposer when metrics are on; null: an empty registry is made.
+  std::shared_ptr<prometheus::Registry> registry;
+  int max_message_bytes = kMaxMessageBytes;
+  int max_connection_age_ms = kMaxConnectionAgeMs;
+  int max_connection_age_grace_ms = kMaxConnectionAgeGraceMs;
+  // Stop on SIGTERM/SIGINT (a self-pipe watcher thread). Off for servers embedded in tests.
+  bool handle_signals = true;
+  // Print the "NAME listening on" / "NAME metrics on" lines to stdout.
+  bool print_addresses = true;
+};
+
+class Server {
+ public:
+  // Validates the flags (INVALID_ARGUMENT naming the flag), starts the exposer and the gRPC
+  // server (UNAVAILABLE naming the address when it cannot bind), sets health SERVING for every
+  // service and overall, prints the address lines.
+  static absl::StatusOr<std::unique_ptr<Server>> Start(ServerOptions options);
+  // Stops (as on SIGTERM) and waits if still running.
+  ~Server();
+
+  // "HOST:PORT" as bound (the real port when 0 was asked for).
+  const std::string& address() const { return address_; }
+  int port() const { return port_; }
+  // The metrics port; 0 with --metrics-listen none.
+  int metrics_port() const;
+  grpc::Server* grpc_server() { return server_.get(); }
+  const std::shared_ptr<prometheus::Registry>& registry() const { return options_.registry; }
+
+  // Begins the graceful stop (thread-safe, idempotent; what SIGTERM does).
+  void Stop();
+  // Blocks until stopped and drained: health NOT_SERVING, Shutdown(now + grace), Wait(). OK.
+  absl::Status Wait();
+
+ private:
+  struct Impl;
+  explicit Server(ServerOptions options);
+
+  ServerOptions options_;
+  std::string address_;
+  int port_ = 0;
+  std::unique_ptr<Impl> impl_;
+  std::unique_ptr<grpc::Server> server_;
+};
+
+// Start() then Wait(): what a server's main calls. OK after a signal-initiated stop.
+absl::Status RunServer(ServerOptions options);
+
+}  // namespace vrc::rpc
