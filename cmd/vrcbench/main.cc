@@ -1,9 +1,11 @@
 // vrcbench: the paper's experiments on this machine.
 //
-//   vrcbench paper [--services none,ompl-rrt,ompl-rrtconnect] [--constraints 0,1] [--runs 20]
-//                  [--json] [--scenario pick-place]
+//   vrcbench paper [--services none,links,arm,angles,batch,ompl-rrt,ompl-rrtconnect]
+//                  [--constraints 0,1] [--runs 20] [--pods K | --collision-target T] [--json]
 //       Tables I/II of the paper: per service variant and constraint, N runs with seeds 1..N,
-//       process time, real time, tree size and CD queries (mean and standard deviation).
+//       process time, real time, tree size and CD queries (mean and standard deviation); remote
+//       rows also remote calls per plan and bytes on the wire per query. Remote rows start K
+//       collisiond processes on loopback (or use the pods at --collision-target).
 //   vrcbench query [--samples 20000] [--json]
 //       The cost of one whole-robot collision query (Service_none), free and in collision.
 #include <chrono>
@@ -29,6 +31,8 @@
 #include "internal/common/status_macros.h"
 #include "internal/peers/ompl_planner.h"
 #include "internal/planning/rrt.h"
+#include "internal/rpc/remote_checker.h"
+#include "internal/testing/service_process.h"
 
 namespace vrc {
 namespace {
@@ -63,6 +67,7 @@ struct RunResult {
   bool solved = false;
   double process_s = 0, real_s = 0;
   double tree_size = 0, cd_queries = 0, checker_calls = 0;
+  double remote_calls = 0, bytes = 0, speculative = 0;
 };
 
 // One row of the table: a way to run the planning problem. New service variants (remote
@@ -73,6 +78,14 @@ struct Variant {
       const cli::Problem&, const std::optional<planning::HorizontalConstraint>&, uint64_t seed)>
       run;
 };
+
+struct RemoteModeEntry {
+  rpc::RemoteMode mode;
+};
+constexpr RemoteModeEntry kRemoteModes[] = {{rpc::RemoteMode::kLinks},
+                                            {rpc::RemoteMode::kArm},
+                                            {rpc::RemoteMode::kAngles},
+                                            {rpc::RemoteMode::kBatch}};
 
 int Fail(int code, const absl::Status& s) {
   std::fprintf(stderr, "vrcbench: %s\n", std::string(s.message()).c_str());
@@ -85,10 +98,20 @@ int Paper(const std::vector<std::string>& args) {
   int runs = 20;
   bool json = false;
   double ompl_time_limit_s = 60;
+  int pods = 1;
+  int links_runs = 0;
+  std::string collision_target, collisiond;
   cli::ProblemFlags problem_flags;
   problem_flags.scenario = "pick-place";
   cli::PlannerFlags planner_flags;
-  flags.Add("services", &services, "comma-separated rows: none, ompl-rrt, ompl-rrtconnect");
+  flags.Add("services", &services,
+            "comma-separated rows: none, links, arm, angles, batch, ompl-rrt, ompl-rrtconnect");
+  flags.Add("pods", &pods, "collisiond processes the remote rows start on loopback");
+  flags.Add("collision-target", &collision_target,
+            "gRPC target of running collisiond pods for the remote rows (then --pods is unused)");
+  flags.Add("collisiond", &collisiond, "collisiond binary (default: beside vrcbench)");
+  flags.Add("links-runs", &links_runs,
+            "runs of the links rows (one round trip per link and query); 0: --runs");
   flags.Add("constraints", &constraints, "comma-separated Con values: 0 (free), 1 (box level)");
   flags.Add("runs", &runs, "runs per row, seeds 1..N");
   flags.Add("json", &json, "print JSON instead of the table");
@@ -117,6 +140,8 @@ int Paper(const std::vector<std::string>& args) {
   if (!base_request.ok()) return Fail(2, base_request.status());
   collision::FclOptions fcl_options;
   fcl_options.padding_m = planner_flags.padding_m;
+  // Computed once: every checker of this run, local or remote, uses the same matrix.
+  fcl_options.acm = collision::ComputeAllowedCollisionMatrix(*problem->robot, {});
   auto checker =
       collision::FclCollisionChecker::Create(*problem->robot, problem->scene, fcl_options);
   if (!checker.ok()) return Fail(2, checker.status());
@@ -146,6 +171,7 @@ int Paper(const std::vector<std::string>& args) {
     std::vector<Eigen::VectorXd> path;
     int tree_size = 0;
     uint64_t cd_queries = 0, checker_calls = 0;
+    collision::QueryStats remote;  // transport counters of a remote checker during the run
   };
   // Times one run (process and wall clock around the planner alone, as the paper does) and
   // validates its path.
@@ -164,22 +190,26 @@ int Paper(const std::vector<std::string>& args) {
     out.tree_size = outcome.tree_size;
     out.cd_queries = static_cast<double>(outcome.cd_queries);
     out.checker_calls = static_cast<double>(outcome.checker_calls);
+    out.remote_calls = static_cast<double>(outcome.remote.remote_calls);
+    out.bytes = static_cast<double>(outcome.remote.bytes_sent + outcome.remote.bytes_received);
+    out.speculative = static_cast<double>(outcome.remote.speculative_configurations);
     return out;
   };
 
   std::map<std::string, Variant> variants;
-  variants["none"] = Variant{
-      "none", [&](const cli::Problem& p, const std::optional<planning::HorizontalConstraint>& con,
-                  uint64_t seed) {
-        return measure(p, con, [&]() -> absl::StatusOr<Outcome> {
-          planning::RrtOptions options = base_request->rrt;
-          options.seed = seed;
-          VRC_ASSIGN_OR_RETURN(
-              planning::RrtResult r,
-              planning::PlanRrt(*p.robot, **checker, p.q_start, *p.q_goal, con, options));
-          return Outcome{r.solved, std::move(r.path), r.tree_size, r.cd_queries, r.checker_calls};
-        });
-      }};
+  variants["none"] =
+      Variant{"none", [&](const cli::Problem& p,
+                          const std::optional<planning::HorizontalConstraint>& con, uint64_t seed) {
+                return measure(p, con, [&]() -> absl::StatusOr<Outcome> {
+                  planning::RrtOptions options = base_request->rrt;
+                  options.seed = seed;
+                  VRC_ASSIGN_OR_RETURN(
+                      planning::RrtResult r,
+                      planning::PlanRrt(*p.robot, **checker, p.q_start, *p.q_goal, con, options));
+                  return Outcome{r.solved,     std::move(r.path), r.tree_size,
+                                 r.cd_queries, r.checker_calls,   {}};
+                });
+              }};
   for (peers::OmplAlgorithm algorithm :
        {peers::OmplAlgorithm::kRrt, peers::OmplAlgorithm::kRrtConnect}) {
     const std::string name = peers::OmplAlgorithmName(algorithm);
@@ -194,12 +224,70 @@ int Paper(const std::vector<std::string>& args) {
             VRC_ASSIGN_OR_RETURN(
                 peers::OmplResult r,
                 peers::PlanWithOmpl(*p.robot, **checker, p.q_start, *p.q_goal, con, options));
-            return Outcome{r.solved, std::move(r.path), r.tree_size, r.cd_queries, 0};
+            return Outcome{r.solved, std::move(r.path), r.tree_size, r.cd_queries, 0, {}};
           });
         }};
   }
 
+  // Remote rows: the paper's service variants on collisiond pods, started here unless a target is
+  // given. The pods load the problem's robot file, so their model hash must equal ours.
   std::vector<std::string> service_list = absl::StrSplit(services, ',', absl::SkipEmpty());
+  std::vector<std::unique_ptr<testing::ServiceProcess>> pod_processes;
+  std::shared_ptr<rpc::CollisionPods> collision_pods;
+  bool any_remote = false;
+  for (const std::string& s : service_list) any_remote |= rpc::ParseRemoteMode(s).ok();
+  if (any_remote) {
+    std::string target = collision_target;
+    if (target.empty()) {
+      if (pods < 1) return Fail(2, absl::InvalidArgumentError("--pods must be >= 1"));
+      if (collisiond.empty()) collisiond = absl::StrCat(cli::ExecutableDir(), "/collisiond");
+      target = "ipv4:";
+      for (int k = 0; k < pods; ++k) {
+        absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> pod =
+            testing::ServiceProcess::Start(
+                collisiond, {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--robot",
+                             problem->robot_urdf, "--tip-link", problem->tip_link, "--padding",
+                             absl::StrCat(planner_flags.padding_m)});
+        if (!pod.ok()) return Fail(1, pod.status());
+        absl::StrAppend(&target, k == 0 ? "" : ",", (*pod)->address());
+        pod_processes.push_back(*std::move(pod));
+      }
+      std::fprintf(stderr, "vrcbench: %d collisiond pod(s) at %s\n", pods, target.c_str());
+    }
+    absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> connected = rpc::CollisionPods::Connect(
+        target,
+        collision::CollisionModelHash(*problem->robot, fcl_options.padding_m, *fcl_options.acm));
+    if (!connected.ok()) return Fail(1, connected.status());
+    collision_pods = *std::move(connected);
+  }
+  for (RemoteModeEntry entry : kRemoteModes) {
+    const std::string name = rpc::RemoteModeName(entry.mode);
+    variants[name] = Variant{
+        name, [&, entry](const cli::Problem& p,
+                         const std::optional<planning::HorizontalConstraint>& con, uint64_t seed) {
+          rpc::RemoteOptions remote_options;
+          remote_options.mode = entry.mode;
+          // The checker (its streams) is made outside the timed part, as the in-process one is.
+          absl::StatusOr<std::unique_ptr<rpc::RemoteCollisionChecker>> remote =
+              rpc::MakeRemoteChecker(collision_pods, p.robot, p.scene, fcl_options, remote_options);
+          if (!remote.ok()) return absl::StatusOr<RunResult>(remote.status());
+          return measure(p, con, [&]() -> absl::StatusOr<Outcome> {
+            planning::RrtOptions options = base_request->rrt;
+            options.seed = seed;
+            const collision::QueryStats before = (*remote)->stats();
+            VRC_ASSIGN_OR_RETURN(
+                planning::RrtResult r,
+                planning::PlanRrt(*p.robot, **remote, p.q_start, *p.q_goal, con, options));
+            collision::QueryStats transport = (*remote)->stats();
+            transport.remote_calls -= before.remote_calls;
+            transport.bytes_sent -= before.bytes_sent;
+            transport.bytes_received -= before.bytes_received;
+            transport.speculative_configurations -= before.speculative_configurations;
+            return Outcome{r.solved,     std::move(r.path), r.tree_size,
+                           r.cd_queries, r.checker_calls,   transport};
+          });
+        }};
+  }
   std::vector<int> constraint_list;
   for (absl::string_view c : absl::StrSplit(constraints, ',', absl::SkipEmpty())) {
     if (c != "0" && c != "1") {
@@ -211,7 +299,8 @@ int Paper(const std::vector<std::string>& args) {
   for (const std::string& s : service_list) {
     if (!variants.contains(s)) {
       return Fail(2, absl::InvalidArgumentError(absl::StrCat(
-                         "--services: unknown '", s, "' (none, ompl-rrt, ompl-rrtconnect)")));
+                         "--services: unknown '", s,
+                         "' (none, links, arm, angles, batch, ompl-rrt, ompl-rrtconnect)")));
     }
   }
 
@@ -219,9 +308,11 @@ int Paper(const std::vector<std::string>& args) {
   for (const std::string& service : service_list) {
     for (int con : constraint_list) {
       const cli::Problem& p = con ? *con_problem : *problem;
-      std::vector<double> process, real, tree, cd, calls;
+      std::vector<double> process, real, tree, cd, calls, remote_calls, bytes_per_query,
+          speculative;
       int solved = 0;
-      for (int run = 1; run <= runs; ++run) {
+      const int row_runs = (service == "links" && links_runs > 0) ? links_runs : runs;
+      for (int run = 1; run <= row_runs; ++run) {
         absl::StatusOr<RunResult> r =
             variants[service].run(p, p.constraint, static_cast<uint64_t>(run));
         if (!r.ok()) return Fail(1, r.status());
@@ -231,9 +322,12 @@ int Paper(const std::vector<std::string>& args) {
         tree.push_back(r->tree_size);
         cd.push_back(r->cd_queries);
         calls.push_back(r->checker_calls);
+        remote_calls.push_back(r->remote_calls);
+        bytes_per_query.push_back(r->cd_queries > 0 ? r->bytes / r->cd_queries : 0);
+        speculative.push_back(r->speculative);
         if (!json) {
           std::fprintf(stderr, "  %s Con=%d run %d/%d: %s in %.3f s, tree %.0f, %.0f CD queries\n",
-                       service.c_str(), con, run, runs, r->solved ? "solved" : "NOT solved",
+                       service.c_str(), con, run, row_runs, r->solved ? "solved" : "NOT solved",
                        r->real_s, r->tree_size, r->cd_queries);
         }
       }
@@ -243,14 +337,17 @@ int Paper(const std::vector<std::string>& args) {
       };
       rows.push_back({{"service", service},
                       {"constraint", con},
-                      {"runs", runs},
+                      {"runs", row_runs},
                       {"solved", solved},
                       {"process_s", ms(process)},
                       {"real_s", ms(real)},
                       {"real_s_median", Median(real)},
                       {"tree_size", ms(tree)},
                       {"cd_queries", ms(cd)},
-                      {"checker_calls", ms(calls)}});
+                      {"checker_calls", ms(calls)},
+                      {"remote_calls", Summarise(remote_calls).mean},
+                      {"bytes_per_query", Summarise(bytes_per_query).mean},
+                      {"speculative_checks", Summarise(speculative).mean}});
     }
   }
   nlohmann::json report = {{"experiment", "paper"},
@@ -272,16 +369,19 @@ int Paper(const std::vector<std::string>& args) {
   for (const std::string& s : service_list) std::printf(" %22s", s.c_str());
   std::printf("\n");
   const std::vector<std::pair<std::string, std::string>> quantities = {
-      {"Process time [s]", "process_s"},
-      {"Real time [s]", "real_s"},
-      {"Tree size", "tree_size"},
-      {"CD queries", "cd_queries"}};
+      {"Process time [s]", "process_s"}, {"Real time [s]", "real_s"},
+      {"Tree size", "tree_size"},        {"CD queries", "cd_queries"},
+      {"Remote calls", "remote_calls"},  {"Bytes per query", "bytes_per_query"}};
   for (const auto& [label, key] : quantities) {
     for (int con : constraint_list) {
       std::printf("%-18s %-4d", label.c_str(), con);
       for (const std::string& s : service_list) {
         for (const auto& row : rows) {
           if (row["service"] != s || row["constraint"] != con) continue;
+          if (!row[key].is_object()) {  // a mean only
+            std::printf(" %22s", absl::StrFormat("%.0f", row[key].get<double>()).c_str());
+            continue;
+          }
           const double mean = row[key]["mean"], sd = row[key]["sd"];
           const bool counts = key == "tree_size" || key == "cd_queries";
           std::printf(" %22s", (counts ? absl::StrFormat("%.0f (%.0f)", mean, sd)
@@ -297,7 +397,8 @@ int Paper(const std::vector<std::string>& args) {
     std::string cell;
     for (const auto& row : rows) {
       if (row["service"] == s)
-        absl::StrAppend(&cell, cell.empty() ? "" : " / ", row["solved"].get<int>(), "/", runs);
+        absl::StrAppend(&cell, cell.empty() ? "" : " / ", row["solved"].get<int>(), "/",
+                        row["runs"].get<int>());
     }
     std::printf(" %22s", cell.c_str());
   }

@@ -51,12 +51,16 @@ void ProblemFlags::Register(FlagSet* flags) {
   flags->Add("no-attached", &no_attached, "ignore the scenario's carried objects");
 }
 
-std::string DataDir() {
-  if (const char* env = std::getenv("VRC_DATA_DIR"); env != nullptr && *env != '\0') return env;
+std::string ExecutableDir() {
   std::error_code ec;
   const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
-  if (ec) return "share/vrc";
-  return (exe.parent_path().parent_path() / "share" / "vrc").string();
+  if (ec) return ".";
+  return exe.parent_path().string();
+}
+
+std::string DataDir() {
+  if (const char* env = std::getenv("VRC_DATA_DIR"); env != nullptr && *env != '\0') return env;
+  return (std::filesystem::path(ExecutableDir()).parent_path() / "share" / "vrc").string();
 }
 
 absl::StatusOr<Problem> LoadProblem(const ProblemFlags& flags) {
@@ -88,6 +92,8 @@ absl::StatusOr<Problem> LoadProblem(const ProblemFlags& flags) {
   }
   if (flags.no_attached) problem.scene.attached.clear();
   VRC_ASSIGN_OR_RETURN(model::RobotModel robot, model::RobotModel::LoadUrdfFile(urdf, load));
+  problem.robot_urdf = urdf;
+  problem.tip_link = load.tip_link;
   problem.robot = std::make_shared<const model::RobotModel>(std::move(robot));
   const int dof = problem.robot->num_positions();
 

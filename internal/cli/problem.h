@@ -42,6 +42,8 @@ struct ProblemFlags {
 struct Problem {
   std::string name;  // scenario name, or the URDF's file name
   std::shared_ptr<const model::RobotModel> robot;
+  std::string robot_urdf;  // the URDF file it was loaded from (for services that load it too)
+  std::string tip_link;    // the tip link it was loaded with ("" = detected)
   scene::Scene scene;
   Eigen::VectorXd q_start;
   std::optional<Eigen::VectorXd> q_goal;
@@ -53,6 +55,8 @@ struct Problem {
 // The directory of bundled data (robots/, scenes/, scenarios/): $VRC_DATA_DIR when set, else
 // ../share/vrc beside the running executable.
 std::string DataDir();
+// The directory of the running executable (where the other vrc binaries are).
+std::string ExecutableDir();
 
 // Errors as the loaders report them (naming the file and element), plus INVALID_ARGUMENT for
 // conflicting or missing flags ("--robot needs --start-joints"), a wrong joint count, and

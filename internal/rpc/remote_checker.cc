@@ -1,0 +1,673 @@
+#include "internal/rpc/remote_checker.h"
+
+#include <grpcpp/grpcpp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <thread>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "internal/common/check.h"
+#include "internal/rpc/convert.h"
+#include "internal/rpc/status.h"
+#include "vrc/v1/collision.grpc.pb.h"
+
+namespace vrc::rpc {
+namespace {
+
+using Stub = v1::CollisionService::Stub;
+using CheckStreamRw = grpc::ClientReaderWriter<v1::StreamCheckRequest, v1::StreamCheckResponse>;
+
+constexpr int kMaxMessageBytes = 64 << 20;
+// A stream outliving this is reopened before its next message, so that its deadline (which
+// bounds a message on a hung pod) never cuts one off.
+constexpr std::chrono::seconds kStreamLifetime(120);
+
+std::chrono::system_clock::time_point DeadlineIn(int timeout_ms) {
+  return std::chrono::system_clock::now() + std::chrono::milliseconds(timeout_ms);
+}
+
+// Errors after which another pod may succeed: the pod is gone or going (UNAVAILABLE), or the
+// stream was cut by the server (its maximum connection age, a shutdown: CANCELLED/ABORTED
+// arrive on streams the server closes).
+bool IsPodFailure(absl::StatusCode code) {
+  return code == absl::StatusCode::kUnavailable || code == absl::StatusCode::kCancelled ||
+         code == absl::StatusCode::kAborted;
+}
+
+int ListedAddresses(absl::string_view target) {
+  if (!absl::StartsWith(target, "ipv4:") && !absl::StartsWith(target, "ipv6:")) return 0;
+  return static_cast<int>(
+      std::vector<absl::string_view>(absl::StrSplit(target.substr(5), ',', absl::SkipEmpty()))
+          .size());
+}
+
+void Backoff(int attempt) { std::this_thread::sleep_for(std::chrono::milliseconds(5 * attempt)); }
+
+v1::CheckContext* MutableContext(v1::StreamCheckRequest* request) {
+  switch (request->check_case()) {
+    case v1::StreamCheckRequest::kBatch:
+      return request->mutable_batch()->mutable_context();
+    case v1::StreamCheckRequest::kMotion:
+      return request->mutable_motion()->mutable_context();
+    case v1::StreamCheckRequest::kAngles:
+      return request->mutable_angles()->mutable_context();
+    case v1::StreamCheckRequest::CHECK_NOT_SET:
+      break;
+  }
+  VRC_CHECK(false) << "stream request without a check";
+  return nullptr;
+}
+
+absl::Status ResponseStatus(const v1::StreamCheckResponse& response, absl::string_view what) {
+  if (response.status_code() == 0) return absl::OkStatus();
+  return absl::Status(static_cast<absl::StatusCode>(response.status_code()),
+                      absl::StrCat(what, ": ", response.status_message()));
+}
+
+// One CheckStream to whichever pod the channel picked when it was opened.
+class CheckStream {
+ public:
+  explicit CheckStream(Stub* stub) : stub_(stub) {}
+  ~CheckStream() { Close(); }
+
+  bool open() const { return rw_ != nullptr; }
+  const std::string& peer() const { return peer_; }
+
+  // Sends one message, opening the stream first if needed. On failure the stream is closed and
+  // the returned status says why.
+  absl::Status Send(const v1::StreamCheckRequest& request) {
+    if (rw_ != nullptr && std::chrono::steady_clock::now() - opened_ > kStreamLifetime) Close();
+    if (rw_ == nullptr) {
+      context_ = std::make_unique<grpc::ClientContext>();
+      context_->set_deadline(std::chrono::system_clock::now() + kStreamLifetime +
+                             std::chrono::seconds(30));
+      rw_ = stub_->CheckStream(context_.get());
+      opened_ = std::chrono::steady_clock::now();
+    }
+    if (!rw_->Write(request)) return Fail("sending to");
+    return absl::OkStatus();
+  }
+
+  absl::Status Receive(v1::StreamCheckResponse* response) {
+    if (rw_ == nullptr) return absl::UnavailableError("collision stream is closed");
+    if (!rw_->Read(response)) return Fail("receiving from");
+    if (peer_.empty()) peer_ = context_->peer();
+    return absl::OkStatus();
+  }
+
+  void Close() {
+    if (rw_ == nullptr) return;
+    context_->TryCancel();
+    (void)rw_->Finish();
+    rw_.reset();
+    context_.reset();
+    peer_.clear();
+  }
+
+ private:
+  absl::Status Fail(absl::string_view doing) {
+    const std::string peer = context_->peer();
+    context_->TryCancel();
+    grpc::Status status = rw_->Finish();
+    rw_.reset();
+    context_.reset();
+    peer_.clear();
+    if (status.ok()) status = grpc::Status(grpc::StatusCode::UNAVAILABLE, "stream ended");
+    // A stream the server ended is a pod failure whatever code it carries.
+    return absl::UnavailableError(absl::StrCat("collision stream ", doing, " pod ", peer, ": ",
+                                               status.error_message(), " (code ",
+                                               static_cast<int>(status.error_code()), ")"));
+  }
+
+  Stub* stub_;
+  std::unique_ptr<grpc::ClientContext> context_;
+  std::unique_ptr<CheckStreamRw> rw_;
+  std::chrono::steady_clock::time_point opened_;
+  std::string peer_;
+};
+
+}  // namespace
+
+absl::StatusOr<RemoteMode> ParseRemoteMode(absl::string_view text) {
+  const std::string lower = absl::AsciiStrToLower(text);
+  if (lower == "links") return RemoteMode::kLinks;
+  if (lower == "arm") return RemoteMode::kArm;
+  if (lower == "angles") return RemoteMode::kAngles;
+  if (lower == "batch") return RemoteMode::kBatch;
+  return absl::InvalidArgumentError(
+      absl::StrCat("unknown remote collision mode '", text, "' (links, arm, angles or batch)"));
+}
+
+const char* RemoteModeName(RemoteMode mode) {
+  switch (mode) {
+    case RemoteMode::kLinks:
+      return "links";
+    case RemoteMode::kArm:
+      return "arm";
+    case RemoteMode::kAngles:
+      return "angles";
+    case RemoteMode::kBatch:
+      return "batch";
+  }
+  return "?";
+}
+
+absl::StatusOr<std::shared_ptr<CollisionPods>> CollisionPods::Connect(
+    const std::string& target, const std::string& expected_model_hash, int probes, int timeout_ms) {
+  if (target.empty()) return absl::InvalidArgumentError("collision target is empty");
+  auto pods = std::shared_ptr<CollisionPods>(new CollisionPods());
+  pods->target_ = target;
+  pods->model_hash_ = expected_model_hash;
+  pods->listed_addresses_ = ListedAddresses(target);
+  grpc::ChannelArguments args;
+  args.SetLoadBalancingPolicyName("round_robin");
+  args.SetMaxReceiveMessageSize(kMaxMessageBytes);
+  args.SetMaxSendMessageSize(kMaxMessageBytes);
+  // Find a dead pod within seconds on an idle connection, not at the next TCP timeout.
+  args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 10000);
+  args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 5000);
+  pods->channel_ = grpc::CreateCustomChannel(target, grpc::InsecureChannelCredentials(), args);
+
+  auto stub = v1::CollisionService::NewStub(pods->channel_);
+  const int asks = probes > 0 ? probes : std::max(1, pods->listed_addresses_);
+  for (int i = 0; i < asks; ++i) {
+    grpc::ClientContext context;
+    context.set_deadline(DeadlineIn(timeout_ms));
+    // Wait for the first connection instead of failing while the channel is still connecting.
+    context.set_wait_for_ready(true);
+    v1::ModelInfo info;
+    const grpc::Status status = stub->GetModelInfo(&context, v1::GetModelInfoRequest(), &info);
+    if (!status.ok()) {
+      return FromGrpcStatus(status,
+                            absl::StrCat("collision service at ", target, " (GetModelInfo)"));
+    }
+    pods->pod_model_hashes_.push_back(absl::StrCat(context.peer(), "=", info.model_hash()));
+    if (info.model_hash() != expected_model_hash) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("collision pod ", context.peer(), " serves robot '", info.robot_name(),
+                       "' with model hash ", info.model_hash(), ", the planner's model hash is ",
+                       expected_model_hash, ": refusing to plan against a different model"));
+    }
+  }
+  return pods;
+}
+
+struct RemoteCollisionChecker::Impl {
+  std::shared_ptr<const CollisionPods> pods;
+  std::shared_ptr<const model::RobotModel> robot;
+  RemoteOptions options;
+  std::unique_ptr<Stub> stub;
+  std::string scene_hash;
+  std::string checker_hash;
+  v1::Scene scene_proto;
+  v1::CheckContext check_context;  // model and scene hash, no scene
+  // links mode: self-collision of the robot and its carried objects, in-process.
+  std::unique_ptr<collision::FclCollisionChecker> self_checker;
+  std::vector<bool> link_has_geometry;
+  std::vector<std::unique_ptr<CheckStream>> streams;
+  collision::QueryStats stats;
+  uint64_t next_id = 1;
+  // Scratch.
+  std::vector<Eigen::Isometry3d> X_WL;
+
+  CheckStream& stream(int k) {
+    while (static_cast<int>(streams.size()) <= k) {
+      streams.push_back(std::make_unique<CheckStream>(stub.get()));
+    }
+    return *streams[k];
+  }
+
+  absl::Status CheckSize(const Eigen::VectorXd& q, absl::string_view what) const {
+    if (q.size() != robot->num_positions()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          what, " has ", q.size(), " joint values, the robot has ", robot->num_positions()));
+    }
+    for (int j = 0; j < q.size(); ++j) {
+      if (!std::isfinite(q[j])) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(what, " joint ", j, " is ", std::isnan(q[j]) ? "NaN" : "infinite"));
+      }
+    }
+    return absl::OkStatus();
+  }
+
+  absl::Status CheckBatch(const Eigen::MatrixXd& q_batch) const {
+    if (q_batch.cols() == 0) {
+      return absl::InvalidArgumentError("empty batch: at least one configuration is needed");
+    }
+    if (q_batch.rows() != robot->num_positions()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "batch has ", q_batch.rows(), " joint rows, the robot has ", robot->num_positions()));
+    }
+    return absl::OkStatus();
+  }
+
+  // A unary call with the pod-failure and missing-scene retries the header describes.
+  template <class Request, class Response>
+  absl::Status Unary(absl::string_view method,
+                     grpc::Status (Stub::*call)(grpc::ClientContext*, const Request&, Response*),
+                     Request* request, Response* response) {
+    absl::Status last;
+    for (int attempt = 1; attempt <= options.max_attempts; ++attempt) {
+      grpc::ClientContext context;
+      context.set_deadline(DeadlineIn(options.call_timeout_ms));
+      ++stats.remote_calls;
+      stats.bytes_sent += request->ByteSizeLong();
+      const grpc::Status status = ((*stub).*call)(&context, *request, response);
+      if (status.ok()) {
+        stats.bytes_received += response->ByteSizeLong();
+        return absl::OkStatus();
+      }
+      last = FromGrpcStatus(status, absl::StrCat("collision pod ", context.peer(), " ", method));
+      if (status.error_code() == grpc::StatusCode::NOT_FOUND && !request->context().has_scene()) {
+        *request->mutable_context()->mutable_scene() = scene_proto;
+      } else if (!IsPodFailure(last.code())) {
+        return last;
+      } else {
+        Backoff(attempt);
+      }
+      ++stats.retries;
+    }
+    return last;
+  }
+
+  // Sends requests[k] on stream k for every k, then collects the answers: the checks run on the
+  // pods concurrently. A check whose pod failed or lacked the scene is repeated on its own.
+  absl::Status StreamChecks(std::vector<v1::StreamCheckRequest>* requests,
+                            std::vector<v1::StreamCheckResponse>* responses) {
+    const int count = static_cast<int>(requests->size());
+    responses->resize(count);
+    std::vector<absl::Status> sent(count);
+    for (int k = 0; k < count; ++k) {
+      (*requests)[k].set_id(next_id++);
+      ++stats.remote_calls;
+      stats.bytes_sent += (*requests)[k].ByteSizeLong();
+      sent[k] = stream(k).Send((*requests)[k]);
+    }
+    for (int k = 0; k < count; ++k) {
+      absl::Status status = sent[k];
+      if (status.ok()) status = stream(k).Receive(&(*responses)[k]);
+      if (status.ok()) {
+        stats.bytes_received += (*responses)[k].ByteSizeLong();
+        status = ResponseStatus((*responses)[k], absl::StrCat("collision pod ", stream(k).peer()));
+      }
+      for (int attempt = 2; !status.ok() && attempt <= options.max_attempts; ++attempt) {
+        v1::CheckContext* request_context = MutableContext(&(*requests)[k]);
+        if (status.code() == absl::StatusCode::kNotFound && !request_context->has_scene()) {
+          *request_context->mutable_scene() = scene_proto;
+        } else if (IsPodFailure(status.code())) {
+          Backoff(attempt - 1);
+        } else {
+          break;
+        }
+        ++stats.retries;
+        ++stats.remote_calls;
+        stats.bytes_sent += (*requests)[k].ByteSizeLong();
+        status = stream(k).Send((*requests)[k]);
+        if (status.ok()) status = stream(k).Receive(&(*responses)[k]);
+        if (status.ok()) {
+          stats.bytes_received += (*responses)[k].ByteSizeLong();
+          status =
+              ResponseStatus((*responses)[k], absl::StrCat("collision pod ", stream(k).peer()));
+        }
+      }
+      if (!status.ok()) return status;
+      if ((*responses)[k].id() != (*requests)[k].id()) {
+        return absl::InternalError(absl::StrCat("collision stream answered message ",
+                                                (*responses)[k].id(), " to message ",
+                                                (*requests)[k].id()));
+      }
+    }
+    return absl::OkStatus();
+  }
+
+  absl::Status StreamCheck(v1::StreamCheckRequest* request, v1::StreamCheckResponse* response) {
+    std::vector<v1::StreamCheckRequest> requests(1);
+    requests[0].Swap(request);
+    std::vector<v1::StreamCheckResponse> responses;
+    absl::Status status = StreamChecks(&requests, &responses);
+    requests[0].Swap(request);
+    if (status.ok()) response->Swap(&responses[0]);
+    return status;
+  }
+
+  int SplitStreams() const {
+    if (options.split_streams > 0) return options.split_streams;
+    return std::max(1, pods->listed_addresses());
+  }
+
+  // One configuration by the mode's own call; counts one CD query.
+  absl::StatusOr<bool> CheckOne(const double* q_data) {
+    const Eigen::Map<const Eigen::VectorXd> q(q_data, robot->num_positions());
+    ++stats.configurations;
+    switch (options.mode) {
+      case RemoteMode::kAngles: {
+        v1::CheckAnglesRequest request;
+        *request.mutable_context() = check_context;
+        request.mutable_positions()->Add(q.data(), q.data() + q.size());
+        v1::CheckResponse response;
+        if (absl::Status s = Unary("CheckAngles", &Stub::CheckAngles, &request, &response);
+            !s.ok()) {
+          return s;
+        }
+        return response.free();
+      }
+      case RemoteMode::kArm: {
+        robot->CalcLinkPoses(q, &X_WL);
+        v1::CheckLinkPosesRequest request;
+        *request.mutable_context() = check_context;
+        for (const Eigen::Isometry3d& X : X_WL) PoseToProto(X, request.add_poses());
+        v1::CheckResponse response;
+        if (absl::Status s = Unary("CheckLinkPoses", &Stub::CheckLinkPoses, &request, &response);
+            !s.ok()) {
+          return s;
+        }
+        return response.free();
+      }
+      case RemoteMode::kLinks: {
+        absl::StatusOr<bool> self_free = self_checker->IsConfigurationFree(q);
+        if (!self_free.ok() || !*self_free) return self_free;
+        robot->CalcLinkPoses(q, &X_WL);
+        for (int i = 0; i < robot->num_links(); ++i) {
+          if (!link_has_geometry[i]) continue;
+          v1::CheckLinkPoseRequest request;
+          *request.mutable_context() = check_context;
+          request.set_link_index(i);
+          PoseToProto(X_WL[i], request.mutable_pose());
+          v1::CheckResponse response;
+          ++stats.link_queries;
+          if (absl::Status s = Unary("CheckLinkPose", &Stub::CheckLinkPose, &request, &response);
+              !s.ok()) {
+            return s;
+          }
+          if (!response.free()) return false;
+        }
+        return true;
+      }
+      case RemoteMode::kBatch: {
+        v1::StreamCheckRequest request;
+        *request.mutable_angles()->mutable_context() = check_context;
+        request.mutable_angles()->mutable_positions()->Add(q.data(), q.data() + q.size());
+        v1::StreamCheckResponse response;
+        if (absl::Status s = StreamCheck(&request, &response); !s.ok()) return s;
+        return response.check().free();
+      }
+    }
+    return absl::InternalError("unknown remote mode");
+  }
+
+  // batch mode: first free column of [begin, end) in order (with its motion from q_from when
+  // given), split across streams when large. Counts what a sequential check would have
+  // examined; what later chunks examined beyond the answer is speculative.
+  absl::StatusOr<int> BatchFirstFree(const Eigen::MatrixXd& q_batch, const Eigen::VectorXd* q_from,
+                                     double max_step) {
+    const int n = robot->num_positions();
+    const int cols = static_cast<int>(q_batch.cols());
+    int chunks = cols >= options.min_split_configurations ? SplitStreams() : 1;
+    chunks = std::max(1, std::min(chunks, cols));
+    std::vector<v1::StreamCheckRequest> requests(chunks);
+    std::vector<int> begin(chunks + 1);
+    for (int k = 0; k <= chunks; ++k) begin[k] = static_cast<int>((int64_t{cols} * k) / chunks);
+    for (int k = 0; k < chunks; ++k) {
+      v1::CheckBatchRequest* batch = requests[k].mutable_batch();
+      *batch->mutable_context() = check_context;
+      batch->set_mode(v1::CheckBatchRequest::MODE_FIRST_FREE);
+      batch->set_num_joints(n);
+      const double* data = q_batch.data() + static_cast<Eigen::Index>(begin[k]) * n;
+      batch->mutable_positions()->Add(data, data + (begin[k + 1] - begin[k]) * n);
+      if (q_from != nullptr) {
+        batch->mutable_motion_from()->Add(q_from->data(), q_from->data() + n);
+        batch->set_motion_max_step(max_step);
+      }
+    }
+    std::vector<v1::StreamCheckResponse> responses;
+    if (absl::Status s = StreamChecks(&requests, &responses); !s.ok()) return s;
+    int answer = -1;
+    for (int k = 0; k < chunks; ++k) {
+      const v1::CheckBatchResponse& r = responses[k].batch();
+      if (answer < 0) {
+        stats.configurations += r.configurations_checked();
+        if (r.first_free() >= 0) answer = begin[k] + r.first_free();
+      } else {
+        stats.speculative_configurations += r.configurations_checked();
+      }
+    }
+    return answer;
+  }
+};
+
+absl::StatusOr<std::unique_ptr<RemoteCollisionChecker>> MakeRemoteChecker(
+    std::shared_ptr<const CollisionPods> pods, std::shared_ptr<const model::RobotModel> robot,
+    const scene::Scene& scene, const collision::FclOptions& fcl, const RemoteOptions& options) {
+  if (pods == nullptr || robot == nullptr) {
+    return absl::InvalidArgumentError("remote checker needs pods and a robot");
+  }
+  if (!fcl.acm.has_value()) {
+    return absl::InvalidArgumentError(
+        "remote checker needs the planner's allowed-collision matrix (FclOptions.acm)");
+  }
+  if (options.call_timeout_ms <= 0 || options.max_attempts <= 0 || options.split_streams < 0 ||
+      options.min_split_configurations < 1) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "remote checker options out of range: call_timeout_ms ", options.call_timeout_ms,
+        ", max_attempts ", options.max_attempts, ", split_streams ", options.split_streams,
+        ", min_split_configurations ", options.min_split_configurations));
+  }
+  const std::string model_hash = collision::CollisionModelHash(*robot, fcl.padding_m, *fcl.acm);
+  if (model_hash != pods->model_hash()) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("the planner's collision model hash ", model_hash,
+                     " differs from the one the pods were checked against, ", pods->model_hash()));
+  }
+  auto impl = std::make_unique<RemoteCollisionChecker::Impl>();
+  impl->pods = pods;
+  impl->robot = robot;
+  impl->options = options;
+  impl->stub = v1::CollisionService::NewStub(pods->channel());
+  impl->scene_hash = scene::SceneHash(scene);
+  impl->checker_hash = collision::CheckerHash(model_hash, impl->scene_hash);
+  SceneToProto(scene, &impl->scene_proto);
+  impl->check_context.set_model_hash(model_hash);
+  impl->check_context.set_scene_hash(impl->scene_hash);
+  if (options.mode == RemoteMode::kLinks) {
+    scene::Scene carried;
+    carried.attached = scene.attached;
+    absl::StatusOr<std::unique_ptr<collision::FclCollisionChecker>> self =
+        collision::FclCollisionChecker::Create(*robot, carried, fcl);
+    if (!self.ok()) return self.status();
+    impl->self_checker = *std::move(self);
+    impl->link_has_geometry.assign(robot->num_links(), false);
+    for (int i = 0; i < robot->num_links(); ++i) {
+      impl->link_has_geometry[i] = !robot->link(i).collision.empty();
+    }
+    for (const scene::AttachedObject& a : scene.attached) {
+      const int link = robot->FindLink(a.link);
+      if (link >= 0) impl->link_has_geometry[link] = true;
+    }
+  }
+  return std::unique_ptr<RemoteCollisionChecker>(new RemoteCollisionChecker(std::move(impl)));
+}
+
+RemoteCollisionChecker::RemoteCollisionChecker(std::unique_ptr<Impl> impl)
+    : impl_(std::move(impl)) {}
+RemoteCollisionChecker::~RemoteCollisionChecker() = default;
+
+int RemoteCollisionChecker::num_positions() const { return impl_->robot->num_positions(); }
+int RemoteCollisionChecker::num_links() const { return impl_->robot->num_links(); }
+RemoteMode RemoteCollisionChecker::mode() const { return impl_->options.mode; }
+std::string RemoteCollisionChecker::model_hash() const { return impl_->checker_hash; }
+collision::QueryStats RemoteCollisionChecker::stats() const { return impl_->stats; }
+
+int RemoteCollisionChecker::preferred_batch_size() const {
+  // Each call is a round trip: a whole expansion step per call in batch mode. The other modes
+  // make one call per configuration whatever the chunk, so a small chunk saves ordering work.
+  return impl_->options.mode == RemoteMode::kBatch ? (1 << 20) : 16;
+}
+
+absl::StatusOr<bool> RemoteCollisionChecker::IsLinkPoseFree(int link_index,
+                                                            const Eigen::Isometry3d& X_WL) {
+  ++impl_->stats.calls;
+  if (link_index < 0 || link_index >= num_links()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("link index ", link_index, " outside [0, ", num_links(), ")"));
+  }
+  ++impl_->stats.link_queries;
+  v1::CheckLinkPoseRequest request;
+  *request.mutable_context() = impl_->check_context;
+  request.set_link_index(link_index);
+  PoseToProto(X_WL, request.mutable_pose());
+  v1::CheckResponse response;
+  if (absl::Status s = impl_->Unary("CheckLinkPose", &Stub::CheckLinkPose, &request, &response);
+      !s.ok()) {
+    return s;
+  }
+  return response.free();
+}
+
+absl::StatusOr<bool> RemoteCollisionChecker::AreLinkPosesFree(
+    absl::Span<const Eigen::Isometry3d> X_WL) {
+  ++impl_->stats.calls;
+  if (static_cast<int>(X_WL.size()) != num_links()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("got ", X_WL.size(), " link poses, the robot has ", num_links(), " links"));
+  }
+  ++impl_->stats.configurations;
+  v1::CheckLinkPosesRequest request;
+  *request.mutable_context() = impl_->check_context;
+  for (const Eigen::Isometry3d& X : X_WL) PoseToProto(X, request.add_poses());
+  v1::CheckResponse response;
+  if (absl::Status s = impl_->Unary("CheckLinkPoses", &Stub::CheckLinkPoses, &request, &response);
+      !s.ok()) {
+    return s;
+  }
+  return response.free();
+}
+
+absl::StatusOr<bool> RemoteCollisionChecker::IsConfigurationFree(const Eigen::VectorXd& q) {
+  ++impl_->stats.calls;
+  if (absl::Status s = impl_->CheckSize(q, "configuration"); !s.ok()) return s;
+  return impl_->CheckOne(q.data());
+}
+
+absl::StatusOr<std::vector<bool>> RemoteCollisionChecker::AreConfigurationsFree(
+    const Eigen::MatrixXd& q_batch) {
+  ++impl_->stats.calls;
+  if (absl::Status s = impl_->CheckBatch(q_batch); !s.ok()) return s;
+  const int n = num_positions();
+  const int cols = static_cast<int>(q_batch.cols());
+  std::vector<bool> free(cols);
+  if (impl_->options.mode != RemoteMode::kBatch) {
+    for (int c = 0; c < cols; ++c) {
+      absl::StatusOr<bool> one = impl_->CheckOne(q_batch.col(c).data());
+      if (!one.ok()) return one.status();
+      free[c] = *one;
+    }
+    return free;
+  }
+  // Every verdict is needed, so a split checks nothing speculatively.
+  int chunks = cols >= impl_->options.min_split_configurations ? impl_->SplitStreams() : 1;
+  chunks = std::max(1, std::min(chunks, cols));
+  std::vector<v1::StreamCheckRequest> requests(chunks);
+  std::vector<int> begin(chunks + 1);
+  for (int k = 0; k <= chunks; ++k) begin[k] = static_cast<int>((int64_t{cols} * k) / chunks);
+  for (int k = 0; k < chunks; ++k) {
+    v1::CheckBatchRequest* batch = requests[k].mutable_batch();
+    *batch->mutable_context() = impl_->check_context;
+    batch->set_mode(v1::CheckBatchRequest::MODE_ALL);
+    batch->set_num_joints(n);
+    const double* data = q_batch.data() + static_cast<Eigen::Index>(begin[k]) * n;
+    batch->mutable_positions()->Add(data, data + (begin[k + 1] - begin[k]) * n);
+  }
+  std::vector<v1::StreamCheckResponse> responses;
+  if (absl::Status s = impl_->StreamChecks(&requests, &responses); !s.ok()) return s;
+  for (int k = 0; k < chunks; ++k) {
+    const v1::CheckBatchResponse& r = responses[k].batch();
+    if (r.free_size() != begin[k + 1] - begin[k]) {
+      return absl::InternalError(absl::StrCat("collision pod answered ", r.free_size(),
+                                              " verdicts for ", begin[k + 1] - begin[k],
+                                              " configurations"));
+    }
+    impl_->stats.configurations += r.configurations_checked();
+    for (int c = begin[k]; c < begin[k + 1]; ++c) free[c] = r.free(c - begin[k]);
+  }
+  return free;
+}
+
+absl::StatusOr<int> RemoteCollisionChecker::FirstFreeConfiguration(const Eigen::MatrixXd& q_batch) {
+  ++impl_->stats.calls;
+  if (absl::Status s = impl_->CheckBatch(q_batch); !s.ok()) return s;
+  if (impl_->options.mode == RemoteMode::kBatch) {
+    return impl_->BatchFirstFree(q_batch, nullptr, 0);
+  }
+  for (int c = 0; c < q_batch.cols(); ++c) {
+    absl::StatusOr<bool> one = impl_->CheckOne(q_batch.col(c).data());
+    if (!one.ok()) return one.status();
+    if (*one) return c;
+  }
+  return -1;
+}
+
+absl::StatusOr<int> RemoteCollisionChecker::FirstFreeConfigurationWithMotion(
+    const Eigen::VectorXd& q_from, const Eigen::MatrixXd& q_batch, double max_step) {
+  if (impl_->options.mode != RemoteMode::kBatch) {
+    return CollisionChecker::FirstFreeConfigurationWithMotion(q_from, q_batch, max_step);
+  }
+  ++impl_->stats.calls;
+  if (absl::Status s = impl_->CheckBatch(q_batch); !s.ok()) return s;
+  if (absl::Status s = impl_->CheckSize(q_from, "motion start"); !s.ok()) return s;
+  if (!(max_step > 0) || !std::isfinite(max_step)) {
+    return absl::InvalidArgumentError(absl::StrCat("motion max_step must be > 0, got ", max_step));
+  }
+  return impl_->BatchFirstFree(q_batch, &q_from, max_step);
+}
+
+absl::StatusOr<bool> RemoteCollisionChecker::IsMotionFree(const Eigen::VectorXd& q0,
+                                                          const Eigen::VectorXd& q1,
+                                                          double max_step) {
+  ++impl_->stats.calls;
+  if (absl::Status s = impl_->CheckSize(q0, "motion start"); !s.ok()) return s;
+  if (absl::Status s = impl_->CheckSize(q1, "motion end"); !s.ok()) return s;
+  if (!(max_step > 0) || !std::isfinite(max_step)) {
+    return absl::InvalidArgumentError(absl::StrCat("motion max_step must be > 0, got ", max_step));
+  }
+  if (impl_->options.mode == RemoteMode::kBatch) {
+    v1::StreamCheckRequest request;
+    v1::CheckMotionRequest* motion = request.mutable_motion();
+    *motion->mutable_context() = impl_->check_context;
+    JointsToProto(q0, motion->mutable_from());
+    JointsToProto(q1, motion->mutable_to());
+    motion->set_max_step(max_step);
+    v1::StreamCheckResponse response;
+    if (absl::Status s = impl_->StreamCheck(&request, &response); !s.ok()) return s;
+    impl_->stats.configurations += response.check().configurations_checked();
+    return response.check().free();
+  }
+  const int steps = collision::MotionSteps(q0, q1, max_step);
+  Eigen::VectorXd q(q0.size());
+  for (int i = 1; i <= steps; ++i) {
+    collision::MotionConfiguration(q0, q1, i, steps, &q);
+    absl::StatusOr<bool> one = impl_->CheckOne(q.data());
+    if (!one.ok() || !*one) return one;
+  }
+  return true;
+}
+
+absl::StatusOr<collision::Contact> RemoteCollisionChecker::FindContact(const Eigen::VectorXd& q) {
+  if (absl::Status s = impl_->CheckSize(q, "configuration"); !s.ok()) return s;
+  v1::CheckAnglesRequest request;
+  *request.mutable_context() = impl_->check_context;
+  JointsToProto(q, request.mutable_positions());
+  v1::FindContactResponse response;
+  if (absl::Status s = impl_->Unary("FindContact", &Stub::FindContact, &request, &response);
+      !s.ok()) {
+    return s;
+  }
+  if (!response.in_contact()) return collision::Contact{};
+  return collision::Contact{response.a(), response.b()};
+}
+
+}  // namespace vrc::rpc

@@ -1,0 +1,258 @@
+// The remote collision checkers against real collisiond processes on loopback: every variant
+// (links, arm, angles, batch) gives the in-process checker's verdicts and counts on the bundled
+// Pick & Place problem, the RRT grows the identical tree through any of them and any number of
+// pods, a pod killed mid-plan does not change the plan, and a pod with another model is refused.
+#include "internal/rpc/remote_checker.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <chrono>
+#include <memory>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "internal/cli/problem.h"
+#include "internal/collision/allowed_collision_matrix.h"
+#include "internal/common/rng.h"
+#include "internal/planning/rrt.h"
+#include "internal/testing/service_process.h"
+
+namespace vrc {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::string Collisiond() { return std::string(VRC_BINARY_DIR) + "/bin/collisiond"; }
+
+class RemoteCheckerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    setenv("VRC_DATA_DIR", (std::string(VRC_BINARY_DIR) + "/share/vrc").c_str(), 1);
+    cli::ProblemFlags flags;
+    flags.scenario = "pick-place";
+    absl::StatusOr<cli::Problem> problem = cli::LoadProblem(flags);
+    ASSERT_TRUE(problem.ok()) << problem.status();
+    problem_ = new cli::Problem(*std::move(problem));
+    fcl_ = new collision::FclOptions();
+    fcl_->acm = collision::ComputeAllowedCollisionMatrix(*problem_->robot, {});
+    for (int i = 0; i < 2; ++i) {
+      absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> pod = testing::ServiceProcess::Start(
+          Collisiond(), {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--threads", "2",
+                         "--robot", problem_->robot_urdf, "--tip-link", problem_->tip_link});
+      ASSERT_TRUE(pod.ok()) << pod.status();
+      pods_[i] = pod->release();
+    }
+    model_hash_ = new std::string(
+        collision::CollisionModelHash(*problem_->robot, fcl_->padding_m, *fcl_->acm));
+  }
+  static void TearDownTestSuite() {
+    for (auto*& pod : pods_) {
+      delete pod;
+      pod = nullptr;
+    }
+    delete problem_;
+    delete fcl_;
+    delete model_hash_;
+  }
+
+  static std::string Target(int pods) {
+    std::string target = "ipv4:" + pods_[0]->address();
+    if (pods > 1) absl::StrAppend(&target, ",", pods_[1]->address());
+    return target;
+  }
+
+  static std::unique_ptr<collision::CollisionChecker> Remote(rpc::RemoteMode mode, int pods) {
+    auto connected = rpc::CollisionPods::Connect(Target(pods), *model_hash_);
+    EXPECT_TRUE(connected.ok()) << connected.status();
+    if (!connected.ok()) return nullptr;
+    rpc::RemoteOptions options;
+    options.mode = mode;
+    auto checker =
+        rpc::MakeRemoteChecker(*connected, problem_->robot, problem_->scene, *fcl_, options);
+    EXPECT_TRUE(checker.ok()) << checker.status();
+    if (!checker.ok()) return nullptr;
+    return *std::move(checker);
+  }
+
+  static std::unique_ptr<collision::CollisionChecker> Local() {
+    auto checker = collision::FclCollisionChecker::Create(*problem_->robot, problem_->scene, *fcl_);
+    EXPECT_TRUE(checker.ok()) << checker.status();
+    return *std::move(checker);
+  }
+
+  // Configurations near the start and goal: a mix of free and colliding ones.
+  static Eigen::MatrixXd Samples(int count, uint64_t seed) {
+    Rng rng(seed);
+    const int n = problem_->robot->num_positions();
+    Eigen::MatrixXd q(n, count);
+    for (int c = 0; c < count; ++c) {
+      const Eigen::VectorXd& base = (c % 2 == 0) ? problem_->q_start : *problem_->q_goal;
+      for (int j = 0; j < n; ++j) q(j, c) = base[j] + rng.Uniform(-0.6, 0.6);
+    }
+    return q;
+  }
+
+  static inline cli::Problem* problem_ = nullptr;
+  static inline collision::FclOptions* fcl_ = nullptr;
+  static inline std::string* model_hash_ = nullptr;
+  static inline testing::ServiceProcess* pods_[2] = {nullptr, nullptr};
+};
+
+constexpr rpc::RemoteMode kModes[] = {rpc::RemoteMode::kLinks, rpc::RemoteMode::kArm,
+                                      rpc::RemoteMode::kAngles, rpc::RemoteMode::kBatch};
+
+TEST_F(RemoteCheckerTest, EveryVariantGivesTheInProcessVerdictsAndCounts) {
+  const Eigen::MatrixXd q = Samples(80, 7);
+  auto local = Local();
+  const std::vector<bool> expected = *local->AreConfigurationsFree(q);
+  int free = 0;
+  for (bool f : expected) free += f ? 1 : 0;
+  ASSERT_GT(free, 5);
+  ASSERT_LT(free, 75);
+  const uint64_t q0 = local->stats().configurations;
+  const int first = *local->FirstFreeConfiguration(q);
+  const uint64_t first_count = local->stats().configurations - q0;
+  const int with_motion = *local->FirstFreeConfigurationWithMotion(problem_->q_start, q, 0.01);
+  const uint64_t motion_count = local->stats().configurations - q0 - first_count;
+  const bool motion = *local->IsMotionFree(problem_->q_start, *problem_->q_goal, 0.01);
+  for (rpc::RemoteMode mode : kModes) {
+    SCOPED_TRACE(rpc::RemoteModeName(mode));
+    for (int pods : {1, 2}) {
+      SCOPED_TRACE(absl::StrCat(pods, " pods"));
+      auto remote = Remote(mode, pods);
+      ASSERT_NE(remote, nullptr);
+      EXPECT_EQ(remote->model_hash(), local->model_hash());
+      absl::StatusOr<std::vector<bool>> verdicts = remote->AreConfigurationsFree(q);
+      ASSERT_TRUE(verdicts.ok()) << verdicts.status();
+      EXPECT_EQ(*verdicts, expected);
+      EXPECT_EQ(remote->stats().configurations, 80u);
+      const uint64_t r0 = remote->stats().configurations;
+      EXPECT_EQ(*remote->FirstFreeConfiguration(q), first);
+      EXPECT_EQ(remote->stats().configurations - r0, first_count);
+      EXPECT_EQ(*remote->FirstFreeConfigurationWithMotion(problem_->q_start, q, 0.01), with_motion);
+      EXPECT_EQ(remote->stats().configurations - r0 - first_count, motion_count);
+      EXPECT_EQ(*remote->IsMotionFree(problem_->q_start, *problem_->q_goal, 0.01), motion);
+      EXPECT_GT(remote->stats().remote_calls, 0u);
+      EXPECT_GT(remote->stats().bytes_sent, 0u);
+    }
+  }
+}
+
+TEST_F(RemoteCheckerTest, ContactIsNamedByThePod) {
+  auto local = Local();
+  const Eigen::MatrixXd q = Samples(40, 3);
+  auto remote = Remote(rpc::RemoteMode::kBatch, 2);
+  ASSERT_NE(remote, nullptr);
+  for (int c = 0; c < q.cols(); ++c) {
+    const collision::Contact a = *local->FindContact(q.col(c));
+    const collision::Contact b = *remote->FindContact(q.col(c));
+    EXPECT_EQ(a.a, b.a);
+    EXPECT_EQ(a.b, b.b);
+  }
+}
+
+TEST_F(RemoteCheckerTest, BadInputIsRefusedBeforeAnyCall) {
+  auto remote = Remote(rpc::RemoteMode::kBatch, 1);
+  ASSERT_NE(remote, nullptr);
+  absl::StatusOr<bool> wrong = remote->IsConfigurationFree(Eigen::VectorXd::Zero(2));
+  EXPECT_EQ(wrong.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(wrong.status().message(), HasSubstr("has 2 joint values, the robot has 6"));
+  Eigen::VectorXd nan = problem_->q_start;
+  nan[3] = std::nan("");
+  absl::StatusOr<bool> bad = remote->IsConfigurationFree(nan);
+  EXPECT_THAT(bad.status().message(), HasSubstr("joint 3 is NaN"));
+  absl::StatusOr<int> empty = remote->FirstFreeConfiguration(Eigen::MatrixXd(6, 0));
+  EXPECT_THAT(empty.status().message(), HasSubstr("empty batch"));
+  EXPECT_EQ(remote->stats().remote_calls, 0u);
+}
+
+// The RRT through every variant and pod count grows the same tree as in-process.
+TEST_F(RemoteCheckerTest, RrtIsIdenticalThroughEveryVariant) {
+  planning::RrtOptions options;
+  options.seed = 4;
+  auto local = Local();
+  absl::StatusOr<planning::RrtResult> expected = planning::PlanRrt(
+      *problem_->robot, *local, problem_->q_start, *problem_->q_goal, std::nullopt, options);
+  ASSERT_TRUE(expected.ok()) << expected.status();
+  ASSERT_TRUE(expected->solved);
+  // links costs one round trip per link and configuration: only on a plan this small.
+  const bool small = expected->cd_queries < 20000;
+  for (rpc::RemoteMode mode : kModes) {
+    if (mode == rpc::RemoteMode::kLinks && !small) continue;
+    for (int pods : {1, 2}) {
+      if (mode != rpc::RemoteMode::kBatch && pods == 2 && !small) continue;
+      SCOPED_TRACE(absl::StrCat(rpc::RemoteModeName(mode), " on ", pods, " pods"));
+      auto remote = Remote(mode, pods);
+      ASSERT_NE(remote, nullptr);
+      absl::StatusOr<planning::RrtResult> got = planning::PlanRrt(
+          *problem_->robot, *remote, problem_->q_start, *problem_->q_goal, std::nullopt, options);
+      ASSERT_TRUE(got.ok()) << got.status();
+      EXPECT_EQ(got->tree_size, expected->tree_size);
+      EXPECT_EQ(got->iterations, expected->iterations);
+      EXPECT_EQ(got->cd_queries, expected->cd_queries);
+      ASSERT_EQ(got->path.size(), expected->path.size());
+      for (size_t k = 0; k < got->path.size(); ++k) {
+        EXPECT_EQ(got->path[k], expected->path[k]) << "waypoint " << k;
+      }
+    }
+  }
+}
+
+// A third pod joins, serves a plan, and is killed in the middle of it: the checker goes on with
+// the others and the plan is the one in-process planning gives.
+TEST_F(RemoteCheckerTest, PodKilledMidPlanDoesNotChangeThePlan) {
+  planning::RrtOptions options;
+  options.seed = 4;
+  auto local = Local();
+  absl::StatusOr<planning::RrtResult> expected = planning::PlanRrt(
+      *problem_->robot, *local, problem_->q_start, *problem_->q_goal, std::nullopt, options);
+  ASSERT_TRUE(expected.ok()) << expected.status();
+
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> doomed = testing::ServiceProcess::Start(
+      Collisiond(), {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--threads", "1",
+                     "--robot", problem_->robot_urdf, "--tip-link", problem_->tip_link});
+  ASSERT_TRUE(doomed.ok()) << doomed.status();
+  const std::string target = absl::StrCat("ipv4:", (*doomed)->address(), ",", pods_[0]->address(),
+                                          ",", pods_[1]->address());
+  auto pods = rpc::CollisionPods::Connect(target, *model_hash_);
+  ASSERT_TRUE(pods.ok()) << pods.status();
+  rpc::RemoteOptions remote_options;
+  remote_options.mode = rpc::RemoteMode::kBatch;
+  auto remote =
+      rpc::MakeRemoteChecker(*pods, problem_->robot, problem_->scene, *fcl_, remote_options);
+  ASSERT_TRUE(remote.ok()) << remote.status();
+  // Kill the pod once the plan has made some calls through it.
+  int progress_calls = 0;
+  options.progress_every = 20;
+  options.on_progress = [&](const planning::RrtProgress&) {
+    if (++progress_calls == 2) (*doomed)->Signal(SIGKILL);
+  };
+  absl::StatusOr<planning::RrtResult> got = planning::PlanRrt(
+      *problem_->robot, **remote, problem_->q_start, *problem_->q_goal, std::nullopt, options);
+  ASSERT_TRUE(got.ok()) << got.status();
+  ASSERT_GE(progress_calls, 2) << "the plan ended before the pod was killed";
+  EXPECT_GT((*remote)->stats().retries, 0u);
+  EXPECT_EQ(got->tree_size, expected->tree_size);
+  EXPECT_EQ(got->cd_queries, expected->cd_queries);
+  EXPECT_EQ(got->path, expected->path);
+}
+
+TEST_F(RemoteCheckerTest, PodWithAnotherModelIsRefusedByNameAndHash) {
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> padded = testing::ServiceProcess::Start(
+      Collisiond(),
+      {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--threads", "1", "--robot",
+       problem_->robot_urdf, "--tip-link", problem_->tip_link, "--padding", "0.01"});
+  ASSERT_TRUE(padded.ok()) << padded.status();
+  auto pods = rpc::CollisionPods::Connect(
+      absl::StrCat("ipv4:", pods_[0]->address(), ",", (*padded)->address()), *model_hash_);
+  ASSERT_FALSE(pods.ok());
+  EXPECT_EQ(pods.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(pods.status().message(), HasSubstr((*padded)->address()));
+  EXPECT_THAT(pods.status().message(), HasSubstr("powercube6"));
+  EXPECT_THAT(pods.status().message(), HasSubstr(*model_hash_));
+}
+
+}  // namespace
+}  // namespace vrc
