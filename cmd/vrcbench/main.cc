@@ -6,6 +6,9 @@
 //       process time, real time, tree size and CD queries (mean and standard deviation); remote
 //       rows also remote calls per plan and bytes on the wire per query. Remote rows start K
 //       collisiond processes on loopback (or use the pods at --collision-target).
+//   vrcbench concurrent [--plans 4] [--pods 0,1,2] [--mode batch] [--json]
+//       Several RRT plans at once (threads of this process), in-process (0 pods) and against K
+//       collisiond pods: wall time, plans per second, CD queries per second.
 //   vrcbench query [--samples 20000] [--json]
 //       The cost of one whole-robot collision query (Service_none), free and in collision.
 #include <chrono>
@@ -15,10 +18,12 @@
 #include <iostream>
 #include <map>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
@@ -40,7 +45,8 @@ namespace {
 constexpr char kUsage[] =
     "vrcbench <experiment> [flags]\n\nexperiments:\n"
     "  paper   the paper's Tables I/II: service variants x constraints x runs\n"
-    "  query   cost of one whole-robot collision query\n";
+    "  query   cost of one whole-robot collision query\n"
+    "  concurrent  several plans at once, in-process and against 1..K collisiond pods\n";
 
 struct MeanSd {
   double mean = 0, sd = 0;
@@ -86,6 +92,31 @@ constexpr RemoteModeEntry kRemoteModes[] = {{rpc::RemoteMode::kLinks},
                                             {rpc::RemoteMode::kArm},
                                             {rpc::RemoteMode::kAngles},
                                             {rpc::RemoteMode::kBatch}};
+
+// Pods for the remote rows: `target` when given, else `pods` collisiond processes started on
+// loopback with the problem's robot (kept alive in *processes).
+absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> ConnectPods(
+    const cli::Problem& problem, const collision::FclOptions& fcl, std::string target, int pods,
+    std::string collisiond, std::vector<std::unique_ptr<testing::ServiceProcess>>* processes) {
+  if (target.empty()) {
+    if (pods < 1) return absl::InvalidArgumentError("--pods must be >= 1");
+    if (collisiond.empty()) collisiond = absl::StrCat(cli::ExecutableDir(), "/collisiond");
+    target = "ipv4:";
+    for (int k = 0; k < pods; ++k) {
+      VRC_ASSIGN_OR_RETURN(
+          std::unique_ptr<testing::ServiceProcess> pod,
+          testing::ServiceProcess::Start(
+              collisiond,
+              {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--robot", problem.robot_urdf,
+               "--tip-link", problem.tip_link, "--padding", absl::StrCat(fcl.padding_m)}));
+      absl::StrAppend(&target, k == 0 ? "" : ",", pod->address());
+      processes->push_back(std::move(pod));
+    }
+    std::fprintf(stderr, "vrcbench: %d collisiond pod(s) at %s\n", pods, target.c_str());
+  }
+  return rpc::CollisionPods::Connect(
+      target, collision::CollisionModelHash(*problem.robot, fcl.padding_m, *fcl.acm));
+}
 
 int Fail(int code, const absl::Status& s) {
   std::fprintf(stderr, "vrcbench: %s\n", std::string(s.message()).c_str());
@@ -237,26 +268,8 @@ int Paper(const std::vector<std::string>& args) {
   bool any_remote = false;
   for (const std::string& s : service_list) any_remote |= rpc::ParseRemoteMode(s).ok();
   if (any_remote) {
-    std::string target = collision_target;
-    if (target.empty()) {
-      if (pods < 1) return Fail(2, absl::InvalidArgumentError("--pods must be >= 1"));
-      if (collisiond.empty()) collisiond = absl::StrCat(cli::ExecutableDir(), "/collisiond");
-      target = "ipv4:";
-      for (int k = 0; k < pods; ++k) {
-        absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> pod =
-            testing::ServiceProcess::Start(
-                collisiond, {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--robot",
-                             problem->robot_urdf, "--tip-link", problem->tip_link, "--padding",
-                             absl::StrCat(planner_flags.padding_m)});
-        if (!pod.ok()) return Fail(1, pod.status());
-        absl::StrAppend(&target, k == 0 ? "" : ",", (*pod)->address());
-        pod_processes.push_back(*std::move(pod));
-      }
-      std::fprintf(stderr, "vrcbench: %d collisiond pod(s) at %s\n", pods, target.c_str());
-    }
-    absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> connected = rpc::CollisionPods::Connect(
-        target,
-        collision::CollisionModelHash(*problem->robot, fcl_options.padding_m, *fcl_options.acm));
+    absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> connected =
+        ConnectPods(*problem, fcl_options, collision_target, pods, collisiond, &pod_processes);
     if (!connected.ok()) return Fail(1, connected.status());
     collision_pods = *std::move(connected);
   }
@@ -406,6 +419,120 @@ int Paper(const std::vector<std::string>& args) {
   return 0;
 }
 
+// Several plans at once against in-process checking and against K pods: where pods win. Each
+// plan has its own checker (in-process: a clone; remote: its own streams) and thread.
+int Concurrent(const std::vector<std::string>& args) {
+  cli::FlagSet flags("vrcbench concurrent [flags]");
+  int plans = 4;
+  std::string pods_list = "0,1,2", mode_name = "batch", collisiond;
+  bool json = false;
+  cli::ProblemFlags problem_flags;
+  problem_flags.scenario = "pick-place";
+  cli::PlannerFlags planner_flags;
+  flags.Add("plans", &plans, "plans run at the same time (seeds 1..N)");
+  flags.Add("pods", &pods_list, "comma-separated pod counts; 0 is in-process checking");
+  flags.Add("mode", &mode_name, "remote variant: links, arm, angles or batch");
+  flags.Add("collisiond", &collisiond, "collisiond binary (default: beside vrcbench)");
+  flags.Add("json", &json, "print JSON");
+  problem_flags.Register(&flags);
+  planner_flags.Register(&flags);
+  if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (flags.help_requested()) {
+    std::cout << flags.Help();
+    return 0;
+  }
+  if (plans < 1) return Fail(2, absl::InvalidArgumentError("--plans must be >= 1"));
+  absl::StatusOr<rpc::RemoteMode> mode = rpc::ParseRemoteMode(mode_name);
+  if (!mode.ok()) return Fail(2, mode.status());
+  absl::StatusOr<cli::Problem> problem = cli::LoadProblem(problem_flags);
+  if (!problem.ok()) return Fail(2, problem.status());
+  if (!problem->q_goal.has_value()) {
+    return Fail(2, absl::InvalidArgumentError("vrcbench concurrent needs a goal configuration"));
+  }
+  planner_flags.type = "rrt";
+  absl::StatusOr<planning::PlanRequest> base_request = cli::BuildRequest(*problem, planner_flags);
+  if (!base_request.ok()) return Fail(2, base_request.status());
+  collision::FclOptions fcl_options;
+  fcl_options.padding_m = planner_flags.padding_m;
+  fcl_options.acm = collision::ComputeAllowedCollisionMatrix(*problem->robot, {});
+  auto local = collision::FclCollisionChecker::Create(*problem->robot, problem->scene, fcl_options);
+  if (!local.ok()) return Fail(2, local.status());
+
+  nlohmann::json rows = nlohmann::json::array();
+  for (absl::string_view k_text : absl::StrSplit(pods_list, ',', absl::SkipEmpty())) {
+    int k = 0;
+    if (!absl::SimpleAtoi(k_text, &k) || k < 0) {
+      return Fail(2, absl::InvalidArgumentError(absl::StrCat("--pods: bad count '", k_text, "'")));
+    }
+    std::vector<std::unique_ptr<testing::ServiceProcess>> processes;
+    std::vector<std::unique_ptr<collision::CollisionChecker>> checkers;
+    if (k == 0) {
+      for (int i = 0; i < plans; ++i) checkers.push_back((*local)->Clone());
+    } else {
+      absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> pods =
+          ConnectPods(*problem, fcl_options, "", k, collisiond, &processes);
+      if (!pods.ok()) return Fail(1, pods.status());
+      rpc::RemoteOptions remote_options;
+      remote_options.mode = *mode;
+      for (int i = 0; i < plans; ++i) {
+        auto remote = rpc::MakeRemoteChecker(*pods, problem->robot, problem->scene, fcl_options,
+                                             remote_options);
+        if (!remote.ok()) return Fail(1, remote.status());
+        checkers.push_back(*std::move(remote));
+      }
+    }
+    std::vector<absl::StatusOr<planning::RrtResult>> results(plans, absl::UnknownError("not run"));
+    std::vector<double> real(plans);
+    const double cpu0 = ProcessCpuSeconds();
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<std::thread> threads;
+    for (int i = 0; i < plans; ++i) {
+      threads.emplace_back([&, i] {
+        planning::RrtOptions options = base_request->rrt;
+        options.seed = static_cast<uint64_t>(i + 1);
+        const auto start = std::chrono::steady_clock::now();
+        results[i] = planning::PlanRrt(*problem->robot, *checkers[i], problem->q_start,
+                                       *problem->q_goal, problem->constraint, options);
+        real[i] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      });
+    }
+    for (std::thread& t : threads) t.join();
+    const double wall_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double process_s = ProcessCpuSeconds() - cpu0;
+    double cd = 0, tree = 0;
+    nlohmann::json trees = nlohmann::json::array();
+    for (int i = 0; i < plans; ++i) {
+      if (!results[i].ok()) return Fail(1, results[i].status());
+      cd += static_cast<double>(results[i]->cd_queries);
+      tree += results[i]->tree_size;
+      trees.push_back(results[i]->tree_size);
+    }
+    nlohmann::json row = {
+        {"pods", k},
+        {"checker", k == 0 ? "none" : mode_name},
+        {"plans", plans},
+        {"wall_s", wall_s},
+        {"planner_process_s", process_s},
+        {"plans_per_s", plans / wall_s},
+        {"plan_real_s", {{"mean", Summarise(real).mean}, {"sd", Summarise(real).sd}}},
+        {"cd_queries_per_s", cd / wall_s},
+        {"tree_sizes", trees}};
+    if (!json) {
+      std::printf(
+          "%d plan(s) at once, %s, %d pod(s): %.2f s wall, %.2f plans/s, %.0f CD/s, "
+          "planner CPU %.2f s, trees %s\n",
+          plans, k == 0 ? "in-process" : mode_name.c_str(), k, wall_s, plans / wall_s, cd / wall_s,
+          process_s, trees.dump().c_str());
+    }
+    rows.push_back(row);
+  }
+  if (json) {
+    std::cout << nlohmann::json{{"experiment", "concurrent"}, {"rows", rows}}.dump(1) << "\n";
+  }
+  return 0;
+}
+
 int Query(const std::vector<std::string>& args) {
   cli::FlagSet flags("vrcbench query [flags]");
   int samples = 20000;
@@ -486,6 +613,7 @@ int main(int argc, char** argv) {
   args.erase(args.begin());
   if (experiment == "paper") return vrc::Paper(args);
   if (experiment == "query") return vrc::Query(args);
+  if (experiment == "concurrent") return vrc::Concurrent(args);
   std::fprintf(stderr, "vrcbench: unknown experiment '%s'\n%s", experiment.c_str(), vrc::kUsage);
   return 2;
 }
