@@ -257,7 +257,12 @@ struct RemoteCollisionChecker::Impl {
       context.set_deadline(DeadlineIn(options.call_timeout_ms));
       ++stats.remote_calls;
       stats.bytes_sent += request->ByteSizeLong();
+      const auto t0 = std::chrono::steady_clock::now();
       const grpc::Status status = ((*stub).*call)(&context, *request, response);
+      if (options.observe_call) {
+        options.observe_call(
+            method, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      }
       if (status.ok()) {
         stats.bytes_received += response->ByteSizeLong();
         return absl::OkStatus();
@@ -282,6 +287,7 @@ struct RemoteCollisionChecker::Impl {
     const int count = static_cast<int>(requests->size());
     responses->resize(count);
     std::vector<absl::Status> sent(count);
+    const auto t0 = std::chrono::steady_clock::now();
     for (int k = 0; k < count; ++k) {
       (*requests)[k].set_id(next_id++);
       ++stats.remote_calls;
@@ -316,6 +322,11 @@ struct RemoteCollisionChecker::Impl {
         }
       }
       if (!status.ok()) return status;
+      if (options.observe_call) {
+        options.observe_call(
+            "CheckStream",
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      }
       if ((*responses)[k].id() != (*requests)[k].id()) {
         return absl::InternalError(absl::StrCat("collision stream answered message ",
                                                 (*responses)[k].id(), " to message ",

@@ -30,6 +30,7 @@
 // process; a RemoteCollisionChecker is not thread-safe (one per plan).
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -65,6 +66,9 @@ struct RemoteOptions {
   int split_streams = 0;
   // batch: batches with fewer configurations than this go to one stream whole.
   int min_split_configurations = 64;
+  // Called after every round trip with the method ("CheckAngles", "CheckStream", ...) and its
+  // wall-clock duration (s), for a latency histogram. Empty: not timed.
+  std::function<void(absl::string_view method, double seconds)> observe_call;
 };
 
 // One gRPC channel to a set of pods (any target: "dns:///collisiond:50051",
