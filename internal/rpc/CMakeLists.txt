@@ -9,3 +9,12 @@ vrc_library(rpc
 # graceful SIGTERM). Links gRPC's reflection plugin, so test clients of reflection stay apart.
 vrc_library(rpc_server SRCS server.cc
   DEPS vrc::cli vrc::metrics vrc::common gRPC::grpc++ gRPC::grpc++_reflection absl::status absl::statusor absl::strings)
+
+# The planner service (planner_service.*) and the PlanRequest/PlanResponse conversion that the
+# service and `hmi plan --planner` share (plan_convert.*).
+vrc_library(rpc_plan SRCS plan_convert.cc DEPS vrc::rpc vrc::planning)
+vrc_library(planner_service SRCS planner_service.cc
+  DEPS vrc::rpc_plan vrc::collision vrc::metrics prometheus-cpp::core gRPC::grpc++)
+vrc_test(planner_service_test SRCS planner_service_test.cc
+  DEPS vrc::planner_service vrc::cli vrc::testing vrc::scene)
+add_dependencies(planner_service_test vrc_robot_data vrc_data)
