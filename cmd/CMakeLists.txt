@@ -1,2 +1,3 @@
 add_subdirectory(hmi)
 add_subdirectory(vrcbench)
+add_subdirectory(planner)

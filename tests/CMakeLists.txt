@@ -7,3 +7,8 @@ if(TARGET collisiond)
     DEPS vrc::rpc vrc::cli vrc::planning vrc::testing)
   add_dependencies(remote_checker_test collisiond vrc_robot_data vrc_data)
 endif()
+
+# The real planner driven by the real hmi (--planner against --local).
+vrc_test(planner_e2e_test SRCS planner_e2e_test.cc
+  DEPS vrc::testing vrc::cli vrc::collision vrc::scene vrc::model nlohmann_json::nlohmann_json)
+add_dependencies(planner_e2e_test planner hmi vrc_robot_data vrc_data)

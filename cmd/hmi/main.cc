@@ -1,41 +1,157 @@
-// hmi: the calling instance of the paper. `hmi plan --local` plans in-process (no services).
+// hmi: the calling instance of the paper.
+//   hmi plan --local ...            plans in-process (no services)
+//   hmi plan --planner HOST:PORT    the same problem and flags, planned by a planner service
+//   hmi status --planner HOST:PORT [--collisiond TARGET ...]   health and model of each service
 //
-// Exit codes: 0 success, 1 planning failed (the error is printed, and in the JSON), 2 bad usage.
+// `plan` loads the problem here in both modes (scenario or URDF, scene, start, goal, constraint)
+// and, with --planner, sends it with the model hash of the robot as loaded here, so the planner
+// refuses to plan for a robot other than the one the problem describes. Its summary and --json
+// output are those of --local (the response is converted back to the core's PlanResult).
+//
+// Exit codes: 0 success, 1 planning failed or refused (the error is printed, and in the JSON),
+// or a service is unreachable or unhealthy; 2 bad usage or bad input.
+#include <grpcpp/grpcpp.h>
+#include <unistd.h>
+
+#include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "grpc/health/v1/health.grpc.pb.h"
 #include "internal/cli/flags.h"
 #include "internal/cli/plan_command.h"
 #include "internal/cli/problem.h"
+#include "internal/collision/allowed_collision_matrix.h"
 #include "internal/collision/fcl_checker.h"
 #include "internal/planning/planner.h"
+#include "internal/rpc/plan_convert.h"
+#include "internal/rpc/status.h"
+#include "internal/scene/scene.h"
+#include "vrc/v1/collision.grpc.pb.h"
+#include "vrc/v1/planner.grpc.pb.h"
 
 namespace vrc {
 namespace {
 
 constexpr char kUsage[] =
     "hmi <command> [flags]\n\ncommands:\n"
-    "  plan --local   plan in-process and print the result (see hmi plan --help)\n";
+    "  plan --local            plan in-process and print the result (see hmi plan --help)\n"
+    "  plan --planner ADDR     plan on a planner service, same flags and output\n"
+    "  status --planner ADDR [--collisiond TARGET ...]   health and model hash of services\n";
+
+// Largest response accepted from a service (a long trajectory at a 1 ms cycle is a few MiB).
+constexpr int kMaxMessageBytes = 64 << 20;
 
 int Fail(int code, const absl::Status& status) {
   std::fprintf(stderr, "hmi: %s\n", std::string(status.message()).c_str());
   return code;
 }
 
+std::shared_ptr<grpc::Channel> Connect(const std::string& target) {
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(kMaxMessageBytes);
+  args.SetMaxSendMessageSize(kMaxMessageBytes);
+  return grpc::CreateCustomChannel(target, grpc::InsecureChannelCredentials(), args);
+}
+
+void SetTimeout(grpc::ClientContext* context, double seconds) {
+  if (seconds > 0) {
+    context->set_deadline(std::chrono::system_clock::now() +
+                          std::chrono::microseconds(static_cast<int64_t>(seconds * 1e6)));
+  }
+}
+
+void PrintProgressLine(int iteration, int tree_size, uint64_t cd_queries, double closest_m) {
+  std::fprintf(stderr, "  ... iteration %d: tree %d nodes, %llu CD queries, closest %.3f m\n",
+               iteration, tree_size, static_cast<unsigned long long>(cd_queries), closest_m);
+}
+
+// The planner's errors about the plan (refused input, no path, a colliding motion) keep their
+// message as planning::Plan words it, so that --planner and --local report the same text; the
+// transport's errors say which service failed.
+absl::Status PlannerError(const grpc::Status& status, const std::string& planner) {
+  switch (status.error_code()) {
+    case grpc::StatusCode::UNAVAILABLE:
+    case grpc::StatusCode::DEADLINE_EXCEEDED:
+    case grpc::StatusCode::CANCELLED:
+    case grpc::StatusCode::UNKNOWN:
+    case grpc::StatusCode::INTERNAL:
+    case grpc::StatusCode::UNIMPLEMENTED:
+    case grpc::StatusCode::RESOURCE_EXHAUSTED:
+      return rpc::FromGrpcStatus(status, absl::StrCat("planner ", planner));
+    default:
+      return rpc::FromGrpcStatus(status);
+  }
+}
+
+// Plans on the planner at `address` with PlanStream; progress on stderr unless `quiet`.
+absl::StatusOr<planning::PlanResult> PlanRemotely(const std::string& address,
+                                                  const cli::Problem& problem,
+                                                  const planning::PlanRequest& request,
+                                                  const std::string& model_hash, double deadline_s,
+                                                  bool quiet) {
+  v1::PlanRequest wire;
+  rpc::PlanRequestToProto(request, &problem.scene, model_hash, &wire);
+  auto stub = v1::PlannerService::NewStub(Connect(address));
+  grpc::ClientContext context;
+  SetTimeout(&context, deadline_s);
+  std::unique_ptr<grpc::ClientReader<v1::PlanEvent>> reader = stub->PlanStream(&context, wire);
+  // On a terminal the progress is one line updated in place; in a log, a line every 5000
+  // iterations as --local prints them.
+  const bool tty = isatty(STDERR_FILENO) == 1;
+  bool line_open = false;
+  v1::PlanEvent event;
+  std::optional<v1::PlanResponse> response;
+  while (reader->Read(&event)) {
+    if (event.has_result()) {
+      response = std::move(*event.mutable_result());
+    } else if (event.has_progress() && !quiet) {
+      const v1::PlanProgress& p = event.progress();
+      if (tty) {
+        std::fprintf(stderr,
+                     "\r  ... iteration %d: tree %d nodes, %llu CD queries, closest %.3f m, "
+                     "%.1f s ",
+                     p.iteration(), p.tree_size(), static_cast<unsigned long long>(p.cd_queries()),
+                     p.best_goal_distance_m(), p.elapsed_s());
+        line_open = true;
+      } else if (p.iteration() % 5000 == 0) {
+        PrintProgressLine(p.iteration(), p.tree_size(), p.cd_queries(), p.best_goal_distance_m());
+      }
+    }
+  }
+  if (line_open) std::fprintf(stderr, "\n");
+  const grpc::Status status = reader->Finish();
+  if (!status.ok()) return PlannerError(status, address);
+  if (!response.has_value()) {
+    return absl::InternalError(
+        absl::StrCat("planner ", address, ": the stream ended without a result"));
+  }
+  if (response->model_hash() != model_hash) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "planner ", address, " planned with model ", response->model_hash(), ", not ", model_hash));
+  }
+  return rpc::PlanResultFromProto(*response);
+}
+
 int Plan(const std::vector<std::string>& args) {
   cli::FlagSet flags(
-      "hmi plan --local (--scenario pick-place | --robot URDF [--scene YAML] --start-joints ... "
-      "(--goal-joints ... | --goal-pose x,y,z,rx,ry,rz)) [--type ptp|lin|circ|rrt] [--json]");
+      "hmi plan (--local | --planner HOST:PORT) (--scenario pick-place | --robot URDF "
+      "[--scene YAML] --start-joints ... (--goal-joints ... | --goal-pose x,y,z,rx,ry,rz)) "
+      "[--type ptp|lin|circ|rrt] [--json]");
   cli::ProblemFlags problem_flags;
   cli::PlannerFlags planner_flags;
   bool local = false, json = false, quiet = false;
-  std::string out;
+  std::string planner, out;
+  double deadline_s = 0;
   flags.Add("local", &local, "plan in this process (no planner service)");
+  flags.Add("planner", &planner, "plan on the planner service at HOST:PORT (any gRPC target)");
+  flags.Add("deadline-s", &deadline_s, "with --planner: give up after this many seconds (0: none)");
   problem_flags.Register(&flags);
   planner_flags.Register(&flags);
   flags.Add("json", &json, "print one JSON object instead of the summary");
@@ -46,10 +162,13 @@ int Plan(const std::vector<std::string>& args) {
     std::cout << flags.Help();
     return 0;
   }
-  if (!local) {
+  if (local == !planner.empty()) {
     return Fail(2, absl::InvalidArgumentError(
-                       "hmi plan: pass --local (planning through the planner service comes with "
-                       "the services; this build plans in-process only)"));
+                       "hmi plan: give exactly one of --local (plan in-process) and --planner "
+                       "HOST:PORT (plan on a planner service)"));
+  }
+  if (!(deadline_s >= 0)) {
+    return Fail(2, absl::InvalidArgumentError("--deadline-s must be >= 0"));
   }
   absl::StatusOr<cli::Problem> problem = cli::LoadProblem(problem_flags);
   if (!problem.ok()) return Fail(2, problem.status());
@@ -57,21 +176,36 @@ int Plan(const std::vector<std::string>& args) {
   if (!request.ok()) return Fail(2, request.status());
   collision::FclOptions fcl_options;
   fcl_options.padding_m = planner_flags.padding_m;
-  auto checker =
-      collision::FclCollisionChecker::Create(*problem->robot, problem->scene, fcl_options);
-  if (!checker.ok()) return Fail(2, checker.status());
 
-  if (!quiet && !json) {
-    request->rrt.progress_every = 5000;
-    request->rrt.on_progress = [](const planning::RrtProgress& p) {
-      std::fprintf(stderr, "  ... iteration %d: tree %d nodes, %llu CD queries, closest %.3f m\n",
-                   p.iteration, p.tree_size, static_cast<unsigned long long>(p.cd_queries),
-                   p.best_goal_distance_m);
-    };
+  absl::StatusOr<planning::PlanResult> result = absl::UnknownError("not planned");
+  std::string model_hash;
+  if (local) {
+    auto checker =
+        collision::FclCollisionChecker::Create(*problem->robot, problem->scene, fcl_options);
+    if (!checker.ok()) return Fail(2, checker.status());
+    if (!quiet && !json) {
+      request->rrt.progress_every = 5000;
+      request->rrt.on_progress = [](const planning::RrtProgress& p) {
+        PrintProgressLine(p.iteration, p.tree_size, p.cd_queries, p.best_goal_distance_m);
+      };
+    }
+    result = planning::Plan(*problem->robot, **checker, *request);
+    model_hash = (*checker)->model_hash();
+  } else {
+    if (absl::Status s = rpc::CheckRequestRepresentable(*request); !s.ok()) return Fail(2, s);
+    if (!(planner_flags.padding_m >= 0)) {
+      return Fail(2, absl::InvalidArgumentError("--padding must be >= 0"));
+    }
+    // The collision model the problem describes: what the planner must have loaded.
+    const collision::AllowedCollisionMatrix acm =
+        collision::ComputeAllowedCollisionMatrix(*problem->robot);
+    const std::string collision_model_hash =
+        collision::CollisionModelHash(*problem->robot, planner_flags.padding_m, acm);
+    result =
+        PlanRemotely(planner, *problem, *request, collision_model_hash, deadline_s, quiet || json);
+    model_hash = collision::CheckerHash(collision_model_hash, scene::SceneHash(problem->scene));
   }
-  const absl::StatusOr<planning::PlanResult> result =
-      planning::Plan(*problem->robot, **checker, *request);
-  const nlohmann::json report = cli::PlanToJson(*request, result, (*checker)->model_hash());
+  const nlohmann::json report = cli::PlanToJson(*request, result, model_hash);
   if (!out.empty()) {
     std::ofstream file(out);
     file << report.dump(1) << "\n";
@@ -89,6 +223,161 @@ int Plan(const std::vector<std::string>& args) {
   return 0;
 }
 
+// ------------------------------------------------------------------------------------------------
+// status
+
+struct ServiceStatus {
+  std::string kind;  // planner | collisiond
+  std::string target;
+  std::string health;  // SERVING, NOT_SERVING, ... or UNREACHABLE
+  std::string error;
+  std::string robot_name;
+  std::string model_hash;
+  nlohmann::json details = nlohmann::json::object();
+  bool ok() const { return health == "SERVING" && error.empty(); }
+};
+
+std::string HealthOf(const std::shared_ptr<grpc::Channel>& channel, double timeout_s,
+                     std::string* error) {
+  auto stub = grpc::health::v1::Health::NewStub(channel);
+  grpc::ClientContext context;
+  SetTimeout(&context, timeout_s);
+  grpc::health::v1::HealthCheckRequest request;  // "": the server as a whole
+  grpc::health::v1::HealthCheckResponse response;
+  const grpc::Status s = stub->Check(&context, request, &response);
+  if (!s.ok()) {
+    *error = absl::StrCat("health: ", rpc::FromGrpcStatus(s).ToString());
+    return s.error_code() == grpc::StatusCode::UNAVAILABLE ||
+                   s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED
+               ? "UNREACHABLE"
+               : "UNKNOWN";
+  }
+  return grpc::health::v1::HealthCheckResponse::ServingStatus_Name(response.status());
+}
+
+ServiceStatus PlannerStatus(const std::string& target, double timeout_s) {
+  ServiceStatus st;
+  st.kind = "planner";
+  st.target = target;
+  auto channel = Connect(target);
+  st.health = HealthOf(channel, timeout_s, &st.error);
+  if (st.health == "UNREACHABLE") return st;
+  auto stub = v1::PlannerService::NewStub(channel);
+  grpc::ClientContext context;
+  SetTimeout(&context, timeout_s);
+  v1::PlannerInfo info;
+  const grpc::Status s = stub->GetPlannerInfo(&context, v1::GetPlannerInfoRequest(), &info);
+  if (!s.ok()) {
+    st.error = absl::StrCat("GetPlannerInfo: ", rpc::FromGrpcStatus(s).ToString());
+    return st;
+  }
+  st.robot_name = info.robot_name();
+  st.model_hash = info.model_hash();
+  st.details = {{"joints", info.joints_size()},
+                {"collision", info.collision()},
+                {"collision_target", info.collision_target()},
+                {"pod_model_hashes", std::vector<std::string>(info.pod_model_hashes().begin(),
+                                                              info.pod_model_hashes().end())}};
+  return st;
+}
+
+ServiceStatus CollisiondStatus(const std::string& target, double timeout_s) {
+  ServiceStatus st;
+  st.kind = "collisiond";
+  st.target = target;
+  auto channel = Connect(target);
+  st.health = HealthOf(channel, timeout_s, &st.error);
+  if (st.health == "UNREACHABLE") return st;
+  auto stub = v1::CollisionService::NewStub(channel);
+  grpc::ClientContext context;
+  SetTimeout(&context, timeout_s);
+  v1::ModelInfo info;
+  const grpc::Status s = stub->GetModelInfo(&context, v1::GetModelInfoRequest(), &info);
+  if (!s.ok()) {
+    st.error = absl::StrCat("GetModelInfo: ", rpc::FromGrpcStatus(s).ToString());
+    return st;
+  }
+  st.robot_name = info.robot_name();
+  st.model_hash = info.model_hash();
+  st.details = {{"joints", info.joints_size()},
+                {"padding_m", info.padding_m()},
+                {"triangles", info.triangles()},
+                {"max_batch_configurations", info.max_batch_configurations()}};
+  return st;
+}
+
+int Status(const std::vector<std::string>& args) {
+  cli::FlagSet flags("hmi status [--planner HOST:PORT] [--collisiond TARGET ...] [--json]");
+  std::string planner;
+  std::vector<std::string> collisiond;
+  double timeout_s = 5;
+  bool json = false;
+  flags.Add("planner", &planner, "planner service address HOST:PORT");
+  flags.Add("collisiond", &collisiond, "collisiond address or gRPC target (repeatable)");
+  flags.Add("timeout-s", &timeout_s, "deadline of each call (s)");
+  flags.Add("json", &json, "print one JSON object");
+  if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (flags.help_requested()) {
+    std::cout << flags.Help();
+    return 0;
+  }
+  if (planner.empty() && collisiond.empty()) {
+    return Fail(2, absl::InvalidArgumentError(
+                       "hmi status: give --planner HOST:PORT and/or --collisiond TARGET"));
+  }
+  if (!(timeout_s > 0)) return Fail(2, absl::InvalidArgumentError("--timeout-s must be > 0"));
+  std::vector<ServiceStatus> services;
+  if (!planner.empty()) services.push_back(PlannerStatus(planner, timeout_s));
+  for (const std::string& target : collisiond) {
+    services.push_back(CollisiondStatus(target, timeout_s));
+  }
+  // Every pod must carry the planner's model (the planner refuses others when it starts).
+  std::vector<std::string> problems;
+  for (const ServiceStatus& s : services) {
+    if (!s.ok())
+      problems.push_back(absl::StrCat(s.kind, " ", s.target, ": ", s.health, " ", s.error));
+  }
+  if (!planner.empty() && services[0].ok()) {
+    for (size_t i = 1; i < services.size(); ++i) {
+      if (services[i].ok() && services[i].model_hash != services[0].model_hash) {
+        problems.push_back(absl::StrCat("collisiond ", services[i].target, " has model ",
+                                        services[i].model_hash, ", the planner ",
+                                        services[0].model_hash));
+      }
+    }
+  }
+  if (json) {
+    nlohmann::json j;
+    j["ok"] = problems.empty();
+    j["services"] = nlohmann::json::array();
+    for (const ServiceStatus& s : services) {
+      nlohmann::json o = {
+          {"kind", s.kind},        {"target", s.target},         {"health", s.health},
+          {"robot", s.robot_name}, {"model_hash", s.model_hash}, {"details", s.details}};
+      if (!s.error.empty()) o["error"] = s.error;
+      j["services"].push_back(o);
+    }
+    j["problems"] = problems;
+    std::cout << j.dump() << "\n";
+  } else {
+    for (const ServiceStatus& s : services) {
+      std::string line = absl::StrFormat("%-10s %-24s %s", s.kind, s.target, s.health);
+      if (!s.model_hash.empty()) {
+        absl::StrAppend(&line, "  robot ", s.robot_name, "  model ", s.model_hash);
+      }
+      if (s.kind == "planner" && s.details.contains("collision")) {
+        absl::StrAppend(&line, "  collision ", s.details["collision"].get<std::string>());
+        const std::string target = s.details["collision_target"].get<std::string>();
+        if (!target.empty()) absl::StrAppend(&line, " via ", target);
+      }
+      std::cout << line << "\n";
+      if (!s.error.empty()) std::cout << "           " << s.error << "\n";
+    }
+    for (const std::string& p : problems) std::cout << "problem: " << p << "\n";
+  }
+  return problems.empty() ? 0 : 1;
+}
+
 }  // namespace
 }  // namespace vrc
 
@@ -101,6 +390,7 @@ int main(int argc, char** argv) {
   const std::string command = args[0];
   args.erase(args.begin());
   if (command == "plan") return vrc::Plan(args);
+  if (command == "status") return vrc::Status(args);
   std::fprintf(stderr, "hmi: unknown command '%s'\n%s", command.c_str(), vrc::kUsage);
   return 2;
 }

@@ -102,6 +102,12 @@ nlohmann::json PlanToJson(const planning::PlanRequest& request,
   j["rrt_collision_queries"] = s.rrt_cd_queries;
   j["raw_path_waypoints"] = s.raw_path_waypoints;
   j["waypoints"] = s.waypoints;
+  if (s.remote_calls > 0) {  // a planner checking on collisiond pods
+    j["remote_calls"] = s.remote_calls;
+    j["speculative_checks"] = s.speculative_checks;
+    j["bytes_sent"] = s.bytes_sent;
+    j["bytes_received"] = s.bytes_received;
+  }
   nlohmann::json points = nlohmann::json::array();
   for (const auto& p : result->trajectory.points) {
     points.push_back({{"time_from_start_s", p.time_from_start_s},
@@ -136,6 +142,10 @@ std::string PlanSummary(const Problem& problem, const planning::PlanRequest& req
   }
   absl::StrAppendFormat(&out, "  CD queries      %d (%d in the search)\n", s.cd_queries,
                         s.rrt_cd_queries);
+  if (s.remote_calls > 0) {
+    absl::StrAppendFormat(&out, "  collision pods  %d calls, %d bytes sent, %d received\n",
+                          s.remote_calls, s.bytes_sent, s.bytes_received);
+  }
   absl::StrAppendFormat(&out, "  trajectory      %.3f s, %d points every %.0f ms\n",
                         result->trajectory.duration_s(), result->trajectory.points.size(),
                         request.timing.cycle_s * 1000);

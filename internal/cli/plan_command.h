@@ -1,11 +1,15 @@
-// The planning part of the command line, shared by `hmi plan --local` and (later) the remote
-// client: flags for the planner's parameters, the request built from them, and the one JSON
-// object a plan is reported as.
+// The planning part of the command line, shared by `hmi plan --local` and `hmi plan --planner`:
+// flags for the planner's parameters, the request built from them, and the one JSON object a plan
+// is reported as.
 //
 // JSON: {"success", "planning_time_s", "process_time_s", "tree_size", "collision_queries",
 //        "iterations", "trajectory": {"joint_names", "cycle_s", "points": [{"time_from_start_s",
 //        "positions", "velocities"}]}, "provenance": {"seed", "model_hash", "planner": {...}},
 //        "error" (only when success is false)}
+// A plan whose checker made remote calls (a planner on collisiond pods) also has
+// "remote_calls", "speculative_checks", "bytes_sent" and "bytes_received". `hmi plan --local`
+// and `hmi plan --planner` print the same object: the remote client converts the planner's
+// response back to a PlanResult (rpc/plan_convert.h) and calls the same functions.
 #pragma once
 
 #include <nlohmann/json.hpp>

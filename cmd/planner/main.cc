@@ -1,0 +1,232 @@
+// planner: serves vrc.v1.PlannerService (Plan, PlanStream, GetPlannerInfo) for one robot, with
+// collision checking in-process (--collision none) or on collisiond pods (links, arm, angles,
+// batch against --collision-target).
+//
+// The robot: the bundled Pick & Place arm by default (powercube6 with the pick-place scenario's
+// tip link and TCP, the model `hmi plan --scenario pick-place` plans with), a scenario's
+// (--scenario: robot, tip link, TCP and its workspace as the default scene), or any URDF
+// (--robot, --tip-link, --tcp). A request naming another model hash is refused, so the hmi and
+// the planner must load the robot the same way.
+//
+// Exit codes: 0 after SIGTERM/SIGINT (graceful stop), 1 when it cannot start (a pod with another
+// model, an address in use), 2 bad flags or input files.
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "internal/cli/flags.h"
+#include "internal/cli/problem.h"
+#include "internal/collision/allowed_collision_matrix.h"
+#include "internal/collision/fcl_checker.h"
+#include "internal/geometry/geometry.h"
+#include "internal/model/robot_model.h"
+#include "internal/rpc/planner_service.h"
+#include "internal/rpc/remote_checker.h"
+#include "internal/rpc/server.h"
+#include "internal/scene/scenario.h"
+#include "internal/scene/scene.h"
+
+namespace vrc {
+namespace {
+
+constexpr char kUsage[] =
+    "planner [--listen HOST:PORT] [--metrics-listen HOST:PORT|none] [--threads N]\n"
+    "        [--scenario NAME|YAML | --robot URDF [--tip-link LINK] [--tcp x,y,z,rx,ry,rz]]\n"
+    "        [--scene YAML] [--collision none|links|arm|angles|batch --collision-target TARGET]\n"
+    "        [--padding M]";
+
+int Fail(int code, const absl::Status& status) {
+  std::fprintf(stderr, "planner: %s\n", std::string(status.message()).c_str());
+  return code;
+}
+
+struct RobotSetup {
+  std::shared_ptr<const model::RobotModel> robot;
+  scene::Scene default_scene;
+};
+
+struct RobotFlags {
+  std::string scenario;
+  std::string robot;
+  std::string tip_link;
+  std::string tcp;
+  std::string scene;
+  std::vector<std::string> package_paths;
+};
+
+absl::StatusOr<RobotSetup> LoadRobot(const RobotFlags& flags) {
+  if (!flags.scenario.empty() && !flags.robot.empty()) {
+    return absl::InvalidArgumentError("give at most one of --scenario and --robot");
+  }
+  model::LoadOptions load;
+  load.package_paths = flags.package_paths;
+  std::string urdf = flags.robot;
+  RobotSetup setup;
+  if (flags.robot.empty()) {
+    // A scenario gives the robot, its tip and TCP; with neither flag, the bundled pick-place
+    // scenario does (without its workspace: the default scene stays empty).
+    std::string path = flags.scenario.empty() ? "pick-place" : flags.scenario;
+    if (path.find('/') == std::string::npos && path.find(".yaml") == std::string::npos) {
+      path = absl::StrCat(cli::DataDir(), "/scenarios/", path, ".yaml");
+    }
+    absl::StatusOr<scene::Scenario> scenario = scene::LoadScenarioFile(path);
+    if (!scenario.ok()) return scenario.status();
+    urdf = scenario->robot_urdf;
+    load.tip_link = scenario->tip_link;
+    load.X_TipE = scenario->X_TipE;
+    if (!flags.scenario.empty()) setup.default_scene = scenario->scene;
+  }
+  if (!flags.tip_link.empty()) load.tip_link = flags.tip_link;
+  if (!flags.tcp.empty()) {
+    absl::StatusOr<std::vector<double>> v = cli::ParseNumberList(flags.tcp, "--tcp");
+    if (!v.ok()) return v.status();
+    if (v->size() != 6) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("--tcp needs 6 values x,y,z,rx,ry,rz (m, rad), got ", v->size()));
+    }
+    load.X_TipE =
+        geometry::PoseFromXyzRpy({(*v)[0], (*v)[1], (*v)[2]}, {(*v)[3], (*v)[4], (*v)[5]});
+  }
+  if (!flags.scene.empty()) {
+    absl::StatusOr<scene::Scene> scene = scene::LoadSceneFile(flags.scene);
+    if (!scene.ok()) return scene.status();
+    setup.default_scene = *std::move(scene);
+  }
+  absl::StatusOr<model::RobotModel> robot = model::RobotModel::LoadUrdfFile(urdf, load);
+  if (!robot.ok()) return robot.status();
+  setup.robot = std::make_shared<const model::RobotModel>(*std::move(robot));
+  return setup;
+}
+
+int Main(const std::vector<std::string>& args) {
+  cli::FlagSet flags(kUsage);
+  rpc::ServerFlags server_flags;
+  server_flags.listen = "127.0.0.1:50052";
+  server_flags.metrics_listen = "127.0.0.1:9152";
+  server_flags.Register(&flags);
+  RobotFlags robot_flags;
+  std::string collision = "none", collision_target;
+  double padding_m = 0;
+  int progress_every = 1000;
+  flags.Add("scenario", &robot_flags.scenario,
+            "take the robot, tip link, TCP and default scene from a scenario (name or YAML); "
+            "empty, without --robot: the bundled pick-place robot and no default scene");
+  flags.Add("robot", &robot_flags.robot, "URDF file of the robot (instead of --scenario)");
+  flags.Add("tip-link", &robot_flags.tip_link,
+            "end-effector link (empty: the end of the chain, or the scenario's)");
+  flags.Add("tcp", &robot_flags.tcp,
+            "tool centre point x,y,z,rx,ry,rz in the tip link's frame (m, rad, URDF rpy)");
+  flags.Add("package-path", &robot_flags.package_paths, "directory searched for package:// URIs");
+  flags.Add("scene", &robot_flags.scene,
+            "workspace YAML used when a request carries no scene (empty: no obstacles)");
+  flags.Add("collision", &collision,
+            "collision checking: none (in-process FCL) | links | arm | angles | batch (pods)");
+  flags.Add("collision-target", &collision_target,
+            "gRPC target of the collisiond pods (dns:///collisiond:50051, "
+            "ipv4:127.0.0.1:50061,127.0.0.1:50062), balanced round-robin");
+  flags.Add("padding", &padding_m, "robot link padding for collision checks (m)");
+  flags.Add("progress-every", &progress_every,
+            "PlanStream: one progress event every this many RRT iterations");
+  if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (flags.help_requested()) {
+    std::cout << flags.Help();
+    return 0;
+  }
+  if (!flags.positional().empty()) {
+    return Fail(2, absl::InvalidArgumentError(
+                       absl::StrCat("unexpected argument '", flags.positional()[0], "'")));
+  }
+  if (progress_every < 1) {
+    return Fail(2, absl::InvalidArgumentError("--progress-every must be >= 1"));
+  }
+  if (!(padding_m >= 0)) {
+    return Fail(
+        2, absl::InvalidArgumentError(absl::StrCat("--padding must be >= 0, got ", padding_m)));
+  }
+  std::optional<rpc::RemoteMode> remote_mode;
+  if (collision != "none") {
+    absl::StatusOr<rpc::RemoteMode> mode = rpc::ParseRemoteMode(collision);
+    if (!mode.ok()) {
+      return Fail(2, absl::InvalidArgumentError(absl::StrCat(
+                         "--collision: ", mode.status().message(), " (or none: in-process)")));
+    }
+    if (collision_target.empty()) {
+      return Fail(2, absl::InvalidArgumentError(
+                         absl::StrCat("--collision ", collision, " needs --collision-target")));
+    }
+    remote_mode = *mode;
+  } else if (!collision_target.empty()) {
+    return Fail(2, absl::InvalidArgumentError(
+                       "--collision-target needs --collision links, arm, angles or batch"));
+  }
+  absl::StatusOr<RobotSetup> setup = LoadRobot(robot_flags);
+  if (!setup.ok()) return Fail(2, setup.status());
+
+  collision::FclOptions fcl;
+  fcl.padding_m = padding_m;
+  fcl.acm = collision::ComputeAllowedCollisionMatrix(*setup->robot);
+  const std::string model_hash =
+      collision::CollisionModelHash(*setup->robot, fcl.padding_m, *fcl.acm);
+
+  auto registry = std::make_shared<prometheus::Registry>();
+  auto metrics = std::make_shared<rpc::PlannerMetrics>(*registry);
+  rpc::PlannerServiceOptions options;
+  options.robot = setup->robot;
+  options.collision_model_hash = model_hash;
+  options.default_scene = setup->default_scene;
+  options.collision = collision;
+  options.progress_every = progress_every;
+  options.metrics = metrics;
+  if (!remote_mode.has_value()) {
+    // Built now, so that the first plan in the default scene does not pay for the BVHs.
+    options.checker_factory = rpc::MakeInProcessCheckerFactory(setup->robot, fcl, 16, metrics);
+    const std::string default_hash = scene::SceneHash(setup->default_scene);
+    if (auto warm = options.checker_factory(setup->default_scene, default_hash); !warm.ok()) {
+      return Fail(2, warm.status());
+    }
+  } else {
+    // Refuses pods whose model hash differs from ours (the kinematics Service_angles runs).
+    absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> pods =
+        rpc::CollisionPods::Connect(collision_target, model_hash);
+    if (!pods.ok()) return Fail(1, pods.status());
+    rpc::RemoteOptions remote;
+    remote.mode = *remote_mode;
+    options.collision_target = collision_target;
+    options.pod_model_hashes = (*pods)->pod_model_hashes();
+    std::shared_ptr<const rpc::CollisionPods> shared_pods = *pods;
+    options.checker_factory = [shared_pods, robot = setup->robot, fcl, remote](
+                                  const scene::Scene& scene, const std::string& /*scene_hash*/)
+        -> absl::StatusOr<std::unique_ptr<collision::CollisionChecker>> {
+      absl::StatusOr<std::unique_ptr<rpc::RemoteCollisionChecker>> checker =
+          rpc::MakeRemoteChecker(shared_pods, robot, scene, fcl, remote);
+      if (!checker.ok()) return checker.status();
+      return std::unique_ptr<collision::CollisionChecker>(*std::move(checker));
+    };
+  }
+  std::fprintf(stderr, "planner: robot %s (%d joints), model %s, collision %s%s\n",
+               setup->robot->name().c_str(), setup->robot->num_positions(), model_hash.c_str(),
+               collision.c_str(),
+               collision_target.empty() ? "" : absl::StrCat(" via ", collision_target).c_str());
+
+  rpc::PlannerServiceImpl service(std::move(options));
+  rpc::ServerOptions server_options;
+  server_options.name = "planner";
+  server_options.flags = server_flags;
+  server_options.registry = registry;
+  server_options.services.push_back({&service, v1::PlannerService::service_full_name()});
+  if (absl::Status s = rpc::RunServer(std::move(server_options)); !s.ok()) {
+    return Fail(s.code() == absl::StatusCode::kInvalidArgument ? 2 : 1, s);
+  }
+  return 0;
+}
+
+}  // namespace
+}  // namespace vrc
+
+int main(int argc, char** argv) {
+  return vrc::Main(std::vector<std::string>(argv + 1, argv + argc));
+}
