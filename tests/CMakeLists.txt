@@ -12,3 +12,7 @@ endif()
 vrc_test(planner_e2e_test SRCS planner_e2e_test.cc
   DEPS vrc::testing vrc::cli vrc::collision vrc::scene vrc::model nlohmann_json::nlohmann_json)
 add_dependencies(planner_e2e_test planner hmi vrc_robot_data vrc_data)
+
+vrc_test(collisiond_test SRCS collisiond_test.cc
+  DEPS vrc::rpc vrc::collision vrc::scene vrc::model vrc::reflection_client_proto)
+add_dependencies(collisiond_test collisiond vrc_robot_data vrc_data)

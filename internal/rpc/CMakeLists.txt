@@ -18,3 +18,7 @@ vrc_library(planner_service SRCS planner_service.cc
 vrc_test(planner_service_test SRCS planner_service_test.cc
   DEPS vrc::planner_service vrc::cli vrc::testing vrc::scene)
 add_dependencies(planner_service_test vrc_robot_data vrc_data)
+
+# vrc::collision_service: CollisionServiceImpl (collisiond's service) over the FCL checker.
+vrc_library(collision_service SRCS collision_service.cc
+  DEPS vrc::rpc vrc::collision vrc::metrics prometheus-cpp::core gRPC::grpc++)

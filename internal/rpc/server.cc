@@ -31,6 +31,10 @@ constexpr int kStreamThreadHeadroom = 256;
 // Self-pipe for SIGTERM/SIGINT: the handler only writes a byte; a watcher thread reads it.
 int g_signal_pipe[2] = {-1, -1};
 
+// RunServer's exposer, left running until the process exits; a global keeps it reachable (no
+// leak report from LeakSanitizer).
+metrics::MetricsExposer* g_exposer_left_to_exit = nullptr;
+
 extern "C" void OnTerminationSignal(int) {
   const int saved_errno = errno;
   const char byte = 1;
@@ -162,7 +166,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   return server;
 }
 
-int Server::metrics_port() const { return impl_->exposer->port(); }
+int Server::metrics_port() const { return impl_->exposer != nullptr ? impl_->exposer->port() : 0; }
 
 void Server::Stop() {
   std::lock_guard<std::mutex> lock(impl_->mu);
@@ -214,7 +218,9 @@ Server::~Server() {
 absl::Status RunServer(ServerOptions options) {
   absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(std::move(options));
   if (!server.ok()) return server.status();
-  return (*server)->Wait();
+  absl::Status status = (*server)->Wait();
+  g_exposer_left_to_exit = (*server)->impl_->exposer.release();
+  return status;
 }
 
 }  // namespace vrc::rpc

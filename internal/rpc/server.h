@@ -99,6 +99,7 @@ class Server {
   absl::Status Wait();
 
  private:
+  friend absl::Status RunServer(ServerOptions options);
   struct Impl;
   explicit Server(ServerOptions options);
 
@@ -109,7 +110,9 @@ class Server {
   std::unique_ptr<grpc::Server> server_;
 };
 
-// Start() then Wait(): what a server's main calls. OK after a signal-initiated stop.
+// Start() then Wait(): what a server's main calls, right before it returns. OK after a
+// signal-initiated stop. The metrics exposer is left to the process exit (destroying one that
+// served a scrape takes ~2 s), so SIGTERM ends the process as soon as the gRPC calls drained.
 absl::Status RunServer(ServerOptions options);
 
 }  // namespace vrc::rpc

@@ -1,0 +1,124 @@
+// collisiond: a stateless collision pod. Loads one robot, serves vrc.v1.CollisionService with the
+// core's FCL checker (plus health, reflection and Prometheus metrics), caches the scenes clients
+// register by content hash, and stops gracefully on SIGTERM.
+//
+// Exit codes: 0 after a signal-initiated stop, 1 when serving fails (address in use), 2 for bad
+// usage or a robot that does not load.
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "internal/cli/flags.h"
+#include "internal/cli/problem.h"
+#include "internal/model/robot_model.h"
+#include "internal/rpc/collision_service.h"
+#include "internal/rpc/server.h"
+#include "internal/scene/scenario.h"
+#include "prometheus/registry.h"
+#include "vrc/v1/collision.grpc.pb.h"
+
+namespace vrc {
+namespace {
+
+int Fail(int code, const absl::Status& status) {
+  std::fprintf(stderr, "collisiond: %s\n", std::string(status.message()).c_str());
+  return code;
+}
+
+// The bundled robot as the bundled pick-place scenario loads it (tool link and TCP), so that its
+// model hash equals that of `hmi`/`planner --scenario pick-place`.
+absl::Status BundledRobot(std::string* urdf, model::LoadOptions* load) {
+  absl::StatusOr<scene::Scenario> scenario =
+      scene::LoadScenarioFile(absl::StrCat(cli::DataDir(), "/scenarios/pick-place.yaml"));
+  if (!scenario.ok()) return scenario.status();
+  *urdf = scenario->robot_urdf;
+  if (load->tip_link.empty()) load->tip_link = scenario->tip_link;
+  load->X_TipE = scenario->X_TipE;
+  return absl::OkStatus();
+}
+
+int Main(const std::vector<std::string>& args) {
+  cli::FlagSet flags(
+      "collisiond [--listen HOST:PORT] [--metrics-listen HOST:PORT|none] [--threads N] "
+      "[--robot URDF [--tip-link LINK] [--tcp x,y,z,r,p,y]] [--padding M] [--scene-cache N] "
+      "[--max-batch N]");
+  rpc::ServerFlags server_flags{.listen = "127.0.0.1:50051", .metrics_listen = "127.0.0.1:9151"};
+  server_flags.Register(&flags);
+  std::string robot_urdf, tip_link, tcp;
+  std::vector<std::string> package_paths;
+  double padding_m = 0;
+  int scene_cache = 64, max_batch = 65536;
+  flags.Add(
+      "robot", &robot_urdf,
+      "URDF of the robot; empty: the bundled powercube6 with the pick-place tool link and TCP");
+  flags.Add("tip-link", &tip_link,
+            "end-effector link; empty: the end of the chain (bundled robot: tool)");
+  flags.Add("tcp", &tcp, "TCP in the tip link x,y,z,roll,pitch,yaw (m, rad; part of the hash)");
+  flags.Add("package-path", &package_paths, "directory searched for package:// URIs");
+  flags.Add("padding", &padding_m, "robot links grow by this much (m); part of the model hash");
+  flags.Add("scene-cache", &scene_cache, "scenes kept in the cache (least recently used evicted)");
+  flags.Add("max-batch", &max_batch,
+            "largest CheckBatch (configurations) and longest motion (samples) accepted");
+  if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (flags.help_requested()) {
+    std::cout << flags.Help();
+    return 0;
+  }
+  if (!flags.positional().empty()) {
+    return Fail(2, absl::InvalidArgumentError(
+                       absl::StrCat("unexpected argument '", flags.positional().front(), "'")));
+  }
+
+  model::LoadOptions load;
+  load.package_paths = package_paths;
+  load.tip_link = tip_link;
+  if (robot_urdf.empty()) {
+    if (!tcp.empty()) {
+      return Fail(2, absl::InvalidArgumentError("--tcp needs --robot (the bundled robot has one)"));
+    }
+    if (absl::Status s = BundledRobot(&robot_urdf, &load); !s.ok()) return Fail(2, s);
+  } else if (!tcp.empty()) {
+    absl::StatusOr<std::vector<double>> v = cli::ParseNumberList(tcp, "--tcp");
+    if (!v.ok()) return Fail(2, v.status());
+    if (v->size() != 6) {
+      return Fail(2, absl::InvalidArgumentError(absl::StrCat(
+                         "--tcp needs 6 values x,y,z,roll,pitch,yaw, got ", v->size())));
+    }
+    load.X_TipE =
+        geometry::PoseFromXyzRpy({(*v)[0], (*v)[1], (*v)[2]}, {(*v)[3], (*v)[4], (*v)[5]});
+  }
+  absl::StatusOr<model::RobotModel> robot = model::RobotModel::LoadUrdfFile(robot_urdf, load);
+  if (!robot.ok()) return Fail(2, robot.status());
+  const int num_joints = robot->num_positions();
+
+  auto registry = std::make_shared<prometheus::Registry>();
+  rpc::CollisionServiceOptions options;
+  options.padding_m = padding_m;
+  options.scene_cache_size = scene_cache;
+  options.max_batch_configurations = max_batch;
+  options.max_concurrent_checks = server_flags.ResolvedThreads();
+  absl::StatusOr<std::unique_ptr<rpc::CollisionServiceImpl>> service =
+      rpc::CollisionServiceImpl::Create(
+          std::make_shared<const model::RobotModel>(*std::move(robot)), options, registry.get());
+  if (!service.ok()) return Fail(2, service.status());
+  std::fprintf(stderr, "collisiond: robot %s, %d joints, model hash %s, %d threads\n",
+               robot_urdf.c_str(), num_joints, (*service)->model_hash().c_str(),
+               options.max_concurrent_checks);
+
+  rpc::ServerOptions server_options{
+      .name = "collisiond", .flags = server_flags, .services = {}, .registry = registry};
+  server_options.services.push_back(
+      {service->get(), vrc::v1::CollisionService::service_full_name()});
+  if (absl::Status s = rpc::RunServer(std::move(server_options)); !s.ok()) return Fail(1, s);
+  return 0;
+}
+
+}  // namespace
+}  // namespace vrc
+
+int main(int argc, char** argv) {
+  return vrc::Main(std::vector<std::string>(argv + 1, argv + argc));
+}

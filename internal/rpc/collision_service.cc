@@ -1,0 +1,678 @@
+#include "internal/rpc/collision_service.h"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <list>
+#include <mutex>
+#include <semaphore>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "internal/collision/allowed_collision_matrix.h"
+#include "internal/collision/fcl_checker.h"
+#include "internal/common/status_macros.h"
+#include "internal/metrics/metrics.h"
+#include "internal/rpc/convert.h"
+#include "internal/rpc/status.h"
+#include "internal/scene/scene.h"
+#include "prometheus/counter.h"
+#include "prometheus/gauge.h"
+#include "prometheus/histogram.h"
+
+namespace vrc::rpc {
+namespace {
+
+using collision::FclCollisionChecker;
+using Clock = std::chrono::steady_clock;
+
+enum Method {
+  kGetModelInfo,
+  kRegisterScene,
+  kCheckLinkPose,
+  kCheckLinkPoses,
+  kCheckAngles,
+  kCheckBatch,
+  kCheckMotion,
+  kFindContact,
+  kCheckStream,
+  kNumMethods
+};
+constexpr std::array<const char*, kNumMethods> kMethodNames = {
+    "GetModelInfo", "RegisterScene", "CheckLinkPose", "CheckLinkPoses", "CheckAngles",
+    "CheckBatch",   "CheckMotion",   "FindContact",   "CheckStream"};
+
+// Clones kept per scene for reuse; more concurrent calls than this clone afresh (cheap).
+constexpr size_t kMaxPooledCheckers = 64;
+// Motions with more samples than this are checked sample by sample with cancellation checks in
+// between (same configurations as IsMotionFree, via the shared MotionConfiguration).
+constexpr int kLongMotionSteps = 4 * CollisionServiceImpl::kCancelCheckEvery;
+constexpr int kMaxConcurrentChecks = 4096;
+
+struct SceneEntry {
+  std::string hash;
+  std::unique_ptr<const FclCollisionChecker> prototype;  // never checks; only Clone()d
+  std::mutex mu;
+  std::vector<std::unique_ptr<FclCollisionChecker>> pool;
+};
+
+// A checker of one scene for the duration of a call.
+class Lease {
+ public:
+  explicit Lease(std::shared_ptr<SceneEntry> entry) : entry_(std::move(entry)) {
+    {
+      std::lock_guard<std::mutex> lock(entry_->mu);
+      if (!entry_->pool.empty()) {
+        checker_ = std::move(entry_->pool.back());
+        entry_->pool.pop_back();
+      }
+    }
+    if (checker_ == nullptr) checker_ = entry_->prototype->Clone();
+  }
+  ~Lease() {
+    std::lock_guard<std::mutex> lock(entry_->mu);
+    if (entry_->pool.size() < kMaxPooledCheckers) entry_->pool.push_back(std::move(checker_));
+  }
+  Lease(const Lease&) = delete;
+  Lease& operator=(const Lease&) = delete;
+  FclCollisionChecker& checker() { return *checker_; }
+
+ private:
+  std::shared_ptr<SceneEntry> entry_;
+  std::unique_ptr<FclCollisionChecker> checker_;
+};
+
+// Sets *out to the configurations `checker` examined while this is alive, however the call ends.
+class CountConfigurations {
+ public:
+  CountConfigurations(const FclCollisionChecker& checker, uint64_t* out)
+      : checker_(checker), before_(checker.stats().configurations), out_(out) {}
+  ~CountConfigurations() { *out_ = checker_.stats().configurations - before_; }
+
+ private:
+  const FclCollisionChecker& checker_;
+  const uint64_t before_;
+  uint64_t* out_;
+};
+
+// OK while the call may go on; DEADLINE_EXCEEDED / CANCELLED once it may not.
+absl::Status Alive(grpc::ServerContext* context) {
+  if (std::chrono::system_clock::now() >= context->deadline()) {
+    return absl::DeadlineExceededError("deadline exceeded: the check was stopped");
+  }
+  if (context->IsCancelled()) return absl::CancelledError("call cancelled by the client");
+  return absl::OkStatus();
+}
+
+absl::StatusOr<double> PositiveStep(double value, absl::string_view field) {
+  if (!std::isfinite(value) || !(value > 0)) {
+    return absl::InvalidArgumentError(absl::StrCat(field, " must be > 0 (rad or m), got ", value));
+  }
+  return value;
+}
+
+std::string Prefixed(absl::string_view prefix, const absl::Status& s) {
+  return absl::StrCat(prefix, s.message());
+}
+
+}  // namespace
+
+struct CollisionServiceImpl::Impl {
+  std::shared_ptr<const model::RobotModel> robot;
+  CollisionServiceOptions options;
+  collision::AllowedCollisionMatrix acm;
+  std::string model_hash;
+  uint64_t triangles = 0;
+
+  std::mutex cache_mu;
+  std::list<std::shared_ptr<SceneEntry>> lru;  // most recently used first
+  std::unordered_map<std::string, std::list<std::shared_ptr<SceneEntry>>::iterator> index;
+
+  std::counting_semaphore<kMaxConcurrentChecks> slots{1};
+
+  std::unique_ptr<prometheus::Registry> own_registry;  // when none was given
+  struct MethodMetrics {
+    prometheus::Counter* queries = nullptr;
+    prometheus::Counter* configurations = nullptr;
+    prometheus::Histogram* latency = nullptr;
+  };
+  std::array<MethodMetrics, kNumMethods> method;
+  prometheus::Family<prometheus::Counter>* errors = nullptr;
+  prometheus::Histogram* batch_size = nullptr;
+  prometheus::Counter* cache_hits = nullptr;
+  prometheus::Counter* cache_misses = nullptr;
+  prometheus::Gauge* scenes_cached = nullptr;
+  prometheus::Gauge* in_flight = nullptr;
+  prometheus::Gauge* open_streams = nullptr;
+
+  explicit Impl(int max_concurrent) : slots(max_concurrent) {}
+
+  void RegisterMetrics(prometheus::Registry& registry) {
+    auto& queries = prometheus::BuildCounter()
+                        .Name("vrc_collisiond_queries_total")
+                        .Help("Calls (CheckStream: messages) answered, by method, any status")
+                        .Register(registry);
+    auto& configurations = prometheus::BuildCounter()
+                               .Name("vrc_collisiond_configurations_total")
+                               .Help("Configurations checked (CD queries), by method")
+                               .Register(registry);
+    auto& latency = prometheus::BuildHistogram()
+                        .Name("vrc_collisiond_query_latency_seconds")
+                        .Help("Handler time per call (CheckStream: per message), by method")
+                        .Register(registry);
+    for (int m = 0; m < kNumMethods; ++m) {
+      method[m].queries = &queries.Add({{"method", kMethodNames[m]}});
+      method[m].configurations = &configurations.Add({{"method", kMethodNames[m]}});
+      method[m].latency =
+          &latency.Add({{"method", kMethodNames[m]}}, metrics::LatencyBucketsSeconds());
+    }
+    errors = &prometheus::BuildCounter()
+                  .Name("vrc_collisiond_errors_total")
+                  .Help("Calls (CheckStream: messages) answered with an error, by method and code")
+                  .Register(registry);
+    batch_size = &prometheus::BuildHistogram()
+                      .Name("vrc_collisiond_batch_size_configurations")
+                      .Help("Configurations per CheckBatch (unary and in CheckStream)")
+                      .Register(registry)
+                      .Add({}, metrics::BatchSizeBuckets());
+    cache_hits = &prometheus::BuildCounter()
+                      .Name("vrc_collisiond_scene_cache_hits_total")
+                      .Help("Checks whose scene hash was cached")
+                      .Register(registry)
+                      .Add({});
+    cache_misses = &prometheus::BuildCounter()
+                        .Name("vrc_collisiond_scene_cache_misses_total")
+                        .Help("Checks whose scene hash was not cached (NOT_FOUND or inline scene)")
+                        .Register(registry)
+                        .Add({});
+    scenes_cached = &prometheus::BuildGauge()
+                         .Name("vrc_collisiond_scenes_cached")
+                         .Help("Scenes in the cache")
+                         .Register(registry)
+                         .Add({});
+    in_flight = &prometheus::BuildGauge()
+                     .Name("vrc_collisiond_in_flight_requests")
+                     .Help("Calls and stream messages being handled")
+                     .Register(registry)
+                     .Add({});
+    open_streams = &prometheus::BuildGauge()
+                        .Name("vrc_collisiond_open_streams")
+                        .Help("CheckStream calls open")
+                        .Register(registry)
+                        .Add({});
+  }
+
+  // Runs body(&configurations) with metrics, the in-flight gauge and, for checks, a compute slot.
+  template <typename Body>
+  absl::Status Run(Method m, grpc::ServerContext* context, bool needs_slot, Body&& body) {
+    const Clock::time_point start = Clock::now();
+    in_flight->Increment();
+    uint64_t configurations = 0;
+    absl::Status status = Alive(context);
+    if (status.ok() && needs_slot) status = AcquireSlot(context);
+    if (status.ok()) {
+      status = body(&configurations);
+      if (needs_slot) slots.release();
+    }
+    in_flight->Decrement();
+    MethodMetrics& mm = method[m];
+    mm.queries->Increment();
+    mm.configurations->Increment(static_cast<double>(configurations));
+    if (!status.ok()) {
+      errors->Add({{"method", kMethodNames[m]}, {"code", absl::StatusCodeToString(status.code())}})
+          .Increment();
+    }
+    mm.latency->Observe(std::chrono::duration<double>(Clock::now() - start).count());
+    return status;
+  }
+
+  absl::Status AcquireSlot(grpc::ServerContext* context) {
+    if (slots.try_acquire()) return absl::OkStatus();
+    const auto deadline = context->deadline();
+    if (deadline == std::chrono::system_clock::time_point::max()) {
+      slots.acquire();
+      return absl::OkStatus();
+    }
+    if (slots.try_acquire_until(deadline)) return absl::OkStatus();
+    return absl::DeadlineExceededError("deadline exceeded while waiting for a free worker");
+  }
+
+  std::shared_ptr<SceneEntry> Lookup(const std::string& hash) {
+    std::lock_guard<std::mutex> lock(cache_mu);
+    auto it = index.find(hash);
+    if (it == index.end()) return nullptr;
+    lru.splice(lru.begin(), lru, it->second);
+    return *it->second;
+  }
+
+  // Builds the scene's checker and caches it (or returns the entry another call cached first).
+  absl::StatusOr<std::shared_ptr<SceneEntry>> Insert(const std::string& hash,
+                                                     const scene::Scene& scene) {
+    collision::FclOptions fcl;
+    fcl.padding_m = options.padding_m;
+    fcl.acm = acm;
+    absl::StatusOr<std::unique_ptr<FclCollisionChecker>> checker =
+        FclCollisionChecker::Create(*robot, scene, fcl);
+    if (!checker.ok()) return checker.status();
+    auto entry = std::make_shared<SceneEntry>();
+    entry->hash = hash;
+    entry->prototype = *std::move(checker);
+    std::lock_guard<std::mutex> lock(cache_mu);
+    if (auto it = index.find(hash); it != index.end()) {
+      lru.splice(lru.begin(), lru, it->second);
+      return *it->second;
+    }
+    lru.push_front(entry);
+    index[hash] = lru.begin();
+    while (static_cast<int>(lru.size()) > options.scene_cache_size) {
+      index.erase(lru.back()->hash);
+      lru.pop_back();
+    }
+    scenes_cached->Set(static_cast<double>(lru.size()));
+    return entry;
+  }
+
+  absl::StatusOr<std::shared_ptr<SceneEntry>> Resolve(const v1::CheckContext& c) {
+    if (c.model_hash() != model_hash) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("context.model_hash ", c.model_hash().empty() ? "(empty)" : c.model_hash(),
+                       " does not match pod model ", model_hash, " (robot ", robot->name(), ")"));
+    }
+    if (c.scene_hash().empty()) {
+      return absl::InvalidArgumentError(
+          "context.scene_hash is empty (RegisterScene returns it; the empty scene has one too)");
+    }
+    if (std::shared_ptr<SceneEntry> entry = Lookup(c.scene_hash())) {
+      cache_hits->Increment();
+      return entry;
+    }
+    cache_misses->Increment();
+    if (!c.has_scene()) {
+      return absl::NotFoundError(absl::StrCat("scene ", c.scene_hash(), " not registered"));
+    }
+    absl::StatusOr<scene::Scene> scene = SceneFromProto(c.scene());
+    if (!scene.ok()) {
+      return absl::InvalidArgumentError(Prefixed("context.", scene.status()));
+    }
+    const std::string hash = scene::SceneHash(*scene);
+    if (hash != c.scene_hash()) {
+      return absl::InvalidArgumentError(absl::StrCat("context.scene hashes to ", hash,
+                                                     ", not context.scene_hash ", c.scene_hash()));
+    }
+    return Insert(hash, *scene);
+  }
+
+  absl::Status CheckMotionSteps(const Eigen::VectorXd& from, const Eigen::VectorXd& to,
+                                double max_step, absl::string_view field) const {
+    const double steps = std::ceil((to - from).cwiseAbs().maxCoeff() / max_step);
+    if (steps > options.max_batch_configurations) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(field, " = ", max_step, " samples the motion in ", steps,
+                       " configurations, more than the ", options.max_batch_configurations,
+                       " a call may check"));
+    }
+    return absl::OkStatus();
+  }
+
+  // IsMotionFree, with cancellation checks along a long motion.
+  absl::StatusOr<bool> MotionFree(grpc::ServerContext* context, FclCollisionChecker& checker,
+                                  const Eigen::VectorXd& from, const Eigen::VectorXd& to,
+                                  double max_step) {
+    const int steps = collision::MotionSteps(from, to, max_step);
+    if (steps <= kLongMotionSteps) return checker.IsMotionFree(from, to, max_step);
+    Eigen::VectorXd q(from.size());
+    for (int i = 1; i <= steps; ++i) {
+      if (i % kCancelCheckEvery == 1) VRC_RETURN_IF_ERROR(Alive(context));
+      collision::MotionConfiguration(from, to, i, steps, &q);
+      absl::StatusOr<bool> free = checker.IsConfigurationFree(q);
+      if (!free.ok() || !*free) return free;
+    }
+    return true;
+  }
+
+  absl::Status DoCheckLinkPose(const v1::CheckLinkPoseRequest& r, v1::CheckResponse* out,
+                               uint64_t* configurations) {
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneEntry> entry, Resolve(r.context()));
+    if (r.link_index() >= static_cast<uint32_t>(robot->num_links())) {
+      return absl::InvalidArgumentError(absl::StrCat("link_index ", r.link_index(),
+                                                     " out of range: robot ", robot->name(),
+                                                     " has ", robot->num_links(), " links"));
+    }
+    VRC_ASSIGN_OR_RETURN(Eigen::Isometry3d X_WL, PoseFromProto(r.pose(), "pose"));
+    Lease lease(std::move(entry));
+    const uint64_t before = lease.checker().stats().configurations;
+    CountConfigurations count(lease.checker(), configurations);
+    VRC_ASSIGN_OR_RETURN(bool free,
+                         lease.checker().IsLinkPoseFree(static_cast<int>(r.link_index()), X_WL));
+    out->set_free(free);
+    out->set_configurations_checked(lease.checker().stats().configurations - before);
+    return absl::OkStatus();
+  }
+
+  absl::Status DoCheckLinkPoses(const v1::CheckLinkPosesRequest& r, v1::CheckResponse* out,
+                                uint64_t* configurations) {
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneEntry> entry, Resolve(r.context()));
+    if (r.poses_size() != robot->num_links()) {
+      return absl::InvalidArgumentError(absl::StrCat("poses has ", r.poses_size(), " poses, robot ",
+                                                     robot->name(), " has ", robot->num_links(),
+                                                     " links"));
+    }
+    std::vector<Eigen::Isometry3d> X_WL(r.poses_size());
+    for (int i = 0; i < r.poses_size(); ++i) {
+      VRC_ASSIGN_OR_RETURN(X_WL[i], PoseFromProto(r.poses(i), absl::StrCat("poses[", i, "]")));
+    }
+    Lease lease(std::move(entry));
+    const uint64_t before = lease.checker().stats().configurations;
+    CountConfigurations count(lease.checker(), configurations);
+    VRC_ASSIGN_OR_RETURN(bool free, lease.checker().AreLinkPosesFree(X_WL));
+    out->set_free(free);
+    out->set_configurations_checked(lease.checker().stats().configurations - before);
+    return absl::OkStatus();
+  }
+
+  absl::Status DoCheckAngles(const v1::CheckAnglesRequest& r, v1::CheckResponse* out,
+                             uint64_t* configurations) {
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneEntry> entry, Resolve(r.context()));
+    VRC_ASSIGN_OR_RETURN(Eigen::VectorXd q,
+                         JointsFromProto(r.positions(), robot->num_positions(), "positions"));
+    Lease lease(std::move(entry));
+    const uint64_t before = lease.checker().stats().configurations;
+    CountConfigurations count(lease.checker(), configurations);
+    VRC_ASSIGN_OR_RETURN(bool free, lease.checker().IsConfigurationFree(q));
+    out->set_free(free);
+    out->set_configurations_checked(lease.checker().stats().configurations - before);
+    return absl::OkStatus();
+  }
+
+  absl::Status DoCheckMotion(grpc::ServerContext* context, const v1::CheckMotionRequest& r,
+                             v1::CheckResponse* out, uint64_t* configurations) {
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneEntry> entry, Resolve(r.context()));
+    const int n = robot->num_positions();
+    VRC_ASSIGN_OR_RETURN(Eigen::VectorXd from, JointsFromProto(r.from(), n, "from"));
+    VRC_ASSIGN_OR_RETURN(Eigen::VectorXd to, JointsFromProto(r.to(), n, "to"));
+    VRC_ASSIGN_OR_RETURN(double max_step, PositiveStep(r.max_step(), "max_step"));
+    VRC_RETURN_IF_ERROR(CheckMotionSteps(from, to, max_step, "max_step"));
+    Lease lease(std::move(entry));
+    const uint64_t before = lease.checker().stats().configurations;
+    CountConfigurations count(lease.checker(), configurations);
+    VRC_ASSIGN_OR_RETURN(bool free, MotionFree(context, lease.checker(), from, to, max_step));
+    out->set_free(free);
+    out->set_configurations_checked(lease.checker().stats().configurations - before);
+    return absl::OkStatus();
+  }
+
+  absl::Status DoCheckBatch(grpc::ServerContext* context, const v1::CheckBatchRequest& r,
+                            v1::CheckBatchResponse* out, uint64_t* configurations) {
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneEntry> entry, Resolve(r.context()));
+    const int n = robot->num_positions();
+    if (r.mode() != v1::CheckBatchRequest::MODE_ALL &&
+        r.mode() != v1::CheckBatchRequest::MODE_FIRST_FREE) {
+      return absl::InvalidArgumentError(absl::StrCat("mode is ",
+                                                     v1::CheckBatchRequest::Mode_Name(r.mode()),
+                                                     ": set MODE_ALL or MODE_FIRST_FREE"));
+    }
+    if (r.num_joints() != static_cast<uint32_t>(n)) {
+      return absl::InvalidArgumentError(absl::StrCat("num_joints is ", r.num_joints(), ", robot ",
+                                                     robot->name(), " has ", n, " joints"));
+    }
+    VRC_ASSIGN_OR_RETURN(
+        Eigen::MatrixXd q_batch,
+        BatchFromProto(r.positions(), n, options.max_batch_configurations, "positions"));
+    const bool with_motion = r.motion_from_size() > 0;
+    Eigen::VectorXd from;
+    double max_step = 0;
+    if (with_motion) {
+      if (r.mode() != v1::CheckBatchRequest::MODE_FIRST_FREE) {
+        return absl::InvalidArgumentError(
+            "motion_from is set with mode MODE_ALL: a motion goes with MODE_FIRST_FREE");
+      }
+      VRC_ASSIGN_OR_RETURN(from, JointsFromProto(r.motion_from(), n, "motion_from"));
+      VRC_ASSIGN_OR_RETURN(max_step, PositiveStep(r.motion_max_step(), "motion_max_step"));
+    }
+    batch_size->Observe(static_cast<double>(q_batch.cols()));
+
+    Lease lease(std::move(entry));
+    FclCollisionChecker& checker = lease.checker();
+    const uint64_t before = checker.stats().configurations;
+    CountConfigurations count(checker, configurations);
+    const Eigen::Index columns = q_batch.cols();
+    int first_free = -1;
+    if (r.mode() == v1::CheckBatchRequest::MODE_ALL) {
+      out->mutable_free()->Reserve(static_cast<int>(columns));
+      for (Eigen::Index offset = 0; offset < columns; offset += kCancelCheckEvery) {
+        VRC_RETURN_IF_ERROR(Alive(context));
+        const Eigen::Index k = std::min<Eigen::Index>(kCancelCheckEvery, columns - offset);
+        VRC_ASSIGN_OR_RETURN(std::vector<bool> free,
+                             checker.AreConfigurationsFree(q_batch.middleCols(offset, k)));
+        for (Eigen::Index i = 0; i < k; ++i) {
+          out->add_free(free[i]);
+          if (free[i] && first_free < 0) first_free = static_cast<int>(offset + i);
+        }
+      }
+    } else {
+      // FirstFreeConfiguration in chunks, then (with motion_from) the motion to the column found;
+      // when that motion is not free, go on after it: what the RRT's edge-checked expansion does
+      // (CollisionChecker::FirstFreeConfigurationWithMotion), counting the same configurations.
+      Eigen::Index offset = 0;
+      while (offset < columns) {
+        VRC_RETURN_IF_ERROR(Alive(context));
+        const Eigen::Index k = std::min<Eigen::Index>(kCancelCheckEvery, columns - offset);
+        VRC_ASSIGN_OR_RETURN(int found,
+                             checker.FirstFreeConfiguration(q_batch.middleCols(offset, k)));
+        if (found < 0) {
+          offset += k;
+          continue;
+        }
+        const Eigen::Index column = offset + found;
+        if (!with_motion) {
+          first_free = static_cast<int>(column);
+          break;
+        }
+        const Eigen::VectorXd to = q_batch.col(column);
+        VRC_RETURN_IF_ERROR(CheckMotionSteps(from, to, max_step, "motion_max_step"));
+        VRC_ASSIGN_OR_RETURN(bool motion_free, MotionFree(context, checker, from, to, max_step));
+        if (motion_free) {
+          first_free = static_cast<int>(column);
+          break;
+        }
+        offset = column + 1;
+      }
+    }
+    out->set_first_free(first_free);
+    out->set_configurations_checked(checker.stats().configurations - before);
+    return absl::OkStatus();
+  }
+
+  absl::Status DoFindContact(const v1::CheckAnglesRequest& r, v1::FindContactResponse* out) {
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneEntry> entry, Resolve(r.context()));
+    VRC_ASSIGN_OR_RETURN(Eigen::VectorXd q,
+                         JointsFromProto(r.positions(), robot->num_positions(), "positions"));
+    Lease lease(std::move(entry));
+    VRC_ASSIGN_OR_RETURN(collision::Contact contact, lease.checker().FindContact(q));
+    out->set_in_contact(!contact.a.empty());
+    out->set_a(contact.a);
+    out->set_b(contact.b);
+    return absl::OkStatus();
+  }
+
+  absl::Status DoRegisterScene(const v1::RegisterSceneRequest& r, v1::RegisterSceneResponse* out) {
+    VRC_ASSIGN_OR_RETURN(scene::Scene scene, SceneFromProto(r.scene()));
+    const std::string hash = scene::SceneHash(scene);
+    out->set_scene_hash(hash);
+    if (Lookup(hash) != nullptr) {
+      out->set_already_cached(true);
+      return absl::OkStatus();
+    }
+    out->set_already_cached(false);
+    return Insert(hash, scene).status();
+  }
+};
+
+CollisionServiceImpl::CollisionServiceImpl(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+CollisionServiceImpl::~CollisionServiceImpl() = default;
+
+absl::StatusOr<std::unique_ptr<CollisionServiceImpl>> CollisionServiceImpl::Create(
+    std::shared_ptr<const model::RobotModel> robot, const CollisionServiceOptions& options,
+    prometheus::Registry* registry) {
+  if (robot == nullptr) return absl::InvalidArgumentError("no robot model");
+  if (!std::isfinite(options.padding_m) || options.padding_m < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--padding must be >= 0 (m), got ", options.padding_m));
+  }
+  if (options.scene_cache_size < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--scene-cache must be >= 1, got ", options.scene_cache_size));
+  }
+  if (options.max_batch_configurations < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--max-batch must be >= 1, got ", options.max_batch_configurations));
+  }
+  if (options.max_concurrent_checks < 1 || options.max_concurrent_checks > kMaxConcurrentChecks) {
+    return absl::InvalidArgumentError(absl::StrCat("--threads must be in 1..", kMaxConcurrentChecks,
+                                                   ", got ", options.max_concurrent_checks));
+  }
+  auto impl = std::make_unique<Impl>(options.max_concurrent_checks);
+  impl->robot = std::move(robot);
+  impl->options = options;
+  impl->acm = collision::ComputeAllowedCollisionMatrix(*impl->robot);
+  impl->model_hash = collision::CollisionModelHash(*impl->robot, options.padding_m, impl->acm);
+  for (const model::Link& link : impl->robot->links()) {
+    for (const geometry::Geometry& g : link.collision) {
+      impl->triangles += static_cast<uint64_t>(geometry::TriangleCount(g.shape));
+    }
+  }
+  if (registry == nullptr) {
+    impl->own_registry = std::make_unique<prometheus::Registry>();
+    registry = impl->own_registry.get();
+  }
+  impl->RegisterMetrics(*registry);
+  // The empty scene (self-collision only) is always there; building it also validates the
+  // robot's geometry and the padding before the pod reports SERVING.
+  const scene::Scene empty;
+  absl::StatusOr<std::shared_ptr<SceneEntry>> entry = impl->Insert(scene::SceneHash(empty), empty);
+  if (!entry.ok()) return entry.status();
+  return std::unique_ptr<CollisionServiceImpl>(new CollisionServiceImpl(std::move(impl)));
+}
+
+const std::string& CollisionServiceImpl::model_hash() const { return impl_->model_hash; }
+
+grpc::Status CollisionServiceImpl::GetModelInfo(grpc::ServerContext* context,
+                                                const v1::GetModelInfoRequest*,
+                                                v1::ModelInfo* out) {
+  return ToGrpcStatus(impl_->Run(kGetModelInfo, context, false, [&](uint64_t*) {
+    const model::RobotModel& robot = *impl_->robot;
+    out->set_robot_name(robot.name());
+    JointLimitsToProto(robot, out->mutable_joints());
+    for (const model::Link& link : robot.links()) out->add_links(link.name);
+    out->set_model_hash(impl_->model_hash);
+    out->set_padding_m(impl_->options.padding_m);
+    out->set_triangles(impl_->triangles);
+    out->set_max_batch_configurations(
+        static_cast<uint32_t>(impl_->options.max_batch_configurations));
+    return absl::OkStatus();
+  }));
+}
+
+grpc::Status CollisionServiceImpl::RegisterScene(grpc::ServerContext* context,
+                                                 const v1::RegisterSceneRequest* request,
+                                                 v1::RegisterSceneResponse* response) {
+  return ToGrpcStatus(impl_->Run(kRegisterScene, context, true, [&](uint64_t*) {
+    return impl_->DoRegisterScene(*request, response);
+  }));
+}
+
+grpc::Status CollisionServiceImpl::CheckLinkPose(grpc::ServerContext* context,
+                                                 const v1::CheckLinkPoseRequest* request,
+                                                 v1::CheckResponse* response) {
+  return ToGrpcStatus(impl_->Run(kCheckLinkPose, context, true, [&](uint64_t* configurations) {
+    return impl_->DoCheckLinkPose(*request, response, configurations);
+  }));
+}
+
+grpc::Status CollisionServiceImpl::CheckLinkPoses(grpc::ServerContext* context,
+                                                  const v1::CheckLinkPosesRequest* request,
+                                                  v1::CheckResponse* response) {
+  return ToGrpcStatus(impl_->Run(kCheckLinkPoses, context, true, [&](uint64_t* configurations) {
+    return impl_->DoCheckLinkPoses(*request, response, configurations);
+  }));
+}
+
+grpc::Status CollisionServiceImpl::CheckAngles(grpc::ServerContext* context,
+                                               const v1::CheckAnglesRequest* request,
+                                               v1::CheckResponse* response) {
+  return ToGrpcStatus(impl_->Run(kCheckAngles, context, true, [&](uint64_t* configurations) {
+    return impl_->DoCheckAngles(*request, response, configurations);
+  }));
+}
+
+grpc::Status CollisionServiceImpl::CheckBatch(grpc::ServerContext* context,
+                                              const v1::CheckBatchRequest* request,
+                                              v1::CheckBatchResponse* response) {
+  return ToGrpcStatus(impl_->Run(kCheckBatch, context, true, [&](uint64_t* configurations) {
+    return impl_->DoCheckBatch(context, *request, response, configurations);
+  }));
+}
+
+grpc::Status CollisionServiceImpl::CheckMotion(grpc::ServerContext* context,
+                                               const v1::CheckMotionRequest* request,
+                                               v1::CheckResponse* response) {
+  return ToGrpcStatus(impl_->Run(kCheckMotion, context, true, [&](uint64_t* configurations) {
+    return impl_->DoCheckMotion(context, *request, response, configurations);
+  }));
+}
+
+grpc::Status CollisionServiceImpl::FindContact(grpc::ServerContext* context,
+                                               const v1::CheckAnglesRequest* request,
+                                               v1::FindContactResponse* response) {
+  return ToGrpcStatus(impl_->Run(kFindContact, context, true, [&](uint64_t*) {
+    return impl_->DoFindContact(*request, response);
+  }));
+}
+
+grpc::Status CollisionServiceImpl::CheckStream(
+    grpc::ServerContext* context,
+    grpc::ServerReaderWriter<v1::StreamCheckResponse, v1::StreamCheckRequest>* stream) {
+  impl_->open_streams->Increment();
+  v1::StreamCheckRequest request;
+  v1::StreamCheckResponse response;
+  absl::Status ended = absl::OkStatus();
+  while (stream->Read(&request)) {
+    response.Clear();
+    response.set_id(request.id());
+    const absl::Status status =
+        impl_->Run(kCheckStream, context, true, [&](uint64_t* configurations) -> absl::Status {
+          switch (request.check_case()) {
+            case v1::StreamCheckRequest::kBatch:
+              return impl_->DoCheckBatch(context, request.batch(), response.mutable_batch(),
+                                         configurations);
+            case v1::StreamCheckRequest::kMotion:
+              return impl_->DoCheckMotion(context, request.motion(), response.mutable_check(),
+                                          configurations);
+            case v1::StreamCheckRequest::kAngles:
+              return impl_->DoCheckAngles(request.angles(), response.mutable_check(),
+                                          configurations);
+            case v1::StreamCheckRequest::CHECK_NOT_SET:
+              break;
+          }
+          return absl::InvalidArgumentError("check is not set (batch, motion or angles)");
+        });
+    if (!status.ok()) {
+      response.clear_result();
+      response.set_status_code(static_cast<int32_t>(status.code()));
+      response.set_status_message(std::string(status.message()));
+    }
+    // A deadline or cancellation ends the stream itself; any other error is this check's alone.
+    if (absl::Status alive = Alive(context); !alive.ok()) {
+      ended = alive;
+      break;
+    }
+    if (!stream->Write(response)) break;
+  }
+  impl_->open_streams->Decrement();
+  return ToGrpcStatus(ended);
+}
+
+}  // namespace vrc::rpc

@@ -1,0 +1,93 @@
+// CollisionServiceImpl: vrc.v1.CollisionService over the core's FCL checker (collisiond).
+//
+// Stateless as the proto says: the pod holds its robot model, the allowed-collision matrix
+// (computed once at start), the padding and their collision-model hash, plus a bounded LRU cache
+// of scenes by content hash. Each cached scene is one immutable FclCollisionChecker prototype and
+// a pool of its Clone()s; a call leases a clone for its duration (a checker is not thread-safe,
+// a clone is cheap and shares the BVHs).
+//
+// Every check: the context's model hash must be the pod's (FAILED_PRECONDITION naming both hashes
+// and the robot); the scene hash must be cached (NOT_FOUND "scene HASH not registered") unless
+// the context carries the scene inline, which must hash to scene_hash (INVALID_ARGUMENT) and is
+// then cached; the input is validated through convert.h (INVALID_ARGUMENT naming the field); the
+// deadline is honoured (a call that arrives late returns DEADLINE_EXCEEDED at once; a long batch
+// or motion checks for cancellation every kCancelCheckEvery configurations and stops).
+// configurations_checked is what the checker examined for the call (its stats().configurations
+// difference): a link pose (CheckLinkPose) is not a configuration and counts 0.
+//
+// At most `max_concurrent_checks` checks compute at once; further calls (and stream messages)
+// wait for a slot until their deadline. Open streams hold no slot while they wait for a message.
+//
+// Metrics (registry given at construction), names vrc_collisiond_*:
+//   queries_total{method}                 calls (stream: messages) answered, any status
+//   configurations_total{method}          configurations checked
+//   errors_total{method,code}             calls answered with an error status
+//   query_latency_seconds{method}         handler time (histogram, metrics::LatencyBucketsSeconds)
+//   batch_size_configurations             configurations per CheckBatch (unary and stream)
+//   scene_cache_hits_total, scene_cache_misses_total, scenes_cached
+//   in_flight_requests                    calls and stream messages being handled
+//   open_streams                          CheckStream calls open
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "internal/model/robot_model.h"
+#include "prometheus/registry.h"
+#include "vrc/v1/collision.grpc.pb.h"
+
+namespace vrc::rpc {
+
+struct CollisionServiceOptions {
+  double padding_m = 0.0;                // robot links grow by this much (m, >= 0)
+  int scene_cache_size = 64;             // scenes kept (least recently used evicted), >= 1
+  int max_batch_configurations = 65536;  // per CheckBatch, and per motion (its samples), >= 1
+  int max_concurrent_checks = 1;         // checks computing at once (collisiond: --threads), >= 1
+};
+
+class CollisionServiceImpl final : public v1::CollisionService::Service {
+ public:
+  // Configurations between two cancellation/deadline checks in a batch or motion (a check costs
+  // 5-20 us, so a cancelled call stops within about a millisecond).
+  static constexpr int kCancelCheckEvery = 32;
+
+  // Computes the allowed-collision matrix and the model hash, builds the empty scene's checker
+  // (and caches it). Errors: INVALID_ARGUMENT for bad options (named), the checker's errors.
+  // `registry` may be null (no metrics); it must outlive the service.
+  static absl::StatusOr<std::unique_ptr<CollisionServiceImpl>> Create(
+      std::shared_ptr<const model::RobotModel> robot, const CollisionServiceOptions& options,
+      prometheus::Registry* registry);
+  ~CollisionServiceImpl() override;
+
+  // The pod's collision-model hash (ModelInfo.model_hash): CollisionModelHash(robot, padding, ACM).
+  const std::string& model_hash() const;
+
+  grpc::Status GetModelInfo(grpc::ServerContext* context, const v1::GetModelInfoRequest* request,
+                            v1::ModelInfo* response) override;
+  grpc::Status RegisterScene(grpc::ServerContext* context, const v1::RegisterSceneRequest* request,
+                             v1::RegisterSceneResponse* response) override;
+  grpc::Status CheckLinkPose(grpc::ServerContext* context, const v1::CheckLinkPoseRequest* request,
+                             v1::CheckResponse* response) override;
+  grpc::Status CheckLinkPoses(grpc::ServerContext* context,
+                              const v1::CheckLinkPosesRequest* request,
+                              v1::CheckResponse* response) override;
+  grpc::Status CheckAngles(grpc::ServerContext* context, const v1::CheckAnglesRequest* request,
+                           v1::CheckResponse* response) override;
+  grpc::Status CheckBatch(grpc::ServerContext* context, const v1::CheckBatchRequest* request,
+                          v1::CheckBatchResponse* response) override;
+  grpc::Status CheckMotion(grpc::ServerContext* context, const v1::CheckMotionRequest* request,
+                           v1::CheckResponse* response) override;
+  grpc::Status FindContact(grpc::ServerContext* context, const v1::CheckAnglesRequest* request,
+                           v1::FindContactResponse* response) override;
+  grpc::Status CheckStream(
+      grpc::ServerContext* context,
+      grpc::ServerReaderWriter<v1::StreamCheckResponse, v1::StreamCheckRequest>* stream) override;
+
+ private:
+  struct Impl;
+  explicit CollisionServiceImpl(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace vrc::rpc
