@@ -195,6 +195,9 @@ int Main(const std::vector<std::string>& args) {
     if (!pods.ok()) return Fail(1, pods.status());
     rpc::RemoteOptions remote;
     remote.mode = *remote_mode;
+    remote.observe_call = [metrics](absl::string_view method, double seconds) {
+      metrics->ObserveRemoteCall(method, seconds);
+    };
     options.collision_target = collision_target;
     options.pod_model_hashes = (*pods)->pod_model_hashes();
     std::shared_ptr<const rpc::CollisionPods> shared_pods = *pods;
