@@ -22,3 +22,7 @@ add_dependencies(planner_service_test vrc_robot_data vrc_data)
 # vrc::collision_service: CollisionServiceImpl (collisiond's service) over the FCL checker.
 vrc_library(collision_service SRCS collision_service.cc
   DEPS vrc::rpc vrc::collision vrc::metrics prometheus-cpp::core gRPC::grpc++)
+
+vrc_test(rpc_convert_test SRCS convert_test.cc DEPS vrc::rpc vrc::scene vrc::testing)
+add_dependencies(rpc_convert_test vrc_data)
+vrc_test(rpc_status_test SRCS status_test.cc DEPS vrc::rpc)
