@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "internal/cli/problem.h"
 #include "internal/collision/allowed_collision_matrix.h"
@@ -190,6 +191,60 @@ TEST_F(PlannerEndToEnd, StatusShowsHealthAndModelHash) {
   EXPECT_EQ(down.exit_code, 1) << down.out;
   EXPECT_THAT(down.out, HasSubstr("UNREACHABLE"));
 }
+
+#ifdef VRC_HAVE_COLLISIOND
+// The whole chain: two collisiond pods, a planner checking on them (batch, round-robin), the hmi.
+TEST(PlannerOnPodsTest, PlansAreTheLocalPlansAndStatusShowsEveryService) {
+  std::vector<std::unique_ptr<testing::ServiceProcess>> pods;
+  for (int i = 0; i < 2; ++i) {
+    absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> pod = testing::ServiceProcess::Start(
+        Bin("collisiond"),
+        {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--threads", "1"});
+    ASSERT_TRUE(pod.ok()) << pod.status();
+    pods.push_back(*std::move(pod));
+  }
+  const std::string target = "ipv4:" + pods[0]->address() + "," + pods[1]->address();
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> planner = testing::ServiceProcess::Start(
+      Bin("planner"), {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--collision",
+                       "batch", "--collision-target", target});
+  ASSERT_TRUE(planner.ok()) << planner.status();
+
+  const ExecResult status =
+      Exec(Bin("hmi") + " status --planner " + (*planner)->address() + " --collisiond " +
+           pods[0]->address() + " --collisiond " + pods[1]->address() + " --json");
+  ASSERT_EQ(status.exit_code, 0) << status.out;
+  const nlohmann::json j = nlohmann::json::parse(status.out);
+  ASSERT_EQ(j["services"].size(), 3u);
+  EXPECT_EQ(j["services"][0]["details"]["collision"], "batch");
+  EXPECT_EQ(j["services"][0]["details"]["collision_target"], target);
+  for (const nlohmann::json& s : j["services"]) {
+    EXPECT_EQ(s["health"], "SERVING") << s.dump();
+    EXPECT_EQ(s["model_hash"], j["services"][0]["model_hash"]) << s.dump();
+  }
+
+  // A PTP move that is free, and the straight move through the wall (the pair named by a pod).
+  for (const std::string flags :
+       {"--type ptp --constraint horizontal --goal-joints 1.0707963267948966,0.6226,1.2266,0,"
+        "1.3923926535897935,0 --json",
+        "--type ptp --json"}) {
+    const ExecResult remote = Exec(Bin("hmi") + " plan --planner " + (*planner)->address() +
+                                   " --scenario pick-place " + flags);
+    const ExecResult local = Exec(Bin("hmi") + " plan --local --scenario pick-place " + flags);
+    EXPECT_EQ(remote.exit_code, local.exit_code) << remote.out;
+    nlohmann::json r = nlohmann::json::parse(remote.out);
+    nlohmann::json l = nlohmann::json::parse(local.out);
+    if (l["success"].get<bool>()) {
+      EXPECT_GT(r["remote_calls"].get<int>(), 0);
+      EXPECT_EQ(r["collision_queries"], l["collision_queries"]);
+      EXPECT_EQ(r["trajectory"], l["trajectory"]);
+    } else {
+      EXPECT_EQ(r["error"], l["error"]);
+      EXPECT_THAT(r["error"].get<std::string>(), HasSubstr("carried_box vs wall"));
+    }
+    EXPECT_EQ(r["provenance"], l["provenance"]);
+  }
+}
+#endif  // VRC_HAVE_COLLISIOND
 
 TEST(PlannerProcessTest, SigtermStopsItWithExitCode0) {
   absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> planner = testing::ServiceProcess::Start(
