@@ -4,6 +4,7 @@
 #include <cmath>
 #include <compare>
 #include <limits>
+#include <utility>
 // nanoflann 1.4's dynamic index leaves a bounding box unset until its first build; GCC 12 sees
 // that through inlining. It is written before it is read.
 #pragma GCC diagnostic push
@@ -11,6 +12,9 @@
 #include <nanoflann.hpp>
 #pragma GCC diagnostic pop
 
+#include "absl/container/flat_hash_map.h"
+#include "absl/container/flat_hash_set.h"
+#include "absl/numeric/int128.h"
 #include "absl/strings/str_cat.h"
 #include "internal/common/check.h"
 #include "internal/common/rng.h"
@@ -35,6 +39,11 @@ using KdTree =
 
 // End-effector position and tool axis of every candidate q_near + u, u in the expansion set.
 //
+// Configurations are given by lattice coordinates k (see rrt.h): joint j is at
+// q_origin_j + k_j * e, always computed by JointValue, so that a lattice point reached along
+// different branches is the same configuration to the last bit (and so gets the same verdict from
+// the checker, which the memo relies on).
+//
 // For all 3^n combinations the tip point and axis are propagated backwards through the chain:
 // level j holds the points of every combination of joints j..n-1 expressed in joint j-1's moving
 // frame, so joint j's three transforms are applied to 3^(n-1-j) points each. That is about
@@ -42,9 +51,9 @@ using KdTree =
 // d_j = (c / 3^j) % 3 for joint j and u_j = (d_j - 1) * e.
 class Expander {
  public:
-  Expander(const model::RobotModel& robot, ExpansionSet set, double step,
-           const Eigen::Vector3d& axis_E)
-      : robot_(robot), set_(set), step_(step), n_(robot.num_positions()) {
+  Expander(const model::RobotModel& robot, ExpansionSet set, const Eigen::VectorXd& q_origin,
+           double step, const Eigen::Vector3d& axis_E)
+      : robot_(robot), set_(set), q_origin_(q_origin), step_(step), n_(robot.num_positions()) {
     tip_point_ = robot.X_LastE().translation();
     tip_axis_ = robot.X_LastE().linear() * axis_E;
     axis_E_ = axis_E;
@@ -58,25 +67,43 @@ class Expander {
     axis_.resize(num_);
     scratch_p_.resize(num_);
     scratch_axis_.resize(num_);
+    q_.resize(n_);
   }
 
   int num_candidates() const { return num_; }
   const Eigen::Vector3d& p_WE(int c) const { return p_[c]; }
   const Eigen::Vector3d& axis_W(int c) const { return axis_[c]; }
 
+  // The one place lattice coordinates become joint values.
+  double JointValue(int j, int64_t k) const {
+    return q_origin_[j] + static_cast<double>(k) * step_;
+  }
+
+  void Configuration(const int64_t* k, double* q) const {
+    for (int j = 0; j < n_; ++j) q[j] = JointValue(j, k[j]);
+  }
+
+  // Lattice coordinates of candidate c of the node at k_near.
+  void CandidateLattice(const int64_t* k_near, int c, int64_t* k) const {
+    for (int j = 0; j < n_; ++j) k[j] = k_near[j];
+    if (set_ == ExpansionSet::kAllCombinations) {
+      for (int j = 0; j < n_; ++j, c /= 3) k[j] += c % 3 - 1;
+    } else {
+      k[c / 2] += (c % 2 == 0 ? -1 : 1);
+    }
+  }
+
   // False for u = 0 (the node itself) and for candidates outside the joint limits.
-  bool IsCandidate(const Eigen::VectorXd& q_near, int c) const {
+  bool IsCandidate(const int64_t* k_near, int c) const {
     if (set_ == ExpansionSet::kAllCombinations) {
       if (c == (num_ - 1) / 2) return false;  // all digits 1: u = 0
       for (int j = 0; j < n_; ++j, c /= 3) {
-        const double q = q_near[j] + (c % 3 - 1) * step_;
-        if (q < robot_.limits()[j].lower || q > robot_.limits()[j].upper) return false;
+        if (!WithinLimits(j, k_near[j] + c % 3 - 1)) return false;
       }
       return true;
     }
     const int j = c / 2;
-    const double q = q_near[j] + (c % 2 == 0 ? -step_ : step_);
-    return q >= robot_.limits()[j].lower && q <= robot_.limits()[j].upper;
+    return WithinLimits(j, k_near[j] + (c % 2 == 0 ? -1 : 1));
   }
 
   // How many joints candidate c changes.
@@ -87,21 +114,13 @@ class Expander {
     return moved;
   }
 
-  void Configuration(const Eigen::VectorXd& q_near, int c, double* q) const {
-    for (int j = 0; j < n_; ++j) q[j] = q_near[j];
-    if (set_ == ExpansionSet::kAllCombinations) {
-      for (int j = 0; j < n_; ++j, c /= 3) q[j] += (c % 3 - 1) * step_;
-    } else {
-      q[c / 2] += (c % 2 == 0 ? -step_ : step_);
-    }
-  }
-
-  void Expand(const Eigen::VectorXd& q_near) {
+  void Expand(const int64_t* k_near) {
     if (set_ == ExpansionSet::kSingleJoint) {
-      Eigen::VectorXd q = q_near;
+      std::vector<int64_t> k(n_);
       for (int c = 0; c < num_; ++c) {
-        Configuration(q_near, c, q.data());
-        CalcTipPositionAndAxis(robot_, q, axis_E_, &p_[c], &axis_[c]);
+        CandidateLattice(k_near, c, k.data());
+        Configuration(k.data(), q_.data());
+        CalcTipPositionAndAxis(robot_, q_, axis_E_, &p_[c], &axis_[c]);
       }
       return;
     }
@@ -116,7 +135,7 @@ class Expander {
     for (int j = n_ - 1; j >= 0; --j) {
       for (int d = 0; d < 3; ++d) {
         const Eigen::Isometry3d X =
-            ChainJointTransform(robot_.chain()[j], q_near[j] + (d - 1) * step_);
+            ChainJointTransform(robot_.chain()[j], JointValue(j, k_near[j] + d - 1));
         const Eigen::Matrix3d R = X.linear();
         const Eigen::Vector3d t = X.translation();
         for (int m = 0; m < size; ++m) {
@@ -132,13 +151,68 @@ class Expander {
   }
 
  private:
+  bool WithinLimits(int j, int64_t k) const {
+    const double q = JointValue(j, k);
+    return q >= robot_.limits()[j].lower && q <= robot_.limits()[j].upper;
+  }
+
   const model::RobotModel& robot_;
   const ExpansionSet set_;
+  const Eigen::VectorXd q_origin_;
   const double step_;
   const int n_;
   int num_ = 0;
   Eigen::Vector3d tip_point_, tip_axis_, axis_E_;
   std::vector<Eigen::Vector3d> p_, axis_, scratch_p_, scratch_axis_;
+  Eigen::VectorXd q_;
+};
+
+// Packs lattice coordinates into one 128-bit memo key: joint j gets a field of just enough bits
+// for every k_j a node or candidate can have, which is bounded by the joint limits (candidates
+// outside them are dropped before any lookup) and by Kmax (a node is at most Kmax steps from the
+// start), whichever is tighter. When the fields do not fit, there is no memo.
+class LatticeKeys {
+ public:
+  LatticeKeys(const model::RobotModel& robot, const Eigen::VectorXd& q_start, double step,
+              int max_iterations) {
+    const int n = robot.num_positions();
+    // Margins: one step for rounding at the limits, one for a candidate of a node at the bound.
+    const double reach = static_cast<double>(max_iterations) + 2;
+    int total_bits = 0;
+    for (int j = 0; j < n; ++j) {
+      const double lo = std::floor((robot.limits()[j].lower - q_start[j]) / step) - 2;
+      const double hi = std::ceil((robot.limits()[j].upper - q_start[j]) / step) + 2;
+      // The start itself is a node even when it lies outside the limits.
+      const int64_t k_min = static_cast<int64_t>(std::min(0.0, std::max(lo, -reach)));
+      const int64_t k_max = static_cast<int64_t>(std::max(0.0, std::min(hi, reach)));
+      const uint64_t span = static_cast<uint64_t>(k_max - k_min);
+      int bits = 0;
+      while (bits < 64 && (span >> bits) != 0) ++bits;
+      k_min_.push_back(k_min);
+      k_max_.push_back(k_max);
+      shift_.push_back(total_bits);
+      total_bits += bits;
+    }
+    packs_ = total_bits <= 128;
+  }
+
+  bool packs() const { return packs_; }
+
+  absl::uint128 Key(const int64_t* k) const {
+    absl::uint128 key = 0;
+    for (size_t j = 0; j < shift_.size(); ++j) {
+      VRC_CHECK(k[j] >= k_min_[j] && k[j] <= k_max_[j])
+          << "lattice coordinate " << k[j] << " of joint " << j << " outside [" << k_min_[j] << ", "
+          << k_max_[j] << "]";
+      key |= absl::uint128(static_cast<uint64_t>(k[j] - k_min_[j])) << shift_[j];
+    }
+    return key;
+  }
+
+ private:
+  std::vector<int64_t> k_min_, k_max_;
+  std::vector<int> shift_;
+  bool packs_ = false;
 };
 
 // Order of the expansion candidates: nearest to q_rand first (see PlanRrt).
@@ -216,15 +290,17 @@ absl::StatusOr<RrtResult> PlanRrt(const model::RobotModel& robot,
   CalcTipPositionAndAxis(robot, q_goal, axis_E, &p_goal, &unused_axis);
 
   std::vector<Eigen::VectorXd> nodes;
+  std::vector<int64_t> node_k;  // lattice coordinates, n per node
   std::vector<int> parents;
   TreePoints points;
   KdTree kdtree(3, points, nanoflann::KDTreeSingleIndexAdaptorParams(16));
   double best_goal_distance = std::numeric_limits<double>::infinity();
 
   // Adds a node; returns true when the goal was reached from it.
-  auto add_node = [&](const Eigen::VectorXd& q, const Eigen::Vector3d& p_WE,
+  auto add_node = [&](const Eigen::VectorXd& q, const int64_t* k, const Eigen::Vector3d& p_WE,
                       int parent) -> absl::StatusOr<bool> {
     nodes.push_back(q);
+    node_k.insert(node_k.end(), k, k + n);
     parents.push_back(parent);
     points.p_WE.push_back(p_WE);
     kdtree.addPoints(points.p_WE.size() - 1, points.p_WE.size() - 1);
@@ -242,9 +318,11 @@ absl::StatusOr<RrtResult> PlanRrt(const model::RobotModel& robot,
     return path;
   };
 
+  // The start is lattice point 0 (q_start + 0 * e is q_start bit for bit).
+  const std::vector<int64_t> k_start(n, 0);
   Eigen::Vector3d p_start, start_axis;
   CalcTipPositionAndAxis(robot, q_start, axis_E, &p_start, &start_axis);
-  absl::StatusOr<bool> reached = add_node(q_start, p_start, -1);
+  absl::StatusOr<bool> reached = add_node(q_start, k_start.data(), p_start, -1);
   if (!reached.ok()) return reached.status();
   result.tree_size = 1;
   if (*reached) {
@@ -253,14 +331,27 @@ absl::StatusOr<RrtResult> PlanRrt(const model::RobotModel& robot,
   }
 
   Rng rng(options.seed);
-  Expander expander(robot, options.expansion, options.step, axis_E);
+  Expander expander(robot, options.expansion, q_start, options.step, axis_E);
+  const LatticeKeys keys(robot, q_start, options.step, options.max_iterations);
+  const bool memo = options.memoize_verdicts && keys.packs();
+  // The checker's verdicts so far. Only verdicts the checker gave go in: FirstFreeConfiguration
+  // examines its columns in order up to the first free one, so those before it are in collision
+  // and the ones after it are unknown.
+  absl::flat_hash_set<absl::uint128> known_free, known_colliding;
+  absl::flat_hash_map<std::pair<absl::uint128, int>, bool> known_edges;  // (q_near, candidate)
   const int chunk = std::max(1, checker.preferred_batch_size());
   Eigen::VectorXd q_rand(n);
   Eigen::Vector3d p_rand, rand_axis;
   std::vector<CandidateKey> heap;
   heap.reserve(expander.num_candidates());
   std::vector<int> chunk_ids;
+  // For each candidate of the pending chunk answered "in collision" by the memo: how many chunk
+  // candidates precede it. It counts as a memo hit only if the search gets past them.
+  std::vector<int> skipped_after;
+  std::vector<absl::uint128> chunk_keys;
   Eigen::MatrixXd batch(n, std::min(chunk, expander.num_candidates()));
+  std::vector<int64_t> k_cand(n), k_column(n);
+  Eigen::VectorXd q_cand(n);
 
   for (int iteration = 1; iteration <= options.max_iterations; ++iteration) {
     result.iterations = iteration;
@@ -284,6 +375,8 @@ absl::StatusOr<RrtResult> PlanRrt(const model::RobotModel& robot,
     nearest.init(&near_index, &near_distance2);
     kdtree.findNeighbors(nearest, p_rand.data(), nanoflann::SearchParams());
     const Eigen::VectorXd q_near = nodes[near_index];
+    const int64_t* k_near = &node_k[near_index * static_cast<size_t>(n)];
+    const absl::uint128 near_key = memo ? keys.Key(k_near) : 0;
 
     // Candidates within limits and the constraint, as a min-heap on (distance to q_rand, number
     // of joints moved, index). Distances are compared on a 1e-12 m^2 grid: joints that do not move
@@ -291,10 +384,10 @@ absl::StatusOr<RrtResult> PlanRrt(const model::RobotModel& robot,
     // differ only by rounding, and Alg. 1 does not say which of them to take. Taking the one that
     // moves the fewest joints keeps such joints still instead of letting rounding drive them to a
     // limit; the index then makes the order, and so the plan, reproducible.
-    expander.Expand(q_near);
+    expander.Expand(k_near);
     heap.clear();
     for (int c = 0; c < expander.num_candidates(); ++c) {
-      if (!expander.IsCandidate(q_near, c)) continue;
+      if (!expander.IsCandidate(k_near, c)) continue;
       if (constraint.has_value() && !constraint->IsSatisfiedByAxis(expander.axis_W(c))) continue;
       const double d2 = (expander.p_WE(c) - p_rand).squaredNorm();
       heap.push_back(CandidateKey{std::llround(d2 * 1e12), expander.JointsMoved(c), c});
@@ -302,53 +395,109 @@ absl::StatusOr<RrtResult> PlanRrt(const model::RobotModel& robot,
     std::make_heap(heap.begin(), heap.end(), std::greater<>());
 
     int chosen = -1;
-    int examined = 0;
-    const int budget =
-        options.max_candidates > 0 ? options.max_candidates : std::numeric_limits<int>::max();
-    while (!heap.empty() && chosen < 0 && examined < budget) {
-      chunk_ids.clear();
-      while (!heap.empty() &&
-             static_cast<int>(chunk_ids.size()) < std::min(chunk, budget - examined)) {
-        std::pop_heap(heap.begin(), heap.end(), std::greater<>());
-        chunk_ids.push_back(heap.back().index);
-        heap.pop_back();
+    // With check_edges, whether the edge q_near -> candidate c (at q) is feasible.
+    auto edge_feasible = [&](int c, const Eigen::VectorXd& q) -> absl::StatusOr<bool> {
+      if (!options.check_edges) return true;
+      if (memo) {
+        if (auto it = known_edges.find({near_key, c}); it != known_edges.end()) {
+          ++result.edge_memo_hits;
+          return it->second;
+        }
       }
-      if (batch.cols() != static_cast<Eigen::Index>(chunk_ids.size())) {
-        batch.resize(n, static_cast<Eigen::Index>(chunk_ids.size()));
-      }
-      for (size_t k = 0; k < chunk_ids.size(); ++k) {
-        expander.Configuration(q_near, chunk_ids[k],
-                               batch.col(static_cast<Eigen::Index>(k)).data());
-      }
-      // The first free candidate of the chunk; with check_edges, its edge from q_near must be
-      // free too, else the search goes on after it.
-      Eigen::Index offset = 0;
-      while (chosen < 0 && offset < batch.cols()) {
-        absl::StatusOr<int> first =
-            offset == 0 ? checker.FirstFreeConfiguration(batch)
-                        : checker.FirstFreeConfiguration(batch.rightCols(batch.cols() - offset));
-        if (!first.ok()) return first.status();
-        if (*first < 0) break;
-        const Eigen::Index found = offset + *first;
-        if (options.check_edges) {
-          absl::StatusOr<bool> edge = IsMotionFeasible(robot, checker, q_near, batch.col(found),
-                                                       constraint, options.motion_resolution);
+      absl::StatusOr<bool> edge =
+          IsMotionFeasible(robot, checker, q_near, q, constraint, options.motion_resolution);
+      if (edge.ok() && memo) known_edges.emplace(std::make_pair(near_key, c), *edge);
+      return edge;
+    };
+    // Hands the pending chunk (candidates the memo knows nothing about, nearest first) to the
+    // checker: the first free candidate whose edge is feasible is chosen.
+    auto check_chunk = [&]() -> absl::Status {
+      int stop = static_cast<int>(chunk_ids.size());  // index of the chosen candidate, or the end
+      if (!chunk_ids.empty()) {
+        if (batch.cols() != static_cast<Eigen::Index>(chunk_ids.size())) {
+          batch.resize(n, static_cast<Eigen::Index>(chunk_ids.size()));
+        }
+        chunk_keys.clear();
+        for (size_t i = 0; i < chunk_ids.size(); ++i) {
+          expander.CandidateLattice(k_near, chunk_ids[i], k_column.data());
+          expander.Configuration(k_column.data(), batch.col(static_cast<Eigen::Index>(i)).data());
+          if (memo) chunk_keys.push_back(keys.Key(k_column.data()));
+        }
+        Eigen::Index offset = 0;
+        while (chosen < 0 && offset < batch.cols()) {
+          absl::StatusOr<int> first =
+              offset == 0 ? checker.FirstFreeConfiguration(batch)
+                          : checker.FirstFreeConfiguration(batch.rightCols(batch.cols() - offset));
+          if (!first.ok()) return first.status();
+          const Eigen::Index found = *first < 0 ? batch.cols() : offset + *first;
+          if (memo) {
+            for (Eigen::Index i = offset; i < found; ++i) known_colliding.insert(chunk_keys[i]);
+            if (found < batch.cols()) known_free.insert(chunk_keys[found]);
+          }
+          if (found == batch.cols()) break;
+          q_cand = batch.col(found);
+          absl::StatusOr<bool> edge = edge_feasible(chunk_ids[found], q_cand);
           if (!edge.ok()) return edge.status();
           if (!*edge) {
             offset = found + 1;
             continue;
           }
+          chosen = chunk_ids[found];
+          stop = static_cast<int>(found);
         }
-        chosen = chunk_ids[static_cast<size_t>(found)];
       }
-      examined += static_cast<int>(chunk_ids.size());
+      for (int preceding : skipped_after) result.cd_memo_hits += preceding <= stop ? 1 : 0;
+      chunk_ids.clear();
+      skipped_after.clear();
+      return absl::OkStatus();
+    };
+
+    // Candidates nearest first, as Alg. 1 orders them. The memo answers some of them; the others
+    // go to the checker in chunks, in the same order, so the first feasible candidate is the same
+    // one as without the memo.
+    int examined = 0;
+    const int budget =
+        options.max_candidates > 0 ? options.max_candidates : std::numeric_limits<int>::max();
+    while (chosen < 0 && !heap.empty() && examined < budget) {
+      std::pop_heap(heap.begin(), heap.end(), std::greater<>());
+      const int c = heap.back().index;
+      heap.pop_back();
+      ++examined;
+      if (memo) {
+        expander.CandidateLattice(k_near, c, k_cand.data());
+        const absl::uint128 key = keys.Key(k_cand.data());
+        if (known_colliding.contains(key)) {
+          skipped_after.push_back(static_cast<int>(chunk_ids.size()));
+          continue;
+        }
+        if (known_free.contains(key)) {
+          // The unknown candidates before it come first.
+          if (absl::Status s = check_chunk(); !s.ok()) return s;
+          if (chosen >= 0) break;
+          ++result.cd_memo_hits;
+          expander.Configuration(k_cand.data(), q_cand.data());
+          absl::StatusOr<bool> edge = edge_feasible(c, q_cand);
+          if (!edge.ok()) return edge.status();
+          if (*edge) chosen = c;
+          continue;
+        }
+      }
+      chunk_ids.push_back(c);
+      if (static_cast<int>(chunk_ids.size()) == chunk) {
+        if (absl::Status s = check_chunk(); !s.ok()) return s;
+      }
+    }
+    if (chosen < 0) {
+      if (absl::Status s = check_chunk(); !s.ok()) return s;
     }
     if (chosen < 0) continue;  // R is empty: every candidate infeasible
 
+    std::vector<int64_t> k_new(n);
+    expander.CandidateLattice(k_near, chosen, k_new.data());
     Eigen::VectorXd q_new(n);
-    expander.Configuration(q_near, chosen, q_new.data());
+    expander.Configuration(k_new.data(), q_new.data());
     absl::StatusOr<bool> at_goal =
-        add_node(q_new, expander.p_WE(chosen), static_cast<int>(near_index));
+        add_node(q_new, k_new.data(), expander.p_WE(chosen), static_cast<int>(near_index));
     if (!at_goal.ok()) return at_goal.status();
     result.tree_size = static_cast<int>(nodes.size());
     if (*at_goal) {

@@ -9,6 +9,11 @@
 // the collision checker receives the candidates in that order through FirstFreeConfiguration, so a
 // remote checker can do a whole expansion step in one call.
 //
+// Every node lies on the lattice q_start + k * e (k an integer vector), since each one is its
+// parent plus a change u in U. Node configurations are computed from k, q_j = q_start_j + k_j * e,
+// so equal lattice points are bit-identical whichever way the tree reached them; with
+// memoize_verdicts, a configuration (or edge) the checker has judged once is not sent again.
+//
 // Distances are the 3D Euclidean distance between end-effector positions (the paper's metric).
 // The goal is reached when a new node's end effector is within goal_distance_m of the goal's and a
 // checked joint-space motion (constraint included) connects it to the exact goal configuration; if
@@ -62,6 +67,15 @@ struct RrtOptions {
   // only the nodes, and on Pick & Place half of its paths then graze an obstacle between two
   // nodes (found by checking the paths at 0.01 rad); false gives the paper's exact behaviour.
   bool check_edges = true;
+  // Remember the checker's verdict on every candidate configuration (and, with check_edges, every
+  // edge) it has judged during this call, keyed by lattice coordinates, and answer repeats from
+  // that memo instead of sending them again. The tree, path and iteration count are identical
+  // either way (the checker is deterministic); only cd_queries and checker_calls drop. On Pick &
+  // Place about half of the candidates examined are repeats: the same node is q_near again, or
+  // neighbouring nodes share candidates. Falls back to no memo when the lattice coordinates do not
+  // pack into 128 bits (many joints with a wide range in steps of e). Memory: about 40 bytes per
+  // distinct configuration judged.
+  bool memoize_verdicts = true;
   // Largest joint change between checked configurations of the final connecting motion and,
   // with check_edges, of every tree edge.
   double motion_resolution = 0.01;
@@ -79,8 +93,16 @@ struct RrtResult {
   std::vector<Eigen::VectorXd> path;  // q_start ... q_goal when solved
   int iterations = 0;
   int tree_size = 0;
-  uint64_t cd_queries = 0;  // configurations handed to the checker, final connection included
+  // Configurations the checker examined (nodes, edges, the final connection).
+  uint64_t cd_queries = 0;
   uint64_t checker_calls = 0;
+  // Candidate configurations whose verdict came from the memo (memoize_verdicts) instead of the
+  // checker: without the memo the checker would have examined each of them once more, so
+  // cd_queries + cd_memo_hits (+ the configurations of edges in edge_memo_hits) is the count
+  // without the memo.
+  uint64_t cd_memo_hits = 0;
+  // Edges q_near -> candidate (check_edges) whose verdict came from the memo.
+  uint64_t edge_memo_hits = 0;
 };
 
 // Errors: INVALID_ARGUMENT for bad options (non-positive step, goal distance, iterations) or a

@@ -5,6 +5,7 @@
 
 #include "internal/collision/fcl_checker.h"
 #include "internal/common/rng.h"
+#include "internal/scene/scenario.h"
 #include "internal/testing/test_robots.h"
 
 namespace vrc::planning {
@@ -144,6 +145,180 @@ TEST_F(TwoJointWorld, OrderedFirstFeasibleBuildsExactlyAlg1sTree) {
   EXPECT_EQ(fast->tree_size, reference.tree_size);
   // Far fewer checks than the reference, which examines all 8 candidates every iteration.
   EXPECT_LT(fast->cd_queries, reference_checker->stats().configurations / 2);
+}
+
+// PlanRrt with the verdict memo and without it, each on its own clone of the checker. The memo may
+// only save checker work: the same search (tree, path, iterations), and every configuration it
+// answered is one the run without it sent to the checker.
+void ExpectMemoChangesOnlyTheQueries(const model::RobotModel& robot,
+                                     const collision::FclCollisionChecker& checker,
+                                     const Eigen::VectorXd& start, const Eigen::VectorXd& goal,
+                                     const std::optional<HorizontalConstraint>& constraint,
+                                     RrtOptions options) {
+  options.memoize_verdicts = true;
+  auto on_checker = checker.Clone();
+  absl::StatusOr<RrtResult> on = PlanRrt(robot, *on_checker, start, goal, constraint, options);
+  options.memoize_verdicts = false;
+  auto off_checker = checker.Clone();
+  absl::StatusOr<RrtResult> off = PlanRrt(robot, *off_checker, start, goal, constraint, options);
+  ASSERT_TRUE(on.ok()) << on.status();
+  ASSERT_TRUE(off.ok()) << off.status();
+  EXPECT_EQ(on->solved, off->solved);
+  EXPECT_EQ(on->path, off->path);
+  EXPECT_EQ(on->tree_size, off->tree_size);
+  EXPECT_EQ(on->iterations, off->iterations);
+  EXPECT_EQ(off->cd_memo_hits, 0u);
+  EXPECT_EQ(off->edge_memo_hits, 0u);
+  // Repeats happen in every one of these searches (a node is q_near more than once).
+  EXPECT_GT(on->cd_memo_hits, 0u);
+  EXPECT_LT(on->cd_queries, off->cd_queries);
+  if (options.check_edges) {
+    // Each edge answered by the memo saved at least one configuration more.
+    EXPECT_GE(off->cd_queries - on->cd_queries - on->cd_memo_hits, on->edge_memo_hits);
+    EXPECT_EQ(off->cd_queries - on->cd_queries - on->cd_memo_hits > 0, on->edge_memo_hits > 0);
+  } else {
+    EXPECT_EQ(on->cd_queries + on->cd_memo_hits, off->cd_queries);
+    EXPECT_EQ(on->edge_memo_hits, 0u);
+  }
+}
+
+TEST_F(TwoJointWorld, VerdictMemoBuildsTheSameTreeWithFewerQueries) {
+  for (bool check_edges : {false, true}) {
+    for (uint64_t seed : {3, 5}) {
+      for (int max_candidates : {0, 3}) {
+        SCOPED_TRACE(::testing::Message() << "check_edges " << check_edges << " seed " << seed
+                                          << " max_candidates " << max_candidates);
+        RrtOptions options;
+        options.check_edges = check_edges;
+        options.seed = seed;
+        options.max_candidates = max_candidates;
+        ExpectMemoChangesOnlyTheQueries(*robot_, *checker_, start_, goal_, std::nullopt, options);
+        // Whole trees: never stop early.
+        options.goal_distance_m = 1e-9;
+        options.max_iterations = 400;
+        ExpectMemoChangesOnlyTheQueries(*robot_, *checker_, start_, goal_, std::nullopt, options);
+      }
+    }
+  }
+}
+
+// Three joints between two pillars, so that candidates of every kind (limits, collision, edges)
+// are rejected and the lattice has room for repeats from different nodes.
+TEST(ThreeJointWorld, VerdictMemoBuildsTheSameTreeWithFewerQueries) {
+  model::LoadOptions load;
+  load.X_TipE = Eigen::Translation3d(0.4, 0, 0);
+  auto robot = model::RobotModel::LoadUrdfString(vrc::testing::PlanarArmUrdf(3), "/tmp", load);
+  ASSERT_TRUE(robot.ok()) << robot.status();
+  scene::Scene scene;
+  for (const auto& [name, y] : {std::pair{"left", 0.45}, std::pair{"right", -0.45}}) {
+    scene.objects.push_back(scene::Object{
+        name, geometry::Geometry{geometry::Box{Eigen::Vector3d(0.15, 0.15, 0.3)},
+                                 Eigen::Isometry3d(Eigen::Translation3d(0.7, y, 0))}});
+  }
+  auto checker = collision::FclCollisionChecker::Create(*robot, scene);
+  ASSERT_TRUE(checker.ok()) << checker.status();
+  const Eigen::Vector3d start(1.2, -0.3, -0.4), goal(-1.2, 0.3, 0.4);
+  ASSERT_TRUE(*(*checker)->IsConfigurationFree(start));
+  ASSERT_TRUE(*(*checker)->IsConfigurationFree(goal));
+  ASSERT_FALSE(*(*checker)->IsMotionFree(start, goal, 0.01)) << "the direct move must collide";
+  for (ExpansionSet expansion : {ExpansionSet::kAllCombinations, ExpansionSet::kSingleJoint}) {
+    for (bool check_edges : {false, true}) {
+      SCOPED_TRACE(::testing::Message()
+                   << "single joint " << (expansion == ExpansionSet::kSingleJoint)
+                   << " check_edges " << check_edges);
+      RrtOptions options;
+      options.expansion = expansion;
+      options.check_edges = check_edges;
+      options.seed = 7;
+      options.max_iterations = 3000;
+      ExpectMemoChangesOnlyTheQueries(*robot, **checker, start, goal, std::nullopt, options);
+      options.goal_distance_m = 1e-9;
+      options.max_iterations = 600;
+      ExpectMemoChangesOnlyTheQueries(*robot, **checker, start, goal, std::nullopt, options);
+    }
+  }
+}
+
+// The bundled Pick & Place cell (6 joints, 104k-triangle meshes), free and with the box kept level
+// (whose edges are checked against the constraint too).
+TEST(PickPlace, VerdictMemoBuildsTheSameTreeWithFewerQueries) {
+  auto scenario =
+      scene::LoadScenarioFile(std::string(VRC_BINARY_DIR) + "/share/vrc/scenarios/pick-place.yaml");
+  ASSERT_TRUE(scenario.ok()) << scenario.status();
+  model::LoadOptions load;
+  load.tip_link = scenario->tip_link;
+  load.X_TipE = scenario->X_TipE;
+  auto robot = model::RobotModel::LoadUrdfFile(scenario->robot_urdf, load);
+  ASSERT_TRUE(robot.ok()) << robot.status();
+  auto checker = collision::FclCollisionChecker::Create(*robot, scenario->scene);
+  ASSERT_TRUE(checker.ok()) << checker.status();
+  const HorizontalConstraint level{scenario->horizontal.tool_axis_E,
+                                   scenario->horizontal.tolerance_rad};
+  for (const std::optional<HorizontalConstraint>& constraint :
+       {std::optional<HorizontalConstraint>(), std::optional<HorizontalConstraint>(level)}) {
+    SCOPED_TRACE(constraint.has_value() ? "Con=1" : "Con=0");
+    RrtOptions options;
+    options.seed = 2;
+    options.max_iterations = 300;
+    ExpectMemoChangesOnlyTheQueries(*robot, **checker, scenario->q_start, scenario->q_goal,
+                                    constraint, options);
+  }
+}
+
+// CD queries after `iterations` iterations, from the progress callback (the search is then
+// stopped, so it never needs to end by itself).
+uint64_t QueriesAfter(const model::RobotModel& robot, collision::CollisionChecker& checker,
+                      const Eigen::VectorXd& start, const Eigen::VectorXd& goal, RrtOptions options,
+                      int iterations) {
+  uint64_t queries = 0;
+  options.progress_every = iterations;
+  options.on_progress = [&](const RrtProgress& p) { queries = p.cd_queries; };
+  int polls = 0;
+  options.should_stop = [&] { return ++polls > iterations; };
+  absl::StatusOr<RrtResult> result = PlanRrt(robot, checker, start, goal, std::nullopt, options);
+  EXPECT_EQ(result.status().code(), absl::StatusCode::kCancelled);
+  return queries;
+}
+
+// Five joints with limits of +-1e6 rad: with Kmax 2e9 their lattice coordinates need 26 bits each,
+// which do not pack into a 128-bit key, so there is no memo. With a Kmax of 1000 (which bounds
+// them to 11 bits) the same search has one.
+TEST(FiveJointWorld, NoMemoWhenTheLatticeDoesNotPack) {
+  std::string urdf = vrc::testing::PlanarArmUrdf(5);
+  for (size_t at = urdf.find("lower=\"-3\" upper=\"3\""); at != std::string::npos;
+       at = urdf.find("lower=\"-3\" upper=\"3\"")) {
+    urdf.replace(at, 20, "lower=\"-1e6\" upper=\"1e6\"");
+  }
+  model::LoadOptions load;
+  load.X_TipE = Eigen::Translation3d(0.4, 0, 0);
+  auto robot = model::RobotModel::LoadUrdfString(urdf, "/tmp", load);
+  ASSERT_TRUE(robot.ok()) << robot.status();
+  ASSERT_EQ(robot->limits()[4].upper, 1e6);
+  scene::Scene scene;
+  scene.objects.push_back(scene::Object{
+      "pillar", geometry::Geometry{geometry::Box{Eigen::Vector3d(0.2, 0.2, 0.3)},
+                                   Eigen::Isometry3d(Eigen::Translation3d(1.2, -0.5, 0))}});
+  auto checker = collision::FclCollisionChecker::Create(*robot, scene);
+  ASSERT_TRUE(checker.ok()) << checker.status();
+  Eigen::VectorXd start(5), goal(5);
+  start << 0.3, 0.3, 0.3, 0.3, 0.3;
+  goal << -0.3, -0.3, -0.3, -0.3, -0.3;
+  ASSERT_TRUE(*(*checker)->IsConfigurationFree(start));
+  RrtOptions options;
+  for (int max_iterations : {2'000'000'000, 1000}) {
+    SCOPED_TRACE(::testing::Message() << "Kmax " << max_iterations);
+    options.max_iterations = max_iterations;
+    options.memoize_verdicts = true;
+    const uint64_t on = QueriesAfter(*robot, **checker, start, goal, options, 300);
+    options.memoize_verdicts = false;
+    const uint64_t off = QueriesAfter(*robot, **checker, start, goal, options, 300);
+    EXPECT_GT(off, 0u);
+    if (max_iterations > 1000) {
+      EXPECT_EQ(on, off);
+    } else {
+      EXPECT_LT(on, off);
+    }
+  }
 }
 
 TEST_F(TwoJointWorld, SingleJointExpansionAlsoSolves) {
