@@ -275,7 +275,7 @@ std::string CollisionModelHash(const model::RobotModel& robot, double padding_m,
   const int n = acm.num_links();
   Sha256 hash;
   hash.UpdateString("vrc.fcl.v1");
-  hash.UpdateString(robot.content_hash());
+  hash.UpdateString(robot.collision_hash());
   hash.UpdateDouble(padding_m);
   for (int a = 0; a < n; ++a) {
     for (int b = 0; b < n; ++b) hash.UpdateInt(acm.IsAllowed(a, b) ? 1 : 0);

@@ -26,8 +26,8 @@ struct FclOptions {
   std::optional<AllowedCollisionMatrix> acm;
 };
 
-// SHA-256 over what a verdict depends on apart from the scene: the robot's content hash, the
-// padding and the allowed-collision matrix. A collision pod reports it as its model hash.
+// SHA-256 over what a verdict depends on apart from the scene: the robot's collision hash (its
+// content without the TCP), the padding and the allowed-collision matrix. A collision pod reports it as its model hash.
 std::string CollisionModelHash(const model::RobotModel& robot, double padding_m,
                                const AllowedCollisionMatrix& acm);
 

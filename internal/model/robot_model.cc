@@ -640,33 +640,38 @@ absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const 
   }
 
   // Content hash: everything that changes what the robot is, nothing about where it came from.
-  Sha256 hash;
-  hash.UpdateString("vrc.RobotModel.v1");
-  hash.UpdateInt(num_links);
-  for (const Link& link : model.links_) {
-    hash.UpdateString(link.name);
-    hash.UpdateInt(link.parent);
-    hash.UpdateString(link.joint_name);
-    hash.UpdateInt(static_cast<int>(link.joint_type));
-    HashIsometry(link.X_PJ, &hash);
-    for (int k = 0; k < 3; ++k) hash.UpdateDouble(link.axis_J[k]);
-    hash.UpdateInt(link.q_index);
-    hash.UpdateDouble(link.frozen_position);
-    hash.UpdateInt(static_cast<int64_t>(link.collision.size()));
-    for (const geometry::Geometry& g : link.collision) geometry::HashGeometry(g, &hash);
-  }
-  hash.UpdateInt(model.tip_link_);
-  HashIsometry(model.X_TipE_, &hash);
-  hash.UpdateInt(static_cast<int64_t>(model.chain_.size()));
-  for (size_t k = 0; k < model.chain_.size(); ++k) {
-    hash.UpdateInt(model.chain_[k].link);
-    const JointLimits& limits = model.limits_[k];
-    hash.UpdateDouble(limits.lower);
-    hash.UpdateDouble(limits.upper);
-    hash.UpdateDouble(limits.max_velocity);
-    hash.UpdateDouble(limits.max_acceleration);
-  }
-  model.content_hash_ = hash.HexDigest();
+  // The collision hash is the same without the TCP, which moves no link.
+  auto hash_model = [&model, num_links](bool with_tcp) {
+    Sha256 hash;
+    hash.UpdateString("vrc.RobotModel.v1");
+    hash.UpdateInt(num_links);
+    for (const Link& link : model.links_) {
+      hash.UpdateString(link.name);
+      hash.UpdateInt(link.parent);
+      hash.UpdateString(link.joint_name);
+      hash.UpdateInt(static_cast<int>(link.joint_type));
+      HashIsometry(link.X_PJ, &hash);
+      for (int k = 0; k < 3; ++k) hash.UpdateDouble(link.axis_J[k]);
+      hash.UpdateInt(link.q_index);
+      hash.UpdateDouble(link.frozen_position);
+      hash.UpdateInt(static_cast<int64_t>(link.collision.size()));
+      for (const geometry::Geometry& g : link.collision) geometry::HashGeometry(g, &hash);
+    }
+    hash.UpdateInt(model.tip_link_);
+    if (with_tcp) HashIsometry(model.X_TipE_, &hash);
+    hash.UpdateInt(static_cast<int64_t>(model.chain_.size()));
+    for (size_t k = 0; k < model.chain_.size(); ++k) {
+      hash.UpdateInt(model.chain_[k].link);
+      const JointLimits& limits = model.limits_[k];
+      hash.UpdateDouble(limits.lower);
+      hash.UpdateDouble(limits.upper);
+      hash.UpdateDouble(limits.max_velocity);
+      hash.UpdateDouble(limits.max_acceleration);
+    }
+    return hash.HexDigest();
+  };
+  model.content_hash_ = hash_model(/*with_tcp=*/true);
+  model.collision_hash_ = hash_model(/*with_tcp=*/false);
   return model;
 }
 

@@ -138,6 +138,9 @@ class RobotModel {
   // file names). Collision checkers extend it with their own settings (allowed-collision matrix,
   // padding) for the full collision-model hash.
   const std::string& content_hash() const { return content_hash_; }
+  // content_hash() without the TCP (X_TipE): what collision verdicts and link poses depend on.
+  // Two processes with the same collision hash place every link alike for the same joints.
+  const std::string& collision_hash() const { return collision_hash_; }
 
  private:
   RobotModel() = default;
@@ -153,6 +156,7 @@ class RobotModel {
   Eigen::Isometry3d X_TipE_ = Eigen::Isometry3d::Identity();
   Eigen::Isometry3d X_LastE_ = Eigen::Isometry3d::Identity();
   std::string content_hash_;
+  std::string collision_hash_;
 };
 
 }  // namespace vrc::model

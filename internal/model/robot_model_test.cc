@@ -770,6 +770,12 @@ TEST(RobotModelTest, ContentHash) {
   auto changed_tcp = RobotModel::LoadUrdfFile((b / "copy.urdf").string(), tcp);
   ASSERT_TRUE(changed_tcp.ok());
   EXPECT_NE(changed_tcp->content_hash(), changed_mesh->content_hash());
+  // The TCP moves no link: collision verdicts cannot differ, so neither does the collision hash.
+  auto same_links = RobotModel::LoadUrdfFile((b / "copy.urdf").string());
+  ASSERT_TRUE(same_links.ok());
+  EXPECT_NE(changed_tcp->content_hash(), same_links->content_hash());
+  EXPECT_EQ(changed_tcp->collision_hash(), same_links->collision_hash());
+  EXPECT_NE(changed_mesh->collision_hash(), ra->collision_hash());
 }
 
 // ---------------------------------------------------------------------------------------------
