@@ -2,11 +2,9 @@ vrc_test(hmi_plan_test SRCS hmi_plan_test.cc
   DEPS vrc::collision vrc::scene vrc::model vrc::planning nlohmann_json::nlohmann_json)
 add_dependencies(hmi_plan_test hmi vrc_robot_data vrc_data)
 
-if(TARGET collisiond)
-  vrc_test(remote_checker_test SRCS remote_checker_test.cc
-    DEPS vrc::rpc vrc::cli vrc::planning vrc::testing)
-  add_dependencies(remote_checker_test collisiond vrc_robot_data vrc_data)
-endif()
+vrc_test(remote_checker_test SRCS remote_checker_test.cc
+  DEPS vrc::rpc vrc::cli vrc::planning vrc::testing)
+add_dependencies(remote_checker_test collisiond vrc_robot_data vrc_data)
 
 # The real planner driven by the real hmi (--planner against --local).
 vrc_test(planner_e2e_test SRCS planner_e2e_test.cc

@@ -168,27 +168,27 @@ TEST_F(RemoteCheckerTest, BadInputIsRefusedBeforeAnyCall) {
   EXPECT_EQ(remote->stats().remote_calls, 0u);
 }
 
-// The RRT through every variant and pod count grows the same tree as in-process.
+// The RRT through every variant and pod count grows the same tree as in-process: the first
+// iterations of a search (a whole Pick & Place plan costs minutes through the one-call-per-query
+// variants; the planner end-to-end test compares a whole plan through the batch variant).
 TEST_F(RemoteCheckerTest, RrtIsIdenticalThroughEveryVariant) {
   planning::RrtOptions options;
   options.seed = 4;
+  options.max_iterations = 150;
   auto local = Local();
   absl::StatusOr<planning::RrtResult> expected = planning::PlanRrt(
       *problem_->robot, *local, problem_->q_start, *problem_->q_goal, std::nullopt, options);
   ASSERT_TRUE(expected.ok()) << expected.status();
-  ASSERT_TRUE(expected->solved);
-  // links costs one round trip per link and configuration: only on a plan this small.
-  const bool small = expected->cd_queries < 20000;
+  ASSERT_GT(expected->tree_size, 50);
   for (rpc::RemoteMode mode : kModes) {
-    if (mode == rpc::RemoteMode::kLinks && !small) continue;
     for (int pods : {1, 2}) {
-      if (mode != rpc::RemoteMode::kBatch && pods == 2 && !small) continue;
       SCOPED_TRACE(absl::StrCat(rpc::RemoteModeName(mode), " on ", pods, " pods"));
       auto remote = Remote(mode, pods);
       ASSERT_NE(remote, nullptr);
       absl::StatusOr<planning::RrtResult> got = planning::PlanRrt(
           *problem_->robot, *remote, problem_->q_start, *problem_->q_goal, std::nullopt, options);
       ASSERT_TRUE(got.ok()) << got.status();
+      EXPECT_EQ(got->solved, expected->solved);
       EXPECT_EQ(got->tree_size, expected->tree_size);
       EXPECT_EQ(got->iterations, expected->iterations);
       EXPECT_EQ(got->cd_queries, expected->cd_queries);
@@ -205,6 +205,7 @@ TEST_F(RemoteCheckerTest, RrtIsIdenticalThroughEveryVariant) {
 TEST_F(RemoteCheckerTest, PodKilledMidPlanDoesNotChangeThePlan) {
   planning::RrtOptions options;
   options.seed = 4;
+  options.max_iterations = 1500;
   auto local = Local();
   absl::StatusOr<planning::RrtResult> expected = planning::PlanRrt(
       *problem_->robot, *local, problem_->q_start, *problem_->q_goal, std::nullopt, options);
@@ -234,6 +235,7 @@ TEST_F(RemoteCheckerTest, PodKilledMidPlanDoesNotChangeThePlan) {
   ASSERT_TRUE(got.ok()) << got.status();
   ASSERT_GE(progress_calls, 2) << "the plan ended before the pod was killed";
   EXPECT_GT((*remote)->stats().retries, 0u);
+  EXPECT_EQ(got->solved, expected->solved);
   EXPECT_EQ(got->tree_size, expected->tree_size);
   EXPECT_EQ(got->cd_queries, expected->cd_queries);
   EXPECT_EQ(got->path, expected->path);

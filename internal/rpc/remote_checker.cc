@@ -172,9 +172,23 @@ absl::StatusOr<std::shared_ptr<CollisionPods>> CollisionPods::Connect(
   args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 5000);
   pods->channel_ = grpc::CreateCustomChannel(target, grpc::InsecureChannelCredentials(), args);
 
-  auto stub = v1::CollisionService::NewStub(pods->channel_);
-  const int asks = probes > 0 ? probes : std::max(1, pods->listed_addresses_);
-  for (int i = 0; i < asks; ++i) {
+  // Each listed address is asked on a channel of its own: round robin alone may send every probe
+  // to the pod that connected first. Other targets (DNS) are asked `probes` times through the
+  // balanced channel; every check carries the model hash anyway, so a pod joining later with
+  // another model answers FAILED_PRECONDITION instead of a verdict.
+  std::vector<std::shared_ptr<grpc::Channel>> probe_channels;
+  if (pods->listed_addresses_ > 0 && probes <= 0) {
+    const absl::string_view scheme = absl::string_view(target).substr(0, 5);
+    for (absl::string_view address :
+         absl::StrSplit(absl::string_view(target).substr(5), ',', absl::SkipEmpty())) {
+      probe_channels.push_back(grpc::CreateCustomChannel(absl::StrCat(scheme, address),
+                                                         grpc::InsecureChannelCredentials(), args));
+    }
+  } else {
+    probe_channels.assign(std::max(1, probes), pods->channel_);
+  }
+  for (const std::shared_ptr<grpc::Channel>& channel : probe_channels) {
+    auto stub = v1::CollisionService::NewStub(channel);
     grpc::ClientContext context;
     context.set_deadline(DeadlineIn(timeout_ms));
     // Wait for the first connection instead of failing while the channel is still connecting.

@@ -75,9 +75,10 @@ struct RemoteOptions {
 // "ipv4:127.0.0.1:50061,127.0.0.1:50062", "127.0.0.1:50061"), balanced with round_robin.
 class CollisionPods {
  public:
-  // Connects and asks GetModelInfo of `probes` pods (0: one per address of an ipv4:/ipv6:
-  // target, else 1) within timeout_ms. Errors: UNAVAILABLE / DEADLINE_EXCEEDED when no pod
-  // answers; FAILED_PRECONDITION when a pod's model hash differs from expected_model_hash,
+  // Connects and asks GetModelInfo within timeout_ms: of every address of an ipv4:/ipv6: target
+  // (each on its own channel) when probes is 0, else `probes` times through the balanced channel
+  // (a DNS target: whichever pods round robin picks). Errors: UNAVAILABLE / DEADLINE_EXCEEDED when
+  // no pod answers; FAILED_PRECONDITION when a pod's model hash differs from expected_model_hash,
   // naming the pod, its robot and both hashes.
   static absl::StatusOr<std::shared_ptr<CollisionPods>> Connect(
       const std::string& target, const std::string& expected_model_hash, int probes = 0,
