@@ -146,6 +146,22 @@ TEST_F(PlannerEndToEnd, AnotherModelIsRefusedByHash) {
   EXPECT_THAT(j["error"].get<std::string>(), HasSubstr("does not match the planner's model"));
 }
 
+TEST(PlannerProcessTest, ARobotWithAnotherTcpIsRefusedByRobotHash) {
+  // The bundled arm with the TCP at the tool flange, not at the carried box's centre: the same
+  // links (a pod would not care) but other goal poses and another RRT metric.
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> planner = testing::ServiceProcess::Start(
+      Bin("planner"),
+      {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--tcp", "0,0,0,0,0,0"});
+  ASSERT_TRUE(planner.ok()) << planner.status();
+  const ExecResult run = Exec(Bin("hmi") + " plan --planner " + (*planner)->address() +
+                              " --scenario pick-place --type ptp --json");
+  EXPECT_EQ(run.exit_code, 1) << run.out;
+  const nlohmann::json j = nlohmann::json::parse(run.out);
+  EXPECT_THAT(j["error"].get<std::string>(), HasSubstr("FAILED_PRECONDITION: robot_hash "));
+  EXPECT_THAT(j["error"].get<std::string>(),
+              HasSubstr("kinematics, limits, geometry or TCP differ"));
+}
+
 TEST_F(PlannerEndToEnd, BadUsageIsExitCode2) {
   EXPECT_EQ(Exec(Hmi(Remote(), "--type ptp --seed 0") + " 2>&1").exit_code, 2)
       << "seed 0 cannot cross the wire (the proto reads it as 1)";

@@ -97,7 +97,8 @@ absl::StatusOr<planning::PlanResult> PlanRemotely(const std::string& address,
                                                   const std::string& model_hash, double deadline_s,
                                                   bool quiet) {
   v1::PlanRequest wire;
-  rpc::PlanRequestToProto(request, &problem.scene, model_hash, &wire);
+  rpc::PlanRequestToProto(request, &problem.scene, model_hash, problem.robot->content_hash(),
+                          &wire);
   auto stub = v1::PlannerService::NewStub(Connect(address));
   grpc::ClientContext context;
   SetTimeout(&context, deadline_s);
@@ -274,6 +275,7 @@ ServiceStatus PlannerStatus(const std::string& target, double timeout_s) {
   st.robot_name = info.robot_name();
   st.model_hash = info.model_hash();
   st.details = {{"joints", info.joints_size()},
+                {"robot_hash", info.robot_hash()},
                 {"collision", info.collision()},
                 {"collision_target", info.collision_target()},
                 {"pod_model_hashes", std::vector<std::string>(info.pod_model_hashes().begin(),

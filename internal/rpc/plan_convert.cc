@@ -142,6 +142,7 @@ absl::StatusOr<DecodedPlanRequest> PlanRequestFromProto(const v1::PlanRequest& i
     VRC_ASSIGN_OR_RETURN(decoded.scene, SceneFromProto(in.scene()));
   }
   decoded.model_hash = in.model_hash();
+  decoded.robot_hash = in.robot_hash();
   VRC_ASSIGN_OR_RETURN(out.timing.velocity_scaling,
                        PositiveOrDefault(in.velocity_scaling(), defaults.timing.velocity_scaling,
                                          "velocity_scaling", 1.0));
@@ -196,7 +197,8 @@ absl::Status CheckRequestRepresentable(const planning::PlanRequest& request) {
 }
 
 void PlanRequestToProto(const planning::PlanRequest& request, const scene::Scene* scene,
-                        const std::string& model_hash, v1::PlanRequest* out) {
+                        const std::string& model_hash, const std::string& robot_hash,
+                        v1::PlanRequest* out) {
   out->Clear();
   out->set_type(TypeToProto(request.type));
   JointsToProto(request.q_start, out->mutable_start()->mutable_values());
@@ -214,6 +216,7 @@ void PlanRequestToProto(const planning::PlanRequest& request, const scene::Scene
   out->set_seed(request.seed);
   if (scene != nullptr) SceneToProto(*scene, out->mutable_scene());
   out->set_model_hash(model_hash);
+  out->set_robot_hash(robot_hash);
   out->set_velocity_scaling(request.timing.velocity_scaling);
   out->set_acceleration_scaling(request.timing.acceleration_scaling);
   out->set_cycle_s(request.timing.cycle_s);

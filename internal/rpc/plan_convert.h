@@ -30,6 +30,7 @@ struct DecodedPlanRequest {
   planning::PlanRequest request;
   std::optional<scene::Scene> scene;  // unset: the planner's default scene
   std::string model_hash;             // empty: plan with whatever model the planner has
+  std::string robot_hash;             // empty: not checked (see PlanRequest.robot_hash)
 };
 
 // Decodes and validates a request for a robot with `num_joints` joints. INVALID_ARGUMENT naming
@@ -48,10 +49,12 @@ absl::StatusOr<DecodedPlanRequest> PlanRequestFromProto(const v1::PlanRequest& i
 absl::Status CheckRequestRepresentable(const planning::PlanRequest& request);
 
 // Encodes a request. `scene` null: no scene field (the planner's default scene); otherwise that
-// scene, also when it is empty. `model_hash` empty: not checked by the planner. The request's
-// callbacks (progress, should_stop) do not cross the wire.
+// scene, also when it is empty. `model_hash` (collision::CollisionModelHash) and `robot_hash`
+// (model::RobotModel::content_hash, TCP included) empty: not checked by the planner. The
+// request's callbacks (progress, should_stop) do not cross the wire.
 void PlanRequestToProto(const planning::PlanRequest& request, const scene::Scene* scene,
-                        const std::string& model_hash, v1::PlanRequest* out);
+                        const std::string& model_hash, const std::string& robot_hash,
+                        v1::PlanRequest* out);
 
 void PlanStatsToProto(const planning::PlanStats& stats, v1::PlanStats* out);
 planning::PlanStats PlanStatsFromProto(const v1::PlanStats& in);

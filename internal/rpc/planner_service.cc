@@ -193,11 +193,19 @@ grpc::Status PlannerServiceImpl::RunPlan(
     return finish(grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
                                "the deadline passed before planning started"));
   }
+  if (!request.robot_hash().empty() && request.robot_hash() != options_.robot->content_hash()) {
+    return finish(grpc::Status(
+        grpc::StatusCode::FAILED_PRECONDITION,
+        absl::StrCat("robot_hash ", request.robot_hash(), " does not match the planner's robot ",
+                     options_.robot->content_hash(), " (robot ", options_.robot->name(),
+                     "): kinematics, limits, geometry or TCP differ")));
+  }
   if (!request.model_hash().empty() && request.model_hash() != options_.collision_model_hash) {
     return finish(grpc::Status(
         grpc::StatusCode::FAILED_PRECONDITION,
         absl::StrCat("model_hash ", request.model_hash(), " does not match the planner's model ",
-                     options_.collision_model_hash, " (robot ", options_.robot->name(), ")")));
+                     options_.collision_model_hash, " (robot ", options_.robot->name(),
+                     "): padding, allowed-collision matrix or collision geometry differ")));
   }
   absl::StatusOr<DecodedPlanRequest> decoded =
       PlanRequestFromProto(request, options_.robot->num_positions());
@@ -251,6 +259,7 @@ grpc::Status PlannerServiceImpl::RunPlan(
   PlanResultToProto(*result, plan_request.timing.cycle_s, response);
   response->set_model_hash(options_.collision_model_hash);
   response->set_scene_hash(scene_hash);
+  response->set_robot_hash(options_.robot->content_hash());
   response->set_collision(options_.collision);
   response->set_seed(plan_request.seed);
   if (metrics != nullptr) {
@@ -289,6 +298,7 @@ grpc::Status PlannerServiceImpl::GetPlannerInfo(grpc::ServerContext* /*context*/
   response->set_robot_name(options_.robot->name());
   JointLimitsToProto(*options_.robot, response->mutable_joints());
   response->set_model_hash(options_.collision_model_hash);
+  response->set_robot_hash(options_.robot->content_hash());
   response->set_collision(options_.collision);
   response->set_collision_target(options_.collision_target);
   for (const std::string& h : options_.pod_model_hashes) response->add_pod_model_hashes(h);

@@ -4,7 +4,8 @@
 // the same planner code.
 //
 // Per request: the scene is the request's (else the planner's default scene); a request naming a
-// model hash other than the planner's collision model hash gets FAILED_PRECONDITION; the client's
+// model hash other than the planner's collision model hash, or a robot hash other than its robot's
+// content hash (TCP included), gets FAILED_PRECONDITION; the client's
 // deadline is honoured (the RRT polls it every iteration and the call's cancellation every
 // millisecond, so a plan past its deadline stops promptly with DEADLINE_EXCEEDED, a cancelled one
 // with CANCELLED); errors map as planner.proto documents.

@@ -106,7 +106,7 @@ TEST(PlanConvertTest, RoundTripIsExact) {
       "post", geometry::Geometry{geometry::Cylinder{0.05, 0.4},
                                  Eigen::Isometry3d(Eigen::Translation3d(0.4, 0, 0.2))}});
   v1::PlanRequest wire;
-  PlanRequestToProto(r, &scene, "abc", &wire);
+  PlanRequestToProto(r, &scene, "abc", "def", &wire);
   absl::StatusOr<DecodedPlanRequest> d = PlanRequestFromProto(wire, 3);
   ASSERT_TRUE(d.ok()) << d.status();
   const planning::PlanRequest& o = d->request;
@@ -132,12 +132,13 @@ TEST(PlanConvertTest, RoundTripIsExact) {
   ASSERT_TRUE(d->scene.has_value());
   EXPECT_EQ(scene::SceneHash(*d->scene), scene::SceneHash(scene));
   EXPECT_EQ(d->model_hash, "abc");
+  EXPECT_EQ(d->robot_hash, "def");
 
   // An empty scene is sent as a scene (no obstacles), not as "the planner's default".
   scene::Scene empty;
-  PlanRequestToProto(r, &empty, "", &wire);
+  PlanRequestToProto(r, &empty, "", "", &wire);
   EXPECT_TRUE(wire.has_scene());
-  PlanRequestToProto(r, nullptr, "", &wire);
+  PlanRequestToProto(r, nullptr, "", "", &wire);
   EXPECT_FALSE(wire.has_scene());
 }
 
@@ -338,7 +339,7 @@ class TwoJointPlanner : public ::testing::Test {
   }
   v1::PlanRequest Wire(const planning::PlanRequest& r, const scene::Scene* scene) const {
     v1::PlanRequest wire;
-    PlanRequestToProto(r, scene, server_->model_hash(), &wire);
+    PlanRequestToProto(r, scene, server_->model_hash(), robot_->content_hash(), &wire);
     return wire;
   }
   absl::StatusOr<planning::PlanResult> Local(const planning::PlanRequest& r,
@@ -364,6 +365,7 @@ TEST_F(TwoJointPlanner, PtpWithoutObstaclesIsThePlanOfThisProcess) {
   ExpectSamePlan(*local, response);
   EXPECT_EQ(response.model_hash(), server_->model_hash());
   EXPECT_EQ(response.scene_hash(), scene::SceneHash(none));
+  EXPECT_EQ(response.robot_hash(), robot_->content_hash());
   EXPECT_EQ(response.collision(), "none");
   EXPECT_EQ(response.seed(), 3u);
   EXPECT_EQ(server_->Counter("vrc_planner_plans_total", {{"type", "ptp"}, {"result", "ok"}}), 1);
@@ -456,14 +458,14 @@ TEST_F(TwoJointPlanner, WithoutASceneTheDefaultSceneIsUsed) {
   PlannerServer with_pillar(robot_, scene_);
   planning::PlanRequest r = Request(planning::PlanningType::kPtp);
   v1::PlanRequest wire;
-  PlanRequestToProto(r, nullptr, "", &wire);
+  PlanRequestToProto(r, nullptr, "", "", &wire);
   v1::PlanResponse response;
   grpc::Status s = CallPlan(with_pillar.stub(), wire, &response);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << s.error_message();
   EXPECT_THAT(s.error_message(), HasSubstr("vs pillar"));
   // The same request with an explicitly empty scene moves straight through.
   const scene::Scene none;
-  PlanRequestToProto(r, &none, "", &wire);
+  PlanRequestToProto(r, &none, "", "", &wire);
   s = CallPlan(with_pillar.stub(), wire, &response);
   EXPECT_TRUE(s.ok()) << s.error_message();
 }
@@ -508,9 +510,18 @@ TEST_F(TwoJointPlanner, BadInputsAreInvalidArgumentNamingTheField) {
   EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
   EXPECT_THAT(s.error_message(), HasSubstr("model_hash 0123abcd does not match"));
 
+  bad = wire;
+  bad.set_robot_hash("4567");
+  s = CallPlan(server_->stub(), bad, &response);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_THAT(s.error_message(), HasSubstr("robot_hash 4567 does not match the planner's robot"));
+
   EXPECT_EQ(server_->Counter("vrc_planner_plans_total",
                              {{"type", "unknown"}, {"result", "invalid_argument"}}),
             4);
+  EXPECT_EQ(server_->Counter("vrc_planner_plans_total",
+                             {{"type", "unknown"}, {"result", "failed_precondition"}}),
+            2);
   EXPECT_EQ(server_->Counter("vrc_planner_plans_total",
                              {{"type", "ptp"}, {"result", "invalid_argument"}}),
             1);
@@ -567,6 +578,7 @@ TEST_F(TwoJointPlanner, GetPlannerInfoNamesTheModel) {
   EXPECT_EQ(info.joints(0).name(), "j1");
   EXPECT_EQ(info.joints(0).lower(), -3);
   EXPECT_EQ(info.model_hash(), server_->model_hash());
+  EXPECT_EQ(info.robot_hash(), robot_->content_hash());
   EXPECT_EQ(info.collision(), "none");
   EXPECT_EQ(info.collision_target(), "");
 }
@@ -601,7 +613,7 @@ TEST(PickPlacePlannerTest, PtpIsThePlanOfThisProcess) {
   ASSERT_GT(local->stats.cd_queries, 10u);
 
   v1::PlanRequest wire;
-  PlanRequestToProto(r, &scenario->scene, server.model_hash(), &wire);
+  PlanRequestToProto(r, &scenario->scene, server.model_hash(), robot->content_hash(), &wire);
   v1::PlanResponse response;
   grpc::Status s = CallPlan(server.stub(), wire, &response);
   ASSERT_TRUE(s.ok()) << s.error_message();
