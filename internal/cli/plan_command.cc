@@ -27,6 +27,9 @@ void PlannerFlags::Register(FlagSet* flags) {
              "fraction of the acceleration limits, (0, 1]");
   flags->Add("cycle-ms", &cycle_ms, "interpolation cycle of the returned trajectory (ms)");
   flags->Add("padding", &padding_m, "robot link padding for collision checks (m)");
+  flags->Add("verdict-memo", &verdict_memo,
+             "RRT: never ask the checker twice about a configuration or edge (false: every "
+             "repeat is checked and counted, as Alg. 1 does; the plan is the same)");
 }
 
 absl::StatusOr<planning::PlanRequest> BuildRequest(const Problem& problem,
@@ -56,6 +59,7 @@ absl::StatusOr<planning::PlanRequest> BuildRequest(const Problem& problem,
     return absl::InvalidArgumentError("--shortcut-iterations must be >= 0");
   }
   request.shortcut_iterations = flags.shortcut_iterations;
+  request.rrt.memoize_verdicts = flags.verdict_memo;
   request.timing.cycle_s = flags.cycle_ms / 1000.0;
   request.timing.velocity_scaling = flags.velocity_scaling;
   request.timing.acceleration_scaling = flags.acceleration_scaling;
@@ -82,6 +86,7 @@ nlohmann::json PlanToJson(const planning::PlanRequest& request,
       {"expansion",
        request.rrt.expansion == planning::ExpansionSet::kAllCombinations ? "all" : "single"},
       {"shortcut_iterations", request.shortcut_iterations},
+      {"verdict_memo", request.rrt.memoize_verdicts},
       {"check_resolution", request.check_resolution},
       {"cycle_s", request.timing.cycle_s},
       {"velocity_scaling", request.timing.velocity_scaling},

@@ -35,9 +35,10 @@ struct PlannerFlags {
   double acceleration_scaling = 1.0;
   double cycle_ms = 25;
   double padding_m = 0.0;
+  bool verdict_memo = true;  // RrtOptions::memoize_verdicts
 
   // --type, --seed, --step, --goal-distance, --kmax, --expansion, --shortcut-iterations,
-  // --velocity-scaling, --acceleration-scaling, --cycle-ms, --padding.
+  // --velocity-scaling, --acceleration-scaling, --cycle-ms, --padding, --verdict-memo.
   void Register(FlagSet* flags);
 };
 

@@ -90,6 +90,7 @@ absl::Status RrtFromProto(const v1::RrtParameters& in, planning::PlanRequest* ou
   }
   rrt.max_candidates = in.max_candidates();
   rrt.check_edges = !in.skip_edge_checks();
+  rrt.memoize_verdicts = !in.skip_verdict_memo();
   if (in.shortcut_iterations() < 0) {
     out->shortcut_iterations = 0;
   } else if (in.shortcut_iterations() == 0) {
@@ -229,6 +230,7 @@ void PlanRequestToProto(const planning::PlanRequest& request, const scene::Scene
                          : v1::EXPANSION_SET_ALL);
   rrt->set_max_candidates(request.rrt.max_candidates);
   rrt->set_skip_edge_checks(!request.rrt.check_edges);
+  rrt->set_skip_verdict_memo(!request.rrt.memoize_verdicts);
   rrt->set_shortcut_iterations(request.shortcut_iterations == 0 ? -1 : request.shortcut_iterations);
 }
 

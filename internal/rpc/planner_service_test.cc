@@ -64,6 +64,9 @@ TEST(PlanConvertTest, ZeroFieldsTakeThePlannersDefaultsWhichAreTheCliFlagsDefaul
   EXPECT_EQ(defaults.rrt.expansion, planning::ExpansionSet::kAllCombinations);
   EXPECT_EQ(flags.expansion, "all");
   EXPECT_TRUE(r.rrt.check_edges);
+  EXPECT_TRUE(r.rrt.memoize_verdicts);
+  EXPECT_TRUE(defaults.rrt.memoize_verdicts);
+  EXPECT_TRUE(flags.verdict_memo);
   EXPECT_EQ(r.shortcut_iterations, defaults.shortcut_iterations);
   EXPECT_EQ(flags.shortcut_iterations, defaults.shortcut_iterations);
   EXPECT_EQ(r.timing.velocity_scaling, defaults.timing.velocity_scaling);
@@ -99,6 +102,7 @@ TEST(PlanConvertTest, RoundTripIsExact) {
   r.rrt.expansion = planning::ExpansionSet::kSingleJoint;
   r.rrt.max_candidates = 9;
   r.rrt.check_edges = false;
+  r.rrt.memoize_verdicts = false;
   r.shortcut_iterations = 0;  // none
   ASSERT_TRUE(CheckRequestRepresentable(r).ok());
   scene::Scene scene;
@@ -128,6 +132,7 @@ TEST(PlanConvertTest, RoundTripIsExact) {
   EXPECT_EQ(o.rrt.expansion, planning::ExpansionSet::kSingleJoint);
   EXPECT_EQ(o.rrt.max_candidates, 9);
   EXPECT_FALSE(o.rrt.check_edges);
+  EXPECT_FALSE(o.rrt.memoize_verdicts);
   EXPECT_EQ(o.shortcut_iterations, 0);
   ASSERT_TRUE(d->scene.has_value());
   EXPECT_EQ(scene::SceneHash(*d->scene), scene::SceneHash(scene));
@@ -381,6 +386,17 @@ TEST_F(TwoJointPlanner, RrtAroundThePillarIsThePlanOfThisProcess) {
   ASSERT_TRUE(s.ok()) << s.error_message();
   ExpectSamePlan(*local, response);
   EXPECT_EQ(response.scene_hash(), scene::SceneHash(scene_));
+
+  // Without the verdict memo: the same tree and path, every repeat asked again.
+  planning::PlanRequest no_memo = r;
+  no_memo.rrt.memoize_verdicts = false;
+  absl::StatusOr<planning::PlanResult> local_no_memo = Local(no_memo, scene_);
+  ASSERT_TRUE(local_no_memo.ok()) << local_no_memo.status();
+  s = CallPlan(server_->stub(), Wire(no_memo, &scene_), &response);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  ExpectSamePlan(*local_no_memo, response);
+  EXPECT_EQ(response.stats().tree_size(), local->stats.tree_size);
+  EXPECT_GE(response.stats().rrt_cd_queries(), local->stats.rrt_cd_queries);
 }
 
 TEST_F(TwoJointPlanner, ConcurrentPlansGiveTheSameResultAsOneAtATime) {
