@@ -278,8 +278,24 @@ TEST_F(CollisiondTest, HealthReportsServingOverallAndForTheService) {
   grpc::health::v1::HealthCheckRequest unknown;
   unknown.set_service("vrc.v1.NoSuchService");
   grpc::health::v1::HealthCheckResponse response;
-  EXPECT_EQ(health->Check(Context().get(), unknown, &response).error_code(),
-            grpc::StatusCode::NOT_FOUND);
+  const grpc::Status s = health->Check(Context().get(), unknown, &response);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(s.error_message(), "unknown service 'vrc.v1.NoSuchService'");
+
+  // Watch sends the current status first (SERVICE_UNKNOWN for a service it does not know).
+  for (const auto& [service, status] :
+       {std::pair{"vrc.v1.CollisionService", grpc::health::v1::HealthCheckResponse::SERVING},
+        std::pair{"vrc.v1.NoSuchService",
+                  grpc::health::v1::HealthCheckResponse::SERVICE_UNKNOWN}}) {
+    grpc::health::v1::HealthCheckRequest request;
+    request.set_service(service);
+    grpc::ClientContext context;
+    auto watch = health->Watch(&context, request);
+    ASSERT_TRUE(watch->Read(&response)) << service;
+    EXPECT_EQ(response.status(), status) << service;
+    context.TryCancel();
+    watch->Finish();
+  }
 }
 
 TEST_F(CollisiondTest, ReflectionListsTheServiceAndServesItsFile) {
@@ -417,7 +433,8 @@ TEST_F(CollisiondTest, VerdictsEqualTheInProcessChecker) {
   Eigen::MatrixXd far(q.rows(), q.cols() / 2);
   for (Eigen::Index c = 0; c < far.cols(); ++c) far.col(c) = q.col(2 * c + 1);
   before = local_->stats().configurations;
-  const int with_motion = *local_->FirstFreeConfigurationWithMotion(scenario_->q_start, far, 0.05);
+  const int with_motion =
+      *local_->FirstFreeConfigurationWithMotion(scenario_->q_start, far, 0.05, nullptr);
   const uint64_t motion_count = local_->stats().configurations - before;
   // At least one free column's motion is blocked, so the search goes on after it.
   ASSERT_NE(with_motion, *local_->FirstFreeConfiguration(far));
@@ -644,11 +661,19 @@ TEST_F(CollisiondTest, DeadlinesAreHonouredAndTheServerStopsTheWork) {
   batch.set_num_joints(robot_->num_positions());
   rpc::BatchToProto(q, batch.mutable_positions());
   const std::string counter = "vrc_collisiond_configurations_total{method=\"CheckBatch\"}";
-  const std::string errors =
-      "vrc_collisiond_errors_total{code=\"DEADLINE_EXCEEDED\",method=\"CheckBatch\"}";
+  // The pod ends the call at its own deadline (DEADLINE_EXCEEDED) or, when the client's
+  // cancellation arrives first (the pod's deadline starts when the call arrives), as CANCELLED.
+  const auto stopped = [](const std::string& page) {
+    double n = 0;
+    for (const char* code : {"DEADLINE_EXCEEDED", "CANCELLED"}) {
+      n += std::max(0.0, MetricValue(page, absl::StrCat("vrc_collisiond_errors_total{code=\"", code,
+                                                        "\",method=\"CheckBatch\"}")));
+    }
+    return n;
+  };
   const std::string page_before = Metrics();
   const double checked_before = MetricValue(page_before, counter);
-  const double errors_before = std::max(0.0, MetricValue(page_before, errors));
+  const double errors_before = stopped(page_before);
   ASSERT_GE(checked_before, 0) << page_before;
   {
     grpc::ClientContext context;
@@ -664,7 +689,7 @@ TEST_F(CollisiondTest, DeadlinesAreHonouredAndTheServerStopsTheWork) {
   const std::string page_after = Metrics();
   const double checked = MetricValue(page_after, counter) - checked_before;
   EXPECT_LT(checked, kMaxBatch) << "the pod checked the whole batch after the deadline";
-  EXPECT_EQ(MetricValue(page_after, errors), errors_before + 1) << page_after;
+  EXPECT_EQ(stopped(page_after), errors_before + 1) << page_after;
   std::printf("pod checked %.0f of %d configurations before the 30 ms deadline\n", checked,
               kMaxBatch);
 
@@ -821,10 +846,27 @@ TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
     in_flight = stub->CheckBatch(Context().get(), batch, &response);
     call_time = Clock::now() - start;
   });
+  // A health watcher sees SERVING, then NOT_SERVING when the stop begins, then its stream ends.
+  auto health = grpc::health::v1::Health::NewStub(channel);
+  std::vector<int> watched;
+  grpc::Status watch_status;
+  grpc::ClientContext watch_context;
+  std::thread watcher([&] {
+    grpc::health::v1::HealthCheckRequest request;
+    request.set_service("vrc.v1.CollisionService");
+    auto watch = health->Watch(&watch_context, request);
+    grpc::health::v1::HealthCheckResponse status;
+    while (watch->Read(&status)) watched.push_back(status.status());
+    watch_status = watch->Finish();
+  });
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   const auto signalled = Clock::now();
   ASSERT_EQ(kill(pod->pid(), SIGTERM), 0);
   call.join();
+  watcher.join();
+  EXPECT_EQ(watched, (std::vector<int>{grpc::health::v1::HealthCheckResponse::SERVING,
+                                       grpc::health::v1::HealthCheckResponse::NOT_SERVING}));
+  EXPECT_TRUE(watch_status.ok()) << watch_status.error_message();
   const int code = pod->WaitExit(10);
   const std::chrono::duration<double> exit_time = Clock::now() - signalled;
   EXPECT_EQ(code, 0);

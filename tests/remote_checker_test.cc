@@ -114,7 +114,9 @@ TEST_F(RemoteCheckerTest, EveryVariantGivesTheInProcessVerdictsAndCounts) {
   const uint64_t q0 = local->stats().configurations;
   const int first = *local->FirstFreeConfiguration(q);
   const uint64_t first_count = local->stats().configurations - q0;
-  const int with_motion = *local->FirstFreeConfigurationWithMotion(problem_->q_start, q, 0.01);
+  std::vector<int> blocked;
+  const int with_motion =
+      *local->FirstFreeConfigurationWithMotion(problem_->q_start, q, 0.01, &blocked);
   const uint64_t motion_count = local->stats().configurations - q0 - first_count;
   const bool motion = *local->IsMotionFree(problem_->q_start, *problem_->q_goal, 0.01);
   for (rpc::RemoteMode mode : kModes) {
@@ -131,7 +133,11 @@ TEST_F(RemoteCheckerTest, EveryVariantGivesTheInProcessVerdictsAndCounts) {
       const uint64_t r0 = remote->stats().configurations;
       EXPECT_EQ(*remote->FirstFreeConfiguration(q), first);
       EXPECT_EQ(remote->stats().configurations - r0, first_count);
-      EXPECT_EQ(*remote->FirstFreeConfigurationWithMotion(problem_->q_start, q, 0.01), with_motion);
+      std::vector<int> remote_blocked;
+      EXPECT_EQ(
+          *remote->FirstFreeConfigurationWithMotion(problem_->q_start, q, 0.01, &remote_blocked),
+          with_motion);
+      EXPECT_EQ(remote_blocked, blocked);
       EXPECT_EQ(remote->stats().configurations - r0 - first_count, motion_count);
       EXPECT_EQ(*remote->IsMotionFree(problem_->q_start, *problem_->q_goal, 0.01), motion);
       EXPECT_GT(remote->stats().remote_calls, 0u);

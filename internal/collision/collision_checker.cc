@@ -26,7 +26,9 @@ void MotionConfiguration(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, i
 }
 
 absl::StatusOr<int> CollisionChecker::FirstFreeConfigurationWithMotion(
-    const Eigen::VectorXd& q_from, const Eigen::MatrixXd& q_batch, double max_step) {
+    const Eigen::VectorXd& q_from, const Eigen::MatrixXd& q_batch, double max_step,
+    std::vector<int>* blocked_motion) {
+  if (blocked_motion != nullptr) blocked_motion->clear();
   Eigen::Index offset = 0;
   while (offset < q_batch.cols()) {
     absl::StatusOr<int> first =
@@ -38,6 +40,7 @@ absl::StatusOr<int> CollisionChecker::FirstFreeConfigurationWithMotion(
     absl::StatusOr<bool> motion_free = IsMotionFree(q_from, q_batch.col(found), max_step);
     if (!motion_free.ok()) return motion_free.status();
     if (*motion_free) return static_cast<int>(found);
+    if (blocked_motion != nullptr) blocked_motion->push_back(static_cast<int>(found));
     offset = found + 1;
   }
   return -1;

@@ -88,9 +88,12 @@ class CollisionChecker {
   // -1 when there is none. Equivalent to FirstFreeConfiguration, then IsMotionFree for the column
   // found, going on after it when its motion is not free; counts what those calls examine. The
   // default does exactly that; a remote checker overrides it to answer in one round trip.
+  // *blocked_motion (cleared; may be null) receives, ascending, the columns before the answer
+  // that are free but whose motion is not; every other column before the answer is in collision.
   virtual absl::StatusOr<int> FirstFreeConfigurationWithMotion(const Eigen::VectorXd& q_from,
                                                                const Eigen::MatrixXd& q_batch,
-                                                               double max_step);
+                                                               double max_step,
+                                                               std::vector<int>* blocked_motion);
   // The straight motion q0 -> q1 sampled as MotionSteps says (max_step in rad or m, > 0). Stops at
   // the first configuration in collision.
   virtual absl::StatusOr<bool> IsMotionFree(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,

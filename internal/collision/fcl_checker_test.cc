@@ -135,9 +135,11 @@ TEST(FclCheckerTest, FirstFreeWithMotionSkipsAColumnWhoseMotionCollides) {
   batch.col(2) = Eigen::Vector2d(-0.7, 0);
   ASSERT_FALSE(*checker->IsConfigurationFree(batch.col(0)));
   const uint64_t before = checker->stats().configurations;
-  absl::StatusOr<int> found = checker->FirstFreeConfigurationWithMotion(a, batch, 0.01);
+  std::vector<int> blocked = {7};
+  absl::StatusOr<int> found = checker->FirstFreeConfigurationWithMotion(a, batch, 0.01, &blocked);
   ASSERT_TRUE(found.ok()) << found.status();
   EXPECT_EQ(*found, 2);
+  EXPECT_EQ(blocked, std::vector<int>{1});
   // Sequential semantics: columns 0 and 1, the motion to column 1 up to its first contact, then
   // column 2 and its whole motion (10 samples of 0.01 rad).
   const uint64_t motion_to_1 = [&] {
@@ -147,7 +149,8 @@ TEST(FclCheckerTest, FirstFreeWithMotionSkipsAColumnWhoseMotionCollides) {
   }();
   EXPECT_EQ(checker->stats().configurations - before, 2 + motion_to_1 + 1 + 10);
   Eigen::MatrixXd none = batch.leftCols(2);
-  EXPECT_EQ(*checker->FirstFreeConfigurationWithMotion(a, none, 0.01), -1);
+  EXPECT_EQ(*checker->FirstFreeConfigurationWithMotion(a, none, 0.01, &blocked), -1);
+  EXPECT_EQ(blocked, std::vector<int>{1});
 }
 
 TEST(FclCheckerTest, PaperVariantsAgree) {

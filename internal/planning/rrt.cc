@@ -352,6 +352,12 @@ absl::StatusOr<RrtResult> PlanRrt(const model::RobotModel& robot,
   Eigen::MatrixXd batch(n, std::min(chunk, expander.num_candidates()));
   std::vector<int64_t> k_cand(n), k_column(n);
   Eigen::VectorXd q_cand(n);
+  // Without a constraint an edge needs only the collision check, so a chunk's node and edge
+  // checks go to the checker as one FirstFreeConfigurationWithMotion call. With the constraint,
+  // the edge's constraint comes before its collision check (as for nodes), which that call cannot
+  // do: two calls per found candidate then.
+  const bool one_call_steps = options.check_edges && !constraint.has_value();
+  std::vector<int> blocked;
 
   for (int iteration = 1; iteration <= options.max_iterations; ++iteration) {
     result.iterations = iteration;
@@ -423,8 +429,37 @@ absl::StatusOr<RrtResult> PlanRrt(const model::RobotModel& robot,
           expander.Configuration(k_column.data(), batch.col(static_cast<Eigen::Index>(i)).data());
           if (memo) chunk_keys.push_back(keys.Key(k_column.data()));
         }
+        if (one_call_steps) {
+          // Node and edge checks of the whole chunk in one checker call (one round trip on a
+          // remote checker). It reports every verdict it found, so the memo learns as much as
+          // from the two-call path below, and the node chosen is the same.
+          absl::StatusOr<int> first = checker.FirstFreeConfigurationWithMotion(
+              q_near, batch, options.motion_resolution, &blocked);
+          if (!first.ok()) return first.status();
+          const Eigen::Index found = *first < 0 ? batch.cols() : *first;
+          if (memo) {
+            size_t b = 0;
+            for (Eigen::Index i = 0; i < found; ++i) {
+              if (b < blocked.size() && blocked[b] == i) {
+                ++b;
+                known_free.insert(chunk_keys[i]);
+                known_edges.emplace(std::make_pair(near_key, chunk_ids[i]), false);
+              } else {
+                known_colliding.insert(chunk_keys[i]);
+              }
+            }
+            if (found < batch.cols()) {
+              known_free.insert(chunk_keys[found]);
+              known_edges.emplace(std::make_pair(near_key, chunk_ids[found]), true);
+            }
+          }
+          if (found < batch.cols()) {
+            chosen = chunk_ids[found];
+            stop = static_cast<int>(found);
+          }
+        }
         Eigen::Index offset = 0;
-        while (chosen < 0 && offset < batch.cols()) {
+        while (!one_call_steps && chosen < 0 && offset < batch.cols()) {
           absl::StatusOr<int> first =
               offset == 0 ? checker.FirstFreeConfiguration(batch)
                           : checker.FirstFreeConfiguration(batch.rightCols(batch.cols() - offset));

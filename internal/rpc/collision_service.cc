@@ -478,6 +478,7 @@ struct CollisionServiceImpl::Impl {
           first_free = static_cast<int>(column);
           break;
         }
+        out->add_blocked_motion(static_cast<int>(column));
         offset = column + 1;
       }
     }

@@ -429,7 +429,7 @@ struct RemoteCollisionChecker::Impl {
   // given), split across streams when large. Counts what a sequential check would have
   // examined; what later chunks examined beyond the answer is speculative.
   absl::StatusOr<int> BatchFirstFree(const Eigen::MatrixXd& q_batch, const Eigen::VectorXd* q_from,
-                                     double max_step) {
+                                     double max_step, std::vector<int>* blocked_motion) {
     const int n = robot->num_positions();
     const int cols = static_cast<int>(q_batch.cols());
     int chunks = cols >= options.min_split_configurations ? SplitStreams() : 1;
@@ -456,6 +456,9 @@ struct RemoteCollisionChecker::Impl {
       const v1::CheckBatchResponse& r = responses[k].batch();
       if (answer < 0) {
         stats.configurations += r.configurations_checked();
+        if (blocked_motion != nullptr) {
+          for (int b : r.blocked_motion()) blocked_motion->push_back(begin[k] + b);
+        }
         if (r.first_free() >= 0) answer = begin[k] + r.first_free();
       } else {
         stats.speculative_configurations += r.configurations_checked();
@@ -626,7 +629,7 @@ absl::StatusOr<int> RemoteCollisionChecker::FirstFreeConfiguration(const Eigen::
   ++impl_->stats.calls;
   if (absl::Status s = impl_->CheckBatch(q_batch); !s.ok()) return s;
   if (impl_->options.mode == RemoteMode::kBatch) {
-    return impl_->BatchFirstFree(q_batch, nullptr, 0);
+    return impl_->BatchFirstFree(q_batch, nullptr, 0, nullptr);
   }
   for (int c = 0; c < q_batch.cols(); ++c) {
     absl::StatusOr<bool> one = impl_->CheckOne(q_batch.col(c).data());
@@ -637,17 +640,20 @@ absl::StatusOr<int> RemoteCollisionChecker::FirstFreeConfiguration(const Eigen::
 }
 
 absl::StatusOr<int> RemoteCollisionChecker::FirstFreeConfigurationWithMotion(
-    const Eigen::VectorXd& q_from, const Eigen::MatrixXd& q_batch, double max_step) {
+    const Eigen::VectorXd& q_from, const Eigen::MatrixXd& q_batch, double max_step,
+    std::vector<int>* blocked_motion) {
   if (impl_->options.mode != RemoteMode::kBatch) {
-    return CollisionChecker::FirstFreeConfigurationWithMotion(q_from, q_batch, max_step);
+    return CollisionChecker::FirstFreeConfigurationWithMotion(q_from, q_batch, max_step,
+                                                              blocked_motion);
   }
+  if (blocked_motion != nullptr) blocked_motion->clear();
   ++impl_->stats.calls;
   if (absl::Status s = impl_->CheckBatch(q_batch); !s.ok()) return s;
   if (absl::Status s = impl_->CheckSize(q_from, "motion start"); !s.ok()) return s;
   if (!(max_step > 0) || !std::isfinite(max_step)) {
     return absl::InvalidArgumentError(absl::StrCat("motion max_step must be > 0, got ", max_step));
   }
-  return impl_->BatchFirstFree(q_batch, &q_from, max_step);
+  return impl_->BatchFirstFree(q_batch, &q_from, max_step, blocked_motion);
 }
 
 absl::StatusOr<bool> RemoteCollisionChecker::IsMotionFree(const Eigen::VectorXd& q0,

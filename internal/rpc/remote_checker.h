@@ -125,7 +125,8 @@ class RemoteCollisionChecker final : public collision::CollisionChecker {
   absl::StatusOr<int> FirstFreeConfiguration(const Eigen::MatrixXd& q_batch) override;
   absl::StatusOr<int> FirstFreeConfigurationWithMotion(const Eigen::VectorXd& q_from,
                                                        const Eigen::MatrixXd& q_batch,
-                                                       double max_step) override;
+                                                       double max_step,
+                                                       std::vector<int>* blocked_motion) override;
   absl::StatusOr<bool> IsMotionFree(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,
                                     double max_step) override;
   absl::StatusOr<collision::Contact> FindContact(const Eigen::VectorXd& q) override;
