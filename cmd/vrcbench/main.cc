@@ -9,6 +9,9 @@
 //   vrcbench concurrent [--plans 4] [--pods 0,1,2] [--mode batch] [--json]
 //       Several RRT plans at once (threads of this process), in-process (0 pods) and against K
 //       collisiond pods: wall time, plans per second, CD queries per second.
+//   vrcbench roundtrip [--samples 5000] [--json]
+//       One free configuration checked in-process, by a unary CheckAngles and by a CheckStream
+//       message on one pod: the per-call overhead of each transport.
 //   vrcbench query [--samples 20000] [--json]
 //       The cost of one whole-robot collision query (Service_none), free and in collision.
 #include <chrono>
@@ -46,7 +49,8 @@ constexpr char kUsage[] =
     "vrcbench <experiment> [flags]\n\nexperiments:\n"
     "  paper   the paper's Tables I/II: service variants x constraints x runs\n"
     "  query   cost of one whole-robot collision query\n"
-    "  concurrent  several plans at once, in-process and against 1..K collisiond pods\n";
+    "  concurrent  several plans at once, in-process and against 1..K collisiond pods\n"
+    "  roundtrip   one check: in-process, unary call, stream message (per-call overhead)\n";
 
 struct MeanSd {
   double mean = 0, sd = 0;
@@ -533,6 +537,73 @@ int Concurrent(const std::vector<std::string>& args) {
   return 0;
 }
 
+// The cost of one round trip to a pod for one free configuration: a unary CheckAngles (the
+// paper's Service_angles) against one message on the CheckStream (the batch variant's transport),
+// with the in-process check as the floor. The difference to in-process is the per-call overhead.
+int Roundtrip(const std::vector<std::string>& args) {
+  cli::FlagSet flags("vrcbench roundtrip [flags]");
+  int samples = 5000;
+  bool json = false;
+  std::string collisiond, collision_target;
+  cli::ProblemFlags problem_flags;
+  problem_flags.scenario = "pick-place";
+  flags.Add("samples", &samples, "round trips per variant");
+  flags.Add("collisiond", &collisiond, "collisiond binary (default: beside vrcbench)");
+  flags.Add("collision-target", &collision_target, "a running pod instead of starting one");
+  flags.Add("json", &json, "print JSON");
+  problem_flags.Register(&flags);
+  if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (flags.help_requested()) {
+    std::cout << flags.Help();
+    return 0;
+  }
+  absl::StatusOr<cli::Problem> problem = cli::LoadProblem(problem_flags);
+  if (!problem.ok()) return Fail(2, problem.status());
+  collision::FclOptions fcl_options;
+  fcl_options.acm = collision::ComputeAllowedCollisionMatrix(*problem->robot, {});
+  auto local = collision::FclCollisionChecker::Create(*problem->robot, problem->scene, fcl_options);
+  if (!local.ok()) return Fail(2, local.status());
+  std::vector<std::unique_ptr<testing::ServiceProcess>> processes;
+  absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> pods =
+      ConnectPods(*problem, fcl_options, collision_target, 1, collisiond, &processes);
+  if (!pods.ok()) return Fail(1, pods.status());
+  nlohmann::json rows = nlohmann::json::array();
+  auto time_one = [&](const std::string& name,
+                      collision::CollisionChecker& checker) -> absl::Status {
+    std::vector<double> us;
+    for (int i = 0; i < samples + samples / 10; ++i) {
+      const auto t0 = std::chrono::steady_clock::now();
+      VRC_ASSIGN_OR_RETURN(bool free, checker.IsConfigurationFree(problem->q_start));
+      const double dt =
+          std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+      if (!free) return absl::InternalError("the start should be free");
+      if (i >= samples / 10) us.push_back(dt);  // the first tenth warms up connections
+    }
+    rows.push_back({{"variant", name}, {"median_us", Median(us)}, {"mean_us", Summarise(us).mean}});
+    if (!json)
+      std::printf("  %-24s median %8.1f us, mean %8.1f us\n", name.c_str(), Median(us),
+                  Summarise(us).mean);
+    return absl::OkStatus();
+  };
+  if (!json)
+    std::printf("one free configuration of %s, %d samples each\n", problem->name.c_str(), samples);
+  if (absl::Status s = time_one("in-process", **local); !s.ok()) return Fail(1, s);
+  for (rpc::RemoteMode mode : {rpc::RemoteMode::kAngles, rpc::RemoteMode::kBatch}) {
+    rpc::RemoteOptions options;
+    options.mode = mode;
+    auto remote =
+        rpc::MakeRemoteChecker(*pods, problem->robot, problem->scene, fcl_options, options);
+    if (!remote.ok()) return Fail(1, remote.status());
+    const std::string name =
+        mode == rpc::RemoteMode::kAngles ? "unary CheckAngles" : "CheckStream message";
+    if (absl::Status s = time_one(name, **remote); !s.ok()) return Fail(1, s);
+  }
+  if (json) {
+    std::cout << nlohmann::json{{"experiment", "roundtrip"}, {"rows", rows}}.dump(1) << "\n";
+  }
+  return 0;
+}
+
 int Query(const std::vector<std::string>& args) {
   cli::FlagSet flags("vrcbench query [flags]");
   int samples = 20000;
@@ -614,6 +685,7 @@ int main(int argc, char** argv) {
   if (experiment == "paper") return vrc::Paper(args);
   if (experiment == "query") return vrc::Query(args);
   if (experiment == "concurrent") return vrc::Concurrent(args);
+  if (experiment == "roundtrip") return vrc::Roundtrip(args);
   std::fprintf(stderr, "vrcbench: unknown experiment '%s'\n%s", experiment.c_str(), vrc::kUsage);
   return 2;
 }
