@@ -8,7 +8,8 @@ vrc_library(rpc
 # vrc::rpc_server: the bootstrap every server shares (flags, health, reflection, limits, metrics,
 # graceful SIGTERM). Links gRPC's reflection plugin, so test clients of reflection stay apart.
 vrc_library(rpc_server SRCS server.cc
-  DEPS vrc::cli vrc::metrics vrc::common gRPC::grpc++ gRPC::grpc++_reflection absl::status absl::statusor absl::strings)
+  DEPS vrc::cli vrc::metrics vrc::common vrc::proto gRPC::grpc++ gRPC::grpc++_reflection absl::status
+       absl::statusor absl::strings)
 
 # The planner service (planner_service.*) and the PlanRequest/PlanResponse conversion that the
 # service and `hmi plan --planner` share (plan_convert.*).

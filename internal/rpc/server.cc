@@ -2,7 +2,6 @@
 
 #include <fcntl.h>
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
-#include <grpcpp/health_check_service_interface.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -11,11 +10,13 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
+#include <map>
 #include <mutex>
 #include <thread>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "grpc/health/v1/health.grpc.pb.h"
 #include "internal/common/check.h"
 #include "internal/metrics/metrics.h"
 
@@ -42,6 +43,78 @@ extern "C" void OnTerminationSignal(int) {
   errno = saved_errno;
 }
 
+// grpc.health.v1.Health as a sync service. gRPC's default health service runs on its own
+// completion queue and thread; with it enabled every other unary call on a sync server took
+// 15-25 us longer on loopback here (a second CQ polls the same connections), so the servers
+// answer health themselves. Watch streams the status on every change until the server stops.
+class HealthService final : public grpc::health::v1::Health::Service {
+ public:
+  using Response = grpc::health::v1::HealthCheckResponse;
+
+  void Set(const std::string& service, bool serving) {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (shut_down_) return;
+    statuses_[service] = serving ? Response::SERVING : Response::NOT_SERVING;
+    ++version_;
+    cv_.notify_all();
+  }
+  // Every service NOT_SERVING for good, and open Watch streams end.
+  void Shutdown() {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (auto& [name, status] : statuses_) status = Response::NOT_SERVING;
+    shut_down_ = true;
+    ++version_;
+    cv_.notify_all();
+  }
+
+  grpc::Status Check(grpc::ServerContext*, const grpc::health::v1::HealthCheckRequest* request,
+                     Response* response) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    auto it = statuses_.find(request->service());
+    if (it == statuses_.end()) {
+      return grpc::Status(grpc::StatusCode::NOT_FOUND,
+                          absl::StrCat("unknown service '", request->service(), "'"));
+    }
+    response->set_status(it->second);
+    return grpc::Status::OK;
+  }
+
+  grpc::Status Watch(grpc::ServerContext* context,
+                     const grpc::health::v1::HealthCheckRequest* request,
+                     grpc::ServerWriter<Response>* writer) override {
+    uint64_t seen = 0;
+    bool first = true;
+    Response::ServingStatus last = Response::UNKNOWN;
+    while (true) {
+      Response response;
+      bool done = false;
+      {
+        std::unique_lock<std::mutex> lock(mu_);
+        cv_.wait_for(lock, std::chrono::milliseconds(first ? 0 : 200),
+                     [&] { return version_ != seen; });
+        seen = version_;
+        auto it = statuses_.find(request->service());
+        response.set_status(it == statuses_.end() ? Response::SERVICE_UNKNOWN : it->second);
+        done = shut_down_;
+      }
+      if (first || response.status() != last) {
+        if (!writer->Write(response)) return grpc::Status::OK;
+        last = response.status();
+        first = false;
+      }
+      if (done) return grpc::Status::OK;
+      if (context->IsCancelled()) return grpc::Status::CANCELLED;
+    }
+  }
+
+ private:
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::map<std::string, Response::ServingStatus> statuses_;
+  uint64_t version_ = 0;
+  bool shut_down_ = false;
+};
+
 }  // namespace
 
 void ServerFlags::Register(cli::FlagSet* flags) {
@@ -60,6 +133,7 @@ int ServerFlags::ResolvedThreads() const {
 
 struct Server::Impl {
   std::unique_ptr<metrics::MetricsExposer> exposer;
+  HealthService health;
   std::mutex mu;
   std::condition_variable cv;
   bool stop_requested = false;
@@ -97,7 +171,6 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   if (!exposer.ok()) return exposer.status();
   server->impl_->exposer = *std::move(exposer);
 
-  grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   int bound_port = 0;
@@ -106,16 +179,18 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
     VRC_CHECK(entry.service != nullptr) << "ServerOptions.services: null service";
     builder.RegisterService(entry.service);
   }
+  builder.RegisterService(&server->impl_->health);
   builder.SetMaxReceiveMessageSize(o.max_message_bytes);
   builder.SetMaxSendMessageSize(o.max_message_bytes);
   builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_MS, o.max_connection_age_ms);
   builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_GRACE_MS, o.max_connection_age_grace_ms);
-  // Sync server: one completion queue, up to --threads threads polling for new calls; a call
-  // runs on the thread that picked it up and a new poller is spawned meanwhile.
+  // Sync server: one completion queue; a call runs on the thread that picked it up while another
+  // thread polls. Up to --threads + 1 idle threads stay polling, so that a steady load of
+  // --threads concurrent calls creates no threads (with a maximum of 1, every call spawned one).
   const int threads = o.flags.ResolvedThreads();
   builder.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::NUM_CQS, 1);
   builder.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MIN_POLLERS, 1);
-  builder.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MAX_POLLERS, threads);
+  builder.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MAX_POLLERS, threads + 1);
   grpc::ResourceQuota quota(absl::StrCat(o.name, "-threads"));
   quota.SetMaxThreads(threads + kStreamThreadHeadroom);
   builder.SetResourceQuota(quota);
@@ -129,10 +204,8 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   server->port_ = bound_port;
   server->address_ = absl::StrCat(host, ":", bound_port);
 
-  grpc::HealthCheckServiceInterface* health = server->server_->GetHealthCheckService();
-  VRC_CHECK(health != nullptr) << "default health service missing";
-  for (const ServiceEntry& entry : o.services) health->SetServingStatus(entry.full_name, true);
-  health->SetServingStatus(true);
+  for (const ServiceEntry& entry : o.services) server->impl_->health.Set(entry.full_name, true);
+  server->impl_->health.Set("", true);
 
   if (o.handle_signals) {
     Impl& impl = *server->impl_;
@@ -166,6 +239,10 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   return server;
 }
 
+void Server::SetServing(const std::string& service, bool serving) {
+  impl_->health.Set(service, serving);
+}
+
 int Server::metrics_port() const { return impl_->exposer != nullptr ? impl_->exposer->port() : 0; }
 
 void Server::Stop() {
@@ -182,11 +259,7 @@ absl::Status Server::Wait() {
 
   // Report NOT_SERVING first (probes and health-checking clients move away), then stop accepting
   // calls and give those in flight the grace period; Shutdown cancels what is left after it.
-  grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService();
-  for (const ServiceEntry& entry : options_.services) {
-    health->SetServingStatus(entry.full_name, false);
-  }
-  health->SetServingStatus(false);
+  impl_->health.Shutdown();
   const auto deadline =
       std::chrono::system_clock::now() +
       std::chrono::microseconds(static_cast<int64_t>(options_.flags.shutdown_grace_s * 1e6));

@@ -1,6 +1,7 @@
 // The bootstrap every vrc server shares (collisiond, planner, machinebox): flags, a gRPC server
-// with health checking, reflection, message size limits, a maximum connection age and a sync
-// thread pool; a Prometheus exposer on its own port; and a graceful stop on SIGTERM/SIGINT.
+// with health checking (grpc.health.v1, answered by a sync service of its own), reflection, message
+// size limits, a maximum connection age and a sync thread pool; a Prometheus exposer on its own
+// port; and a graceful stop on SIGTERM/SIGINT.
 //
 //   rpc::ServerFlags server_flags{.listen = "127.0.0.1:50051", .metrics_listen = "127.0.0.1:9151"};
 //   server_flags.Register(&flags);                       // --listen --metrics-listen --threads ...
@@ -91,6 +92,9 @@ class Server {
   // The metrics port; 0 with --metrics-listen none.
   int metrics_port() const;
   grpc::Server* grpc_server() { return server_.get(); }
+  // Health of one service ("" is the whole server), e.g. NOT_SERVING while a dependency is
+  // down. Ignored once stopping (everything is NOT_SERVING then).
+  void SetServing(const std::string& service, bool serving);
   const std::shared_ptr<prometheus::Registry>& registry() const { return options_.registry; }
 
   // Begins the graceful stop (thread-safe, idempotent; what SIGTERM does).
