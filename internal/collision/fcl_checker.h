@@ -27,7 +27,8 @@ struct FclOptions {
 };
 
 // SHA-256 over what a verdict depends on apart from the scene: the robot's collision hash (its
-// content without the TCP), the padding and the allowed-collision matrix. A collision pod reports it as its model hash.
+// content without the TCP), the padding and the allowed-collision matrix. A collision pod reports
+// it as its model hash.
 std::string CollisionModelHash(const model::RobotModel& robot, double padding_m,
                                const AllowedCollisionMatrix& acm);
 
