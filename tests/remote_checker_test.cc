@@ -247,6 +247,43 @@ TEST_F(RemoteCheckerTest, PodKilledMidPlanDoesNotChangeThePlan) {
   EXPECT_EQ(got->path, expected->path);
 }
 
+// A pod that stops answering (SIGSTOP: its connection stays up) costs one call timeout; the
+// message is then repeated on another pod and the answer is the in-process one.
+TEST_F(RemoteCheckerTest, HungPodIsLeftAfterTheCallTimeout) {
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> hung = testing::ServiceProcess::Start(
+      Collisiond(), {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--threads", "1",
+                     "--robot", problem_->robot_urdf, "--tip-link", problem_->tip_link});
+  ASSERT_TRUE(hung.ok()) << hung.status();
+  auto pods = rpc::CollisionPods::Connect(
+      absl::StrCat("ipv4:", (*hung)->address(), ",", pods_[0]->address()), *model_hash_);
+  ASSERT_TRUE(pods.ok()) << pods.status();
+  rpc::RemoteOptions options;
+  options.mode = rpc::RemoteMode::kBatch;
+  options.call_timeout_ms = 300;
+  auto local = Local();
+  const Eigen::MatrixXd q = Samples(20, 11);
+  const std::vector<bool> expected = *local->AreConfigurationsFree(q);
+  // Two checkers: their streams open on different pods (round robin), so one of them starts on
+  // the pod about to hang.
+  std::vector<std::unique_ptr<rpc::RemoteCollisionChecker>> checkers;
+  for (int i = 0; i < 2; ++i) {
+    auto remote = rpc::MakeRemoteChecker(*pods, problem_->robot, problem_->scene, *fcl_, options);
+    ASSERT_TRUE(remote.ok()) << remote.status();
+    ASSERT_TRUE((*remote)->IsConfigurationFree(problem_->q_start).ok());
+    checkers.push_back(*std::move(remote));
+  }
+  (*hung)->Signal(SIGSTOP);
+  uint64_t retries = 0;
+  for (auto& remote : checkers) {
+    absl::StatusOr<std::vector<bool>> got = remote->AreConfigurationsFree(q);
+    ASSERT_TRUE(got.ok()) << got.status();
+    EXPECT_EQ(*got, expected);
+    retries += remote->stats().retries;
+  }
+  EXPECT_GT(retries, 0u);
+  (*hung)->Signal(SIGCONT);
+}
+
 TEST_F(RemoteCheckerTest, PodWithAnotherModelIsRefusedByNameAndHash) {
   absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> padded = testing::ServiceProcess::Start(
       Collisiond(),

@@ -19,7 +19,6 @@ namespace vrc::rpc {
 namespace {
 
 using Stub = v1::CollisionService::Stub;
-using CheckStreamRw = grpc::ClientReaderWriter<v1::StreamCheckRequest, v1::StreamCheckResponse>;
 
 constexpr int kMaxMessageBytes = 64 << 20;
 // A stream outliving this is reopened before its next message, so that its deadline (which
@@ -68,13 +67,23 @@ absl::Status ResponseStatus(const v1::StreamCheckResponse& response, absl::strin
                       absl::StrCat(what, ": ", response.status_message()));
 }
 
-// One CheckStream to whichever pod the channel picked when it was opened.
+// One CheckStream to whichever pod the channel picked when it was opened, on gRPC's async API
+// with a completion queue this thread polls itself: Send posts the read of the answer together
+// with the write, so the answer is taken in the moment it arrives, and no other thread is woken
+// on the way (the sync API waits for the write to complete before it can post the read). A
+// message that gets no answer within the call timeout cancels the stream (a hung pod).
 class CheckStream {
  public:
-  explicit CheckStream(Stub* stub) : stub_(stub) {}
-  ~CheckStream() { Close(); }
+  CheckStream(Stub* stub, int timeout_ms) : stub_(stub), timeout_ms_(timeout_ms) {}
+  ~CheckStream() {
+    Close();
+    cq_.Shutdown();
+    void* tag;
+    bool ok;
+    while (cq_.Next(&tag, &ok)) {
+    }
+  }
 
-  bool open() const { return rw_ != nullptr; }
   const std::string& peer() const { return peer_; }
 
   // Sends one message, opening the stream first if needed. On failure the stream is closed and
@@ -82,19 +91,21 @@ class CheckStream {
   absl::Status Send(const v1::StreamCheckRequest& request) {
     if (rw_ != nullptr && std::chrono::steady_clock::now() - opened_ > kStreamLifetime) Close();
     if (rw_ == nullptr) {
-      context_ = std::make_unique<grpc::ClientContext>();
-      context_->set_deadline(std::chrono::system_clock::now() + kStreamLifetime +
-                             std::chrono::seconds(30));
-      rw_ = stub_->CheckStream(context_.get());
-      opened_ = std::chrono::steady_clock::now();
+      if (absl::Status s = Open(); !s.ok()) return s;
     }
-    if (!rw_->Write(request)) return Fail("sending to");
+    rw_->Read(&response_, Tag(kRead));
+    rw_->Write(request, Tag(kWrite));
+    pending_ = 2;
     return absl::OkStatus();
   }
 
+  // The answer to the message sent last.
   absl::Status Receive(v1::StreamCheckResponse* response) {
     if (rw_ == nullptr) return absl::UnavailableError("collision stream is closed");
-    if (!rw_->Read(response)) return Fail("receiving from");
+    bool all_ok = true;
+    if (!Drain(&all_ok)) return Fail("waiting for an answer from");
+    if (!all_ok) return Fail("talking to");
+    response->Swap(&response_);
     if (peer_.empty()) peer_ = context_->peer();
     return absl::OkStatus();
   }
@@ -102,21 +113,77 @@ class CheckStream {
   void Close() {
     if (rw_ == nullptr) return;
     context_->TryCancel();
-    (void)rw_->Finish();
+    bool all_ok;
+    Drain(&all_ok);
+    grpc::Status status;
+    (void)Finish(&status);
     rw_.reset();
     context_.reset();
     peer_.clear();
   }
 
  private:
+  enum Op : intptr_t { kStart = 1, kRead, kWrite, kFinish };
+  static void* Tag(Op op) { return reinterpret_cast<void*>(static_cast<intptr_t>(op)); }
+
+  absl::Status Open() {
+    context_ = std::make_unique<grpc::ClientContext>();
+    context_->set_deadline(std::chrono::system_clock::now() + kStreamLifetime +
+                           std::chrono::seconds(30));
+    rw_ = stub_->PrepareAsyncCheckStream(context_.get(), &cq_);
+    rw_->StartCall(Tag(kStart));
+    pending_ = 1;
+    opened_ = std::chrono::steady_clock::now();
+    bool ok = true;
+    if (!Drain(&ok) || !ok) return Fail("opening a stream to");
+    return absl::OkStatus();
+  }
+
+  // Waits for the pending operations. False when the call timeout passed first (the stream is
+  // then cancelled and its operations drained); *all_ok says whether every one succeeded.
+  bool Drain(bool* all_ok) {
+    *all_ok = true;
+    bool in_time = true;
+    const auto deadline = std::chrono::system_clock::now() + std::chrono::milliseconds(timeout_ms_);
+    while (pending_ > 0) {
+      void* tag;
+      bool ok = false;
+      const grpc::CompletionQueue::NextStatus next =
+          in_time ? cq_.AsyncNext(&tag, &ok, deadline)
+                  : (cq_.Next(&tag, &ok) ? grpc::CompletionQueue::GOT_EVENT
+                                         : grpc::CompletionQueue::SHUTDOWN);
+      if (next == grpc::CompletionQueue::TIMEOUT) {
+        in_time = false;
+        context_->TryCancel();  // the pending operations now complete, not ok
+        continue;
+      }
+      if (next == grpc::CompletionQueue::SHUTDOWN) break;
+      --pending_;
+      *all_ok = *all_ok && ok;
+    }
+    pending_ = 0;
+    return in_time;
+  }
+
+  bool Finish(grpc::Status* status) {
+    rw_->Finish(status, Tag(kFinish));
+    void* tag;
+    bool ok = false;
+    return cq_.Next(&tag, &ok) && ok;
+  }
+
   absl::Status Fail(absl::string_view doing) {
     const std::string peer = context_->peer();
     context_->TryCancel();
-    grpc::Status status = rw_->Finish();
+    bool all_ok;
+    Drain(&all_ok);
+    grpc::Status status;
+    if (!Finish(&status) || status.ok()) {
+      status = grpc::Status(grpc::StatusCode::UNAVAILABLE, "stream ended");
+    }
     rw_.reset();
     context_.reset();
     peer_.clear();
-    if (status.ok()) status = grpc::Status(grpc::StatusCode::UNAVAILABLE, "stream ended");
     // A stream the server ended is a pod failure whatever code it carries.
     return absl::UnavailableError(absl::StrCat("collision stream ", doing, " pod ", peer, ": ",
                                                status.error_message(), " (code ",
@@ -124,8 +191,13 @@ class CheckStream {
   }
 
   Stub* stub_;
+  const int timeout_ms_;
+  grpc::CompletionQueue cq_;
   std::unique_ptr<grpc::ClientContext> context_;
-  std::unique_ptr<CheckStreamRw> rw_;
+  std::unique_ptr<grpc::ClientAsyncReaderWriter<v1::StreamCheckRequest, v1::StreamCheckResponse>>
+      rw_;
+  v1::StreamCheckResponse response_;
+  int pending_ = 0;
   std::chrono::steady_clock::time_point opened_;
   std::string peer_;
 };
@@ -230,7 +302,7 @@ struct RemoteCollisionChecker::Impl {
 
   CheckStream& stream(int k) {
     while (static_cast<int>(streams.size()) <= k) {
-      streams.push_back(std::make_unique<CheckStream>(stub.get()));
+      streams.push_back(std::make_unique<CheckStream>(stub.get(), options.call_timeout_ms));
     }
     return *streams[k];
   }
