@@ -427,14 +427,16 @@ TEST_F(CollisiondTest, VerdictsEqualTheInProcessChecker) {
   v1::CheckBatchResponse first_response;
   ASSERT_TRUE(stub_->CheckBatch(Context().get(), batch, &first_response).ok());
   EXPECT_EQ(first_response.first_free(), first);
+  EXPECT_EQ(all.first_free(), first);  // MODE_ALL reports it too
   EXPECT_EQ(first_response.configurations_checked(), first_count);
 
   // Columns far from A (around B first), so that the motion from A is often blocked.
   Eigen::MatrixXd far(q.rows(), q.cols() / 2);
   for (Eigen::Index c = 0; c < far.cols(); ++c) far.col(c) = q.col(2 * c + 1);
   before = local_->stats().configurations;
+  std::vector<int> blocked;
   const int with_motion =
-      *local_->FirstFreeConfigurationWithMotion(scenario_->q_start, far, 0.05, nullptr);
+      *local_->FirstFreeConfigurationWithMotion(scenario_->q_start, far, 0.05, &blocked);
   const uint64_t motion_count = local_->stats().configurations - before;
   // At least one free column's motion is blocked, so the search goes on after it.
   ASSERT_NE(with_motion, *local_->FirstFreeConfiguration(far));
@@ -446,6 +448,10 @@ TEST_F(CollisiondTest, VerdictsEqualTheInProcessChecker) {
   ASSERT_TRUE(stub_->CheckBatch(Context().get(), batch, &motion_response).ok());
   EXPECT_EQ(motion_response.first_free(), with_motion);
   EXPECT_EQ(motion_response.configurations_checked(), motion_count);
+  EXPECT_EQ(std::vector<int>(motion_response.blocked_motion().begin(),
+                             motion_response.blocked_motion().end()),
+            blocked);
+  EXPECT_FALSE(blocked.empty());
 
   // A motion A -> B (the wall is in between) and a short free one from A.
   for (const auto& [to, step] :
@@ -520,6 +526,35 @@ TEST_F(CollisiondTest, UnknownSceneIsNotFoundAndAnInlineSceneRetrySucceeds) {
     ASSERT_TRUE(s.ok()) << s.error_message();
     EXPECT_EQ(response.free(), expected[c]) << c;
   }
+}
+
+TEST_F(CollisiondTest, ConcurrentRetriesWithANewSceneShareOneBuild) {
+  scene::Scene extra = scenario_->scene;
+  extra.objects.push_back(scene::Object{
+      "crate", geometry::Geometry{geometry::Box{Eigen::Vector3d(0.3, 0.2, 0.1)},
+                                  geometry::PoseFromXyzRpy({-0.4, 0.3, 0.05}, {0, 0, 0.3})}});
+  const std::string builds = "vrc_collisiond_scene_builds_total";
+  const std::string misses = "vrc_collisiond_scene_cache_misses_total";
+  const std::string before = Metrics();
+  constexpr int kCalls = 4;
+  std::vector<grpc::Status> statuses(kCalls);
+  std::vector<std::thread> calls;
+  for (int i = 0; i < kCalls; ++i) {
+    calls.emplace_back([&, i] {
+      v1::CheckAnglesRequest request = Angles(scenario_->q_start);
+      request.mutable_context()->set_scene_hash(scene::SceneHash(extra));
+      rpc::SceneToProto(extra, request.mutable_context()->mutable_scene());
+      v1::CheckResponse response;
+      statuses[i] = stub_->CheckAngles(Context().get(), request, &response);
+    });
+  }
+  for (std::thread& t : calls) t.join();
+  for (const grpc::Status& s : statuses) EXPECT_TRUE(s.ok()) << s.error_message();
+  const std::string after = Metrics();
+  EXPECT_EQ(MetricValue(after, builds) - MetricValue(before, builds), 1);
+  // At least two calls found the scene missing at the same time (the pod's two workers; later
+  // calls may find it cached), and still only one build ran.
+  EXPECT_GE(MetricValue(after, misses) - MetricValue(before, misses), 2);
 }
 
 TEST_F(CollisiondTest, WrongModelHashIsFailedPreconditionNamingBothHashes) {

@@ -4,6 +4,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <future>
 #include <list>
 #include <mutex>
 #include <semaphore>
@@ -130,6 +131,9 @@ struct CollisionServiceImpl::Impl {
   std::mutex cache_mu;
   std::list<std::shared_ptr<SceneEntry>> lru;  // most recently used first
   std::unordered_map<std::string, std::list<std::shared_ptr<SceneEntry>>::iterator> index;
+  // Scenes being built, by hash: later calls for the same scene wait for the first build.
+  std::unordered_map<std::string, std::shared_future<absl::StatusOr<std::shared_ptr<SceneEntry>>>>
+      building;
 
   std::counting_semaphore<kMaxConcurrentChecks> slots{1};
 
@@ -144,6 +148,7 @@ struct CollisionServiceImpl::Impl {
   prometheus::Histogram* batch_size = nullptr;
   prometheus::Counter* cache_hits = nullptr;
   prometheus::Counter* cache_misses = nullptr;
+  prometheus::Counter* scene_builds = nullptr;
   prometheus::Gauge* scenes_cached = nullptr;
   prometheus::Gauge* in_flight = nullptr;
   prometheus::Gauge* open_streams = nullptr;
@@ -186,6 +191,11 @@ struct CollisionServiceImpl::Impl {
     cache_misses = &prometheus::BuildCounter()
                         .Name("vrc_collisiond_scene_cache_misses_total")
                         .Help("Checks whose scene hash was not cached (NOT_FOUND or inline scene)")
+                        .Register(registry)
+                        .Add({});
+    scene_builds = &prometheus::BuildCounter()
+                        .Name("vrc_collisiond_scene_builds_total")
+                        .Help("Scenes whose collision checker was built (registered or inline)")
                         .Register(registry)
                         .Add({});
     scenes_cached = &prometheus::BuildGauge()
@@ -248,9 +258,46 @@ struct CollisionServiceImpl::Impl {
     return *it->second;
   }
 
-  // Builds the scene's checker and caches it (or returns the entry another call cached first).
+  // Builds the scene's checker and caches it, or returns the entry another call cached first.
+  // Building takes a while (the robot's BVHs are built per checker: ~0.4 s for the bundled arm),
+  // so concurrent calls for the same new scene wait for one build instead of each running one.
   absl::StatusOr<std::shared_ptr<SceneEntry>> Insert(const std::string& hash,
                                                      const scene::Scene& scene) {
+    std::promise<absl::StatusOr<std::shared_ptr<SceneEntry>>> promise;
+    {
+      std::unique_lock<std::mutex> lock(cache_mu);
+      if (auto it = index.find(hash); it != index.end()) {
+        lru.splice(lru.begin(), lru, it->second);
+        return *it->second;
+      }
+      if (auto it = building.find(hash); it != building.end()) {
+        auto pending = it->second;
+        lock.unlock();
+        return pending.get();
+      }
+      building.emplace(hash, promise.get_future().share());
+    }
+    absl::StatusOr<std::shared_ptr<SceneEntry>> result = Build(hash, scene);
+    {
+      std::lock_guard<std::mutex> lock(cache_mu);
+      building.erase(hash);
+      if (result.ok()) {
+        lru.push_front(*result);
+        index[hash] = lru.begin();
+        while (static_cast<int>(lru.size()) > options.scene_cache_size) {
+          index.erase(lru.back()->hash);
+          lru.pop_back();
+        }
+        scenes_cached->Set(static_cast<double>(lru.size()));
+      }
+    }
+    promise.set_value(result);
+    return result;
+  }
+
+  absl::StatusOr<std::shared_ptr<SceneEntry>> Build(const std::string& hash,
+                                                    const scene::Scene& scene) const {
+    scene_builds->Increment();
     collision::FclOptions fcl;
     fcl.padding_m = options.padding_m;
     fcl.acm = acm;
@@ -260,18 +307,6 @@ struct CollisionServiceImpl::Impl {
     auto entry = std::make_shared<SceneEntry>();
     entry->hash = hash;
     entry->prototype = *std::move(checker);
-    std::lock_guard<std::mutex> lock(cache_mu);
-    if (auto it = index.find(hash); it != index.end()) {
-      lru.splice(lru.begin(), lru, it->second);
-      return *it->second;
-    }
-    lru.push_front(entry);
-    index[hash] = lru.begin();
-    while (static_cast<int>(lru.size()) > options.scene_cache_size) {
-      index.erase(lru.back()->hash);
-      lru.pop_back();
-    }
-    scenes_cached->Set(static_cast<double>(lru.size()));
     return entry;
   }
 

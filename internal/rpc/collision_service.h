@@ -25,6 +25,8 @@
 //   query_latency_seconds{method}         handler time (histogram, metrics::LatencyBucketsSeconds)
 //   batch_size_configurations             configurations per CheckBatch (unary and stream)
 //   scene_cache_hits_total, scene_cache_misses_total, scenes_cached
+//   scene_builds_total                    checkers built for new scenes (concurrent calls for the
+//                                         same new scene share one build)
 //   in_flight_requests                    calls and stream messages being handled
 //   open_streams                          CheckStream calls open
 #pragma once
