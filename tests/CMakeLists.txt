@@ -1,5 +1,5 @@
 vrc_test(hmi_plan_test SRCS hmi_plan_test.cc
-  DEPS vrc::collision vrc::scene vrc::model vrc::planning nlohmann_json::nlohmann_json)
+  DEPS vrc::collision vrc::scene vrc::model vrc::planning vrc::testing nlohmann_json::nlohmann_json)
 add_dependencies(hmi_plan_test hmi vrc_robot_data vrc_data)
 
 vrc_test(remote_checker_test SRCS remote_checker_test.cc

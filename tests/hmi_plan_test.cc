@@ -14,29 +14,15 @@
 #include "internal/model/robot_model.h"
 #include "internal/planning/constraint.h"
 #include "internal/scene/scenario.h"
+#include "internal/testing/service_process.h"
 
 namespace vrc {
 namespace {
 
 using ::testing::HasSubstr;
 
-struct ExecResult {
-  int exit_code = -1;
-  std::string out;
-};
-
-// Runs a command, capturing stdout (stderr goes to the test log).
-ExecResult Exec(const std::string& command) {
-  ExecResult run;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (pipe == nullptr) return run;
-  std::array<char, 65536> buffer;
-  size_t n;
-  while ((n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0) run.out.append(buffer.data(), n);
-  const int status = pclose(pipe);
-  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return run;
-}
+using testing::Exec;
+using testing::ExecResult;
 
 std::string Hmi() { return std::string(VRC_BINARY_DIR) + "/bin/hmi"; }
 std::string ScenarioPath() {

@@ -26,23 +26,8 @@ namespace {
 
 using ::testing::HasSubstr;
 
-struct ExecResult {
-  int exit_code = -1;
-  std::string out;
-};
-
-// Runs a shell command, capturing stdout (stderr goes to the test log unless redirected).
-ExecResult Exec(const std::string& command) {
-  ExecResult run;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (pipe == nullptr) return run;
-  std::array<char, 65536> buffer;
-  size_t n;
-  while ((n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0) run.out.append(buffer.data(), n);
-  const int status = pclose(pipe);
-  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return run;
-}
+using testing::Exec;
+using testing::ExecResult;
 
 std::string Bin(const std::string& name) { return std::string(VRC_BINARY_DIR) + "/bin/" + name; }
 

@@ -497,25 +497,41 @@ struct RemoteCollisionChecker::Impl {
     return absl::InternalError("unknown remote mode");
   }
 
+  // The batch as CheckBatch messages of `mode`, one per stream it is split across: contiguous
+  // parts, part k from column (*begin)[k] to (*begin)[k + 1]. Small batches stay whole.
+  std::vector<v1::StreamCheckRequest> SplitBatch(const Eigen::MatrixXd& q_batch,
+                                                 v1::CheckBatchRequest::Mode mode,
+                                                 std::vector<int>* begin) const {
+    const int n = robot->num_positions();
+    const int cols = static_cast<int>(q_batch.cols());
+    int chunks = cols >= options.min_split_configurations ? SplitStreams() : 1;
+    chunks = std::max(1, std::min(chunks, cols));
+    std::vector<v1::StreamCheckRequest> requests(chunks);
+    begin->resize(chunks + 1);
+    for (int k = 0; k <= chunks; ++k) (*begin)[k] = static_cast<int>((int64_t{cols} * k) / chunks);
+    for (int k = 0; k < chunks; ++k) {
+      v1::CheckBatchRequest* batch = requests[k].mutable_batch();
+      *batch->mutable_context() = check_context;
+      batch->set_mode(mode);
+      batch->set_num_joints(n);
+      const double* data = q_batch.data() + static_cast<Eigen::Index>((*begin)[k]) * n;
+      batch->mutable_positions()->Add(data, data + ((*begin)[k + 1] - (*begin)[k]) * n);
+    }
+    return requests;
+  }
+
   // batch mode: first free column of [begin, end) in order (with its motion from q_from when
   // given), split across streams when large. Counts what a sequential check would have
   // examined; what later chunks examined beyond the answer is speculative.
   absl::StatusOr<int> BatchFirstFree(const Eigen::MatrixXd& q_batch, const Eigen::VectorXd* q_from,
                                      double max_step, std::vector<int>* blocked_motion) {
     const int n = robot->num_positions();
-    const int cols = static_cast<int>(q_batch.cols());
-    int chunks = cols >= options.min_split_configurations ? SplitStreams() : 1;
-    chunks = std::max(1, std::min(chunks, cols));
-    std::vector<v1::StreamCheckRequest> requests(chunks);
-    std::vector<int> begin(chunks + 1);
-    for (int k = 0; k <= chunks; ++k) begin[k] = static_cast<int>((int64_t{cols} * k) / chunks);
+    std::vector<int> begin;
+    std::vector<v1::StreamCheckRequest> requests =
+        SplitBatch(q_batch, v1::CheckBatchRequest::MODE_FIRST_FREE, &begin);
+    const int chunks = static_cast<int>(requests.size());
     for (int k = 0; k < chunks; ++k) {
       v1::CheckBatchRequest* batch = requests[k].mutable_batch();
-      *batch->mutable_context() = check_context;
-      batch->set_mode(v1::CheckBatchRequest::MODE_FIRST_FREE);
-      batch->set_num_joints(n);
-      const double* data = q_batch.data() + static_cast<Eigen::Index>(begin[k]) * n;
-      batch->mutable_positions()->Add(data, data + (begin[k + 1] - begin[k]) * n);
       if (q_from != nullptr) {
         batch->mutable_motion_from()->Add(q_from->data(), q_from->data() + n);
         batch->set_motion_max_step(max_step);
@@ -657,7 +673,6 @@ absl::StatusOr<std::vector<bool>> RemoteCollisionChecker::AreConfigurationsFree(
     const Eigen::MatrixXd& q_batch) {
   ++impl_->stats.calls;
   if (absl::Status s = impl_->CheckBatch(q_batch); !s.ok()) return s;
-  const int n = num_positions();
   const int cols = static_cast<int>(q_batch.cols());
   std::vector<bool> free(cols);
   if (impl_->options.mode != RemoteMode::kBatch) {
@@ -669,19 +684,10 @@ absl::StatusOr<std::vector<bool>> RemoteCollisionChecker::AreConfigurationsFree(
     return free;
   }
   // Every verdict is needed, so a split checks nothing speculatively.
-  int chunks = cols >= impl_->options.min_split_configurations ? impl_->SplitStreams() : 1;
-  chunks = std::max(1, std::min(chunks, cols));
-  std::vector<v1::StreamCheckRequest> requests(chunks);
-  std::vector<int> begin(chunks + 1);
-  for (int k = 0; k <= chunks; ++k) begin[k] = static_cast<int>((int64_t{cols} * k) / chunks);
-  for (int k = 0; k < chunks; ++k) {
-    v1::CheckBatchRequest* batch = requests[k].mutable_batch();
-    *batch->mutable_context() = impl_->check_context;
-    batch->set_mode(v1::CheckBatchRequest::MODE_ALL);
-    batch->set_num_joints(n);
-    const double* data = q_batch.data() + static_cast<Eigen::Index>(begin[k]) * n;
-    batch->mutable_positions()->Add(data, data + (begin[k + 1] - begin[k]) * n);
-  }
+  std::vector<int> begin;
+  std::vector<v1::StreamCheckRequest> requests =
+      impl_->SplitBatch(q_batch, v1::CheckBatchRequest::MODE_ALL, &begin);
+  const int chunks = static_cast<int>(requests.size());
   std::vector<v1::StreamCheckResponse> responses;
   if (absl::Status s = impl_->StreamChecks(&requests, &responses); !s.ok()) return s;
   for (int k = 0; k < chunks; ++k) {

@@ -32,6 +32,18 @@ std::string AddressAfter(const std::string& line, const std::string& marker) {
 
 }  // namespace
 
+ExecResult Exec(const std::string& command) {
+  ExecResult run;
+  FILE* pipe = popen(command.c_str(), "r");
+  if (pipe == nullptr) return run;
+  char buffer[65536];
+  size_t n;
+  while ((n = fread(buffer, 1, sizeof(buffer), pipe)) > 0) run.out.append(buffer, n);
+  const int status = pclose(pipe);
+  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return run;
+}
+
 absl::StatusOr<std::unique_ptr<ServiceProcess>> ServiceProcess::Start(const std::string& binary,
                                                                       std::vector<std::string> args,
                                                                       double timeout_s) {

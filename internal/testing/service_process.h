@@ -16,6 +16,15 @@
 
 namespace vrc::testing {
 
+// What a command run to completion printed on stdout, and its exit code (-1 when it did not
+// exit normally or could not be started).
+struct ExecResult {
+  int exit_code = -1;
+  std::string out;
+};
+// Runs a shell command to completion (popen), capturing stdout; stderr goes to the caller's.
+ExecResult Exec(const std::string& command);
+
 class ServiceProcess {
  public:
   // Starts `binary` with `args` and waits up to timeout_s for its "listening on" line (and its
