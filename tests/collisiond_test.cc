@@ -15,6 +15,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -884,6 +885,7 @@ TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
   // A health watcher sees SERVING, then NOT_SERVING when the stop begins, then its stream ends.
   auto health = grpc::health::v1::Health::NewStub(channel);
   std::vector<int> watched;
+  std::atomic<int> watched_first{0};
   grpc::Status watch_status;
   grpc::ClientContext watch_context;
   std::thread watcher([&] {
@@ -891,10 +893,20 @@ TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
     request.set_service("vrc.v1.CollisionService");
     auto watch = health->Watch(&watch_context, request);
     grpc::health::v1::HealthCheckResponse status;
-    while (watch->Read(&status)) watched.push_back(status.status());
+    while (watch->Read(&status)) {
+      watched.push_back(status.status());
+      watched_first = 1;
+    }
     watch_status = watch->Finish();
   });
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  // SIGTERM once the pod is computing the batch (the 7 MB request takes a while to arrive on a
+  // loaded machine) and the watcher holds its first answer.
+  const auto wait_until = Clock::now() + std::chrono::seconds(20);
+  while (Clock::now() < wait_until && (MetricValue(HttpGet(pod->metrics_port(), "/metrics"),
+                                                   "vrc_collisiond_in_flight_requests") < 1 ||
+                                       watched_first.load() == 0)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
   const auto signalled = Clock::now();
   ASSERT_EQ(kill(pod->pid(), SIGTERM), 0);
   call.join();
