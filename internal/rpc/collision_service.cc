@@ -99,12 +99,16 @@ class CountConfigurations {
   uint64_t* out_;
 };
 
-// OK while the call may go on; DEADLINE_EXCEEDED / CANCELLED once it may not.
-absl::Status Alive(grpc::ServerContext* context) {
+// OK while the call may go on; DEADLINE_EXCEEDED / CANCELLED once it may not. The deadline test
+// is a clock read; IsCancelled() polls the call's completion queue (a few microseconds on a sync
+// server), so it is asked between chunks of long work only, not for every small check.
+absl::Status Alive(grpc::ServerContext* context, bool check_cancelled = true) {
   if (std::chrono::system_clock::now() >= context->deadline()) {
     return absl::DeadlineExceededError("deadline exceeded: the check was stopped");
   }
-  if (context->IsCancelled()) return absl::CancelledError("call cancelled by the client");
+  if (check_cancelled && context->IsCancelled()) {
+    return absl::CancelledError("call cancelled by the client");
+  }
   return absl::OkStatus();
 }
 
@@ -221,7 +225,7 @@ struct CollisionServiceImpl::Impl {
     const Clock::time_point start = Clock::now();
     in_flight->Increment();
     uint64_t configurations = 0;
-    absl::Status status = Alive(context);
+    absl::Status status = Alive(context, /*check_cancelled=*/false);
     if (status.ok() && needs_slot) status = AcquireSlot(context);
     if (status.ok()) {
       status = body(&configurations);
@@ -360,7 +364,7 @@ struct CollisionServiceImpl::Impl {
     if (steps <= kLongMotionSteps) return checker.IsMotionFree(from, to, max_step);
     Eigen::VectorXd q(from.size());
     for (int i = 1; i <= steps; ++i) {
-      if (i % kCancelCheckEvery == 1) VRC_RETURN_IF_ERROR(Alive(context));
+      if (i > 1 && i % kCancelCheckEvery == 1) VRC_RETURN_IF_ERROR(Alive(context));
       collision::MotionConfiguration(from, to, i, steps, &q);
       absl::StatusOr<bool> free = checker.IsConfigurationFree(q);
       if (!free.ok() || !*free) return free;
@@ -478,7 +482,7 @@ struct CollisionServiceImpl::Impl {
     if (r.mode() == v1::CheckBatchRequest::MODE_ALL) {
       out->mutable_free()->Reserve(static_cast<int>(columns));
       for (Eigen::Index offset = 0; offset < columns; offset += kCancelCheckEvery) {
-        VRC_RETURN_IF_ERROR(Alive(context));
+        if (offset > 0) VRC_RETURN_IF_ERROR(Alive(context));
         const Eigen::Index k = std::min<Eigen::Index>(kCancelCheckEvery, columns - offset);
         VRC_ASSIGN_OR_RETURN(std::vector<bool> free,
                              checker.AreConfigurationsFree(q_batch.middleCols(offset, k)));
@@ -493,7 +497,7 @@ struct CollisionServiceImpl::Impl {
       // (CollisionChecker::FirstFreeConfigurationWithMotion), counting the same configurations.
       Eigen::Index offset = 0;
       while (offset < columns) {
-        VRC_RETURN_IF_ERROR(Alive(context));
+        if (offset > 0) VRC_RETURN_IF_ERROR(Alive(context));
         const Eigen::Index k = std::min<Eigen::Index>(kCancelCheckEvery, columns - offset);
         VRC_ASSIGN_OR_RETURN(int found,
                              checker.FirstFreeConfiguration(q_batch.middleCols(offset, k)));
@@ -701,7 +705,12 @@ grpc::Status CollisionServiceImpl::CheckStream(
       response.set_status_message(std::string(status.message()));
     }
     // A deadline or cancellation ends the stream itself; any other error is this check's alone.
-    if (absl::Status alive = Alive(context); !alive.ok()) {
+    // (A cancellation no check noticed makes the Write below fail.)
+    if (status.code() == absl::StatusCode::kCancelled) {
+      ended = status;
+      break;
+    }
+    if (absl::Status alive = Alive(context, /*check_cancelled=*/false); !alive.ok()) {
       ended = alive;
       break;
     }
