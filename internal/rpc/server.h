@@ -47,8 +47,12 @@ inline constexpr int kMaxConnectionAgeGraceMs = 10'000;
 struct ServerFlags {
   std::string listen = "127.0.0.1:50051";         // HOST:PORT; port 0 picks a free port
   std::string metrics_listen = "127.0.0.1:9151";  // HOST:PORT, port 0 picks one; "none": off
-  int threads = 0;                                // gRPC worker threads; 0: the machine's cores
-  double shutdown_grace_s = 5.0;                  // time in-flight calls get after SIGTERM
+  // Worker threads; 0: the machine's cores. The sync pool keeps up to threads + 1 idle pollers
+  // (a call runs on the thread that picked it up; more concurrent calls get more threads, up to
+  // threads + 256 so that long-lived streams never exhaust it), and a service may bound its
+  // concurrent CPU work by it (collisiond: at most `threads` checks compute at once).
+  int threads = 0;
+  double shutdown_grace_s = 5.0;  // time in-flight calls get after SIGTERM
 
   // Registers --listen, --metrics-listen, --threads and --shutdown-grace-s, with the values above
   // as the defaults shown by --help.
