@@ -28,35 +28,34 @@ int Fail(int code, const absl::Status& status) {
   return code;
 }
 
-// The bundled robot as the bundled pick-place scenario loads it (tool link and TCP), so that its
-// model hash equals that of `hmi`/`planner --scenario pick-place`.
+// The bundled robot with the bundled pick-place scenario's tip link (the chain ends at the tool),
+// so that its model hash equals that of `hmi`/`planner --scenario pick-place`. (The TCP is not
+// part of the collision model hash: it moves no link.)
 absl::Status BundledRobot(std::string* urdf, model::LoadOptions* load) {
   absl::StatusOr<scene::Scenario> scenario =
       scene::LoadScenarioFile(absl::StrCat(cli::DataDir(), "/scenarios/pick-place.yaml"));
   if (!scenario.ok()) return scenario.status();
   *urdf = scenario->robot_urdf;
   if (load->tip_link.empty()) load->tip_link = scenario->tip_link;
-  load->X_TipE = scenario->X_TipE;
   return absl::OkStatus();
 }
 
 int Main(const std::vector<std::string>& args) {
   cli::FlagSet flags(
       "collisiond [--listen HOST:PORT] [--metrics-listen HOST:PORT|none] [--threads N] "
-      "[--robot URDF [--tip-link LINK] [--tcp x,y,z,r,p,y]] [--padding M] [--scene-cache N] "
+      "[--robot URDF [--tip-link LINK]] [--padding M] [--scene-cache N] "
       "[--max-batch N]");
   rpc::ServerFlags server_flags{.listen = "127.0.0.1:50051", .metrics_listen = "127.0.0.1:9151"};
   server_flags.Register(&flags);
-  std::string robot_urdf, tip_link, tcp;
+  std::string robot_urdf, tip_link;
   std::vector<std::string> package_paths;
   double padding_m = 0;
   int scene_cache = 64, max_batch = 65536;
   flags.Add(
       "robot", &robot_urdf,
-      "URDF of the robot; empty: the bundled powercube6 with the pick-place tool link and TCP");
+      "URDF of the robot; empty: the bundled powercube6 (chain up to the pick-place tool link)");
   flags.Add("tip-link", &tip_link,
             "end-effector link; empty: the end of the chain (bundled robot: tool)");
-  flags.Add("tcp", &tcp, "TCP in the tip link x,y,z,roll,pitch,yaw (m, rad; part of the hash)");
   flags.Add("package-path", &package_paths, "directory searched for package:// URIs");
   flags.Add("padding", &padding_m, "robot links grow by this much (m); part of the model hash");
   flags.Add("scene-cache", &scene_cache, "scenes kept in the cache (least recently used evicted)");
@@ -76,19 +75,7 @@ int Main(const std::vector<std::string>& args) {
   load.package_paths = package_paths;
   load.tip_link = tip_link;
   if (robot_urdf.empty()) {
-    if (!tcp.empty()) {
-      return Fail(2, absl::InvalidArgumentError("--tcp needs --robot (the bundled robot has one)"));
-    }
     if (absl::Status s = BundledRobot(&robot_urdf, &load); !s.ok()) return Fail(2, s);
-  } else if (!tcp.empty()) {
-    absl::StatusOr<std::vector<double>> v = cli::ParseNumberList(tcp, "--tcp");
-    if (!v.ok()) return Fail(2, v.status());
-    if (v->size() != 6) {
-      return Fail(2, absl::InvalidArgumentError(absl::StrCat(
-                         "--tcp needs 6 values x,y,z,roll,pitch,yaw, got ", v->size())));
-    }
-    load.X_TipE =
-        geometry::PoseFromXyzRpy({(*v)[0], (*v)[1], (*v)[2]}, {(*v)[3], (*v)[4], (*v)[5]});
   }
   absl::StatusOr<model::RobotModel> robot = model::RobotModel::LoadUrdfFile(robot_urdf, load);
   if (!robot.ok()) return Fail(2, robot.status());
