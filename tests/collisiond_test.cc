@@ -11,6 +11,7 @@
 #include <netinet/in.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -62,6 +63,7 @@ class Pod {
     auto pod = std::make_unique<Pod>();
     pod->pid_ = fork();
     if (pod->pid_ == 0) {
+      prctl(PR_SET_PDEATHSIG, SIGKILL);  // no orphaned pods when the test itself is killed
       dup2(out[1], STDOUT_FILENO);
       std::vector<char*> argv;
       std::string binary = Collisiond();
