@@ -135,6 +135,7 @@ int Paper(const std::vector<std::string>& args) {
   double ompl_time_limit_s = 60;
   int pods = 1;
   int links_runs = 0;
+  int remote_chunk = rpc::RemoteOptions().chunk_configurations;
   std::string collision_target, collisiond;
   cli::ProblemFlags problem_flags;
   problem_flags.scenario = "pick-place";
@@ -145,6 +146,7 @@ int Paper(const std::vector<std::string>& args) {
   flags.Add("collision-target", &collision_target,
             "gRPC target of running collisiond pods for the remote rows (then --pods is unused)");
   flags.Add("collisiond", &collisiond, "collisiond binary (default: beside vrcbench)");
+  flags.Add("remote-chunk", &remote_chunk, "batch rows: candidates per call (the RRT's chunk)");
   flags.Add("links-runs", &links_runs,
             "runs of the links rows (one round trip per link and query); 0: --runs");
   flags.Add("constraints", &constraints, "comma-separated Con values: 0 (free), 1 (box level)");
@@ -284,6 +286,7 @@ int Paper(const std::vector<std::string>& args) {
                          const std::optional<planning::HorizontalConstraint>& con, uint64_t seed) {
           rpc::RemoteOptions remote_options;
           remote_options.mode = entry.mode;
+          remote_options.chunk_configurations = remote_chunk;
           // The checker (its streams) is made outside the timed part, as the in-process one is.
           absl::StatusOr<std::unique_ptr<rpc::RemoteCollisionChecker>> remote =
               rpc::MakeRemoteChecker(collision_pods, p.robot, p.scene, fcl_options, remote_options);

@@ -567,7 +567,7 @@ absl::StatusOr<std::unique_ptr<RemoteCollisionChecker>> MakeRemoteChecker(
         "remote checker needs the planner's allowed-collision matrix (FclOptions.acm)");
   }
   if (options.call_timeout_ms <= 0 || options.max_attempts <= 0 || options.split_streams < 0 ||
-      options.min_split_configurations < 1) {
+      options.min_split_configurations < 1 || options.chunk_configurations < 1) {
     return absl::InvalidArgumentError(absl::StrCat(
         "remote checker options out of range: call_timeout_ms ", options.call_timeout_ms,
         ", max_attempts ", options.max_attempts, ", split_streams ", options.split_streams,
@@ -621,7 +621,7 @@ collision::QueryStats RemoteCollisionChecker::stats() const { return impl_->stat
 int RemoteCollisionChecker::preferred_batch_size() const {
   // Each call is a round trip: a whole expansion step per call in batch mode. The other modes
   // make one call per configuration whatever the chunk, so a small chunk saves ordering work.
-  return impl_->options.mode == RemoteMode::kBatch ? (1 << 20) : 16;
+  return impl_->options.mode == RemoteMode::kBatch ? impl_->options.chunk_configurations : 16;
 }
 
 absl::StatusOr<bool> RemoteCollisionChecker::IsLinkPoseFree(int link_index,

@@ -66,6 +66,12 @@ struct RemoteOptions {
   int split_streams = 0;
   // batch: batches with fewer configurations than this go to one stream whole.
   int min_split_configurations = 64;
+  // batch: the RRT hands over its candidates (nearest first) in chunks of this many per call
+  // (preferred_batch_size): a first chunk that holds the answer costs one round trip with a
+  // small message; a chunk with no feasible candidate costs another call for the next one. On
+  // Pick & Place, 64 sent 5x fewer bytes per query than the whole expansion set (117 vs 567) and
+  // planned faster, though it made 30% more calls.
+  int chunk_configurations = 64;
   // Called after every round trip with the method ("CheckAngles", "CheckStream", ...) and its
   // wall-clock duration (s), for a latency histogram. Empty: not timed.
   std::function<void(absl::string_view method, double seconds)> observe_call;
