@@ -264,9 +264,20 @@ TEST_F(RemoteCheckerTest, HungPodIsLeftAfterTheCallTimeout) {
   auto pods = rpc::CollisionPods::Connect(
       absl::StrCat("ipv4:", (*hung)->address(), ",", pods_[0]->address()), *model_hash_);
   ASSERT_TRUE(pods.ok()) << pods.status();
+  // Both pods hold the scene first (building it can take seconds on a sanitizer build), so the
+  // short call timeout below only measures the hang.
+  for (const std::string& address : {(*hung)->address(), pods_[0]->address()}) {
+    auto one = rpc::CollisionPods::Connect("ipv4:" + address, *model_hash_);
+    ASSERT_TRUE(one.ok()) << one.status();
+    rpc::RemoteOptions warm;
+    warm.mode = rpc::RemoteMode::kAngles;
+    auto checker = rpc::MakeRemoteChecker(*one, problem_->robot, problem_->scene, *fcl_, warm);
+    ASSERT_TRUE(checker.ok()) << checker.status();
+    ASSERT_TRUE((*checker)->IsConfigurationFree(problem_->q_start).ok());
+  }
   rpc::RemoteOptions options;
   options.mode = rpc::RemoteMode::kBatch;
-  options.call_timeout_ms = 300;
+  options.call_timeout_ms = 2000;
   auto local = Local();
   const Eigen::MatrixXd q = Samples(20, 11);
   const std::vector<bool> expected = *local->AreConfigurationsFree(q);

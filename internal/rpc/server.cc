@@ -33,8 +33,9 @@ constexpr int kStreamThreadHeadroom = 256;
 int g_signal_pipe[2] = {-1, -1};
 
 // RunServer's exposer, left running until the process exits; a global keeps it reachable (no
-// leak report from LeakSanitizer).
-metrics::MetricsExposer* g_exposer_left_to_exit = nullptr;
+// leak report from LeakSanitizer). Volatile: the global is never read, and without it the
+// optimiser drops the store (and LeakSanitizer then reports the exposer).
+metrics::MetricsExposer* volatile g_exposer_left_to_exit = nullptr;
 
 extern "C" void OnTerminationSignal(int) {
   const int saved_errno = errno;
