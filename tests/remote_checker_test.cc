@@ -12,6 +12,7 @@
 #include <memory>
 #include <thread>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "internal/cli/problem.h"
 #include "internal/collision/allowed_collision_matrix.h"
@@ -281,24 +282,26 @@ TEST_F(RemoteCheckerTest, HungPodIsLeftAfterTheCallTimeout) {
   auto local = Local();
   const Eigen::MatrixXd q = Samples(20, 11);
   const std::vector<bool> expected = *local->AreConfigurationsFree(q);
-  // Two checkers: their streams open on different pods (round robin), so one of them starts on
-  // the pod about to hang.
-  std::vector<std::unique_ptr<rpc::RemoteCollisionChecker>> checkers;
-  for (int i = 0; i < 2; ++i) {
+  // Round robin gives each new stream the next pod, but other calls (the scene's registration)
+  // take turns too: open checkers until one's stream is on the pod about to hang.
+  std::unique_ptr<rpc::RemoteCollisionChecker> on_hung;
+  for (int i = 0; i < 16 && on_hung == nullptr; ++i) {
     auto remote = rpc::MakeRemoteChecker(*pods, problem_->robot, problem_->scene, *fcl_, options);
     ASSERT_TRUE(remote.ok()) << remote.status();
     ASSERT_TRUE((*remote)->IsConfigurationFree(problem_->q_start).ok());
-    checkers.push_back(*std::move(remote));
+    const std::vector<std::string> peers = (*remote)->stream_peers();
+    ASSERT_EQ(peers.size(), 1u);
+    if (absl::EndsWith(peers[0], (*hung)->address())) on_hung = *std::move(remote);
   }
+  ASSERT_NE(on_hung, nullptr) << "no stream opened on " << (*hung)->address() << " in 16 tries";
   (*hung)->Signal(SIGSTOP);
-  uint64_t retries = 0;
-  for (auto& remote : checkers) {
-    absl::StatusOr<std::vector<bool>> got = remote->AreConfigurationsFree(q);
-    ASSERT_TRUE(got.ok()) << got.status();
-    EXPECT_EQ(*got, expected);
-    retries += remote->stats().retries;
-  }
-  EXPECT_GT(retries, 0u);
+  absl::StatusOr<std::vector<bool>> got = on_hung->AreConfigurationsFree(q);
+  ASSERT_TRUE(got.ok()) << got.status();
+  EXPECT_EQ(*got, expected);
+  EXPECT_GE(on_hung->stats().retries, 1u);
+  const std::vector<std::string> peers = on_hung->stream_peers();
+  ASSERT_EQ(peers.size(), 1u);
+  EXPECT_TRUE(absl::EndsWith(peers[0], pods_[0]->address())) << peers[0];
   (*hung)->Signal(SIGCONT);
 }
 

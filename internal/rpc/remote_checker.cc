@@ -618,6 +618,12 @@ RemoteMode RemoteCollisionChecker::mode() const { return impl_->options.mode; }
 std::string RemoteCollisionChecker::model_hash() const { return impl_->checker_hash; }
 collision::QueryStats RemoteCollisionChecker::stats() const { return impl_->stats; }
 
+std::vector<std::string> RemoteCollisionChecker::stream_peers() const {
+  std::vector<std::string> peers;
+  for (const auto& stream : impl_->streams) peers.push_back(stream->peer());
+  return peers;
+}
+
 int RemoteCollisionChecker::preferred_batch_size() const {
   // Each call is a round trip: a whole expansion step per call in batch mode. The other modes
   // make one call per configuration whatever the chunk, so a small chunk saves ordering work.

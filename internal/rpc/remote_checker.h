@@ -141,6 +141,10 @@ class RemoteCollisionChecker final : public collision::CollisionChecker {
   int preferred_batch_size() const override;
 
   RemoteMode mode() const;
+  // The pod (gRPC peer, e.g. "ipv4:127.0.0.1:50061") each batch stream answered from last; empty
+  // for a stream not yet answered or closed after a failure. For logs and tests: a stream stays on
+  // its pod until it fails or reaches its lifetime.
+  std::vector<std::string> stream_peers() const;
 
  private:
   struct Impl;
