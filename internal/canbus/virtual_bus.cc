@@ -1,0 +1,228 @@
+#include "internal/canbus/virtual_bus.h"
+
+#include <atomic>
+#include <deque>
+#include <map>
+#include <memory>
+#include <string>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/synchronization/mutex.h"
+#include "absl/time/clock.h"
+
+namespace vrc::canbus {
+
+namespace {
+
+struct EndpointState {
+  explicit EndpointState(size_t capacity) : capacity_frames(capacity) {}
+  const size_t capacity_frames;
+  std::deque<TimedFrame> queue;  // guarded by BusState::mu
+  bool closed = false;           // guarded by BusState::mu
+  absl::CondVar cv;              // signalled (with BusState::mu) on a new frame or Close
+};
+
+struct ListenerEntry {
+  int id = 0;
+  VirtualBus::Listener fn;
+  bool removed = false;  // guarded by BusState::mu
+};
+
+// The medium itself, shared by the VirtualBus and its endpoints (so an endpoint destroyed after
+// its bus stays safe).
+struct BusState {
+  explicit BusState(std::string n) : name(std::move(n)) {}
+
+  const std::string name;
+
+  // Serialises senders, so every endpoint queues frames and every listener sees them in one
+  // order. Held while listeners run; never taken while `mu` is held.
+  absl::Mutex send_mu;
+  // The thread delivering a frame to the listeners (holding send_mu), so that a listener's
+  // RemoveListener does not wait for itself and a listener's Send fails instead of deadlocking.
+  std::atomic<std::thread::id> delivering{};
+
+  mutable absl::Mutex mu;
+  std::vector<std::shared_ptr<EndpointState>> endpoints ABSL_GUARDED_BY(mu);
+  std::map<int, std::shared_ptr<ListenerEntry>> listeners ABSL_GUARDED_BY(mu);
+  int next_listener_id ABSL_GUARDED_BY(mu) = 1;
+  uint64_t frames_sent ABSL_GUARDED_BY(mu) = 0;
+  uint64_t frames_dropped ABSL_GUARDED_BY(mu) = 0;
+
+  // Queues `frame` at every open endpoint but `except` (nullptr: all of them).
+  void QueueAt(const TimedFrame& frame, const EndpointState* except)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu) {
+    ++frames_sent;
+    for (const auto& ep : endpoints) {
+      if (ep.get() == except) continue;
+      if (ep->capacity_frames == 0) {
+        ++frames_dropped;
+        continue;
+      }
+      if (ep->queue.size() >= ep->capacity_frames) {
+        // A real controller overwrites its oldest unread frame on overrun; keeping the newest
+        // also keeps the freshest drive state.
+        ep->queue.pop_front();
+        ++frames_dropped;
+      }
+      ep->queue.push_back(frame);
+      ep->cv.Signal();  // one receiving thread per endpoint
+    }
+  }
+
+  absl::Status Send(const CanFrame& frame, const EndpointState* from) {
+    if (delivering.load() == std::this_thread::get_id()) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "a listener of virtual CAN bus '", name,
+          "' sent through an endpoint of the same bus; a listener answers with Inject()"));
+    }
+    absl::MutexLock send_lock(&send_mu);
+    TimedFrame timed{frame, absl::Now()};
+    std::vector<std::shared_ptr<ListenerEntry>> to_call;
+    {
+      absl::MutexLock lock(&mu);
+      if (from->closed) {
+        return absl::CancelledError(
+            absl::StrCat("endpoint of virtual CAN bus '", name, "' is closed"));
+      }
+      QueueAt(timed, from);
+      to_call.reserve(listeners.size());
+      for (const auto& [id, entry] : listeners) to_call.push_back(entry);
+    }
+    delivering.store(std::this_thread::get_id());
+    for (const auto& entry : to_call) {
+      {
+        absl::MutexLock lock(&mu);
+        if (entry->removed) continue;  // removed by an earlier listener of this frame
+      }
+      entry->fn(timed);
+    }
+    delivering.store(std::thread::id());
+    return absl::OkStatus();
+  }
+};
+
+class VirtualEndpoint final : public CanBus {
+ public:
+  VirtualEndpoint(std::shared_ptr<BusState> bus, std::shared_ptr<EndpointState> state)
+      : bus_(std::move(bus)), state_(std::move(state)) {}
+  ~VirtualEndpoint() override { Close(); }
+
+  const std::string& name() const override { return bus_->name; }
+
+  absl::Status Send(const CanFrame& frame) override {
+    if (absl::Status s = ValidateFrame(frame); !s.ok()) return s;
+    return bus_->Send(frame, state_.get());
+  }
+
+  absl::StatusOr<TimedFrame> Receive(absl::Duration timeout) override {
+    const absl::Time deadline =
+        timeout == absl::InfiniteDuration() ? absl::InfiniteFuture() : absl::Now() + timeout;
+    absl::MutexLock lock(&bus_->mu);
+    while (state_->queue.empty() && !state_->closed) {
+      // WaitWithDeadline returns true on timeout; a spurious wake-up loops and re-checks.
+      if (state_->cv.WaitWithDeadline(&bus_->mu, deadline)) break;
+    }
+    if (state_->closed) {
+      return absl::CancelledError(
+          absl::StrCat("endpoint of virtual CAN bus '", bus_->name, "' is closed"));
+    }
+    if (state_->queue.empty()) {
+      return absl::DeadlineExceededError(absl::StrCat("no CAN frame on virtual bus '", bus_->name,
+                                                      "' within ", absl::FormatDuration(timeout)));
+    }
+    TimedFrame frame = state_->queue.front();
+    state_->queue.pop_front();
+    return frame;
+  }
+
+  void Close() override {
+    absl::MutexLock lock(&bus_->mu);
+    if (state_->closed) return;
+    state_->closed = true;
+    state_->queue.clear();
+    auto& eps = bus_->endpoints;
+    for (auto it = eps.begin(); it != eps.end(); ++it) {
+      if (it->get() == state_.get()) {
+        eps.erase(it);
+        break;
+      }
+    }
+    state_->cv.SignalAll();
+  }
+
+ private:
+  const std::shared_ptr<BusState> bus_;
+  const std::shared_ptr<EndpointState> state_;
+};
+
+}  // namespace
+
+struct VirtualBus::Impl {
+  std::shared_ptr<BusState> bus;
+};
+
+VirtualBus::VirtualBus(std::string name)
+    : impl_(std::make_unique<Impl>(Impl{std::make_shared<BusState>(std::move(name))})) {}
+
+VirtualBus::~VirtualBus() = default;
+
+std::unique_ptr<CanBus> VirtualBus::Attach(size_t queue_frames) {
+  auto state = std::make_shared<EndpointState>(queue_frames);
+  {
+    absl::MutexLock lock(&impl_->bus->mu);
+    impl_->bus->endpoints.push_back(state);
+  }
+  return std::make_unique<VirtualEndpoint>(impl_->bus, std::move(state));
+}
+
+int VirtualBus::AddListener(Listener listener) {
+  absl::MutexLock lock(&impl_->bus->mu);
+  const int id = impl_->bus->next_listener_id++;
+  auto entry = std::make_shared<ListenerEntry>();
+  entry->id = id;
+  entry->fn = std::move(listener);
+  impl_->bus->listeners.emplace(id, std::move(entry));
+  return id;
+}
+
+void VirtualBus::RemoveListener(int id) {
+  {
+    absl::MutexLock lock(&impl_->bus->mu);
+    auto it = impl_->bus->listeners.find(id);
+    if (it == impl_->bus->listeners.end()) return;
+    it->second->removed = true;
+    impl_->bus->listeners.erase(it);
+  }
+  // A delivery in another thread may be calling this listener right now; waiting for the send
+  // lock waits for that delivery to end, so the listener is not running once we return. From a
+  // listener itself (the delivering thread), `removed` already stops later calls.
+  if (impl_->bus->delivering.load() != std::this_thread::get_id()) {
+    absl::MutexLock send_lock(&impl_->bus->send_mu);
+  }
+}
+
+absl::Status VirtualBus::Inject(const CanFrame& frame) {
+  if (absl::Status s = ValidateFrame(frame); !s.ok()) return s;
+  TimedFrame timed{frame, absl::Now()};
+  absl::MutexLock lock(&impl_->bus->mu);
+  impl_->bus->QueueAt(timed, nullptr);
+  return absl::OkStatus();
+}
+
+const std::string& VirtualBus::name() const { return impl_->bus->name; }
+
+uint64_t VirtualBus::frames_sent() const {
+  absl::MutexLock lock(&impl_->bus->mu);
+  return impl_->bus->frames_sent;
+}
+
+uint64_t VirtualBus::frames_dropped() const {
+  absl::MutexLock lock(&impl_->bus->mu);
+  return impl_->bus->frames_dropped;
+}
+
+}  // namespace vrc::canbus
