@@ -29,14 +29,14 @@ struct ModuleLimits {
 };
 
 struct ModuleState {
-  int id = 0;                 // bus id of the module
-  double position = 0;        // measured
-  bool answered = false;      // a state answer arrived in this collection
+  int id = 0;             // bus id of the module
+  double position = 0;    // measured
+  bool answered = false;  // a state answer arrived in this collection
   bool homed = false;
   bool moving = false;
-  bool halted = false;        // stopped by HALT, or by its own fault reaction
-  bool fault = false;         // needs RESET before it moves again
-  std::string fault_reason;   // "watchdog timeout", "position limit", ... when fault
+  bool halted = false;       // stopped by HALT, or by its own fault reaction
+  bool fault = false;        // needs RESET before it moves again
+  std::string fault_reason;  // "watchdog timeout", "position limit", ... when fault
 };
 
 class DriveGroup {
