@@ -1,0 +1,179 @@
+// Simulated PowerCube modules on the virtual CAN bus, for tests and the demo: each module is a
+// VirtualBus listener that decodes the frames sent to it (powercube_protocol.h) and answers with
+// VirtualBus::Inject, synchronously in the sender's thread, as the real module answers.
+//
+// The model:
+//  - Time comes from the injected vrc::Clock. The module integrates its motion lazily (1 ms
+//    substeps) up to clock->Now() whenever a frame arrives or its state is read.
+//  - FSTEP [position, time_ms]: the module moves to the position so as to arrive after time_ms,
+//    re-planning the velocity (remaining distance / remaining time) every substep, its velocity
+//    bounded by max_velocity and its velocity change by max_acceleration: asked too much (a
+//    velocity jump), it lags and catches up after the step time, decelerating so as to stop on
+//    the target. A step whose average velocity from the last commanded position exceeds
+//    max_velocity, or whose target is outside [min_position, max_position], is over a limit: the
+//    module goes into FAULT instead (ERROR + TOW_ERROR "following error", or ERROR + BEYOND_SOFT
+//    "position limit").
+//  - With the SYNC_MOTION config bit (SimulatedPowerCubeConfig::sync_motion, or a SETPARAM of
+//    the config word) a step is buffered (the last one wins) until the STARTMOVE broadcast.
+//  - Watchdog: armed by the first WATCHDOG broadcast (as on the real modules); once armed, a gap
+//    of `watchdog_timeout` without one puts the module in FAULT (ERROR + COMM_ERROR, "watchdog
+//    timeout") at that instant. RESET restarts the watchdog period.
+//  - FAULT stops the module at once and reports HALT too; HALT (to the module or broadcast)
+//    stops it at once without a fault. Halted or in fault, it ignores HOME and motion commands
+//    until RESET (which clears both; the module stays where it is).
+//  - HOME moves it to 0 at `home_velocity` (acceleration bounded) and then sets homed.
+//  - Answers: GETPARAM of actual position/velocity/state/config, the four limits, the version
+//    and FPOSSTATEDIO; SETPARAM of the config word and the four limits is acknowledged
+//    [0x08, param]; SETMOVE FSTEP [0x0B, 0x06]; FSTEP_EXT with the extended answer; RESET, HOME,
+//    HALT sent to the module [cmd]. Broadcasts are not answered. Anything else (other motion
+//    types, unknown parameters, invalid SETPARAM values) is ignored and counted.
+//
+// Thread-safety: every method is safe from any thread (a mutex guards the module; the bus calls
+// the listener from the sender's thread while a test may read the state from another).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/status/statusor.h"
+#include "absl/synchronization/mutex.h"
+#include "absl/time/time.h"
+#include "internal/canbus/virtual_bus.h"
+#include "internal/common/clock.h"
+#include "internal/drives/drive_group.h"
+
+namespace vrc::drives {
+
+struct SimulatedPowerCubeConfig {
+  int id = 1;  // 1..31
+  // Units of the module (rad, rad/s, rad/s^2 for a rotary one).
+  ModuleLimits limits{-3.14159265358979, 3.14159265358979, 1.5, 6.0};
+  absl::Duration watchdog_timeout = absl::Milliseconds(100);
+  double initial_position = 0;  // within the limits
+  double home_velocity = 0;     // 0: half of max_velocity
+  bool sync_motion = false;     // initial SYNC_MOTION config bit
+  bool homed = false;           // initially homed (an absolute encoder)
+};
+
+class SimulatedPowerCube {
+ public:
+  // Attaches a module to `bus` as a listener; the bus and the clock must outlive it.
+  // INVALID_ARGUMENT naming the bad field: id outside 1..31, non-finite or inverted limits,
+  // max velocity/acceleration <= 0, initial position outside the limits, home velocity < 0,
+  // watchdog timeout <= 0.
+  static absl::StatusOr<std::unique_ptr<SimulatedPowerCube>> Create(
+      canbus::VirtualBus& bus, vrc::Clock& clock, SimulatedPowerCubeConfig config);
+  ~SimulatedPowerCube();  // detaches from the bus
+  SimulatedPowerCube(const SimulatedPowerCube&) = delete;
+  SimulatedPowerCube& operator=(const SimulatedPowerCube&) = delete;
+
+  int id() const { return id_; }
+
+  // The state at clock->Now() (integrating up to it first).
+  double position();
+  double velocity();
+  double commanded_position();  // the last step's (or homing's) target
+  bool homed();
+  bool halted();  // by HALT or by a fault
+  bool fault();
+  std::string fault_reason();  // "" without a fault; e.g. "watchdog timeout"
+  uint32_t state_word();       // the PARID_ACT_STATE word it answers
+  bool sync_motion();
+  bool watchdog_armed();
+  ModuleLimits limits();
+
+  uint64_t frames_handled();  // frames for this module (or broadcasts) it acted on
+  uint64_t frames_ignored();  // frames for it that it could not act on (see the header)
+
+  // A disconnected module receives nothing (its cable is out): it neither acts nor answers,
+  // and its watchdog keeps running. Connected by default.
+  void SetConnected(bool connected);
+
+ private:
+  SimulatedPowerCube(canbus::VirtualBus& bus, vrc::Clock& clock, SimulatedPowerCubeConfig config);
+
+  enum class Mode { kIdle, kStep, kHoming };
+  struct BufferedStep {
+    double target = 0;
+    absl::Duration time;
+  };
+
+  void OnFrame(const canbus::TimedFrame& frame);
+  // Handles one decoded request; returns the answers to inject.
+  std::vector<canbus::CanFrame> Handle(const canbus::CanFrame& frame, MonoTime now)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void Advance(MonoTime now) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void Integrate(double h) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void EnterFault(uint32_t bits, std::string reason) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void StopHere() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void StartHoming() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void Reset(MonoTime now) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Checks a step against the limits (faulting when over one); true when it may start.
+  bool AcceptStep(double target, absl::Duration time) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void StartStep(double target, absl::Duration time, MonoTime now)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  uint32_t StateWord() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+
+  canbus::VirtualBus& bus_;
+  vrc::Clock& clock_;
+  const int id_;
+  const absl::Duration watchdog_timeout_;
+  const double home_velocity_;
+  int listener_id_ = 0;
+
+  absl::Mutex mu_;
+  ModuleLimits limits_ ABSL_GUARDED_BY(mu_);
+  MonoTime t_ ABSL_GUARDED_BY(mu_);  // the time the state is integrated to
+  double position_ ABSL_GUARDED_BY(mu_) = 0;
+  double velocity_ ABSL_GUARDED_BY(mu_) = 0;
+  Mode mode_ ABSL_GUARDED_BY(mu_) = Mode::kIdle;
+  double target_ ABSL_GUARDED_BY(mu_) = 0;  // of the step or homing in progress
+  MonoTime step_end_ ABSL_GUARDED_BY(mu_);
+  double velocity_limit_ ABSL_GUARDED_BY(mu_) = 0;
+  double setpoint_ ABSL_GUARDED_BY(mu_) = 0;  // the last commanded position
+  std::optional<BufferedStep> buffered_ ABSL_GUARDED_BY(mu_);
+  bool homed_ ABSL_GUARDED_BY(mu_) = false;
+  bool halted_ ABSL_GUARDED_BY(mu_) = false;
+  uint32_t fault_bits_ ABSL_GUARDED_BY(mu_) = 0;  // 0: no fault
+  std::string fault_reason_ ABSL_GUARDED_BY(mu_);
+  uint32_t config_ ABSL_GUARDED_BY(mu_) = 0;
+  bool watchdog_armed_ ABSL_GUARDED_BY(mu_) = false;
+  MonoTime last_watchdog_ ABSL_GUARDED_BY(mu_);
+  bool connected_ ABSL_GUARDED_BY(mu_) = true;
+  uint64_t frames_handled_ ABSL_GUARDED_BY(mu_) = 0;
+  uint64_t frames_ignored_ ABSL_GUARDED_BY(mu_) = 0;
+};
+
+// N simulated modules, ids 1..N, on one bus: the arm a test or the demo puts behind the box.
+class SimulatedArm {
+ public:
+  // Every module gets `common` with its id set to 1..num_modules. INVALID_ARGUMENT for
+  // num_modules outside 1..31 (naming it) or a bad config (as SimulatedPowerCube::Create).
+  static absl::StatusOr<std::unique_ptr<SimulatedArm>> Create(canbus::VirtualBus& bus,
+                                                              vrc::Clock& clock, int num_modules,
+                                                              SimulatedPowerCubeConfig common = {});
+  // One config per module (ids as given, distinct).
+  static absl::StatusOr<std::unique_ptr<SimulatedArm>> Create(
+      canbus::VirtualBus& bus, vrc::Clock& clock, std::vector<SimulatedPowerCubeConfig> configs);
+
+  int num_modules() const { return static_cast<int>(modules_.size()); }
+  std::vector<int> module_ids() const;
+  // The module with bus id `id`; aborts (VRC_CHECK) when there is none (a test's mistake).
+  SimulatedPowerCube& module(int id);
+
+  std::vector<double> positions();  // in module order
+  double position(int id) { return module(id).position(); }
+  bool fault(int id) { return module(id).fault(); }
+  std::string fault_reason(int id) { return module(id).fault_reason(); }
+  uint64_t frames_handled(int id) { return module(id).frames_handled(); }
+
+ private:
+  SimulatedArm() = default;
+  std::vector<std::unique_ptr<SimulatedPowerCube>> modules_;
+};
+
+}  // namespace vrc::drives
