@@ -9,6 +9,7 @@
 #include <signal.h>
 
 #include <chrono>
+#include <fstream>
 #include <memory>
 #include <thread>
 
@@ -255,6 +256,23 @@ TEST_F(RemoteCheckerTest, PodKilledMidPlanDoesNotChangeThePlan) {
   EXPECT_EQ(got->path, expected->path);
 }
 
+// True once /proc/<pid>/stat reports the process stopped ('T'), within 5 s.
+bool WaitUntilStopped(pid_t pid) {
+  const std::string path = absl::StrCat("/proc/", pid, "/stat");
+  for (int i = 0; i < 500; ++i) {
+    std::ifstream stat(path);
+    std::string line;
+    std::getline(stat, line);
+    // "pid (comm) S ...": the state follows the last ')'.
+    const size_t paren = line.rfind(')');
+    if (paren != std::string::npos && paren + 2 < line.size() && line[paren + 2] == 'T') {
+      return true;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return false;
+}
+
 // A pod that stops answering (SIGSTOP: its connection stays up) costs one call timeout; the
 // message is then repeated on another pod and the answer is the in-process one.
 TEST_F(RemoteCheckerTest, HungPodIsLeftAfterTheCallTimeout) {
@@ -295,6 +313,9 @@ TEST_F(RemoteCheckerTest, HungPodIsLeftAfterTheCallTimeout) {
   }
   ASSERT_NE(on_hung, nullptr) << "no stream opened on " << (*hung)->address() << " in 16 tries";
   (*hung)->Signal(SIGSTOP);
+  // kill() only queues the stop: on a loaded machine the pod can still answer the next message
+  // before the kernel has stopped all its threads. Wait until /proc says it is stopped.
+  ASSERT_TRUE(WaitUntilStopped((*hung)->pid())) << "pod " << (*hung)->pid() << " did not stop";
   absl::StatusOr<std::vector<bool>> got = on_hung->AreConfigurationsFree(q);
   ASSERT_TRUE(got.ok()) << got.status();
   EXPECT_EQ(*got, expected);

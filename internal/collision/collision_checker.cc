@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "internal/common/sha256.h"
 
@@ -17,7 +18,15 @@ std::string CheckerHash(const std::string& collision_model_hash, const std::stri
 
 int MotionSteps(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double max_step) {
   const double longest = (q1 - q0).cwiseAbs().maxCoeff();
-  return std::max(1, static_cast<int>(std::ceil(longest / max_step)));
+  // The relative slack absorbs rounding in q1 - q0: two lattice points e apart differ by e only
+  // to within an ulp, and an exact ceil would then sample an edge of e = 5 * max_step in 5 or 6
+  // steps depending on the bits.
+  const double steps = std::ceil(longest / max_step * (1 - 1e-9));
+  // Saturates: a caller that bounds the work (a service's batch limit) compares against it.
+  if (!(steps < static_cast<double>(std::numeric_limits<int>::max()))) {
+    return std::numeric_limits<int>::max();
+  }
+  return std::max(1, static_cast<int>(steps));
 }
 
 void MotionConfiguration(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, int i, int steps,

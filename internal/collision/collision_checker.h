@@ -50,8 +50,10 @@ struct Contact {
 };
 
 // How a straight joint-space motion from q0 to q1 is sampled: n = max(1, ceil(max_j |q1_j - q0_j|
-// / max_step)) steps, configurations q0 + (q1 - q0) * i / n for i = 1..n (q0 itself is not
-// checked). Shared by checkers and planners so that both look at the same configurations.
+// / max_step * (1 - 1e-9))) steps, configurations q0 + (q1 - q0) * i / n for i = 1..n (q0 itself
+// is not checked). The 1e-9 lets a motion of exactly k * max_step take k steps whatever rounding
+// did to its length; saturates at INT_MAX. Shared by checkers and planners so that both look at the
+// same configurations.
 int MotionSteps(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double max_step);
 // Configuration i of `steps` on that motion, q0 + (q1 - q0) * i / steps, into *q (sized here).
 // Checkers and planners both call it, so they look at bit-identical configurations.

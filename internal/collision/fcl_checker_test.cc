@@ -3,7 +3,12 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <set>
+#include <string>
+
+#include "internal/common/rng.h"
 
 #include "internal/testing/test_robots.h"
 
@@ -188,6 +193,43 @@ TEST(FclCheckerTest, CloneSharesGeometryAndAnswersTheSame) {
     const Eigen::Vector2d q(q1, 0.3);
     EXPECT_EQ(*clone->IsConfigurationFree(q), *checker->IsConfigurationFree(q));
   }
+}
+
+// The checker tries the pair (and the two primitives) that touched last time first. That may only
+// change the order of the tests, never a verdict: a checker that has walked through many nearby
+// configurations must answer each one as a fresh checker does. Box, sphere and cylinder obstacles
+// and a folding arm cover every kind of pair the shortcut handles (triangle against each
+// primitive, triangle against triangle).
+TEST(FclCheckerTest, HistoryNeverChangesAVerdict) {
+  const auto robot = Planar(4);
+  scene::Scene scene = BoxAt({0.7, 0.35, 0}, 0.2, "box");
+  scene.objects.push_back(scene::Object{
+      "ball", geometry::Geometry{geometry::Sphere{0.12},
+                                 Eigen::Isometry3d(Eigen::Translation3d(-0.5, 0.35, 0))}});
+  scene.objects.push_back(scene::Object{
+      "post", geometry::Geometry{geometry::Cylinder{0.08, 0.5},
+                                 Eigen::Isometry3d(Eigen::Translation3d(0.15, -0.45, 0))}});
+  auto walker = Make(robot, scene);
+  Rng rng(11);
+  Eigen::VectorXd q = Eigen::VectorXd::Zero(4);
+  int colliding = 0, free = 0;
+  std::set<std::string> touched;
+  for (int i = 0; i < 3000; ++i) {
+    for (int j = 0; j < 4; ++j) q[j] = std::clamp(q[j] + rng.Uniform(-0.08, 0.08), -3.0, 3.0);
+    auto fresh = walker->Clone();
+    const bool expected = *fresh->IsConfigurationFree(q);
+    ASSERT_EQ(*walker->IsConfigurationFree(q), expected) << "step " << i << " q " << q.transpose();
+    if (expected) {
+      ++free;
+    } else {
+      ++colliding;
+      touched.insert(fresh->FindContact(q)->b);
+    }
+  }
+  // The walk must exercise both verdicts and every obstacle, else it proves nothing.
+  EXPECT_GT(colliding, 300);
+  EXPECT_GT(free, 300);
+  for (const char* name : {"box", "ball", "post"}) EXPECT_TRUE(touched.count(name)) << name;
 }
 
 TEST(FclCheckerTest, AttachedObjectCollidesWithSceneButNotItsLink) {

@@ -346,7 +346,7 @@ struct CollisionServiceImpl::Impl {
 
   absl::Status CheckMotionSteps(const Eigen::VectorXd& from, const Eigen::VectorXd& to,
                                 double max_step, absl::string_view field) const {
-    const double steps = std::ceil((to - from).cwiseAbs().maxCoeff() / max_step);
+    const int steps = collision::MotionSteps(from, to, max_step);
     if (steps > options.max_batch_configurations) {
       return absl::InvalidArgumentError(
           absl::StrCat(field, " = ", max_step, " samples the motion in ", steps,
