@@ -70,7 +70,8 @@ class CanBus {
   // Close().
   virtual absl::StatusOr<TimedFrame> Receive(absl::Duration timeout) = 0;
 
-  // Wakes a blocked Receive (it returns CANCELLED) and makes later calls fail. Idempotent.
+  // Wakes a blocked Receive (it returns CANCELLED) and makes later calls fail (Send and Receive
+  // return CANCELLED). Idempotent.
   virtual void Close() = 0;
 };
 
@@ -86,7 +87,13 @@ absl::StatusOr<std::unique_ptr<CanBus>> OpenBus(absl::string_view spec, VirtualB
 bool SocketCanAvailable(std::string* why_not = nullptr);
 
 // Bus budget. The time one classic data frame occupies a bus of `bitrate_bps`, worst case bit
-// stuffing included (for an 11-bit id, 8 data bytes: 135 bits, 0.135 ms at 1 Mbit/s).
+// stuffing included (for an 11-bit id, 8 data bytes: 135 bits, 0.135 ms at 1 Mbit/s):
+//   bits = 47 + 8*dlc (11-bit id) or 67 + 8*dlc (29-bit id), SOF through EOF plus the 3-bit
+//          interframe space, + floor((g - 1) / 4) stuff bits over the g = 34 + 8*dlc (or
+//          54 + 8*dlc) bits from SOF to the end of the CRC that bit stuffing applies to.
+// 8-byte frames: 135 bits standard, 160 extended; empty: 55 and 80. A dlc above 8 counts as 8
+// (classic CAN sends 8 bytes for DLC 9..15). `bitrate_bps` must be positive (a programming
+// error otherwise: VRC_CHECK).
 absl::Duration FrameTime(const CanFrame& frame, double bitrate_bps);
 
 }  // namespace vrc::canbus

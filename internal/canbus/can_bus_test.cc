@@ -80,6 +80,11 @@ TEST(FrameTimeTest, ClassicDlcAbove8CostsEightBytes) {
   EXPECT_EQ(FrameTime(Frame(0x1, 15), 1e6), FrameTime(Frame(0x1, 8), 1e6));
 }
 
+TEST(FrameTimeDeathTest, NonPositiveBitrateIsAProgrammingError) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  EXPECT_DEATH(FrameTime(Frame(0x1, 8), 0.0), "CAN bitrate 0 bit/s is not positive");
+}
+
 TEST(OpenBusTest, VirtualAttachesAnEndpoint) {
   VirtualBus medium("vbus");
   auto a = OpenBus("virtual", &medium);

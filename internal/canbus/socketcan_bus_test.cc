@@ -3,11 +3,11 @@
 #include <net/if.h>
 
 #include <iostream>
+#include <latch>
 #include <memory>
 #include <string>
 #include <thread>
 
-#include "absl/synchronization/notification.h"
 #include "absl/time/clock.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -125,12 +125,12 @@ TEST(SocketCanTest, CloseWakesABlockedReceiver) {
   auto a = SocketCanBus::Open(kVcan);
   ASSERT_TRUE(a.ok()) << a.status();
   absl::StatusOr<TimedFrame> got;
-  absl::Notification waiting;
+  std::latch waiting(1);
   std::thread reader([&] {
-    waiting.Notify();
+    waiting.count_down();
     got = (*a)->Receive(absl::InfiniteDuration());
   });
-  waiting.WaitForNotification();
+  waiting.wait();
   absl::SleepFor(absl::Milliseconds(10));  // let the reader block (it also passes if it did not)
   (*a)->Close();
   reader.join();

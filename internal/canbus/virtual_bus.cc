@@ -1,16 +1,18 @@
 #include "internal/canbus/virtual_bus.h"
 
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <deque>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <utility>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
-#include "absl/synchronization/mutex.h"
 #include "absl/time/clock.h"
 
 namespace vrc::canbus {
@@ -22,7 +24,7 @@ struct EndpointState {
   const size_t capacity_frames;
   std::deque<TimedFrame> queue;  // guarded by BusState::mu
   bool closed = false;           // guarded by BusState::mu
-  absl::CondVar cv;              // signalled (with BusState::mu) on a new frame or Close
+  std::condition_variable cv;    // notified (with BusState::mu held) on a new frame or Close
 };
 
 struct ListenerEntry {
@@ -40,21 +42,22 @@ struct BusState {
 
   // Serialises senders, so every endpoint queues frames and every listener sees them in one
   // order. Held while listeners run; never taken while `mu` is held.
-  absl::Mutex send_mu;
+  std::mutex send_mu;
   // The thread delivering a frame to the listeners (holding send_mu), so that a listener's
   // RemoveListener does not wait for itself and a listener's Send fails instead of deadlocking.
   std::atomic<std::thread::id> delivering{};
 
-  mutable absl::Mutex mu;
-  std::vector<std::shared_ptr<EndpointState>> endpoints ABSL_GUARDED_BY(mu);
-  std::map<int, std::shared_ptr<ListenerEntry>> listeners ABSL_GUARDED_BY(mu);
-  int next_listener_id ABSL_GUARDED_BY(mu) = 1;
-  uint64_t frames_sent ABSL_GUARDED_BY(mu) = 0;
-  uint64_t frames_dropped ABSL_GUARDED_BY(mu) = 0;
+  // std::mutex rather than absl::Mutex: Debian's prebuilt Abseil lacks the ThreadSanitizer
+  // annotations, so TSan would see no ordering through an absl::Mutex and report races.
+  mutable std::mutex mu;  // guards everything below
+  std::vector<std::shared_ptr<EndpointState>> endpoints;
+  std::map<int, std::shared_ptr<ListenerEntry>> listeners;
+  int next_listener_id = 1;
+  uint64_t frames_sent = 0;
+  uint64_t frames_dropped = 0;
 
   // Queues `frame` at every open endpoint but `except` (nullptr: all of them).
-  void QueueAt(const TimedFrame& frame, const EndpointState* except)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu) {
+  void QueueAt(const TimedFrame& frame, const EndpointState* except) {  // mu held
     ++frames_sent;
     for (const auto& ep : endpoints) {
       if (ep.get() == except) continue;
@@ -69,7 +72,7 @@ struct BusState {
         ++frames_dropped;
       }
       ep->queue.push_back(frame);
-      ep->cv.Signal();  // one receiving thread per endpoint
+      ep->cv.notify_one();  // one receiving thread per endpoint
     }
   }
 
@@ -79,11 +82,11 @@ struct BusState {
           "a listener of virtual CAN bus '", name,
           "' sent through an endpoint of the same bus; a listener answers with Inject()"));
     }
-    absl::MutexLock send_lock(&send_mu);
+    std::lock_guard<std::mutex> send_lock(send_mu);
     TimedFrame timed{frame, absl::Now()};
     std::vector<std::shared_ptr<ListenerEntry>> to_call;
     {
-      absl::MutexLock lock(&mu);
+      std::lock_guard<std::mutex> lock(mu);
       if (from->closed) {
         return absl::CancelledError(
             absl::StrCat("endpoint of virtual CAN bus '", name, "' is closed"));
@@ -95,7 +98,7 @@ struct BusState {
     delivering.store(std::this_thread::get_id());
     for (const auto& entry : to_call) {
       {
-        absl::MutexLock lock(&mu);
+        std::lock_guard<std::mutex> lock(mu);
         if (entry->removed) continue;  // removed by an earlier listener of this frame
       }
       entry->fn(timed);
@@ -119,12 +122,13 @@ class VirtualEndpoint final : public CanBus {
   }
 
   absl::StatusOr<TimedFrame> Receive(absl::Duration timeout) override {
-    const absl::Time deadline =
-        timeout == absl::InfiniteDuration() ? absl::InfiniteFuture() : absl::Now() + timeout;
-    absl::MutexLock lock(&bus_->mu);
-    while (state_->queue.empty() && !state_->closed) {
-      // WaitWithDeadline returns true on timeout; a spurious wake-up loops and re-checks.
-      if (state_->cv.WaitWithDeadline(&bus_->mu, deadline)) break;
+    std::unique_lock<std::mutex> lock(bus_->mu);
+    const auto ready = [this] { return !state_->queue.empty() || state_->closed; };
+    // Beyond ~100 years a steady_clock deadline would overflow: wait without one.
+    if (timeout >= absl::Hours(24 * 365 * 100)) {
+      state_->cv.wait(lock, ready);
+    } else if (timeout > absl::ZeroDuration()) {
+      state_->cv.wait_for(lock, absl::ToChronoNanoseconds(timeout), ready);
     }
     if (state_->closed) {
       return absl::CancelledError(
@@ -140,7 +144,7 @@ class VirtualEndpoint final : public CanBus {
   }
 
   void Close() override {
-    absl::MutexLock lock(&bus_->mu);
+    std::lock_guard<std::mutex> lock(bus_->mu);
     if (state_->closed) return;
     state_->closed = true;
     state_->queue.clear();
@@ -151,7 +155,7 @@ class VirtualEndpoint final : public CanBus {
         break;
       }
     }
-    state_->cv.SignalAll();
+    state_->cv.notify_all();
   }
 
  private:
@@ -173,14 +177,14 @@ VirtualBus::~VirtualBus() = default;
 std::unique_ptr<CanBus> VirtualBus::Attach(size_t queue_frames) {
   auto state = std::make_shared<EndpointState>(queue_frames);
   {
-    absl::MutexLock lock(&impl_->bus->mu);
+    std::lock_guard<std::mutex> lock(impl_->bus->mu);
     impl_->bus->endpoints.push_back(state);
   }
   return std::make_unique<VirtualEndpoint>(impl_->bus, std::move(state));
 }
 
 int VirtualBus::AddListener(Listener listener) {
-  absl::MutexLock lock(&impl_->bus->mu);
+  std::lock_guard<std::mutex> lock(impl_->bus->mu);
   const int id = impl_->bus->next_listener_id++;
   auto entry = std::make_shared<ListenerEntry>();
   entry->id = id;
@@ -191,7 +195,7 @@ int VirtualBus::AddListener(Listener listener) {
 
 void VirtualBus::RemoveListener(int id) {
   {
-    absl::MutexLock lock(&impl_->bus->mu);
+    std::lock_guard<std::mutex> lock(impl_->bus->mu);
     auto it = impl_->bus->listeners.find(id);
     if (it == impl_->bus->listeners.end()) return;
     it->second->removed = true;
@@ -201,14 +205,14 @@ void VirtualBus::RemoveListener(int id) {
   // lock waits for that delivery to end, so the listener is not running once we return. From a
   // listener itself (the delivering thread), `removed` already stops later calls.
   if (impl_->bus->delivering.load() != std::this_thread::get_id()) {
-    absl::MutexLock send_lock(&impl_->bus->send_mu);
+    std::lock_guard<std::mutex> send_lock(impl_->bus->send_mu);
   }
 }
 
 absl::Status VirtualBus::Inject(const CanFrame& frame) {
   if (absl::Status s = ValidateFrame(frame); !s.ok()) return s;
   TimedFrame timed{frame, absl::Now()};
-  absl::MutexLock lock(&impl_->bus->mu);
+  std::lock_guard<std::mutex> lock(impl_->bus->mu);
   impl_->bus->QueueAt(timed, nullptr);
   return absl::OkStatus();
 }
@@ -216,12 +220,12 @@ absl::Status VirtualBus::Inject(const CanFrame& frame) {
 const std::string& VirtualBus::name() const { return impl_->bus->name; }
 
 uint64_t VirtualBus::frames_sent() const {
-  absl::MutexLock lock(&impl_->bus->mu);
+  std::lock_guard<std::mutex> lock(impl_->bus->mu);
   return impl_->bus->frames_sent;
 }
 
 uint64_t VirtualBus::frames_dropped() const {
-  absl::MutexLock lock(&impl_->bus->mu);
+  std::lock_guard<std::mutex> lock(impl_->bus->mu);
   return impl_->bus->frames_dropped;
 }
 

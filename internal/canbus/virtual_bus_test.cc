@@ -1,12 +1,11 @@
 #include "internal/canbus/virtual_bus.h"
 
 #include <atomic>
+#include <latch>
 #include <memory>
 #include <thread>
 #include <vector>
 
-#include "absl/synchronization/mutex.h"
-#include "absl/synchronization/notification.h"
 #include "absl/time/clock.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -208,12 +207,12 @@ TEST(VirtualBusTest, BlockedReceiveGetsAFrameSentFromAnotherThread) {
   auto a = bus.Attach();
   auto b = bus.Attach();
   absl::StatusOr<TimedFrame> got;
-  absl::Notification waiting;
+  std::latch waiting(1);
   std::thread reader([&] {
-    waiting.Notify();
+    waiting.count_down();
     got = b->Receive(absl::InfiniteDuration());
   });
-  waiting.WaitForNotification();
+  waiting.wait();
   absl::SleepFor(absl::Milliseconds(10));  // let the reader block (it also passes if it did not)
   ASSERT_TRUE(a->Send(Frame(0x77, {7})).ok());
   reader.join();
@@ -243,12 +242,12 @@ TEST(VirtualBusTest, CloseWakesABlockedReceiver) {
   VirtualBus bus;
   auto a = bus.Attach();
   absl::StatusOr<TimedFrame> got;
-  absl::Notification waiting;
+  std::latch waiting(1);
   std::thread reader([&] {
-    waiting.Notify();
+    waiting.count_down();
     got = a->Receive(absl::InfiniteDuration());
   });
-  waiting.WaitForNotification();
+  waiting.wait();
   absl::SleepFor(absl::Milliseconds(10));  // let the reader block (it also passes if it did not)
   a->Close();
   reader.join();
@@ -293,16 +292,16 @@ TEST(VirtualBusTest, ConcurrentSendersKeepEachSendersOrder) {
 TEST(VirtualBusTest, RemoveListenerWaitsForADeliveryInAnotherThread) {
   VirtualBus bus;
   auto a = bus.Attach();
-  absl::Notification in_listener, release;
+  std::latch in_listener(1), release(1);
   std::atomic<bool> listener_running{false};
   const int id = bus.AddListener([&](const TimedFrame&) {
     listener_running = true;
-    in_listener.Notify();
-    release.WaitForNotification();
+    in_listener.count_down();
+    release.wait();
     listener_running = false;
   });
   std::thread sender([&] { ASSERT_TRUE(a->Send(Frame(1, {})).ok()); });
-  in_listener.WaitForNotification();
+  in_listener.wait();
   std::atomic<bool> removed{false};
   std::thread remover([&] {
     bus.RemoveListener(id);
@@ -311,7 +310,7 @@ TEST(VirtualBusTest, RemoveListenerWaitsForADeliveryInAnotherThread) {
   });
   absl::SleepFor(absl::Milliseconds(10));
   EXPECT_FALSE(removed.load());  // still waiting for the listener to return
-  release.Notify();
+  release.count_down();
   sender.join();
   remover.join();
   EXPECT_TRUE(removed.load());
