@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -56,6 +57,33 @@ std::string ErrorClasses(canid_t can_id) {
 }
 
 }  // namespace
+
+namespace socketcan_internal {
+
+void EncodeFrame(const CanFrame& frame, can_frame* raw) {
+  std::memset(raw, 0, sizeof(*raw));
+  raw->can_id = frame.extended ? (frame.id | CAN_EFF_FLAG) : frame.id;
+  raw->can_dlc = frame.dlc;
+  std::memcpy(raw->data, frame.data.data(), frame.dlc);
+}
+
+absl::StatusOr<std::optional<CanFrame>> DecodeFrame(const can_frame& raw,
+                                                    absl::string_view ifname) {
+  if (raw.can_id & CAN_ERR_FLAG) {
+    return absl::UnavailableError(
+        absl::StrCat("CAN error frame on '", ifname, "': ", ErrorClasses(raw.can_id)));
+  }
+  if (raw.can_id & CAN_RTR_FLAG) return std::nullopt;
+  CanFrame frame;
+  frame.extended = (raw.can_id & CAN_EFF_FLAG) != 0;
+  frame.id = raw.can_id & (frame.extended ? CAN_EFF_MASK : CAN_SFF_MASK);
+  // A classic controller may report a DLC of 9..15, which still carries 8 bytes.
+  frame.dlc = raw.can_dlc > 8 ? 8 : raw.can_dlc;
+  std::memcpy(frame.data.data(), raw.data, frame.dlc);
+  return frame;
+}
+
+}  // namespace socketcan_internal
 
 bool SocketCanAvailable(std::string* why_not) {
   const int fd = socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC, CAN_RAW);
@@ -148,10 +176,7 @@ absl::Status SocketCanBus::Send(const CanFrame& frame) {
     return absl::CancelledError(absl::StrCat("CAN bus '", ifname_, "' is closed"));
   }
   can_frame raw;
-  std::memset(&raw, 0, sizeof(raw));
-  raw.can_id = frame.extended ? (frame.id | CAN_EFF_FLAG) : frame.id;
-  raw.can_dlc = frame.dlc;
-  std::memcpy(raw.data, frame.data.data(), frame.dlc);
+  socketcan_internal::EncodeFrame(frame, &raw);
   const ssize_t n = write(socket_fd_, &raw, sizeof(raw));
   if (n == static_cast<ssize_t>(sizeof(raw))) return absl::OkStatus();
   if (n >= 0) {
@@ -169,8 +194,9 @@ absl::Status SocketCanBus::Send(const CanFrame& frame) {
 }
 
 absl::StatusOr<TimedFrame> SocketCanBus::Receive(absl::Duration timeout) {
-  const absl::Time deadline =
-      timeout == absl::InfiniteDuration() ? absl::InfiniteFuture() : absl::Now() + timeout;
+  // The wait is measured on the monotonic clock, so a wall-clock step cannot stretch it.
+  const bool forever = timeout == absl::InfiniteDuration();
+  const auto start = std::chrono::steady_clock::now();
   while (true) {
     if (closed_.load()) {
       return absl::CancelledError(absl::StrCat("CAN bus '", ifname_, "' is closed"));
@@ -199,19 +225,11 @@ absl::StatusOr<TimedFrame> SocketCanBus::Receive(absl::Duration timeout) {
           timestamp = absl::TimeFromTimeval(tv);
         }
       }
-      if (raw.can_id & CAN_ERR_FLAG) {
-        return absl::UnavailableError(
-            absl::StrCat("CAN error frame on '", ifname_, "': ", ErrorClasses(raw.can_id)));
-      }
-      if (raw.can_id & CAN_RTR_FLAG) continue;
-      TimedFrame out;
-      out.timestamp = timestamp;
-      out.frame.extended = (raw.can_id & CAN_EFF_FLAG) != 0;
-      out.frame.id = raw.can_id & (out.frame.extended ? CAN_EFF_MASK : CAN_SFF_MASK);
-      // A classic controller may report a DLC of 9..15, which still carries 8 bytes.
-      out.frame.dlc = raw.can_dlc > 8 ? 8 : raw.can_dlc;
-      std::memcpy(out.frame.data.data(), raw.data, out.frame.dlc);
-      return out;
+      absl::StatusOr<std::optional<CanFrame>> decoded =
+          socketcan_internal::DecodeFrame(raw, ifname_);
+      if (!decoded.ok()) return decoded.status();
+      if (!decoded->has_value()) continue;  // a remote frame
+      return TimedFrame{**decoded, timestamp};
     }
     const int err = errno;
     if (err == EINTR) continue;
@@ -219,15 +237,16 @@ absl::StatusOr<TimedFrame> SocketCanBus::Receive(absl::Duration timeout) {
       return absl::UnavailableError(
           absl::StrCat("cannot receive from CAN bus '", ifname_, "': ", ErrnoText(err)));
     }
-    const absl::Duration left = deadline - absl::Now();
-    if (left <= absl::ZeroDuration()) {
+    const absl::Duration left =
+        timeout - absl::FromChrono(std::chrono::steady_clock::now() - start);
+    if (!forever && left <= absl::ZeroDuration()) {
       return absl::DeadlineExceededError(
           absl::StrCat("no CAN frame on '", ifname_, "' within ", absl::FormatDuration(timeout)));
     }
     pollfd fds[2] = {{socket_fd_, POLLIN, 0}, {wake_fd_, POLLIN, 0}};
     timespec ts;
     timespec* tsp = nullptr;
-    if (deadline != absl::InfiniteFuture()) {
+    if (!forever) {
       ts = absl::ToTimespec(left);
       tsp = &ts;
     }

@@ -15,12 +15,15 @@
 
 #include <atomic>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 #include "internal/canbus/can_bus.h"
+
+struct can_frame;  // linux/can.h
 
 namespace vrc::canbus {
 
@@ -50,5 +53,19 @@ class SocketCanBus final : public CanBus {
   const int wake_fd_;  // an eventfd, readable once Close() ran
   std::atomic<bool> closed_{false};
 };
+
+// The translation between CanFrame and the kernel's struct can_frame, apart from the socket so
+// that it is tested where the kernel has no AF_CAN.
+namespace socketcan_internal {
+
+// `frame` must be valid (ValidateFrame). Sets CAN_EFF_FLAG for an extended id.
+void EncodeFrame(const CanFrame& frame, can_frame* raw);
+
+// The data frame in `raw`; std::nullopt for a remote (RTR) frame, which is skipped; UNAVAILABLE
+// for an error frame (CAN_ERR_FLAG), naming `ifname` and the error classes set, e.g.
+// "CAN error frame on 'can0': class 0x40 (bus off)". A DLC of 9..15 reads as 8 bytes.
+absl::StatusOr<std::optional<CanFrame>> DecodeFrame(const can_frame& raw, absl::string_view ifname);
+
+}  // namespace socketcan_internal
 
 }  // namespace vrc::canbus

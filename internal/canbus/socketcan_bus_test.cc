@@ -1,7 +1,10 @@
 #include "internal/canbus/socketcan_bus.h"
 
+#include <linux/can.h>
+#include <linux/can/error.h>
 #include <net/if.h>
 
+#include <cstring>
 #include <iostream>
 #include <latch>
 #include <memory>
@@ -33,6 +36,68 @@ constexpr char kVcan[] = "vcan0";
       GTEST_SKIP() << "no interface " << kVcan;                                               \
     }                                                                                         \
   } while (0)
+
+TEST(SocketCanFrameTest, EncodesStandardAndExtendedIds) {
+  CanFrame f;
+  f.id = 0x123;
+  f.dlc = 2;
+  f.data = {0xAB, 0xCD, 0xEE};  // the byte beyond dlc is not copied
+  can_frame raw;
+  socketcan_internal::EncodeFrame(f, &raw);
+  EXPECT_EQ(raw.can_id, 0x123u);
+  EXPECT_EQ(raw.can_dlc, 2);
+  EXPECT_EQ(raw.data[0], 0xAB);
+  EXPECT_EQ(raw.data[1], 0xCD);
+  EXPECT_EQ(raw.data[2], 0);
+  f.id = 0x123;
+  f.extended = true;
+  socketcan_internal::EncodeFrame(f, &raw);
+  EXPECT_EQ(raw.can_id, 0x123u | CAN_EFF_FLAG);
+}
+
+TEST(SocketCanFrameTest, DecodeIsTheInverseOfEncode) {
+  for (bool extended : {false, true}) {
+    CanFrame f;
+    f.id = extended ? kMaxExtendedId : kMaxStandardId;
+    f.extended = extended;
+    f.dlc = 8;
+    f.data = {1, 2, 3, 4, 5, 6, 7, 8};
+    can_frame raw;
+    socketcan_internal::EncodeFrame(f, &raw);
+    auto back = socketcan_internal::DecodeFrame(raw, "can0");
+    ASSERT_TRUE(back.ok()) << back.status();
+    ASSERT_TRUE(back->has_value());
+    EXPECT_EQ(**back, f);
+  }
+}
+
+TEST(SocketCanFrameTest, DecodeReadsLongDlcAsEightAndSkipsRemoteFrames) {
+  can_frame raw;
+  std::memset(&raw, 0, sizeof(raw));
+  raw.can_id = 0x7FF;
+  raw.can_dlc = 15;
+  auto got = socketcan_internal::DecodeFrame(raw, "can0");
+  ASSERT_TRUE(got.ok() && got->has_value());
+  EXPECT_EQ((*got)->dlc, 8);
+  raw.can_id = 0x100 | CAN_RTR_FLAG;
+  auto remote = socketcan_internal::DecodeFrame(raw, "can0");
+  ASSERT_TRUE(remote.ok()) << remote.status();
+  EXPECT_FALSE(remote->has_value());
+}
+
+TEST(SocketCanFrameTest, ErrorFrameIsUnavailableWithItsClasses) {
+  can_frame raw;
+  std::memset(&raw, 0, sizeof(raw));
+  raw.can_id = CAN_ERR_FLAG | CAN_ERR_BUSOFF | CAN_ERR_ACK;
+  raw.can_dlc = CAN_ERR_DLC;
+  auto got = socketcan_internal::DecodeFrame(raw, "can1");
+  EXPECT_EQ(got.status().code(), absl::StatusCode::kUnavailable);
+  EXPECT_THAT(got.status().message(),
+              HasSubstr("CAN error frame on 'can1': class 0x60 (no ack on transmission, bus off)"));
+  raw.can_id = CAN_ERR_FLAG;
+  EXPECT_THAT(socketcan_internal::DecodeFrame(raw, "can1").status().message(),
+              HasSubstr("class 0x0 (unspecified)"));
+}
 
 TEST(SocketCanTest, AvailabilityGivesAReasonWhenFalse) {
   std::string why = "stale";
