@@ -1,6 +1,6 @@
 // The drives of one arm on one CAN bus, as the machine box commands them. The box speaks only
-// this interface; the PowerCube protocol (powercube.h) implements it, and a CANopen CiA 402 drive
-// profile can implement it beside it without the box changing.
+// this interface; the PowerCube protocol (powercube_group.h) implements it, and a CANopen CiA 402
+// drive profile can implement it beside it without the box changing.
 //
 // Units: module positions in the module's own units (rad for rotary modules, m for linear ones),
 // velocities per second, accelerations per second squared. Module index i (0-based) is the i-th
@@ -55,7 +55,8 @@ class DriveGroup {
   virtual absl::Status Reset(absl::Duration timeout) = 0;
 
   // Homes every module and waits until all report homed. DEADLINE_EXCEEDED naming the modules
-  // not homed within `timeout`.
+  // not homed within `timeout`; an implementation may fail sooner (PowerCube:
+  // FAILED_PRECONDITION naming modules in fault or HALT, which ignore HOME until Reset).
   virtual absl::Status Home(absl::Duration timeout) = 0;
 
   // HALT to every module at once (a broadcast where the protocol has one). Bus errors only.

@@ -18,7 +18,11 @@
 //  - CollectState: reads answers (skipping acks and anything else) until every module's
 //    position and state word have arrived in this call, or the timeout.
 // A cycle of the box (SendSetpoints, RefreshWatchdog, RequestState, CollectState) is 3N+2
-// frames out and 3N in (the N step acks included).
+// frames out and 3N in (the N step acks included): for N = 6, 38 frames, 3.7 ms of a 1 Mbit/s
+// bus (canbus::FrameTime, worst-case stuffing), so a 10 ms cycle fits with room to spare.
+//
+// Answers carry no sequence number (the protocol has none): an answer to an earlier request that
+// arrives late is taken as the current one.
 //
 // On a real interface the 2N queries of RequestState go out back to back: give the interface a
 // transmit queue longer than that (`ip link set can0 txqueuelen 64`; the default of 10 overflows

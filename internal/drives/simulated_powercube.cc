@@ -91,7 +91,7 @@ SimulatedPowerCube::SimulatedPowerCube(canbus::VirtualBus& bus, vrc::Clock& cloc
       watchdog_timeout_(config.watchdog_timeout),
       home_velocity_(config.home_velocity > 0 ? config.home_velocity
                                               : 0.5 * config.limits.max_velocity) {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   limits_ = config.limits;
   t_ = clock.Now();
   position_ = config.initial_position;
@@ -108,7 +108,7 @@ SimulatedPowerCube::~SimulatedPowerCube() {
 void SimulatedPowerCube::OnFrame(const canbus::TimedFrame& frame) {
   std::vector<canbus::CanFrame> answers;
   {
-    absl::MutexLock lock(&mu_);
+    std::lock_guard<std::mutex> lock(mu_);
     if (!connected_) return;
     // The frame's timestamp is wall-clock time (for candump); the module lives on the clock.
     const MonoTime now = clock_.Now();
@@ -414,80 +414,80 @@ uint32_t SimulatedPowerCube::StateWord() const {
 }
 
 double SimulatedPowerCube::position() {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   Advance(clock_.Now());
   return position_;
 }
 
 double SimulatedPowerCube::velocity() {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   Advance(clock_.Now());
   return velocity_;
 }
 
 double SimulatedPowerCube::commanded_position() {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   Advance(clock_.Now());
   return setpoint_;
 }
 
 bool SimulatedPowerCube::homed() {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   Advance(clock_.Now());
   return homed_;
 }
 
 bool SimulatedPowerCube::halted() {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   Advance(clock_.Now());
   return halted_ || fault_bits_ != 0;
 }
 
 bool SimulatedPowerCube::fault() {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   Advance(clock_.Now());
   return fault_bits_ != 0;
 }
 
 std::string SimulatedPowerCube::fault_reason() {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   Advance(clock_.Now());
   return fault_reason_;
 }
 
 uint32_t SimulatedPowerCube::state_word() {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   Advance(clock_.Now());
   return StateWord();
 }
 
 bool SimulatedPowerCube::sync_motion() {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   return (config_ & pc::config_bits::kSyncMotion) != 0;
 }
 
 bool SimulatedPowerCube::watchdog_armed() {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   return watchdog_armed_;
 }
 
 ModuleLimits SimulatedPowerCube::limits() {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   return limits_;
 }
 
 uint64_t SimulatedPowerCube::frames_handled() {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   return frames_handled_;
 }
 
 uint64_t SimulatedPowerCube::frames_ignored() {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   return frames_ignored_;
 }
 
 void SimulatedPowerCube::SetConnected(bool connected) {
-  absl::MutexLock lock(&mu_);
+  std::lock_guard<std::mutex> lock(mu_);
   Advance(clock_.Now());
   connected_ = connected;
 }

@@ -34,13 +34,12 @@
 
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include "absl/base/thread_annotations.h"
 #include "absl/status/statusor.h"
-#include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "internal/canbus/virtual_bus.h"
 #include "internal/common/clock.h"
@@ -104,19 +103,17 @@ class SimulatedPowerCube {
 
   void OnFrame(const canbus::TimedFrame& frame);
   // Handles one decoded request; returns the answers to inject.
-  std::vector<canbus::CanFrame> Handle(const canbus::CanFrame& frame, MonoTime now)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  void Advance(MonoTime now) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  void Integrate(double h) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  void EnterFault(uint32_t bits, std::string reason) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  void StopHere() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  void StartHoming() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  void Reset(MonoTime now) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  std::vector<canbus::CanFrame> Handle(const canbus::CanFrame& frame, MonoTime now);
+  void Advance(MonoTime now);
+  void Integrate(double h);
+  void EnterFault(uint32_t bits, std::string reason);
+  void StopHere();
+  void StartHoming();
+  void Reset(MonoTime now);
   // Checks a step against the limits (faulting when over one); true when it may start.
-  bool AcceptStep(double target, absl::Duration time) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  void StartStep(double target, absl::Duration time, MonoTime now)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  uint32_t StateWord() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  bool AcceptStep(double target, absl::Duration time);
+  void StartStep(double target, absl::Duration time, MonoTime now);
+  uint32_t StateWord() const;
 
   canbus::VirtualBus& bus_;
   vrc::Clock& clock_;
@@ -125,27 +122,30 @@ class SimulatedPowerCube {
   const double home_velocity_;
   int listener_id_ = 0;
 
-  absl::Mutex mu_;
-  ModuleLimits limits_ ABSL_GUARDED_BY(mu_);
-  MonoTime t_ ABSL_GUARDED_BY(mu_);  // the time the state is integrated to
-  double position_ ABSL_GUARDED_BY(mu_) = 0;
-  double velocity_ ABSL_GUARDED_BY(mu_) = 0;
-  Mode mode_ ABSL_GUARDED_BY(mu_) = Mode::kIdle;
-  double target_ ABSL_GUARDED_BY(mu_) = 0;  // of the step or homing in progress
-  MonoTime step_end_ ABSL_GUARDED_BY(mu_);
-  double velocity_limit_ ABSL_GUARDED_BY(mu_) = 0;
-  double setpoint_ ABSL_GUARDED_BY(mu_) = 0;  // the last commanded position
-  std::optional<BufferedStep> buffered_ ABSL_GUARDED_BY(mu_);
-  bool homed_ ABSL_GUARDED_BY(mu_) = false;
-  bool halted_ ABSL_GUARDED_BY(mu_) = false;
-  uint32_t fault_bits_ ABSL_GUARDED_BY(mu_) = 0;  // 0: no fault
-  std::string fault_reason_ ABSL_GUARDED_BY(mu_);
-  uint32_t config_ ABSL_GUARDED_BY(mu_) = 0;
-  bool watchdog_armed_ ABSL_GUARDED_BY(mu_) = false;
-  MonoTime last_watchdog_ ABSL_GUARDED_BY(mu_);
-  bool connected_ ABSL_GUARDED_BY(mu_) = true;
-  uint64_t frames_handled_ ABSL_GUARDED_BY(mu_) = 0;
-  uint64_t frames_ignored_ ABSL_GUARDED_BY(mu_) = 0;
+  // std::mutex rather than absl::Mutex: Debian's Abseil is not built for TSan, which would not
+  // see absl::Mutex's ordering. The private helpers above run with mu_ held; every field below
+  // is guarded by it.
+  std::mutex mu_;
+  ModuleLimits limits_;
+  MonoTime t_;  // the time the state is integrated to
+  double position_ = 0;
+  double velocity_ = 0;
+  Mode mode_ = Mode::kIdle;
+  double target_ = 0;  // of the step or homing in progress
+  MonoTime step_end_;
+  double velocity_limit_ = 0;
+  double setpoint_ = 0;  // the last commanded position
+  std::optional<BufferedStep> buffered_;
+  bool homed_ = false;
+  bool halted_ = false;
+  uint32_t fault_bits_ = 0;  // 0: no fault
+  std::string fault_reason_;
+  uint32_t config_ = 0;
+  bool watchdog_armed_ = false;
+  MonoTime last_watchdog_;
+  bool connected_ = true;
+  uint64_t frames_handled_ = 0;
+  uint64_t frames_ignored_ = 0;
 };
 
 // N simulated modules, ids 1..N, on one bus: the arm a test or the demo puts behind the box.
