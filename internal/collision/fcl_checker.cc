@@ -174,11 +174,13 @@ struct BroadphaseHit {
   const CollisionObjectd* body = nullptr;
   const CollisionObjectd* hit = nullptr;
   Witness witness;
+  const CollisionObjectd* known_free = nullptr;  // tested free in this query already: skip it
 };
 
 // Broad-phase callback: narrow phase on each candidate pair, stop at the first contact.
 bool NarrowPhase(CollisionObjectd* o1, CollisionObjectd* o2, void* data) {
   auto* hit = static_cast<BroadphaseHit*>(data);
+  if (hit->known_free != nullptr && (o1 == hit->known_free || o2 == hit->known_free)) return false;
   if (!Collide(o1, o2, &hit->witness)) return false;
   hit->hit = (o1 == hit->body) ? o2 : o1;
   return true;
@@ -387,19 +389,27 @@ bool FclCollisionChecker::PosesFree(bool self, int only_link, Contact* contact) 
   // the order changes, never the verdict (see WitnessTouches); FindContact (contact != nullptr)
   // keeps the fixed order so that its message does not depend on history.
   const bool use_cache = contact == nullptr && self && only_link < 0;
+  // When the cached pair turns out free, the loops below skip it: a pair that was in contact a
+  // moment ago is near contact now, the most expensive kind of free pair to test.
+  LastHit known_free;
   if (use_cache && st.last_hit.kind != LastHit::kNone) {
     const CollisionObjectd* oa = st.body_objects[st.last_hit.body].get();
     const CollisionObjectd* ob = st.last_hit.kind == LastHit::kWorld
                                      ? st.scene_objects[st.last_hit.other].get()
                                      : st.body_objects[st.last_hit.other].get();
-    if (oa->getAABB().overlap(ob->getAABB()) &&
-        (WitnessTouches(st.last_hit.witness) || Collide(oa, ob, &st.last_hit.witness))) {
-      return false;
+    if (oa->getAABB().overlap(ob->getAABB())) {
+      if (WitnessTouches(st.last_hit.witness) || Collide(oa, ob, &st.last_hit.witness)) {
+        return false;
+      }
+      known_free = st.last_hit;
     }
   }
   for (size_t i = 0; i < s.bodies.size(); ++i) {
     if (only_link >= 0 && s.bodies[i].link != only_link) continue;
-    BroadphaseHit hit{st.body_objects[i].get(), nullptr, {}};
+    BroadphaseHit hit{st.body_objects[i].get(), nullptr, {}, nullptr};
+    if (known_free.kind == LastHit::kWorld && known_free.body == static_cast<int>(i)) {
+      hit.known_free = st.scene_objects[known_free.other].get();
+    }
     st.manager.collide(st.body_objects[i].get(), &hit, &NarrowPhase);
     if (hit.hit != nullptr) {
       const size_t object = reinterpret_cast<size_t>(hit.hit->getUserData());
@@ -414,6 +424,8 @@ bool FclCollisionChecker::PosesFree(bool self, int only_link, Contact* contact) 
   }
   if (!self) return true;
   for (const auto& [a, b] : s.self_pairs) {
+    if (known_free.kind == LastHit::kSelf && known_free.body == a && known_free.other == b)
+      continue;
     const CollisionObjectd* oa = st.body_objects[a].get();
     const CollisionObjectd* ob = st.body_objects[b].get();
     if (!oa->getAABB().overlap(ob->getAABB())) continue;
