@@ -1,0 +1,102 @@
+#include "internal/machine/cycle_thread.h"
+
+#include <algorithm>
+#include <utility>
+
+#include "internal/common/check.h"
+
+namespace vrc::machine {
+namespace {
+
+// The first slot index whose time is at or after `t`.
+int64_t SlotAtOrAfter(MonoTime start, Nanos period, MonoTime t) {
+  const Nanos since = t - start;
+  if (since <= Nanos(0)) return 0;
+  return (since.count() + period.count() - 1) / period.count();
+}
+
+}  // namespace
+
+CycleThread::CycleThread(Clock& clock, absl::Duration period, Body body)
+    : clock_(clock), period_(absl::ToChronoNanoseconds(period)), body_(std::move(body)) {
+  VRC_CHECK(period_ > Nanos(0)) << "cycle period must be > 0";
+  VRC_CHECK(body_ != nullptr) << "cycle body is empty";
+}
+
+CycleThread::~CycleThread() {
+  RequestStop();
+  Join();
+}
+
+void CycleThread::Start() {
+  VRC_CHECK(!thread_.joinable()) << "CycleThread started twice";
+  thread_ = std::thread([this] { Loop(-1); });
+}
+
+void CycleThread::RequestStop() { stop_.store(true); }
+
+void CycleThread::Join() {
+  if (thread_.joinable()) thread_.join();
+}
+
+int64_t CycleThread::RunInCallingThread(int64_t max_cycles) {
+  VRC_CHECK(!thread_.joinable()) << "RunInCallingThread while the cycle thread runs";
+  return Loop(max_cycles);
+}
+
+CycleThreadStats CycleThread::stats() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return stats_;
+}
+
+void CycleThread::CountMissed(int64_t slots) {
+  if (slots == 0) return;
+  std::lock_guard<std::mutex> lock(mu_);
+  stats_.missed += slots;
+}
+
+int64_t CycleThread::Loop(int64_t max_cycles) {
+  const MonoTime start = clock_.Now();
+  int64_t slot = 0;
+  int64_t missed = 0;  // skipped since the last body
+  int64_t ran = 0;
+  MonoTime previous_start{};
+  while (!stop_.load() && (max_cycles < 0 || ran < max_cycles)) {
+    const MonoTime scheduled = start + slot * period_;
+    clock_.SleepUntil(scheduled);
+    const MonoTime now = clock_.Now();
+    if (now - scheduled >= period_) {
+      // Woke up a whole period late (the thread was not scheduled): this slot is gone too.
+      const int64_t next = std::max(slot + 1, SlotAtOrAfter(start, period_, now));
+      CountMissed(next - slot);
+      missed += next - slot;
+      slot = next;
+      continue;
+    }
+    CycleTiming timing;
+    timing.slot = slot;
+    timing.scheduled = scheduled;
+    timing.started = now;
+    timing.jitter = now - scheduled;
+    timing.period = ran == 0 ? Nanos(0) : now - previous_start;
+    timing.missed = missed;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      ++stats_.cycles;
+      stats_.max_jitter = std::max(stats_.max_jitter, timing.jitter);
+    }
+    missed = 0;
+    previous_start = now;
+    ++ran;
+    if (!body_(timing)) break;
+    // An overrun (the body ended after the next slot's time) skips to the first slot boundary
+    // after it rather than starting late: cycles stay aligned with the schedule.
+    const int64_t next = std::max(slot + 1, SlotAtOrAfter(start, period_, clock_.Now()));
+    CountMissed(next - (slot + 1));
+    missed += next - (slot + 1);
+    slot = next;
+  }
+  return ran;
+}
+
+}  // namespace vrc::machine

@@ -1,0 +1,82 @@
+// Runs a cycle body on an absolute-time schedule: cycle k is due at start + k * period (Clock::
+// SleepUntil on the absolute slot, so sleeping late once does not shift every later cycle). A body
+// that overruns its slot makes the next cycle skip to the first slot boundary after the body
+// ended; the skipped slots are counted as missed. Each cycle reports its timing: the start-to-
+// start period and the jitter (wake-up time - slot time).
+//
+// On a FakeClock SleepUntil returns at once after setting the time to the slot, so a test runs
+// the schedule instantly and exactly; a body that advances the fake clock past its slot simulates
+// an overrun.
+//
+// Thread-safety: Start/RequestStop/Join/stats may be called from any thread; the body runs on the
+// cycle thread (or the thread calling RunInCallingThread), one cycle at a time.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <mutex>
+#include <thread>
+
+#include "absl/time/time.h"
+#include "internal/common/clock.h"
+
+namespace vrc::machine {
+
+struct CycleTiming {
+  int64_t slot = 0;  // this cycle's slot: scheduled = start + slot * period
+  MonoTime scheduled{};
+  MonoTime started{};  // Clock::Now() on waking
+  Nanos jitter{0};     // started - scheduled
+  Nanos period{0};     // started - the previous cycle's start; 0 for the first cycle
+  int64_t missed = 0;  // slots skipped right before this one
+};
+
+struct CycleThreadStats {
+  int64_t cycles = 0;  // bodies run
+  int64_t missed = 0;  // slots skipped in total
+  Nanos max_jitter{0};
+};
+
+class CycleThread {
+ public:
+  // Returns false to end the schedule (no further cycle runs).
+  using Body = std::function<bool(const CycleTiming&)>;
+
+  // period > 0 (VRC_CHECK). `clock` must outlive this object.
+  CycleThread(Clock& clock, absl::Duration period, Body body);
+  // RequestStop() and Join().
+  ~CycleThread();
+  CycleThread(const CycleThread&) = delete;
+  CycleThread& operator=(const CycleThread&) = delete;
+
+  // Starts the cycle thread; the first slot is Clock::Now(). At most once (VRC_CHECK), and not
+  // together with RunInCallingThread.
+  void Start();
+  // The schedule ends before the next cycle (the current one completes). Any thread.
+  void RequestStop();
+  // Waits for the cycle thread to end (after RequestStop or the body returning false). No-op when
+  // it was never started. Not from the body itself.
+  void Join();
+
+  // Runs the same schedule in the calling thread until the body returns false, RequestStop is
+  // called, or max_cycles bodies ran; returns the number of bodies run. For tests and tools.
+  int64_t RunInCallingThread(int64_t max_cycles);
+
+  CycleThreadStats stats() const;
+
+ private:
+  int64_t Loop(int64_t max_cycles);
+  void CountMissed(int64_t slots);
+
+  Clock& clock_;
+  const Nanos period_;
+  Body body_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+  // std::mutex: Debian's Abseil has no TSan annotations, so TSan cannot see an absl::Mutex.
+  mutable std::mutex mu_;
+  CycleThreadStats stats_;  // guarded by mu_
+};
+
+}  // namespace vrc::machine
