@@ -4,7 +4,8 @@
 # vrc::reflection_client_proto: grpc.reflection.v1alpha (the version Debian's gRPC 1.51 serves)
 # for test clients only. A server links gRPC::grpc++_reflection, which carries its own copy of
 # these descriptors; linking both into one binary aborts at start-up (file already in the pool).
-set(VRC_PROTOS vrc/v1/common.proto vrc/v1/collision.proto vrc/v1/planner.proto)
+set(VRC_PROTOS vrc/v1/common.proto vrc/v1/collision.proto vrc/v1/planner.proto
+               vrc/v1/machinebox.proto)
 set(VRC_GRPC_PROTO_DIR /usr/share/grpc-proto CACHE PATH "Debian grpc-proto's proto root")
 
 set(gen_dir ${CMAKE_CURRENT_BINARY_DIR}/gen)

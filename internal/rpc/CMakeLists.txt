@@ -27,3 +27,8 @@ vrc_library(collision_service SRCS collision_service.cc
 vrc_test(rpc_convert_test SRCS convert_test.cc DEPS vrc::rpc vrc::scene vrc::testing)
 add_dependencies(rpc_convert_test vrc_data)
 vrc_test(rpc_status_test SRCS status_test.cc DEPS vrc::rpc)
+
+# vrc::machinebox_service: MachineBoxServiceImpl (the machine box's service) over a
+# machine::MotionController.
+vrc_library(machinebox_service SRCS machinebox_service.cc
+  DEPS vrc::rpc vrc::machine gRPC::grpc++)

@@ -1,0 +1,93 @@
+// MachineBoxServiceImpl: vrc.v1.MachineBoxService (proto/vrc/v1/machinebox.proto) over a
+// machine::MotionController. The controller does the work and the checks; this layer converts
+// protos, maps the statuses (rpc/status.h), holds the control leases per client_id, and turns the
+// controller's per-cycle observer callbacks into the RPC streams.
+//
+// Control: a command that needs control takes a lease for its client_id from the controller
+// (MotionController::AcquireControl) unless that client already holds one (a Pause during the
+// same client's ExecuteTrajectory shares its lease), and gives it back when the command ends:
+// ExecuteTrajectory and StreamSetpoints hold it until their call ends, the others for the call.
+// Another client meanwhile gets the controller's FAILED_PRECONDITION "machine box is controlled
+// by '<client>'".
+//
+// Streams: ExecuteTrajectory and StreamSetpoints write one feedback message per controller cycle
+// (written from the handler's thread; a slow client makes the queue drop its oldest messages
+// beyond `max_queued_feedback`, never blocks the cycle). A call cancelled by its client stops the
+// motion (ExecuteTrajectory: Stop; StreamSetpoints: CancelStream, which halts mid-stream).
+//
+// Thread-safety: gRPC calls the handlers from its thread pool, concurrently; everything here is
+// safe for that. The controller must outlive the service.
+#pragma once
+
+#include <map>
+#include <mutex>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "absl/time/time.h"
+#include "internal/common/clock.h"
+#include "internal/machine/motion_controller.h"
+#include "vrc/v1/machinebox.grpc.pb.h"
+
+namespace vrc::rpc {
+
+struct MachineBoxServiceOptions {
+  // Reset: how long the call waits for the cycles that run the reset.
+  absl::Duration reset_wait = absl::Seconds(5);
+  // StreamSetpoints: after the box ended a stream (a fault), how long it waits for the client to
+  // close its side before cancelling the call.
+  absl::Duration stream_close_wait = absl::Seconds(2);
+  // Feedback messages buffered per call for a slow client (oldest dropped beyond).
+  int max_queued_feedback = 1024;
+};
+
+v1::MachineState MachineStateToProto(machine::MachineState state);
+
+class MachineBoxServiceImpl final : public v1::MachineBoxService::Service {
+ public:
+  // `controller` is borrowed and must outlive the service; its Clock maps the clients' send
+  // times (wall clock) onto the controller's: `clock` must be the controller's.
+  MachineBoxServiceImpl(machine::MotionController& controller, Clock& clock,
+                        MachineBoxServiceOptions options = {});
+
+  grpc::Status GetState(grpc::ServerContext* context, const v1::GetStateRequest* request,
+                        v1::MachineBoxState* response) override;
+  grpc::Status ExecuteTrajectory(grpc::ServerContext* context,
+                                 const v1::ExecuteTrajectoryRequest* request,
+                                 grpc::ServerWriter<v1::ExecutionFeedback>* writer) override;
+  grpc::Status StreamSetpoints(
+      grpc::ServerContext* context,
+      grpc::ServerReaderWriter<v1::StreamFeedback, v1::SetpointMessage>* stream) override;
+  grpc::Status Stop(grpc::ServerContext* context, const v1::StopRequest* request,
+                    v1::CommandResponse* response) override;
+  grpc::Status Pause(grpc::ServerContext* context, const v1::ControlRequest* request,
+                     v1::CommandResponse* response) override;
+  grpc::Status Resume(grpc::ServerContext* context, const v1::ControlRequest* request,
+                      v1::CommandResponse* response) override;
+  grpc::Status SetSpeedOverride(grpc::ServerContext* context,
+                                const v1::SetSpeedOverrideRequest* request,
+                                v1::CommandResponse* response) override;
+  grpc::Status Reset(grpc::ServerContext* context, const v1::ControlRequest* request,
+                     v1::CommandResponse* response) override;
+
+  // The box's state as GetState answers it.
+  void FillState(v1::MachineBoxState* out) const;
+
+ private:
+  // A lease for `client` (shared with a command of the same client that holds one).
+  absl::StatusOr<machine::LeaseToken> TakeControl(const std::string& client);
+  // Ends this command's share of the lease; the last share releases it.
+  void GiveBack(const std::string& client);
+
+  machine::MotionController& controller_;
+  Clock& clock_;
+  const MachineBoxServiceOptions options_;
+  struct Held {
+    machine::LeaseToken token;
+    int users = 0;
+  };
+  std::mutex mu_;  // guards leases_
+  std::map<std::string, Held> leases_;
+};
+
+}  // namespace vrc::rpc
