@@ -363,7 +363,8 @@ void SimulatedPowerCube::Advance(MonoTime now) {
     }
     if (t_ >= now) return;
     MonoTime next = now;
-    if (watching) next = std::min(next, watchdog_deadline);
+    // Stop at the watchdog deadline while it lies ahead (the check above trips it once reached).
+    if (watching && watchdog_deadline > t_) next = std::min(next, watchdog_deadline);
     if (mode_ != Mode::kIdle) {
       next = std::min(next, t_ + kSubstep);
       // A substep ends on the step's end, so the last one before it plans to arrive on time.
