@@ -536,6 +536,26 @@ TEST_F(CollisiondTest, ConcurrentRetriesWithANewSceneShareOneBuild) {
   extra.objects.push_back(scene::Object{
       "crate", geometry::Geometry{geometry::Box{Eigen::Vector3d(0.3, 0.2, 0.1)},
                                   geometry::PoseFromXyzRpy({-0.4, 0.3, 0.05}, {0, 0, 0.3})}});
+  // A 120,000-triangle terrain far below the cell: its BVH takes long enough to build that the
+  // concurrent calls below all arrive while the first one is still building (the robot's own
+  // geometry is built once per pod and no longer costs a scene build any time).
+  auto terrain = std::make_shared<geometry::TriangleMesh>();
+  constexpr int kGrid = 245;
+  for (int i = 0; i <= kGrid; ++i) {
+    for (int j = 0; j <= kGrid; ++j) {
+      terrain->vertices.emplace_back(0.01 * i, 0.01 * j, 0.001 * ((i * 7 + j * 13) % 11));
+    }
+  }
+  for (int i = 0; i < kGrid; ++i) {
+    for (int j = 0; j < kGrid; ++j) {
+      const int a = i * (kGrid + 1) + j, b = a + 1, c = a + kGrid + 1, d = c + 1;
+      terrain->triangles.emplace_back(a, c, b);
+      terrain->triangles.emplace_back(b, c, d);
+    }
+  }
+  extra.objects.push_back(scene::Object{
+      "terrain", geometry::Geometry{geometry::Mesh{"terrain", terrain},
+                                    geometry::PoseFromXyzRpy({-1.2, -1.2, -5}, {0, 0, 0})}});
   const std::string builds = "vrc_collisiond_scene_builds_total";
   const std::string misses = "vrc_collisiond_scene_cache_misses_total";
   const std::string before = Metrics();

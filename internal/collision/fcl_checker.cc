@@ -5,6 +5,8 @@
 
 #include <cmath>
 #include <exception>
+#include <list>
+#include <mutex>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -186,6 +188,48 @@ bool NarrowPhase(CollisionObjectd* o1, CollisionObjectd* o2, void* data) {
   return true;
 }
 
+// The FCL geometry of every robot link's collision elements (padded), indexed [link][element].
+using LinkGeometries = std::vector<std::vector<std::shared_ptr<CollisionGeometryd>>>;
+
+// Builds the link geometries, or returns those built for the same robot content and padding a
+// moment ago: building the BVHs of a 105,000-triangle arm takes about 0.3 s, and a process makes
+// several checkers of one robot (the allowed-collision matrix's, the planner's, a pod's one per
+// scene). The geometry is immutable once built, so checkers in any thread share it. The cache
+// keeps the last few robots alive (a few tens of MB each); the key is the robot's collision
+// content hash, so a changed mesh or URDF never hits an old entry.
+std::shared_ptr<const LinkGeometries> RobotGeometry(const model::RobotModel& robot,
+                                                    double padding_m) {
+  constexpr size_t kCapacity = 4;
+  static std::mutex mu;
+  static auto* cache =
+      new std::list<std::pair<std::string, std::shared_ptr<const LinkGeometries>>>();
+  Sha256 key_hash;
+  key_hash.UpdateString(robot.collision_hash());
+  key_hash.UpdateDouble(padding_m);
+  const std::string key = key_hash.HexDigest();
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    for (auto it = cache->begin(); it != cache->end(); ++it) {
+      if (it->first != key) continue;
+      cache->splice(cache->begin(), *cache, it);
+      return cache->front().second;
+    }
+  }
+  // Built without the lock (it takes a while); two threads building the same robot at once both
+  // get a correct result, and the second one's entry simply replaces the first.
+  auto built = std::make_shared<LinkGeometries>(robot.num_links());
+  for (int i = 0; i < robot.num_links(); ++i) {
+    for (const geometry::Geometry& g : robot.link(i).collision) {
+      (*built)[i].push_back(ToFcl(geometry::Padded(g.shape, padding_m), /*box_as_mesh=*/true));
+    }
+  }
+  std::lock_guard<std::mutex> lock(mu);
+  cache->remove_if([&](const auto& entry) { return entry.first == key; });
+  cache->emplace_front(key, built);
+  if (cache->size() > kCapacity) cache->pop_back();
+  return built;
+}
+
 }  // namespace
 
 // One collision geometry riding on a robot link: a link's own <collision> element or an attached
@@ -280,12 +324,12 @@ absl::StatusOr<std::unique_ptr<FclCollisionChecker>> FclCollisionChecker::Create
   const int n = robot.num_links();
   shared->bodies_of_link.resize(n);
   try {
+    const std::shared_ptr<const LinkGeometries> links = RobotGeometry(robot, options.padding_m);
     for (int i = 0; i < n; ++i) {
       shared->owner_names.push_back(robot.link(i).name);
-      for (const geometry::Geometry& g : robot.link(i).collision) {
+      for (size_t k = 0; k < robot.link(i).collision.size(); ++k) {
         shared->bodies_of_link[i].push_back(static_cast<int>(shared->bodies.size()));
-        shared->bodies.push_back(
-            Body{i, i, ToFcl(geometry::Padded(g.shape, options.padding_m), true), g.X_FG});
+        shared->bodies.push_back(Body{i, i, (*links)[i][k], robot.link(i).collision[k].X_FG});
       }
     }
     // Owners that may touch: within the robot, the ACM; an attached object, its link and touch

@@ -59,6 +59,23 @@ TEST(FclCheckerTest, PaddingGrowsTheRobot) {
   EXPECT_NE(padded->model_hash(), unpadded->model_hash());
 }
 
+// Checkers of one robot share its link geometry (built once per robot content and padding), so
+// the cache must tell robots and paddings apart: alternate between them and check each verdict.
+TEST(FclCheckerTest, SharedRobotGeometryIsKeyedByContentAndPadding) {
+  const auto two = Planar(2);
+  const auto three = Planar(3);
+  const scene::Scene scene = BoxAt({0.8 + 0.05 + 1e-3, 0, 0}, 0.1);
+  FclOptions padded;
+  padded.padding_m = 2e-3;
+  for (int round = 0; round < 2; ++round) {
+    // At q = 0 the 2-link arm ends 1 mm short of the box, the 3-link arm reaches through it.
+    EXPECT_TRUE(*Make(two, scene)->IsConfigurationFree(Eigen::VectorXd::Zero(2)));
+    EXPECT_FALSE(*Make(two, scene, padded)->IsConfigurationFree(Eigen::VectorXd::Zero(2)));
+    EXPECT_FALSE(*Make(three, scene)->IsConfigurationFree(Eigen::VectorXd::Zero(3)));
+    EXPECT_TRUE(*Make(two, scene)->IsConfigurationFree(Eigen::VectorXd::Zero(2)));
+  }
+}
+
 TEST(FclCheckerTest, ContactNamesLinkAndObject) {
   const auto robot = Planar(2);
   auto checker = Make(robot, BoxAt({0.6, 0, 0}, 0.1, "pillar"));
