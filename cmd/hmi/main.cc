@@ -23,6 +23,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "cmd/hmi/execute_command.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "internal/cli/flags.h"
 #include "internal/cli/plan_command.h"
@@ -43,7 +44,8 @@ constexpr char kUsage[] =
     "hmi <command> [flags]\n\ncommands:\n"
     "  plan --local            plan in-process and print the result (see hmi plan --help)\n"
     "  plan --planner ADDR     plan on a planner service, same flags and output\n"
-    "  status --planner ADDR [--collisiond TARGET ...]   health and model hash of services\n";
+    "  status --planner ADDR [--collisiond TARGET ...]   health and model hash of services\n"
+    "  execute --machinebox ADDR traj.json   play a saved plan on a machine box\n";
 
 // Largest response accepted from a service (a long trajectory at a 1 ms cycle is a few MiB).
 constexpr int kMaxMessageBytes = 64 << 20;
@@ -393,6 +395,7 @@ int main(int argc, char** argv) {
   args.erase(args.begin());
   if (command == "plan") return vrc::Plan(args);
   if (command == "status") return vrc::Status(args);
+  if (command == "execute") return vrc::hmi::Execute(args);
   std::fprintf(stderr, "hmi: unknown command '%s'\n%s", command.c_str(), vrc::kUsage);
   return 2;
 }
