@@ -18,3 +18,8 @@ if(TARGET collisiond)
   target_compile_definitions(planner_e2e_test PRIVATE VRC_HAVE_COLLISIOND=1)
   add_dependencies(planner_e2e_test collisiond)
 endif()
+
+# The real machinebox on the virtual bus, driven over gRPC and by `hmi execute`.
+vrc_test(machinebox_test SRCS machinebox_test.cc
+  DEPS vrc::testing vrc::canbus vrc::proto gRPC::grpc++ absl::time)
+add_dependencies(machinebox_test machinebox hmi vrc_robot_data vrc_data)

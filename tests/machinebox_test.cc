@@ -1,0 +1,408 @@
+// The real machinebox binary on the virtual bus (a simulated PowerCube arm), driven over gRPC and
+// by `hmi execute`: the setpoints it puts on the bus (read back from its --can-log candump file)
+// are the trajectory's; refused trajectories put no SETMOVE frame on the bus; one controlling
+// client at a time; a stalled setpoint stream trips the watchdog (HALT on the bus, Reset
+// needed); health; SIGTERM exits 0. No wall-clock asserts: frames, statuses and counts only,
+// with generous deadlines.
+#include <gmock/gmock.h>
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <iomanip>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "internal/canbus/candump.h"
+#include "internal/testing/service_process.h"
+#include "vrc/v1/machinebox.grpc.pb.h"
+
+namespace vrc {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::string Bin(const std::string& name) { return std::string(VRC_BINARY_DIR) + "/bin/" + name; }
+
+constexpr double kCycleS = 0.025;
+
+// SETMOVE FSTEP to one module: SET base 0x0E0 + id, [0x0B 0x06 position(f32 LE) time(u16)].
+struct Step {
+  int module = 0;
+  float position = 0;
+};
+
+std::vector<Step> StepsIn(const std::vector<canbus::LoggedFrame>& frames) {
+  std::vector<Step> out;
+  for (const canbus::LoggedFrame& f : frames) {
+    const canbus::CanFrame& c = f.timed.frame;
+    if (c.extended || c.id <= 0x0E0 || c.id > 0x0E0 + 31 || c.dlc < 6) continue;
+    if (c.data[0] != 0x0B || c.data[1] != 0x06) continue;
+    Step s;
+    s.module = static_cast<int>(c.id - 0x0E0);
+    std::memcpy(&s.position, &c.data[2], sizeof(float));
+    out.push_back(s);
+  }
+  return out;
+}
+
+// HALT broadcast 0x100 [02 00].
+int HaltsIn(const std::vector<canbus::LoggedFrame>& frames) {
+  int n = 0;
+  for (const canbus::LoggedFrame& f : frames) {
+    const canbus::CanFrame& c = f.timed.frame;
+    if (!c.extended && c.id == 0x100 && c.dlc >= 1 && c.data[0] == 0x02) ++n;
+  }
+  return n;
+}
+
+grpc::ClientContext* WithDeadline(grpc::ClientContext* c, double s = 30) {
+  c->set_deadline(std::chrono::system_clock::now() +
+                  std::chrono::milliseconds(static_cast<int64_t>(s * 1000)));
+  return c;
+}
+
+// Joint 0 from `from` to `to` along (1 - cos) over duration_s, the others at 0, sampled at the
+// cycle (analytic velocities and accelerations).
+v1::Trajectory Move(int num_joints, double from, double to, double duration_s,
+                    const std::vector<std::string>& names) {
+  v1::Trajectory t;
+  for (const std::string& n : names) t.add_joint_names(n);
+  t.set_cycle_s(kCycleS);
+  const int samples = static_cast<int>(std::lround(duration_s / kCycleS));
+  const double h = to - from, w = M_PI / duration_s;
+  for (int k = 0; k <= samples; ++k) {
+    const double time = k * kCycleS;
+    v1::TrajectoryPoint* p = t.add_points();
+    p->set_time_from_start_s(time);
+    for (int j = 0; j < num_joints; ++j) {
+      const bool moving = j == 0 && k < samples;
+      p->add_positions(j == 0 ? from + h * 0.5 * (1 - std::cos(w * time)) : 0.0);
+      p->add_velocities(moving ? h * 0.5 * w * std::sin(w * time) : 0.0);
+      p->add_accelerations(moving ? h * 0.5 * w * w * std::cos(w * time) : 0.0);
+    }
+  }
+  return t;
+}
+
+class MachineBoxTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const std::string name = ::testing::UnitTest::GetInstance()->current_test_info()->name();
+    log_path_ = ::testing::TempDir() + "/machinebox_" + name + ".log";
+    std::remove(log_path_.c_str());
+    absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> box = testing::ServiceProcess::Start(
+        Bin("machinebox"), {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--can",
+                            "virtual", "--can-log", log_path_, "--stall-cycles", "4"});
+    ASSERT_TRUE(box.ok()) << box.status();
+    box_ = *std::move(box);
+    channel_ = grpc::CreateChannel(box_->address(), grpc::InsecureChannelCredentials());
+    stub_ = v1::MachineBoxService::NewStub(channel_);
+    grpc::ClientContext c;
+    ASSERT_TRUE(stub_->GetState(WithDeadline(&c), v1::GetStateRequest(), &state_).ok());
+    ASSERT_EQ(state_.joint_names_size(), 6);
+    for (const std::string& n : state_.joint_names()) names_.push_back(n);
+  }
+
+  std::vector<canbus::LoggedFrame> Log() {
+    absl::StatusOr<std::vector<canbus::LoggedFrame>> frames = canbus::ReadCandumpFile(log_path_);
+    EXPECT_TRUE(frames.ok()) << frames.status();
+    return frames.ok() ? *frames : std::vector<canbus::LoggedFrame>{};
+  }
+
+  // Runs ExecuteTrajectory to its end; the feedback count in *feedback.
+  grpc::Status Execute(const std::string& client, const v1::Trajectory& t, int* feedback = nullptr,
+                       grpc::ClientContext* context = nullptr) {
+    grpc::ClientContext own;
+    grpc::ClientContext* c = context != nullptr ? context : WithDeadline(&own, 60);
+    v1::ExecuteTrajectoryRequest r;
+    r.set_client_id(client);
+    *r.mutable_trajectory() = t;
+    auto reader = stub_->ExecuteTrajectory(c, r);
+    v1::ExecutionFeedback f;
+    int n = 0;
+    while (reader->Read(&f)) ++n;
+    if (feedback != nullptr) *feedback = n;
+    return reader->Finish();
+  }
+
+  v1::MachineBoxState State() {
+    grpc::ClientContext c;
+    v1::MachineBoxState s;
+    EXPECT_TRUE(stub_->GetState(WithDeadline(&c), v1::GetStateRequest(), &s).ok());
+    return s;
+  }
+
+  std::string log_path_;
+  std::unique_ptr<testing::ServiceProcess> box_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<v1::MachineBoxService::Stub> stub_;
+  v1::MachineBoxState state_;
+  std::vector<std::string> names_;
+};
+
+TEST_F(MachineBoxTest, ExecutesATrajectoryAndItsSetpointsAreOnTheBus) {
+  EXPECT_EQ(state_.state(), v1::MACHINE_STATE_IDLE);
+  EXPECT_EQ(state_.controlled_by(), "");
+  ASSERT_EQ(state_.measured().values_size(), 6);
+  for (double q : state_.measured().values()) EXPECT_NEAR(q, 0.0, 1e-6);
+
+  const v1::Trajectory t = Move(6, 0.0, 0.2, 1.0, names_);
+  int feedback = 0;
+  const grpc::Status s = Execute("test-a", t, &feedback);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_GE(feedback, t.points_size() - 1);
+  const v1::MachineBoxState after = State();
+  EXPECT_EQ(after.state(), v1::MACHINE_STATE_IDLE);
+  EXPECT_EQ(after.controlled_by(), "");  // the lease ended with the call
+  EXPECT_NEAR(after.measured().values(0), 0.2, 1e-3);
+
+  box_->Signal(SIGTERM);
+  absl::StatusOr<int> code = box_->Wait(30);
+  ASSERT_TRUE(code.ok()) << code.status();
+  EXPECT_EQ(*code, 0);
+
+  const std::vector<Step> steps = StepsIn(Log());
+  std::vector<float> module1;
+  for (const Step& st : steps) {
+    if (st.module == 1) module1.push_back(st.position);
+    if (st.module != 1) {
+      EXPECT_NEAR(st.position, 0.0f, 1e-6f) << "module " << st.module;
+    }
+  }
+  ASSERT_GE(module1.size(), static_cast<size_t>(t.points_size() - 1));
+  // Every sample of the trajectory went to module 1 (float precision on the wire), in order.
+  size_t at = 0;
+  for (int k = 1; k < t.points_size(); ++k) {
+    const double q = t.points(k).positions(0);
+    while (at < module1.size() && std::abs(module1[at] - q) > 2e-6) ++at;
+    ASSERT_LT(at, module1.size()) << "trajectory point " << k << " (" << q << ") not sent";
+  }
+}
+
+TEST_F(MachineBoxTest, RefusedTrajectoriesPutNothingOnTheBus) {
+  const double upper = state_.limits(0).upper();
+  struct Case {
+    std::string what;
+    v1::Trajectory t;
+    grpc::StatusCode code;
+    std::string message;
+  };
+  std::vector<Case> cases;
+  {
+    Case c{"over the upper limit", Move(6, 0.0, upper + 0.3, 10.0, names_),
+           grpc::StatusCode::INVALID_ARGUMENT, "joint '" + names_[0] + "' position"};
+    cases.push_back(c);
+  }
+  {
+    v1::Trajectory t = Move(6, 0.0, 0.1, 0.5, names_);
+    t.mutable_points(3)->set_positions(2, std::nan(""));
+    cases.push_back(
+        {"NaN", t, grpc::StatusCode::INVALID_ARGUMENT, "trajectory.points[3].positions[2] is NaN"});
+  }
+  {
+    v1::Trajectory t = Move(6, 0.0, 0.1, 0.5, names_);
+    t.mutable_points(2)->mutable_positions()->RemoveLast();
+    cases.push_back({"wrong joint count", t, grpc::StatusCode::INVALID_ARGUMENT,
+                     "trajectory.points[2].positions has 5 joint values"});
+  }
+  cases.push_back({"not at the measured position", Move(6, 0.3, 0.4, 0.5, names_),
+                   grpc::StatusCode::FAILED_PRECONDITION,
+                   "trajectory starts at 0.3 but the measured position is 0"});
+  {
+    v1::Trajectory t;
+    for (const std::string& n : names_) t.add_joint_names(n);
+    cases.push_back({"empty", t, grpc::StatusCode::INVALID_ARGUMENT, "trajectory has no points"});
+  }
+  for (const Case& c : cases) {
+    int feedback = -1;
+    const grpc::Status s = Execute("test-a", c.t, &feedback);
+    EXPECT_EQ(s.error_code(), c.code) << c.what << ": " << s.error_message();
+    EXPECT_THAT(s.error_message(), HasSubstr(c.message)) << c.what;
+    EXPECT_EQ(feedback, 0) << c.what;
+    if (c.what == "over the upper limit") {
+      EXPECT_THAT(s.error_message(), HasSubstr("point "));
+    }
+  }
+  EXPECT_EQ(State().state(), v1::MACHINE_STATE_IDLE);
+  box_->Signal(SIGTERM);
+  absl::StatusOr<int> code = box_->Wait(30);
+  ASSERT_TRUE(code.ok()) << code.status();
+  EXPECT_EQ(*code, 0);
+  const std::vector<canbus::LoggedFrame> frames = Log();
+  EXPECT_GT(frames.size(), 0u);  // the box did talk to the modules (discovery, state, watchdog)
+  EXPECT_EQ(StepsIn(frames).size(), 0u);
+}
+
+TEST_F(MachineBoxTest, ASecondClientIsRefusedWhileOneControls) {
+  grpc::ClientContext a_context;
+  WithDeadline(&a_context, 60);
+  v1::ExecuteTrajectoryRequest r;
+  r.set_client_id("client-a");
+  *r.mutable_trajectory() = Move(6, 0.0, 0.3, 4.0, names_);
+  auto reader = stub_->ExecuteTrajectory(&a_context, r);
+  v1::ExecutionFeedback f;
+  ASSERT_TRUE(reader->Read(&f));  // client-a's motion runs
+
+  EXPECT_EQ(State().controlled_by(), "client-a");
+  const grpc::Status b = Execute("client-b", Move(6, 0.0, 0.1, 0.5, names_));
+  EXPECT_EQ(b.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_THAT(b.error_message(), HasSubstr("controlled by 'client-a'"));
+  {
+    grpc::ClientContext c;
+    v1::ControlRequest pause;
+    pause.set_client_id("client-b");
+    v1::CommandResponse resp;
+    const grpc::Status s = stub_->Pause(WithDeadline(&c), pause, &resp);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+    EXPECT_THAT(s.error_message(), HasSubstr("controlled by 'client-a'"));
+  }
+  {
+    grpc::ClientContext c;
+    v1::ControlRequest empty;
+    v1::CommandResponse resp;
+    const grpc::Status s = stub_->Pause(WithDeadline(&c), empty, &resp);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(), HasSubstr("client_id is empty"));
+  }
+  {
+    // Stop is accepted from anyone (safety): client-a's trajectory ends before its end.
+    grpc::ClientContext c;
+    v1::StopRequest stop;
+    stop.set_client_id("client-b");
+    v1::CommandResponse resp;
+    const grpc::Status s = stub_->Stop(WithDeadline(&c), stop, &resp);
+    EXPECT_TRUE(s.ok()) << s.error_message();
+  }
+  while (reader->Read(&f)) {
+  }
+  const grpc::Status a = reader->Finish();
+  EXPECT_EQ(a.error_code(), grpc::StatusCode::CANCELLED) << a.error_message();
+  EXPECT_THAT(a.error_message(), HasSubstr("stopped before its end"));
+  const v1::MachineBoxState s = State();
+  EXPECT_EQ(s.state(), v1::MACHINE_STATE_IDLE);
+  EXPECT_EQ(s.controlled_by(), "");
+  EXPECT_LT(s.measured().values(0), 0.29);  // it stopped short of the goal
+}
+
+TEST_F(MachineBoxTest, AStalledStreamTripsTheWatchdog) {
+  grpc::ClientContext context;
+  WithDeadline(&context, 60);
+  auto stream = stub_->StreamSetpoints(&context);
+  for (int k = 0; k < 3; ++k) {
+    v1::SetpointMessage m;
+    if (k == 0) m.set_client_id("streamer");
+    m.set_sequence(k);
+    for (int j = 0; j < 6; ++j) m.mutable_positions()->add_values(0.0);
+    m.set_client_send_time_unix_ns(absl::ToUnixNanos(absl::Now()));
+    ASSERT_TRUE(stream->Write(m));
+  }
+  // Then silence: the box must tell us it stalled.
+  v1::StreamFeedback f;
+  bool played = false, faulted = false;
+  std::string reason;
+  int halts_at_fault = 0;
+  while (stream->Read(&f)) {
+    if (f.stream_sequence() >= 0) played = true;
+    if (f.state() == v1::MACHINE_STATE_FAULT) {
+      faulted = true;
+      reason = f.fault_reason();
+      halts_at_fault = HaltsIn(Log());
+      stream->WritesDone();
+      break;
+    }
+  }
+  EXPECT_TRUE(played);
+  ASSERT_TRUE(faulted);
+  EXPECT_THAT(reason, HasSubstr("stalled"));
+  while (stream->Read(&f)) {
+  }
+  const grpc::Status s = stream->Finish();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::ABORTED) << s.error_message();
+  EXPECT_THAT(s.error_message(), HasSubstr("stalled"));
+  EXPECT_GE(halts_at_fault, 1);  // HALT went out on the bus before we were told
+
+  // Nothing moves until Reset.
+  EXPECT_EQ(State().state(), v1::MACHINE_STATE_FAULT);
+  const grpc::Status refused = Execute("streamer", Move(6, 0.0, 0.1, 0.5, names_));
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  {
+    grpc::ClientContext c;
+    v1::ControlRequest reset;
+    reset.set_client_id("streamer");
+    v1::CommandResponse resp;
+    const grpc::Status r = stub_->Reset(WithDeadline(&c), reset, &resp);
+    ASSERT_TRUE(r.ok()) << r.error_message();
+    EXPECT_EQ(resp.state().state(), v1::MACHINE_STATE_IDLE);
+  }
+  const grpc::Status again = Execute("streamer", Move(6, 0.0, 0.1, 0.5, names_));
+  EXPECT_TRUE(again.ok()) << again.error_message();
+}
+
+TEST_F(MachineBoxTest, HealthIsServing) {
+  auto health = grpc::health::v1::Health::NewStub(channel_);
+  for (const std::string service : {"", "vrc.v1.MachineBoxService"}) {
+    grpc::ClientContext c;
+    grpc::health::v1::HealthCheckRequest req;
+    req.set_service(service);
+    grpc::health::v1::HealthCheckResponse resp;
+    ASSERT_TRUE(health->Check(WithDeadline(&c), req, &resp).ok()) << service;
+    EXPECT_EQ(resp.status(), grpc::health::v1::HealthCheckResponse::SERVING) << service;
+  }
+}
+
+TEST_F(MachineBoxTest, HmiExecuteExitCodes) {
+  auto write_plan = [&](const std::string& name, const v1::Trajectory& t) {
+    const std::string path = ::testing::TempDir() + "/machinebox_" + name + ".json";
+    std::ofstream out(path);
+    out << "{\"success\": true, \"trajectory\": {\"joint_names\": [";
+    for (int j = 0; j < t.joint_names_size(); ++j) {
+      out << (j ? "," : "") << "\"" << t.joint_names(j) << "\"";
+    }
+    out << "], \"cycle_s\": " << t.cycle_s() << ", \"points\": [";
+    for (int k = 0; k < t.points_size(); ++k) {
+      const v1::TrajectoryPoint& p = t.points(k);
+      out << (k ? "," : "") << "{\"time_from_start_s\": " << p.time_from_start_s()
+          << ", \"positions\": [";
+      for (int j = 0; j < p.positions_size(); ++j) {
+        out << (j ? "," : "") << std::setprecision(17) << p.positions(j);
+      }
+      out << "], \"velocities\": [";
+      for (int j = 0; j < p.velocities_size(); ++j) {
+        out << (j ? "," : "") << std::setprecision(17) << p.velocities(j);
+      }
+      out << "]}";
+    }
+    out << "]}}\n";
+    return path;
+  };
+  const std::string hmi = Bin("hmi") + " execute --machinebox " + box_->address() + " ";
+  const std::string good = write_plan("good", Move(6, 0.0, 0.1, 0.5, names_));
+  testing::ExecResult ok = testing::Exec(hmi + "--quiet " + good);
+  EXPECT_EQ(ok.exit_code, 0) << ok.out;
+  EXPECT_THAT(ok.out, HasSubstr("executed 21 points"));
+
+  // Refused by the box (it is now at 0.1, the plan starts at 0.0 ... at 0.3): exit 1, its words.
+  const std::string far = write_plan("far", Move(6, 0.3, 0.4, 0.5, names_));
+  testing::ExecResult refused = testing::Exec(hmi + far + " 2>&1");
+  EXPECT_EQ(refused.exit_code, 1) << refused.out;
+  EXPECT_THAT(refused.out, HasSubstr("measured position"));
+
+  testing::ExecResult usage = testing::Exec(Bin("hmi") + " execute " + good + " 2>&1");
+  EXPECT_EQ(usage.exit_code, 2) << usage.out;
+  EXPECT_THAT(usage.out, HasSubstr("--machinebox"));
+  testing::ExecResult missing =
+      testing::Exec(hmi + ::testing::TempDir() + "/no_such_plan.json 2>&1");
+  EXPECT_EQ(missing.exit_code, 2) << missing.out;
+  EXPECT_THAT(missing.out, HasSubstr("cannot read"));
+}
+
+}  // namespace
+}  // namespace vrc
