@@ -404,5 +404,95 @@ TEST_F(MachineBoxTest, HmiExecuteExitCodes) {
   EXPECT_THAT(missing.out, HasSubstr("cannot read"));
 }
 
+TEST_F(MachineBoxTest, SigtermDuringAMotionHaltsAndExitsZero) {
+  grpc::ClientContext context;
+  WithDeadline(&context, 60);
+  v1::ExecuteTrajectoryRequest r;
+  r.set_client_id("client-a");
+  *r.mutable_trajectory() = Move(6, 0.0, 0.3, 4.0, names_);
+  auto reader = stub_->ExecuteTrajectory(&context, r);
+  v1::ExecutionFeedback f;
+  for (int i = 0; i < 5; ++i) ASSERT_TRUE(reader->Read(&f));  // moving
+  box_->Signal(SIGTERM);
+  while (reader->Read(&f)) {
+  }
+  // The arm was halted before the server drained: the motion did not run to its end.
+  const grpc::Status s = reader->Finish();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::CANCELLED) << s.error_message();
+  EXPECT_THAT(s.error_message(), HasSubstr("trajectory stopped before its end"));
+  absl::StatusOr<int> code = box_->Wait(30);
+  ASSERT_TRUE(code.ok()) << code.status();
+  EXPECT_EQ(*code, 0);
+  const std::vector<canbus::LoggedFrame> frames = Log();
+  EXPECT_GE(HaltsIn(frames), 1);
+  // Stopped short of the goal: no step to module 1 beyond 0.29.
+  for (const Step& st : StepsIn(frames)) {
+    if (st.module == 1) {
+      EXPECT_LT(st.position, 0.29f);
+    }
+  }
+}
+
+TEST_F(MachineBoxTest, MetricsAreExported) {
+  // This fixture's box has metrics off; start one with them on.
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> box = testing::ServiceProcess::Start(
+      Bin("machinebox"), {"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0"});
+  ASSERT_TRUE(box.ok()) << box.status();
+  auto stub = v1::MachineBoxService::NewStub(
+      grpc::CreateChannel((*box)->address(), grpc::InsecureChannelCredentials()));
+  {
+    grpc::ClientContext c;
+    v1::ExecuteTrajectoryRequest r;
+    r.set_client_id("metrics");
+    *r.mutable_trajectory() = Move(6, 0.0, 0.05, 0.5, names_);
+    auto reader = stub->ExecuteTrajectory(WithDeadline(&c), r);
+    v1::ExecutionFeedback f;
+    while (reader->Read(&f)) {
+    }
+    const grpc::Status s = reader->Finish();
+    ASSERT_TRUE(s.ok()) << s.error_message();
+  }
+  const testing::ExecResult scrape =
+      testing::Exec("curl -s http://" + (*box)->metrics_address() + "/metrics");
+  ASSERT_EQ(scrape.exit_code, 0);
+  for (const char* name :
+       {"vrc_machinebox_cycle_period_seconds_count", "vrc_machinebox_cycle_jitter_seconds_count",
+        "vrc_machinebox_setpoint_transport_latency_seconds",
+        "vrc_machinebox_setpoint_queueing_latency_seconds", "vrc_machinebox_can_frames_sent_total",
+        "vrc_machinebox_can_send_errors_total", "vrc_machinebox_watchdog_trips_total",
+        "vrc_machinebox_faults_total", "vrc_machinebox_missed_cycles_total"}) {
+    EXPECT_THAT(scrape.out, HasSubstr(name));
+  }
+  EXPECT_THAT(scrape.out, ::testing::Not(HasSubstr("vrc_machinebox_can_frames_sent_total 0\n")));
+}
+
+// Start refusals: exit code 1 and a message naming the problem.
+TEST(MachineBoxStart, RefusesSilentModulesAndACycleTheBusCannotCarry) {
+  const testing::ExecResult silent = testing::Exec(
+      Bin("machinebox") + " --listen 127.0.0.1:0 --metrics-listen none --simulate-silent 2,5 2>&1");
+  EXPECT_EQ(silent.exit_code, 1) << silent.out;
+  EXPECT_THAT(silent.out, HasSubstr("cannot start"));
+  EXPECT_THAT(silent.out, HasSubstr("2, 5"));
+  EXPECT_THAT(silent.out, ::testing::Not(HasSubstr("listening on")));
+
+  // The budget is checked before the interface is opened, so this needs no CAN interface.
+  const testing::ExecResult budget = testing::Exec(
+      Bin("machinebox") +
+      " --listen 127.0.0.1:0 --metrics-listen none --can socketcan:vcan0 --cycle-ms 2 2>&1");
+  EXPECT_EQ(budget.exit_code, 1) << budget.out;
+  EXPECT_THAT(budget.out, HasSubstr("--cycle-ms 2: 6 modules need 38 frames per cycle"));
+
+  const testing::ExecResult range =
+      testing::Exec(Bin("machinebox") + " --metrics-listen none --cycle-ms 60 2>&1");
+  EXPECT_EQ(range.exit_code, 2) << range.out;
+  EXPECT_THAT(range.out, HasSubstr("--cycle-ms 60 outside 1..50"));
+
+  const testing::ExecResult modules =
+      testing::Exec(Bin("machinebox") +
+                    " --metrics-listen none --modules 1:0:1,2:0:2,3:0:1,4:0:1,5:0:1,6:0:1 2>&1");
+  EXPECT_EQ(modules.exit_code, 2) << modules.out;
+  EXPECT_THAT(modules.out, HasSubstr("'2:0:2': sign 2 must be 1 or -1"));
+}
+
 }  // namespace
 }  // namespace vrc

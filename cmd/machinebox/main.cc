@@ -5,6 +5,9 @@
 // Exit codes: 0 after SIGTERM/SIGINT (the arm is brought to a controlled halt first); 1 when the
 // drives cannot be brought up (silent modules, a bus that cannot carry the cycle, a failing
 // start) or serving fails; 2 for bad usage or a robot that does not load.
+#include <pthread.h>
+#include <signal.h>
+
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -197,13 +200,29 @@ class BoxObserver final : public machine::MachineObserver {
           last_missed_ = 0;
 };
 
+// The server after a signal-initiated stop, left to the process exit as rpc::RunServer leaves
+// its metrics exposer (destroying one that served a scrape takes ~2 s). Volatile so that the
+// store is kept (and LeakSanitizer sees it reachable).
+rpc::Server* volatile g_server_left_to_exit = nullptr;
+
 int Main(const std::vector<std::string>& args) {
+  // SIGTERM/SIGINT are taken by sigwait in this thread (below), not by rpc::Server's handler:
+  // the arm must come to a controlled halt BEFORE the server drains its calls (a trajectory
+  // stream would otherwise keep the arm moving through the whole grace period). Blocked here,
+  // before any thread starts, so that every thread inherits the mask.
+  sigset_t termination;
+  sigemptyset(&termination);
+  sigaddset(&termination, SIGTERM);
+  sigaddset(&termination, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &termination, nullptr);
+
   cli::FlagSet flags(kUsage);
   rpc::ServerFlags server_flags{.listen = "127.0.0.1:50053", .metrics_listen = "127.0.0.1:9153"};
   server_flags.Register(&flags);
   std::string can = "virtual", can_log, robot_urdf, modules_spec;
   int cycle_ms = 25, stall_cycles = 4;
   bool home = false;
+  std::string simulate_silent;
   flags.Add("can", &can, "CAN bus: virtual (simulated arm) or socketcan:IFNAME");
   flags.Add("can-log", &can_log, "write every frame to this file in candump -l format");
   flags.Add("cycle-ms", &cycle_ms, "interpolation cycle (ms), 1..50");
@@ -212,6 +231,9 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("home", &home, "home every module at start");
   flags.Add("stall-cycles", &stall_cycles,
             "a setpoint stream silent for more cycles than this trips the watchdog");
+  flags.Add("simulate-silent", &simulate_silent,
+            "--can virtual only: comma-separated module ids whose simulated cable is out (to "
+            "see the start refused)");
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
@@ -285,6 +307,22 @@ int Main(const std::vector<std::string>& args) {
         drives::SimulatedArm::Create(virtual_bus, clock, std::move(configs));
     if (!made.ok()) return Fail(1, made.status());
     arm = *std::move(made);
+    if (!simulate_silent.empty()) {
+      for (absl::string_view id_text : absl::StrSplit(simulate_silent, ',')) {
+        int id = 0;
+        bool ours = false;
+        if (absl::SimpleAtoi(id_text, &id)) {
+          for (const ModuleMap& m : *modules) ours = ours || m.id == id;
+        }
+        if (!ours) {
+          return Fail(2, absl::InvalidArgumentError(absl::StrCat(
+                             "--simulate-silent '", id_text, "' is not one of the module ids")));
+        }
+        arm->module(id).SetConnected(false);
+      }
+    }
+  } else if (!simulate_silent.empty()) {
+    return Fail(2, absl::InvalidArgumentError("--simulate-silent needs --can virtual"));
   }
   absl::StatusOr<std::unique_ptr<canbus::CanBus>> opened = canbus::OpenBus(can, &virtual_bus);
   if (!opened.ok()) return Fail(1, opened.status());
@@ -344,10 +382,22 @@ int Main(const std::vector<std::string>& args) {
   rpc::MachineBoxServiceImpl service(**controller, clock);
   rpc::ServerOptions server_options{
       .name = "machinebox", .flags = server_flags, .services = {}, .registry = registry};
+  server_options.handle_signals = false;
   server_options.services.push_back({&service, v1::MachineBoxService::service_full_name()});
-  const absl::Status served = rpc::RunServer(std::move(server_options));
-  // SIGTERM (or a serving failure): controlled halt of the arm, then the log is closed.
+  absl::StatusOr<std::unique_ptr<rpc::Server>> server = rpc::Server::Start(server_options);
+  if (!server.ok()) {
+    (*controller)->Shutdown();
+    return Fail(1, server.status());
+  }
+  int signal_number = 0;
+  sigwait(&termination, &signal_number);
+  std::fprintf(stderr, "machinebox: signal %d: halting the arm\n", signal_number);
+  // Controlled halt first (motion ramps to rest, drives halted; the streams see SHUTDOWN and end),
+  // then the server drains.
   (*controller)->Shutdown();
+  (*server)->Stop();
+  const absl::Status served = (*server)->Wait();
+  g_server_left_to_exit = server->release();
   (*controller)->RemoveObserver(&observer);
   absl::Status log_status = log != nullptr ? log->Close() : absl::OkStatus();
   if (!served.ok()) return Fail(1, served);
