@@ -466,6 +466,55 @@ TEST_F(MachineBoxTest, MetricsAreExported) {
   EXPECT_THAT(scrape.out, ::testing::Not(HasSubstr("vrc_machinebox_can_frames_sent_total 0\n")));
 }
 
+TEST_F(MachineBoxTest, PauseResumeAndSpeedOverrideOfTheController) {
+  grpc::ClientContext context;
+  WithDeadline(&context, 60);
+  v1::ExecuteTrajectoryRequest r;
+  r.set_client_id("client-a");
+  *r.mutable_trajectory() = Move(6, 0.0, 0.3, 4.0, names_);
+  auto reader = stub_->ExecuteTrajectory(&context, r);
+  v1::ExecutionFeedback f;
+  ASSERT_TRUE(reader->Read(&f));
+  auto command = [&](const std::string& what, double percent) {
+    grpc::ClientContext c;
+    v1::CommandResponse resp;
+    WithDeadline(&c);
+    if (what == "override") {
+      v1::SetSpeedOverrideRequest o;
+      o.set_client_id("client-a");
+      o.set_percent(percent);
+      return stub_->SetSpeedOverride(&c, o, &resp);
+    }
+    v1::ControlRequest q;
+    q.set_client_id("client-a");
+    return what == "pause" ? stub_->Pause(&c, q, &resp) : stub_->Resume(&c, q, &resp);
+  };
+  const grpc::Status over = command("override", 150);
+  EXPECT_EQ(over.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(over.error_message(), HasSubstr("150"));
+  EXPECT_TRUE(command("override", 50).ok());
+  EXPECT_EQ(State().speed_override_percent(), 50);
+  ASSERT_TRUE(command("pause", 0).ok());
+  // The time scale ramps to 0 and stays there while paused.
+  int at_rest = 0;
+  while (at_rest < 5 && reader->Read(&f)) at_rest = f.time_scale() == 0 ? at_rest + 1 : 0;
+  ASSERT_EQ(at_rest, 5);
+  EXPECT_TRUE(State().paused());
+  ASSERT_TRUE(command("resume", 0).ok());
+  bool moving_again = false;
+  while (!moving_again && reader->Read(&f)) moving_again = f.time_scale() > 0;
+  EXPECT_TRUE(moving_again);
+  EXPECT_TRUE(command("override", 100).ok());
+  while (reader->Read(&f)) {
+  }
+  const grpc::Status done = reader->Finish();
+  EXPECT_TRUE(done.ok()) << done.error_message();
+  EXPECT_NEAR(State().measured().values(0), 0.3, 1e-3);
+  // Pause with no trajectory playing is refused.
+  const grpc::Status idle = command("pause", 0);
+  EXPECT_EQ(idle.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << idle.error_message();
+}
+
 // Start refusals: exit code 1 and a message naming the problem.
 TEST(MachineBoxStart, RefusesSilentModulesAndACycleTheBusCannotCarry) {
   const testing::ExecResult silent = testing::Exec(

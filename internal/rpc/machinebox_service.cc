@@ -1,5 +1,6 @@
 #include "internal/rpc/machinebox_service.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -64,7 +65,14 @@ class EventQueue final : public machine::MachineObserver {
     {
       std::lock_guard<std::mutex> lock(mu_);
       events_.push_back(std::move(e));
-      while (static_cast<int>(events_.size()) > max_events_) events_.pop_front();
+      // Over the bound, the oldest cycle feedback goes; state changes are kept (the handler
+      // ends its call on them).
+      while (static_cast<int>(events_.size()) > max_events_) {
+        auto oldest_cycle = std::find_if(events_.begin(), events_.end(),
+                                         [](const Event& x) { return x.cycle.has_value(); });
+        if (oldest_cycle == events_.end()) break;
+        events_.erase(oldest_cycle);
+      }
     }
     cv_.notify_one();
   }

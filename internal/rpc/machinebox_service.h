@@ -11,9 +11,10 @@
 // by '<client>'".
 //
 // Streams: ExecuteTrajectory and StreamSetpoints write one feedback message per controller cycle
-// (written from the handler's thread; a slow client makes the queue drop its oldest messages
-// beyond `max_queued_feedback`, never blocks the cycle). A call cancelled by its client stops the
-// motion (ExecuteTrajectory: Stop; StreamSetpoints: CancelStream, which halts mid-stream).
+// (written from the handler's thread; a slow client makes the queue drop its oldest feedback
+// messages beyond `max_queued_feedback`, never the state changes, and never blocks the cycle). A
+// call cancelled by its client stops the motion (ExecuteTrajectory: Stop; StreamSetpoints:
+// CancelStream, which halts mid-stream).
 //
 // Thread-safety: gRPC calls the handlers from its thread pool, concurrently; everything here is
 // safe for that. The controller must outlive the service.
