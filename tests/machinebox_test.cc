@@ -515,6 +515,40 @@ TEST_F(MachineBoxTest, PauseResumeAndSpeedOverrideOfTheController) {
   EXPECT_EQ(idle.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << idle.error_message();
 }
 
+TEST_F(MachineBoxTest, AStreamPlaysItsSetpointsAndEndsWhenClosed) {
+  const v1::Trajectory t = Move(6, 0.0, 0.1, 1.0, names_);
+  grpc::ClientContext context;
+  WithDeadline(&context, 60);
+  auto stream = stub_->StreamSetpoints(&context);
+  // All queued ahead (the box plays one per cycle), then the send side is closed.
+  for (int k = 0; k < t.points_size(); ++k) {
+    v1::SetpointMessage m;
+    if (k == 0) m.set_client_id("streamer");
+    m.set_sequence(k);
+    *m.mutable_positions()->mutable_values() = t.points(k).positions();
+    m.set_client_send_time_unix_ns(absl::ToUnixNanos(absl::Now()));
+    ASSERT_TRUE(stream->Write(m));
+  }
+  ASSERT_TRUE(stream->WritesDone());
+  v1::StreamFeedback f;
+  int64_t last_played = -1;
+  while (stream->Read(&f)) {
+    if (f.stream_sequence() >= 0) last_played = f.stream_sequence();
+  }
+  const grpc::Status s = stream->Finish();
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_EQ(last_played, t.points_size() - 1);
+  const v1::MachineBoxState st = State();
+  EXPECT_EQ(st.state(), v1::MACHINE_STATE_IDLE);
+  EXPECT_NEAR(st.measured().values(0), 0.1, 1e-3);
+  std::vector<float> module1;
+  for (const Step& step : StepsIn(Log())) {
+    if (step.module == 1) module1.push_back(step.position);
+  }
+  ASSERT_FALSE(module1.empty());
+  EXPECT_NEAR(module1.back(), 0.1f, 1e-6f);
+}
+
 // Start refusals: exit code 1 and a message naming the problem.
 TEST(MachineBoxStart, RefusesSilentModulesAndACycleTheBusCannotCarry) {
   const testing::ExecResult silent = testing::Exec(
