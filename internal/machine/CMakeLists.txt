@@ -10,3 +10,8 @@ vrc_test(machine_test
   SRCS machine_config_test.cc control_lease_test.cc setpoint_check_test.cc
        trajectory_player_test.cc cycle_thread_test.cc motion_controller_test.cc
   DEPS vrc::machine)
+# On the real PowerCube DriveGroup and simulated modules, once the drives library exists.
+if(TARGET vrc_drives AND TARGET vrc_canbus)
+  vrc_test(machine_drives_test SRCS machine_drives_test.cc
+    DEPS vrc::machine vrc::drives vrc::canbus)
+endif()
