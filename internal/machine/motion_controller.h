@@ -18,6 +18,13 @@
 //      Halt) and enter FAULT naming the module/joint;
 //   6. reports the cycle's feedback to the observers.
 // In FAULT nothing moves until Reset (which runs DriveGroup::Reset in the next cycle).
+// The first setpoint of a motion (a trajectory's first point, a stream's first setpoint) is
+// checked for its position only: its step from the held position is at most start_tolerance and
+// is left to the drives; velocities and accelerations are checked from the second one on, from
+// rest.
+//
+// Homing is not the controller's business: the daemon homes the modules (DriveGroup::Home)
+// before Create, and ModuleState::homed is not checked.
 //
 // Units: joint frame (rad or m, see machine_config.h) everywhere in this API; the controller maps
 // to the module frame only for the drives.
@@ -212,7 +219,7 @@ class MotionController {
   // Controlled shutdown: refuses new commands ("machine box is shutting down"), stops any motion
   // as Stop() does, halts the drives, and ends in kShutdown; with the cycle thread running, waits
   // for it to finish that and exit. Without it, the caller keeps calling RunCycle until the state
-  // is kShutdown. Idempotent.
+  // is kShutdown. Idempotent. Not from an observer callback (it waits for the cycle thread).
   void Shutdown();
 
   // --- Control lease -------------------------------------------------------------------------
