@@ -19,7 +19,26 @@ PACKAGES=(
   prometheus-cpp-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
+  # deployment checks (tests/deploy/validate.sh): promtool, docker-compose 1.29
+  prometheus docker-compose
 )
+
+# node and npm for the manifest validator; a node already installed (any source) is kept.
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  PACKAGES+=(nodejs npm)
+fi
+
+# The manifest validator's npm packages, pinned by package-lock.json, into the project tree.
+install_deploy_validate() {
+  local dir
+  dir="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)/tools/deploy-validate"
+  if cmp -s "$dir/package-lock.json" "$dir/node_modules/.vrc-installed-lock" 2>/dev/null; then
+    return 0
+  fi
+  echo "install-deps: npm ci in tools/deploy-validate"
+  (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error &&
+    cp package-lock.json node_modules/.vrc-installed-lock)
+}
 
 missing=()
 for p in "${PACKAGES[@]}"; do
@@ -27,6 +46,7 @@ for p in "${PACKAGES[@]}"; do
 done
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps: all ${#PACKAGES[@]} packages present"
+  install_deploy_validate
   exit 0
 fi
 SUDO=""
@@ -35,3 +55,4 @@ echo "install-deps: installing ${missing[*]}"
 export DEBIAN_FRONTEND=noninteractive
 $SUDO apt-get update -q
 $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+install_deploy_validate

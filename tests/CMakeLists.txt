@@ -23,3 +23,9 @@ endif()
 vrc_test(machinebox_test SRCS machinebox_test.cc
   DEPS vrc::testing vrc::canbus vrc::proto gRPC::grpc++ absl::time)
 add_dependencies(machinebox_test machinebox hmi vrc_robot_data vrc_data)
+
+# Deployment files (deploy/): kustomize overlays rendered and schema-validated, compose config,
+# promtool checks and rule tests, dashboard queries against the exported metric names. Offline.
+add_test(NAME deploy_manifests
+  COMMAND bash ${PROJECT_SOURCE_DIR}/tests/deploy/validate.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(deploy_manifests PROPERTIES TIMEOUT 120 LABELS deploy)

@@ -1,0 +1,96 @@
+# vrc with compose: collisiond replicas behind DNS, a planner balancing across them, a machine
+# box on the virtual bus, Prometheus and Grafana; an nginx gRPC front in the "front" profile.
+#   docker compose up -d --scale collisiond=4          (or docker-compose / podman-compose)
+#   docker compose --profile front up -d               (adds nginx on :8080 in front of the planner)
+# Image: vrc:latest (every binary on PATH, bundled data in /opt/vrc/share/vrc).
+# No container_name and no host ports on collisiond, so it scales.
+version: "3.8"
+
+x-vrc: &vrc
+  image: vrc:latest
+  restart: on-failure
+  user: "10001:10001"
+  read_only: true
+  security_opt: ["no-new-privileges:true"]
+  cap_drop: [ALL]
+
+services:
+  collisiond:
+    <<: *vrc
+    command:
+      - collisiond
+      - --listen=0.0.0.0:50051
+      - --metrics-listen=0.0.0.0:9151
+      - --threads=1
+    expose: ["50051", "9151"]
+    stop_grace_period: 10s
+
+  planner:
+    <<: *vrc
+    # Until every listed pod answers GetModelInfo the planner refuses to start (exit 1);
+    # restart: on-failure retries until the pods are up.
+    command:
+      - planner
+      - --listen=0.0.0.0:50052
+      - --metrics-listen=0.0.0.0:9152
+      - --scenario=pick-place
+      - --collision=batch
+      - --collision-target=dns:///collisiond:50051
+      - --machinebox=machinebox:50053
+    depends_on: [collisiond, machinebox]
+    ports: ["127.0.0.1:50052:50052"]
+    stop_grace_period: 25s
+
+  machinebox:
+    <<: *vrc
+    command:
+      - machinebox
+      - --listen=0.0.0.0:50053
+      - --metrics-listen=0.0.0.0:9153
+      - --can=virtual
+      - --can-log=/var/log/vrc/box.candump
+    volumes:
+      - candump:/var/log/vrc
+    ports: ["127.0.0.1:50053:50053"]
+    stop_grace_period: 15s
+
+  prometheus:
+    image: prom/prometheus:v2.53.0
+    command:
+      - --config.file=/etc/prometheus/prometheus.yml
+      - --storage.tsdb.path=/prometheus
+      - --storage.tsdb.retention.time=2d
+    volumes:
+      - ../prometheus:/etc/prometheus:ro
+      - prometheus:/prometheus
+    ports: ["127.0.0.1:9090:9090"]
+    depends_on: [collisiond, planner, machinebox]
+    restart: on-failure
+
+  grafana:
+    image: grafana/grafana:11.1.0
+    environment:
+      GF_AUTH_ANONYMOUS_ENABLED: "true"
+      GF_AUTH_ANONYMOUS_ORG_ROLE: Viewer
+      GF_DASHBOARDS_DEFAULT_HOME_DASHBOARD_PATH: /var/lib/grafana/dashboards/vrc-overview.json
+    volumes:
+      - ../grafana/provisioning:/etc/grafana/provisioning:ro
+      - ../grafana/dashboards:/var/lib/grafana/dashboards:ro
+      - grafana:/var/lib/grafana
+    ports: ["127.0.0.1:3000:3000"]
+    depends_on: [prometheus]
+    restart: on-failure
+
+  nginx:
+    image: nginx:1.27
+    profiles: [front]
+    volumes:
+      - ./nginx/nginx.conf:/etc/nginx/nginx.conf:ro
+    ports: ["127.0.0.1:8080:8080"]
+    depends_on: [planner]
+    restart: on-failure
+
+volumes:
+  candump: {}
+  prometheus: {}
+  grafana: {}

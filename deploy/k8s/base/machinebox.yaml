@@ -1,0 +1,125 @@
+# machinebox: the daemon beside the robot. It must run on the node wired to the arm's CAN bus
+# (label that node: kubectl label node NODE vrc.io/robot-cell=cell-1), in the host's network
+# namespace (SocketCAN interfaces are per network namespace: can0 lives in the host's), and
+# exactly once: two boxes on one bus would fight over the modules, so replicas is 1 and updates
+# Recreate (the old box halts the arm on SIGTERM before the new one starts).
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: machinebox
+  labels: {app.kubernetes.io/name: machinebox, app.kubernetes.io/component: machine}
+spec:
+  replicas: 1
+  strategy: {type: Recreate}
+  selector:
+    matchLabels: {app.kubernetes.io/name: machinebox}
+  template:
+    metadata:
+      labels: {app.kubernetes.io/name: machinebox, app.kubernetes.io/component: machine}
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9153"
+        prometheus.io/path: /metrics
+    spec:
+      automountServiceAccountToken: false
+      nodeSelector:
+        vrc.io/robot-cell: cell-1
+      tolerations:
+        # The robot's node may be tainted so that nothing else lands beside the box.
+        - {key: vrc.io/robot-cell, operator: Exists, effect: NoSchedule}
+      hostNetwork: true
+      dnsPolicy: ClusterFirstWithHostNet
+      # SIGTERM: controlled halt of the arm (a few cycles), then the server drains.
+      terminationGracePeriodSeconds: 20
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        seccompProfile: {type: RuntimeDefault}
+      containers:
+        - name: machinebox
+          image: vrc:latest
+          imagePullPolicy: IfNotPresent
+          command: [machinebox]
+          # With hostNetwork the pod IP is the node's IP: bind there (the robot cell's network),
+          # never 0.0.0.0, so the box is not reachable on the node's other interfaces.
+          env:
+            - name: NODE_IP
+              valueFrom:
+                fieldRef: {fieldPath: status.podIP}
+          args:
+            - --listen=$(NODE_IP):50053
+            - --metrics-listen=$(NODE_IP):9153
+            - --can=socketcan:can0
+            - --cycle-ms=25
+            - --robot=/etc/vrc/robots/powercube6/powercube6.urdf
+            - --stall-cycles=4
+            - --shutdown-grace-s=5
+          ports:
+            - {name: grpc, containerPort: 50053, protocol: TCP}
+            - {name: metrics, containerPort: 9153, protocol: TCP}
+          resources:
+            # Guaranteed QoS (requests == limits): the cycle thread must not be throttled.
+            requests: {cpu: "1", memory: 256Mi}
+            limits: {cpu: "1", memory: 256Mi}
+          startupProbe:
+            grpc: {port: 50053}
+            periodSeconds: 2
+            failureThreshold: 30
+          readinessProbe:
+            grpc: {port: 50053}
+            periodSeconds: 5
+          livenessProbe:
+            grpc: {port: 50053}
+            periodSeconds: 10
+            failureThreshold: 3
+          securityContext:
+            # A CAN_RAW socket needs no capability; configuring can0 (bitrate, up) needs
+            # CAP_NET_ADMIN and is done on the host (systemd-networkd), not by the box.
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities: {drop: [ALL]}
+          volumeMounts:
+            - {name: robot, mountPath: /etc/vrc/robots/powercube6, readOnly: true}
+      volumes:
+        - name: robot
+          configMap: {name: vrc-robot}
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: machinebox
+  labels: {app.kubernetes.io/name: machinebox, app.kubernetes.io/component: machine}
+spec:
+  type: ClusterIP
+  selector: {app.kubernetes.io/name: machinebox}
+  ports:
+    - {name: grpc, port: 50053, targetPort: 50053, protocol: TCP, appProtocol: grpc}
+    - {name: metrics, port: 9153, targetPort: 9153, protocol: TCP}
+---
+# Only the planner, the hmi and Prometheus may talk to the box. NOTE: most network plugins do
+# not apply NetworkPolicy to hostNetwork pods (see deploy/README.md for what protects it then).
+apiVersion: networking.k8s.io/v1
+kind: NetworkPolicy
+metadata:
+  name: machinebox
+  labels: {app.kubernetes.io/name: machinebox}
+spec:
+  podSelector:
+    matchLabels: {app.kubernetes.io/name: machinebox}
+  policyTypes: [Ingress]
+  ingress:
+    - from:
+        - podSelector:
+            matchLabels: {app.kubernetes.io/name: planner}
+        - podSelector:
+            matchLabels: {app.kubernetes.io/name: hmi}
+      ports:
+        - {port: 50053, protocol: TCP}
+    - from:
+        - namespaceSelector:
+            matchLabels: {kubernetes.io/metadata.name: monitoring}
+          podSelector:
+            matchLabels: {app.kubernetes.io/name: prometheus}
+      ports:
+        - {port: 9153, protocol: TCP}

@@ -1,0 +1,92 @@
+# planner: plans every planning type; its collision checks go to the collisiond pods with the
+# batch variant (a whole RRT expansion step per CheckStream message), balanced per request by
+# round_robin over the headless Service's DNS records. At start it asks every pod for its model
+# hash and refuses to start against a pod with another model (the pod then shows CrashLoopBackOff
+# with the message naming pod, robot and both hashes). With --machinebox a request may ask for
+# its plan to be executed on the machine box.
+apiVersion: apps/v1
+kind: Deployment
+metadata:
+  name: planner
+  labels: {app.kubernetes.io/name: planner, app.kubernetes.io/component: planning}
+spec:
+  replicas: 1
+  selector:
+    matchLabels: {app.kubernetes.io/name: planner}
+  template:
+    metadata:
+      labels: {app.kubernetes.io/name: planner, app.kubernetes.io/component: planning}
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9152"
+        prometheus.io/path: /metrics
+    spec:
+      automountServiceAccountToken: false
+      terminationGracePeriodSeconds: 30
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        seccompProfile: {type: RuntimeDefault}
+      containers:
+        - name: planner
+          image: vrc:latest
+          imagePullPolicy: IfNotPresent
+          command: [planner]
+          args:
+            - --listen=0.0.0.0:50052
+            - --metrics-listen=0.0.0.0:9152
+            - --scenario=/etc/vrc/scenarios/pick-place.yaml
+            - --package-path=/opt/vrc/share/vrc/robots
+            - --collision=batch
+            - --collision-target=dns:///collisiond.vrc.svc.cluster.local:50051
+            - --machinebox=machinebox.vrc.svc.cluster.local:50053
+            - --shutdown-grace-s=20
+          ports:
+            - {name: grpc, containerPort: 50052, protocol: TCP}
+            - {name: metrics, containerPort: 9152, protocol: TCP}
+          resources:
+            requests: {cpu: "1", memory: 512Mi}
+            limits: {cpu: "2", memory: 1Gi}
+          startupProbe:
+            grpc: {port: 50052}
+            periodSeconds: 2
+            failureThreshold: 60
+          readinessProbe:
+            grpc: {port: 50052}
+            periodSeconds: 5
+          livenessProbe:
+            grpc: {port: 50052}
+            periodSeconds: 10
+            failureThreshold: 3
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities: {drop: [ALL]}
+          volumeMounts:
+            - {name: robot, mountPath: /etc/vrc/robots/powercube6, readOnly: true}
+            - {name: scene, mountPath: /etc/vrc/scenes, readOnly: true}
+            - {name: scenario, mountPath: /etc/vrc/scenarios, readOnly: true}
+      volumes:
+        - name: robot
+          configMap: {name: vrc-robot}
+        - name: scene
+          configMap:
+            name: vrc-scene
+            items: [{key: pick-place.yaml, path: pick-place.yaml}]
+        - name: scenario
+          configMap:
+            name: vrc-scene
+            items: [{key: scenario-pick-place.yaml, path: pick-place.yaml}]
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: planner
+  labels: {app.kubernetes.io/name: planner, app.kubernetes.io/component: planning}
+spec:
+  type: ClusterIP
+  selector: {app.kubernetes.io/name: planner}
+  ports:
+    - {name: grpc, port: 50052, targetPort: grpc, protocol: TCP, appProtocol: grpc}
+    - {name: metrics, port: 9152, targetPort: metrics, protocol: TCP}

@@ -1,0 +1,208 @@
+#!/usr/bin/env bash
+# Validates vrc's deployment files offline (no cluster, no container engine):
+#   - every kustomize overlay renders (kubectl kustomize) and every rendered object passes the
+#     Kubernetes OpenAPI schema (ServiceMonitor: the CRD's schema) plus cross-object checks
+#     (tools/deploy-validate/validate-k8s.mjs);
+#   - the robot and scene copies in deploy/k8s/base/files equal the project's data;
+#   - the compose file passes `docker-compose config -q` (Debian's 1.29), scales (no
+#     container_name, no host ports on collisiond) and points the planner at dns:///collisiond;
+#   - Prometheus configs and rules pass promtool (check config, check rules, test rules);
+#   - the Grafana dashboard is what its generator makes, its queries parse, and every metric a
+#     dashboard, rule or adapter rule names is one the services export.
+# Usage: tests/deploy/validate.sh [BUILD_DIR]   (BUILD_DIR: compare the robot copy with the
+# generated one in BUILD_DIR/share/vrc; skipped, with a note, when it is not built there).
+# Needs: kubectl (v1.32), promtool (Debian: prometheus), docker-compose (Debian: 1.29), node and
+# tools/deploy-validate/node_modules (scripts/install-deps.sh runs `npm ci` there).
+set -uo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+BUILD_DIR="${1:-}"
+TOOLS="$ROOT/tools/deploy-validate"
+TMP="$(mktemp -d)"
+trap 'rm -rf "$TMP"' EXIT
+failed=0
+checks=0
+cd "$TOOLS"   # node resolves the packages (yaml, kubernetes-models) from here
+
+step() { echo "== $*"; }
+pass() { checks=$((checks + 1)); echo "ok   $*"; }
+fail() { checks=$((checks + 1)); failed=$((failed + 1)); echo "FAIL $*"; }
+need() {
+  if ! command -v "$1" >/dev/null 2>&1; then
+    echo "FAIL missing tool '$1' ($2): run scripts/install-deps.sh"
+    exit 1
+  fi
+}
+need kubectl "kubectl v1.32"
+need promtool "Debian package prometheus"
+need docker-compose "Debian package docker-compose"
+need node "Debian package nodejs"
+if [ ! -d "$TOOLS/node_modules/kubernetes-models" ]; then
+  echo "FAIL $TOOLS/node_modules missing: run scripts/install-deps.sh (npm ci there)"
+  exit 1
+fi
+
+# --- Kubernetes -------------------------------------------------------------------------------
+step "kubernetes: render every overlay and validate every object"
+overlays=()
+for dir in "$ROOT"/deploy/k8s/overlays/*/; do
+  o="$(basename "$dir")"
+  if kubectl kustomize "$dir" >"$TMP/k8s-$o.yaml" 2>"$TMP/k8s-$o.err"; then
+    pass "kubectl kustomize deploy/k8s/overlays/$o ($(grep -c '^kind:' "$TMP/k8s-$o.yaml") objects)"
+    overlays+=("$o=$TMP/k8s-$o.yaml")
+  else
+    fail "kubectl kustomize deploy/k8s/overlays/$o: $(head -c 600 "$TMP/k8s-$o.err")"
+  fi
+done
+if [ ${#overlays[@]} -lt 2 ]; then fail "expected the overlays small and large, rendered ${#overlays[@]}"; fi
+if [ ${#overlays[@]} -gt 0 ]; then
+  if node "$TOOLS/validate-k8s.mjs" "${overlays[@]}" >"$TMP/validate-k8s.out" 2>&1; then
+    pass "schema + cross-object checks: $(grep -c '^ok ' "$TMP/validate-k8s.out") objects (kubernetes-models OpenAPI schemas, prometheus-operator CRD schema)"
+  else
+    cat "$TMP/validate-k8s.out"
+    fail "schema + cross-object checks (above)"
+  fi
+fi
+# What the manifests must say that no schema knows.
+for o in "${overlays[@]}"; do
+  name="${o%%=*}"
+  f="${o#*=}"
+  node --input-type=module -e '
+    import { readFileSync } from "node:fs";
+    import { parseAllDocuments } from "yaml";
+    const objs = parseAllDocuments(readFileSync(process.argv[1], "utf8")).map((d) => d.toJS()).filter(Boolean);
+    const get = (k, n) => objs.find((o) => o.kind === k && o.metadata.name === n);
+    const errs = [];
+    const svc = get("Service", "collisiond");
+    if (svc?.spec?.clusterIP !== "None") errs.push("collisiond Service is not headless");
+    const planner = get("Deployment", "planner")?.spec.template.spec.containers[0];
+    const args = (planner?.args || []).join(" ");
+    if (!args.includes("--collision=batch")) errs.push("planner does not use --collision=batch");
+    if (!args.includes("--collision-target=dns:///collisiond.vrc.svc.cluster.local:50051"))
+      errs.push("planner --collision-target is not the headless Service");
+    const box = get("Deployment", "machinebox")?.spec.template.spec;
+    if (!box?.hostNetwork) errs.push("machinebox is not on the host network");
+    if (!box?.nodeSelector || Object.keys(box.nodeSelector).length === 0) errs.push("machinebox has no nodeSelector");
+    if (!(box?.containers[0].args || []).includes("--can=socketcan:can0")) errs.push("machinebox is not on socketcan:can0");
+    if (get("Deployment", "machinebox")?.spec.replicas !== 1) errs.push("machinebox replicas is not 1");
+    const hpa = get("HorizontalPodAutoscaler", "collisiond");
+    const kinds = (hpa?.spec.metrics || []).map((m) => m.type).sort().join(",");
+    if (kinds !== "Pods,Resource") errs.push(`collisiond HPA metrics are ${kinds}, want Pods (custom) and Resource (cpu)`);
+    if (!get("PodDisruptionBudget", "collisiond")) errs.push("no collisiond PodDisruptionBudget");
+    if (!get("NetworkPolicy", "machinebox")) errs.push("no machinebox NetworkPolicy");
+    if (!objs.some((o) => o.kind === "ConfigMap" && o.metadata.name.startsWith("vrc-prometheus-adapter-rules")))
+      errs.push("no prometheus-adapter rules ConfigMap");
+    if (!objs.some((o) => o.kind === "ServiceMonitor")) errs.push("no ServiceMonitor");
+    if (errs.length) { console.log(errs.join("; ")); process.exit(1); }
+  ' "$f" >"$TMP/req.out" 2>&1 \
+    && pass "overlay $name: headless collisiond, planner on dns:/// batch, pinned host-network box, HPA cpu+custom, PDB, policy, adapter rules, ServiceMonitor" \
+    || fail "overlay $name: $(cat "$TMP/req.out")"
+done
+
+step "kubernetes: ConfigMap copies of the robot and the scene"
+files="$ROOT/deploy/k8s/base/files"
+cmp -s "$files/scene-pick-place.yaml" "$ROOT/data/scenes/pick-place.yaml" \
+  && pass "scene-pick-place.yaml equals data/scenes/pick-place.yaml" \
+  || fail "deploy/k8s/base/files/scene-pick-place.yaml differs from data/scenes/pick-place.yaml (copy it)"
+cmp -s "$files/scenario-pick-place.yaml" "$ROOT/data/scenarios/pick-place.yaml" \
+  && pass "scenario-pick-place.yaml equals data/scenarios/pick-place.yaml" \
+  || fail "deploy/k8s/base/files/scenario-pick-place.yaml differs from data/scenarios/pick-place.yaml (copy it)"
+robot="${BUILD_DIR:+$BUILD_DIR/share/vrc/robots/powercube6}"
+if [ -n "$robot" ] && [ -f "$robot/powercube6.urdf" ]; then
+  for f in powercube6.urdf joint_limits.yaml; do
+    cmp -s "$files/$f" "$robot/$f" && pass "$f equals the generated $robot/$f" \
+      || fail "deploy/k8s/base/files/$f differs from the generated $robot/$f (copy it)"
+  done
+else
+  echo "note robot copy not compared: no generated robot under '${BUILD_DIR:-<no build dir given>}'"
+fi
+
+# --- Compose ----------------------------------------------------------------------------------
+step "compose: docker-compose config"
+compose="$ROOT/deploy/compose/docker-compose.yml"
+if docker-compose -f "$compose" config -q 2>"$TMP/compose.err"; then
+  pass "docker-compose $(docker-compose version --short 2>/dev/null) config -q deploy/compose/docker-compose.yml"
+else
+  fail "docker-compose config -q: $(cat "$TMP/compose.err")"
+fi
+if docker-compose -f "$compose" --profile front config >"$TMP/compose-full.yml" 2>"$TMP/compose.err"; then
+  pass "docker-compose --profile front config (nginx front)"
+  node --input-type=module -e '
+    import { readFileSync } from "node:fs";
+    import { parse } from "yaml";
+    const c = parse(readFileSync(process.argv[1], "utf8"));
+    const s = c.services, errs = [];
+    for (const n of ["collisiond", "planner", "machinebox", "prometheus", "grafana", "nginx"])
+      if (!s[n]) errs.push(`no service ${n}`);
+    if (s.collisiond?.container_name) errs.push("collisiond has container_name: it cannot scale");
+    if (s.collisiond?.ports?.length) errs.push("collisiond publishes host ports: it cannot scale");
+    const cmd = [].concat(s.planner?.command || []).join(" ");
+    if (!cmd.includes("--collision-target=dns:///collisiond:50051")) errs.push("planner is not balanced by DNS over collisiond");
+    if (![].concat(s.machinebox?.command || []).includes("--can=virtual")) errs.push("machinebox is not on the virtual bus");
+    if (!(s.nginx?.profiles || []).includes("front")) errs.push("nginx is not in the front profile");
+    if (errs.length) { console.log(errs.join("; ")); process.exit(1); }
+  ' "$TMP/compose-full.yml" >"$TMP/req.out" 2>&1 \
+    && pass "compose: collisiond scalable (no container_name/ports), planner on dns:///collisiond:50051, virtual bus, nginx in profile front" \
+    || fail "compose: $(cat "$TMP/req.out")"
+else
+  fail "docker-compose --profile front config: $(cat "$TMP/compose.err")"
+fi
+nginx="$ROOT/deploy/compose/nginx/nginx.conf"
+grep -q 'grpc_pass' "$nginx" && grep -q 'client_max_body_size 0;' "$nginx" \
+  && pass "nginx.conf: grpc_pass, client_max_body_size 0" \
+  || fail "nginx.conf lacks grpc_pass or client_max_body_size 0"
+
+# --- Prometheus -------------------------------------------------------------------------------
+step "prometheus: promtool"
+prom="$ROOT/deploy/prometheus"
+promtool check rules "$prom"/rules/*.yml >"$TMP/p.out" 2>&1 \
+  && pass "promtool check rules deploy/prometheus/rules: $(grep -o '[0-9]* rules found' "$TMP/p.out" | tr '\n' ' ')" \
+  || fail "promtool check rules: $(cat "$TMP/p.out")"
+promtool check config "$prom/prometheus.yml" >"$TMP/p.out" 2>&1 \
+  && pass "promtool check config deploy/prometheus/prometheus.yml (compose)" \
+  || fail "promtool check config prometheus.yml: $(cat "$TMP/p.out")"
+# Debian's Prometheus is built without Kubernetes service discovery, so its promtool cannot parse
+# kubernetes_sd_configs: check the rest of that file (relabelings, rules) with the discovery
+# replaced by a static target.
+sed -e 's|^    kubernetes_sd_configs:|    static_configs:|' -e 's|^      - role: pod|      - targets: ["pod:9151"]|' \
+  -e '/^        namespaces:/d' "$prom/prometheus-kubernetes.yml" >"$TMP/prometheus-kubernetes.yml"
+cp -r "$prom/rules" "$TMP/rules"
+promtool check config "$TMP/prometheus-kubernetes.yml" >"$TMP/p.out" 2>&1 \
+  && pass "promtool check config deploy/prometheus/prometheus-kubernetes.yml (kubernetes_sd_configs replaced by a static target: Debian's promtool lacks Kubernetes SD)" \
+  || fail "promtool check config prometheus-kubernetes.yml: $(cat "$TMP/p.out")"
+(cd "$prom/tests" && promtool test rules vrc-rules-test.yml) >"$TMP/p.out" 2>&1 \
+  && pass "promtool test rules deploy/prometheus/tests/vrc-rules-test.yml" \
+  || fail "promtool test rules: $(cat "$TMP/p.out")"
+
+# --- Dashboards and queries -------------------------------------------------------------------
+step "grafana: dashboards and the metric names every query uses"
+cp "$ROOT/deploy/grafana/dashboards/vrc-overview.json" "$TMP/committed.json"
+node "$ROOT/deploy/grafana/generate-dashboard.mjs" >/dev/null
+if cmp -s "$TMP/committed.json" "$ROOT/deploy/grafana/dashboards/vrc-overview.json"; then
+  pass "dashboards/vrc-overview.json is what generate-dashboard.mjs makes"
+else
+  cp "$TMP/committed.json" "$ROOT/deploy/grafana/dashboards/vrc-overview.json"
+  fail "dashboards/vrc-overview.json differs from generate-dashboard.mjs's output (run it)"
+fi
+# The metric names the services register (tests and the benchmark client excluded).
+grep -rhoE --include='*.cc' --exclude='*_test.cc' '"vrc_[a-z0-9_]+"' \
+  "$ROOT/cmd/collisiond" "$ROOT/cmd/planner" "$ROOT/cmd/machinebox" "$ROOT/internal/rpc" "$ROOT/internal/metrics" \
+  | tr -d '"' | sort -u >"$TMP/metrics.txt"
+if [ "$(wc -l <"$TMP/metrics.txt")" -lt 20 ]; then
+  fail "found only $(wc -l <"$TMP/metrics.txt") metric names in the code"
+fi
+node "$TOOLS/check-queries.mjs" "$TMP/metrics.txt" "$TMP/dashboard-rules.yml" \
+  "$ROOT"/deploy/grafana/dashboards/*.json "$prom"/rules/*.yml "$ROOT/deploy/k8s/base/files/prometheus-adapter-rules.yaml" \
+  >"$TMP/q.out" 2>&1 \
+  && pass "$(tail -1 "$TMP/q.out") (against $(wc -l <"$TMP/metrics.txt") metrics in the code)" \
+  || { cat "$TMP/q.out"; fail "queries name metrics the services do not export (above)"; }
+promtool check rules "$TMP/dashboard-rules.yml" >"$TMP/p.out" 2>&1 \
+  && pass "promtool parses every dashboard query ($(grep -c 'record:' "$TMP/dashboard-rules.yml"))" \
+  || fail "dashboard queries do not parse: $(cat "$TMP/p.out")"
+for f in "$ROOT"/deploy/grafana/provisioning/*/*.yml; do
+  node --input-type=module -e 'import {readFileSync} from "node:fs"; import {parse} from "yaml"; const y = parse(readFileSync(process.argv[1], "utf8")); if (y.apiVersion !== 1) process.exit(1);' "$f" 2>/dev/null \
+    && pass "grafana provisioning ${f#"$ROOT"/}" || fail "grafana provisioning ${f#"$ROOT"/}: not YAML with apiVersion 1"
+done
+
+echo "validate: $((checks - failed)) passed, $failed failed"
+[ "$failed" -eq 0 ]
