@@ -24,6 +24,11 @@ vrc_test(machinebox_test SRCS machinebox_test.cc
   DEPS vrc::testing vrc::canbus vrc::proto gRPC::grpc++ absl::time)
 add_dependencies(machinebox_test machinebox hmi vrc_robot_data vrc_data)
 
+# vrcbench setpoints against the real machinebox: one short run, its JSON.
+vrc_test(vrcbench_setpoints_test SRCS vrcbench_setpoints_test.cc
+  DEPS vrc::testing nlohmann_json::nlohmann_json)
+add_dependencies(vrcbench_setpoints_test vrcbench machinebox vrc_robot_data vrc_data)
+
 # Deployment files (deploy/): kustomize overlays rendered and schema-validated, compose config,
 # promtool checks and rule tests, dashboard queries against the exported metric names. Offline.
 add_test(NAME deploy_manifests

@@ -1,3 +1,5 @@
-add_executable(vrcbench main.cc)
+add_executable(vrcbench main.cc setpoints.cc)
 target_link_libraries(vrcbench PRIVATE vrc::cli vrc::collision vrc::planning vrc::peers vrc::rpc
-                      vrc::testing)
+                      vrc::testing vrc::proto gRPC::grpc++ absl::time)
+# vrcbench setpoints starts the machine box beside it.
+add_dependencies(vrcbench machinebox)

@@ -14,6 +14,10 @@
 //       message on one pod: the per-call overhead of each transport.
 //   vrcbench query [--samples 20000] [--json]
 //       The cost of one whole-robot collision query (Service_none), free and in collision.
+//   vrcbench setpoints [--cycles-ms 25,4,1] [--seconds 10] [--lead 1] [--json]
+//       The machine box's setpoint latency (transport, queueing), cycle jitter and missed cycles
+//       at each cycle time: one `machinebox --can virtual` per cycle on loopback, streamed a
+//       smooth motion (see setpoints.h).
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -30,6 +34,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "cmd/vrcbench/setpoints.h"
 #include "internal/cli/flags.h"
 #include "internal/cli/plan_command.h"
 #include "internal/cli/problem.h"
@@ -50,7 +55,8 @@ constexpr char kUsage[] =
     "  paper   the paper's Tables I/II: service variants x constraints x runs\n"
     "  query   cost of one whole-robot collision query\n"
     "  concurrent  several plans at once, in-process and against 1..K collisiond pods\n"
-    "  roundtrip   one check: in-process, unary call, stream message (per-call overhead)\n";
+    "  roundtrip   one check: in-process, unary call, stream message (per-call overhead)\n"
+    "  setpoints   machine box setpoint latency, cycle jitter, missed cycles at 25/4/1 ms\n";
 
 struct MeanSd {
   double mean = 0, sd = 0;
@@ -689,6 +695,7 @@ int main(int argc, char** argv) {
   if (experiment == "query") return vrc::Query(args);
   if (experiment == "concurrent") return vrc::Concurrent(args);
   if (experiment == "roundtrip") return vrc::Roundtrip(args);
+  if (experiment == "setpoints") return vrc::bench::Setpoints(args);
   std::fprintf(stderr, "vrcbench: unknown experiment '%s'\n%s", experiment.c_str(), vrc::kUsage);
   return 2;
 }

@@ -63,6 +63,20 @@ if [ ${#overlays[@]} -gt 0 ]; then
     fail "schema + cross-object checks (above)"
   fi
 fi
+# The validator's self-test: every object of broken-manifests.yaml has one mistake (wrong type,
+# bad enum, misspelt field, selector mismatch, missing required field, CRD field of the wrong
+# type, unknown kind) and must be rejected.
+broken="$ROOT/tests/deploy/broken-manifests.yaml"
+node "$TOOLS/validate-k8s.mjs" "broken=$broken" >"$TMP/broken.out" 2>&1
+rc=$?
+want=$(grep -c '^kind:' "$broken")
+got=$(grep '^FAIL broken:' "$TMP/broken.out" | sed -E 's|^FAIL broken: [^ ]+ [^ ]+ ([^:]+):.*|\1|' | sort -u | wc -l)
+if [ "$rc" -ne 0 ] && [ "$got" -eq "$want" ] && ! grep -q '^ok ' "$TMP/broken.out"; then
+  pass "validator self-test: all $want broken objects in tests/deploy/broken-manifests.yaml rejected"
+else
+  cat "$TMP/broken.out"
+  fail "validator self-test: exit $rc, rejected $got of $want broken objects"
+fi
 # What the manifests must say that no schema knows.
 for o in "${overlays[@]}"; do
   name="${o%%=*}"

@@ -10,6 +10,7 @@
 // Usage: node validate-k8s.mjs NAME=FILE.yaml ...   Prints one line per object; exit 1 on any error.
 import { readFileSync } from "node:fs";
 import { parseAllDocuments } from "yaml";
+import { unknownFields } from "./strict-fields.mjs";
 
 const kModules = {
   v1: "kubernetes-models/v1",
@@ -22,6 +23,8 @@ const kModules = {
   "monitoring.coreos.com/v1": "@kubernetes-models/prometheus-operator/monitoring.coreos.com/v1",
 };
 
+const strictSkipped = new Set();
+
 async function schemaErrors(obj) {
   const mod = kModules[obj.apiVersion];
   if (!mod) return [`no schema for apiVersion ${obj.apiVersion}`];
@@ -30,10 +33,13 @@ async function schemaErrors(obj) {
   if (!Kind) return [`no schema for ${obj.apiVersion} ${obj.kind}`];
   try {
     new Kind(obj).validate();
-    return [];
   } catch (e) {
     return [String(e.message || e)];
   }
+  // The schema allows unknown fields: catch misspelt ones (core kinds; CRDs are not walked).
+  const unknown = unknownFields(mod, obj);
+  if (unknown === null) strictSkipped.add(`${obj.apiVersion} ${obj.kind}`);
+  return unknown || [];
 }
 
 const matches = (selector, labels) =>
@@ -142,6 +148,9 @@ for (const arg of files) {
     console.log(`FAIL ${name}: no objects rendered`);
     failures++;
   }
+}
+if (strictSkipped.size) {
+  console.log(`note unknown-field check not applied to ${[...strictSkipped].join(", ")} (no field list; schema checked)`);
 }
 if (failures) {
   console.log(`validate-k8s: ${failures} object(s) failed`);

@@ -1,0 +1,460 @@
+#include "cmd/vrcbench/setpoints.h"
+
+#include <arpa/inet.h>
+#include <grpcpp/grpcpp.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <sys/time.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <limits>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "absl/strings/strip.h"
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
+#include "internal/cli/flags.h"
+#include "internal/cli/problem.h"
+#include "internal/testing/service_process.h"
+#include "vrc/v1/machinebox.grpc.pb.h"
+
+namespace vrc::bench {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+// The paper's planner-to-robot message latency at its 25 ms cycle (s).
+constexpr double kPaperLatencyS = 0.004;
+
+int Fail(int code, const absl::Status& s) {
+  std::fprintf(stderr, "vrcbench setpoints: %s\n", std::string(s.message()).c_str());
+  return code;
+}
+
+// "name{le=\"0.001\"} 12" -> le and value; false for other lines.
+bool ParseBucketLine(absl::string_view line, absl::string_view prefix, double* le, double* value) {
+  if (!absl::ConsumePrefix(&line, prefix)) return false;
+  const size_t close = line.find("\"}");
+  if (close == absl::string_view::npos) return false;
+  const absl::string_view bound = line.substr(0, close);
+  if (bound == "+Inf") {
+    *le = kInf;
+  } else if (!absl::SimpleAtod(bound, le)) {
+    return false;
+  }
+  return absl::SimpleAtod(absl::StripAsciiWhitespace(line.substr(close + 2)), value);
+}
+
+nlohmann::json Figures(const ScrapedHistogram& h) {
+  const double max_bound = BucketMaxBound(h);
+  return {{"count", h.count},
+          {"mean_s", h.count > 0 ? h.sum / h.count : 0.0},
+          {"p50_s", BucketQuantile(h, 0.5)},
+          {"p99_s", BucketQuantile(h, 0.99)},
+          // null when an observation fell beyond the last finite bucket.
+          {"max_le_s", std::isfinite(max_bound) ? nlohmann::json(max_bound) : nlohmann::json()}};
+}
+
+double Quantile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const size_t k = std::min(v.size() - 1, static_cast<size_t>(std::ceil(q * v.size())) - 1);
+  return v[q <= 0 ? 0 : k];
+}
+
+struct RunConfig {
+  int cycle_ms = 25;
+  double seconds = 10;
+  double lead_ms = 10;
+  int lead = 1;  // cycles, from lead_ms at each cycle time
+  double stall_ms = 200;
+  double amplitude_rad = 0.05;
+  std::string machinebox;
+};
+
+// One machinebox at one cycle time: the stream, then the box's figures. An error is returned
+// only when the bench cannot run; a stream the box ended early is reported in the row.
+absl::StatusOr<nlohmann::json> RunOne(const RunConfig& config) {
+  const int stall_cycles =
+      std::max(4, static_cast<int>(std::ceil(config.stall_ms / config.cycle_ms)));
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> box = testing::ServiceProcess::Start(
+      config.machinebox,
+      {"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--can", "virtual",
+       "--cycle-ms", absl::StrCat(config.cycle_ms), "--stall-cycles", absl::StrCat(stall_cycles)});
+  if (!box.ok()) return box.status();
+  auto channel = grpc::CreateChannel((*box)->address(), grpc::InsecureChannelCredentials());
+  auto stub = v1::MachineBoxService::NewStub(channel);
+  v1::MachineBoxState state;
+  {
+    grpc::ClientContext c;
+    c.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    grpc::Status s = stub->GetState(&c, v1::GetStateRequest(), &state);
+    if (!s.ok()) return absl::UnavailableError(absl::StrCat("GetState: ", s.error_message()));
+  }
+  const int n = state.joint_names_size();
+  if (n == 0 || state.measured().values_size() != n || state.limits_size() != n) {
+    return absl::InternalError(absl::StrCat("machinebox reports ", n, " joints, ",
+                                            state.measured().values_size(), " measured, ",
+                                            state.limits_size(), " limits"));
+  }
+
+  // The motion: every joint q0 + dir * A * (1 - cos(2 pi t / T)) over one period T = the run,
+  // starting and ending at rest at the measured position; dir points into the joint's range, A
+  // shrunk so that velocity and acceleration stay within half their limits.
+  const double cycle_s = config.cycle_ms * 1e-3;
+  const int points = static_cast<int>(std::lround(config.seconds / cycle_s)) + 1;
+  const double w = 2 * M_PI / config.seconds;
+  std::vector<double> q0(n), amplitude(n);
+  for (int j = 0; j < n; ++j) {
+    const v1::JointLimits& l = state.limits(j);
+    q0[j] = state.measured().values(j);
+    double a = std::min(
+        {config.amplitude_rad, 0.5 * l.max_velocity() / w, 0.5 * l.max_acceleration() / (w * w)});
+    const double room_up = l.upper() - q0[j], room_down = q0[j] - l.lower();
+    a = std::min(a, 0.25 * std::max(room_up, room_down));
+    amplitude[j] = room_up >= room_down ? a : -a;
+  }
+  auto setpoint = [&](int64_t k, v1::SetpointMessage* m) {
+    const double t = static_cast<double>(k) * cycle_s;
+    for (int j = 0; j < n; ++j) {
+      m->mutable_positions()->add_values(q0[j] + amplitude[j] * 0.5 * (1 - std::cos(w * t)));
+    }
+  };
+
+  absl::StatusOr<std::string> text = HttpGet((*box)->metrics_address(), "/metrics");
+  if (!text.ok()) return text.status();
+  const std::vector<std::string> names = {"vrc_machinebox_setpoint_transport_latency_seconds",
+                                          "vrc_machinebox_setpoint_queueing_latency_seconds",
+                                          "vrc_machinebox_cycle_jitter_seconds",
+                                          "vrc_machinebox_cycle_period_seconds"};
+  const std::string missed_name = "vrc_machinebox_missed_cycles_total";
+  std::vector<ScrapedHistogram> before;
+  for (const std::string& name : names) {
+    absl::StatusOr<ScrapedHistogram> h = ParseHistogram(*text, name);
+    if (!h.ok()) return h.status();
+    before.push_back(*h);
+  }
+  absl::StatusOr<double> missed_before = ParseSample(*text, missed_name);
+  if (!missed_before.ok()) return missed_before.status();
+
+  // The stream, paced by the feedback: the setpoints 0..lead-1 first; then on the feedback of
+  // cycle c every setpoint up to the slot of cycle c + lead (the slot of setpoint s is the
+  // cycle that played setpoint 0, plus s).
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() +
+                       std::chrono::milliseconds(static_cast<int64_t>(config.seconds * 1e3)) +
+                       std::chrono::seconds(60));
+  auto stream = stub->StreamSetpoints(&context);
+  using Steady = std::chrono::steady_clock;
+  std::vector<Steady::time_point> sent_at(static_cast<size_t>(points));
+  int64_t next = 0;
+  bool closed = false, write_failed = false;
+  auto send_up_to = [&](int64_t last) {
+    for (; next <= last && next < points && !write_failed; ++next) {
+      v1::SetpointMessage m;
+      if (next == 0) m.set_client_id("vrcbench");
+      m.set_sequence(next);
+      setpoint(next, &m);
+      sent_at[static_cast<size_t>(next)] = Steady::now();
+      m.set_client_send_time_unix_ns(absl::ToUnixNanos(absl::Now()));
+      write_failed = !stream->Write(m);
+    }
+    if (next == points && !closed && !write_failed) {
+      closed = true;
+      write_failed = !stream->WritesDone();
+    }
+  };
+  send_up_to(config.lead - 1);
+  int64_t first_cycle = -1, feedback = 0, played = 0, late = 0, stalls = 0, last_played = -1;
+  std::vector<double> roundtrip_s;
+  v1::StreamFeedback f;
+  while (stream->Read(&f)) {
+    ++feedback;
+    if (f.late()) ++late;
+    if (f.stream_sequence() >= 0) {
+      ++played;
+      last_played = f.stream_sequence();
+      if (first_cycle < 0) first_cycle = f.cycle() - f.stream_sequence();
+      if (f.stream_sequence() < points) {
+        roundtrip_s.push_back(std::chrono::duration<double>(
+                                  Steady::now() - sent_at[static_cast<size_t>(f.stream_sequence())])
+                                  .count());
+      }
+    } else if (first_cycle >= 0 && f.state() == v1::MACHINE_STATE_STREAM &&
+               last_played < points - 1) {
+      ++stalls;  // a slot whose setpoint had not arrived
+    }
+    if (first_cycle >= 0) send_up_to(f.cycle() - first_cycle + config.lead);
+  }
+  const grpc::Status finished = stream->Finish();
+
+  text = HttpGet((*box)->metrics_address(), "/metrics");
+  if (!text.ok()) return text.status();
+  nlohmann::json row = {{"cycle_ms", config.cycle_ms},
+                        {"seconds", config.seconds},
+                        {"lead", config.lead},
+                        {"stall_cycles", stall_cycles},
+                        {"setpoints", points},
+                        {"sent", next},
+                        {"feedback", feedback},
+                        {"played", played},
+                        {"late", late},
+                        {"stalls", stalls},
+                        {"stream_status", finished.ok() ? std::string("OK")
+                                                        : absl::StrCat(finished.error_code(), ": ",
+                                                                       finished.error_message())}};
+  const std::vector<std::string> keys = {"transport", "queueing", "jitter", "period"};
+  for (size_t i = 0; i < names.size(); ++i) {
+    absl::StatusOr<ScrapedHistogram> after = ParseHistogram(*text, names[i]);
+    if (!after.ok()) return after.status();
+    absl::StatusOr<ScrapedHistogram> window = Difference(*after, before[i]);
+    if (!window.ok()) return window.status();
+    row[keys[i]] = Figures(*window);
+  }
+  absl::StatusOr<double> missed_after = ParseSample(*text, missed_name);
+  if (!missed_after.ok()) return missed_after.status();
+  row["missed_cycles"] = *missed_after - *missed_before;
+  double max_rt = 0, sum_rt = 0;
+  for (double x : roundtrip_s) {
+    max_rt = std::max(max_rt, x);
+    sum_rt += x;
+  }
+  row["send_to_feedback"] = {{"count", roundtrip_s.size()},
+                             {"mean_s", roundtrip_s.empty() ? 0.0 : sum_rt / roundtrip_s.size()},
+                             {"p50_s", Quantile(roundtrip_s, 0.5)},
+                             {"p99_s", Quantile(roundtrip_s, 0.99)},
+                             {"max_s", max_rt}};
+  return row;
+}
+
+std::string Ms(const nlohmann::json& v) {
+  if (v.is_null()) return ">10000";
+  return absl::StrFormat("%.3f", v.get<double>() * 1e3);
+}
+
+}  // namespace
+
+absl::StatusOr<ScrapedHistogram> ParseHistogram(const std::string& text, const std::string& name) {
+  ScrapedHistogram h;
+  const std::string bucket = absl::StrCat(name, "_bucket{le=\"");
+  const std::string count = absl::StrCat(name, "_count ");
+  const std::string sum = absl::StrCat(name, "_sum ");
+  for (absl::string_view line : absl::StrSplit(text, '\n')) {
+    double le = 0, value = 0;
+    if (ParseBucketLine(line, bucket, &le, &value)) {
+      h.le.push_back(le);
+      h.cumulative.push_back(value);
+    } else if (absl::ConsumePrefix(&line, count)) {
+      (void)absl::SimpleAtod(absl::StripAsciiWhitespace(line), &h.count);
+    } else if (absl::ConsumePrefix(&line, sum)) {
+      (void)absl::SimpleAtod(absl::StripAsciiWhitespace(line), &h.sum);
+    }
+  }
+  if (h.le.empty())
+    return absl::NotFoundError(absl::StrCat("no histogram '", name, "' in /metrics"));
+  return h;
+}
+
+absl::StatusOr<double> ParseSample(const std::string& text, const std::string& name) {
+  const std::string prefix = absl::StrCat(name, " ");
+  for (absl::string_view line : absl::StrSplit(text, '\n')) {
+    double value = 0;
+    if (absl::ConsumePrefix(&line, prefix) &&
+        absl::SimpleAtod(absl::StripAsciiWhitespace(line), &value)) {
+      return value;
+    }
+  }
+  return absl::NotFoundError(absl::StrCat("no sample '", name, "' in /metrics"));
+}
+
+absl::StatusOr<ScrapedHistogram> Difference(const ScrapedHistogram& after,
+                                            const ScrapedHistogram& before) {
+  if (after.le != before.le) {
+    return absl::InvalidArgumentError(absl::StrCat("bucket layouts differ: ", after.le.size(),
+                                                   " and ", before.le.size(), " bounds"));
+  }
+  ScrapedHistogram d = after;
+  for (size_t i = 0; i < d.cumulative.size(); ++i) d.cumulative[i] -= before.cumulative[i];
+  d.count -= before.count;
+  d.sum -= before.sum;
+  return d;
+}
+
+double BucketQuantile(const ScrapedHistogram& h, double q) {
+  if (h.cumulative.empty() || h.cumulative.back() <= 0) return 0;
+  const double rank = q * h.cumulative.back();
+  for (size_t i = 0; i < h.le.size(); ++i) {
+    if (h.cumulative[i] < rank) continue;
+    const double lower = i == 0 ? 0.0 : h.le[i - 1];
+    if (std::isinf(h.le[i])) return lower;
+    const double below = i == 0 ? 0.0 : h.cumulative[i - 1];
+    const double in_bucket = h.cumulative[i] - below;
+    if (in_bucket <= 0) return h.le[i];
+    return lower + (h.le[i] - lower) * (rank - below) / in_bucket;
+  }
+  return h.le.back();
+}
+
+double BucketMaxBound(const ScrapedHistogram& h) {
+  if (h.cumulative.empty() || h.cumulative.back() <= 0) return 0;
+  for (size_t i = 0; i < h.le.size(); ++i) {
+    if (h.cumulative[i] >= h.cumulative.back()) return h.le[i];
+  }
+  return kInf;
+}
+
+absl::StatusOr<std::string> HttpGet(const std::string& address, const std::string& path) {
+  const size_t colon = address.rfind(':');
+  int port = 0;
+  sockaddr_in sa{};
+  sa.sin_family = AF_INET;
+  if (colon == std::string::npos || !absl::SimpleAtoi(address.substr(colon + 1), &port) ||
+      port <= 0 || port > 65535 ||
+      inet_pton(AF_INET, address.substr(0, colon).c_str(), &sa.sin_addr) != 1) {
+    return absl::InvalidArgumentError(absl::StrCat("'", address, "' is not IPv4HOST:PORT"));
+  }
+  sa.sin_port = htons(static_cast<uint16_t>(port));
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  if (fd < 0) return absl::UnavailableError(absl::StrCat("socket for ", address));
+  timeval timeout{5, 0};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof(timeout));
+  setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &timeout, sizeof(timeout));
+  if (connect(fd, reinterpret_cast<sockaddr*>(&sa), sizeof(sa)) != 0) {
+    close(fd);
+    return absl::UnavailableError(absl::StrCat("cannot connect to ", address));
+  }
+  // HTTP/1.0: the server closes the connection after the body, which is not chunked.
+  const std::string request =
+      absl::StrCat("GET ", path, " HTTP/1.0\r\nHost: ", address, "\r\n\r\n");
+  if (send(fd, request.data(), request.size(), MSG_NOSIGNAL) !=
+      static_cast<ssize_t>(request.size())) {
+    close(fd);
+    return absl::UnavailableError(absl::StrCat("cannot send to ", address));
+  }
+  std::string response;
+  char buffer[16384];
+  ssize_t got;
+  while ((got = recv(fd, buffer, sizeof(buffer), 0)) > 0) response.append(buffer, got);
+  close(fd);
+  const size_t body = response.find("\r\n\r\n");
+  const size_t line_end = response.find("\r\n");
+  if (body == std::string::npos || response.substr(0, line_end).find(" 200") == std::string::npos) {
+    return absl::UnavailableError(absl::StrCat("GET http://", address, path, " answered '",
+                                               response.substr(0, line_end), "'"));
+  }
+  return response.substr(body + 4);
+}
+
+int Setpoints(const std::vector<std::string>& args) {
+  cli::FlagSet flags("vrcbench setpoints [flags]");
+  std::string cycles = "25,4,1";
+  RunConfig config;
+  bool json = false;
+  flags.Add("cycles-ms", &cycles, "comma-separated interpolation cycles (ms), one box per cycle");
+  flags.Add("seconds", &config.seconds, "stream length per cycle time (s)");
+  flags.Add("lead-ms", &config.lead_ms,
+            "how far ahead the client sends: on the feedback of cycle c, the setpoints up to "
+            "cycle c + L, L = max(1, round(lead-ms / cycle)) (a late setpoint stalls the motion, "
+            "which the box then refuses: keep L above the client's and the box's hiccups)");
+  flags.Add("stall-ms", &config.stall_ms,
+            "the box's watchdog: --stall-cycles = max(4, stall-ms / cycle)");
+  flags.Add("amplitude", &config.amplitude_rad,
+            "peak excursion of every joint from its start (rad or m; shrunk to fit its limits)");
+  flags.Add("machinebox", &config.machinebox, "machinebox binary (default: beside vrcbench)");
+  flags.Add("json", &json, "print all figures as one JSON object");
+  if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (flags.help_requested()) {
+    std::cout << flags.Help();
+    return 0;
+  }
+  if (!(config.seconds > 0)) {
+    return Fail(
+        2, absl::InvalidArgumentError(absl::StrCat("--seconds ", config.seconds, " must be > 0")));
+  }
+  if (!(config.lead_ms >= 0)) {
+    return Fail(
+        2, absl::InvalidArgumentError(absl::StrCat("--lead-ms ", config.lead_ms, " must be >= 0")));
+  }
+  if (!(config.amplitude_rad > 0)) {
+    return Fail(2, absl::InvalidArgumentError(
+                       absl::StrCat("--amplitude ", config.amplitude_rad, " must be > 0")));
+  }
+  std::vector<int> cycle_list;
+  for (absl::string_view c : absl::StrSplit(cycles, ',', absl::SkipEmpty())) {
+    int ms = 0;
+    if (!absl::SimpleAtoi(c, &ms) || ms < 1 || ms > 50) {
+      return Fail(2, absl::InvalidArgumentError(
+                         absl::StrCat("--cycles-ms: '", c, "' is not a cycle of 1..50 ms")));
+    }
+    cycle_list.push_back(ms);
+  }
+  if (cycle_list.empty()) return Fail(2, absl::InvalidArgumentError("--cycles-ms is empty"));
+  if (config.machinebox.empty()) config.machinebox = cli::ExecutableDir() + "/machinebox";
+
+  nlohmann::json rows = nlohmann::json::array();
+  bool all_ok = true;
+  for (int ms : cycle_list) {
+    config.cycle_ms = ms;
+    config.lead = std::max(1, static_cast<int>(std::lround(config.lead_ms / ms)));
+    absl::StatusOr<nlohmann::json> row = RunOne(config);
+    if (!row.ok()) return Fail(1, row.status());
+    all_ok = all_ok && (*row)["stream_status"] == "OK";
+    rows.push_back(*std::move(row));
+  }
+  const std::string source =
+      "transport, queueing, jitter, period: the box's /metrics histograms over the stream "
+      "(p50/p99 interpolated in 1-2-5 buckets, mean exact, max_le = bucket bound); missed "
+      "cycles: its counter; late, stalls, send_to_feedback: the client's view of the feedback";
+  if (json) {
+    std::cout << nlohmann::json{{"experiment", "setpoints"},
+                                {"source", source},
+                                {"paper_latency_s", kPaperLatencyS},
+                                {"paper_cycle_ms", 25},
+                                {"rows", rows}}
+                     .dump(1)
+              << "\n";
+    return all_ok ? 0 : 1;
+  }
+  std::printf(
+      "machinebox --can virtual on loopback, %.3g s stream per cycle, lead %.3g ms (at least "
+      "one cycle); all in ms\n%s\n",
+      config.seconds, config.lead_ms, source.c_str());
+  std::printf("%5s %4s %6s %4s %5s %6s | %-31s | %-31s | %-31s | %-31s | %s\n", "cycle", "lead",
+              "sent", "late", "stall", "missed", "transport mean/p50/p99/max",
+              "queueing mean/p50/p99/max", "jitter mean/p50/p99/max",
+              "send->feedback mean/p50/p99/max", "paper");
+  for (const nlohmann::json& r : rows) {
+    auto four = [&](const nlohmann::json& h, const char* max_key) {
+      return absl::StrCat(Ms(h["mean_s"]), "/", Ms(h["p50_s"]), "/", Ms(h["p99_s"]), "/",
+                          Ms(h[max_key]));
+    };
+    const std::string paper =
+        r["cycle_ms"] == 25 ? absl::StrFormat("~%.0f", kPaperLatencyS * 1e3) : "-";
+    std::printf("%5d %4d %6lld %4lld %5lld %6.0f | %-31s | %-31s | %-31s | %-31s | %s\n",
+                r["cycle_ms"].get<int>(), r["lead"].get<int>(),
+                static_cast<long long>(r["sent"].get<int64_t>()),
+                static_cast<long long>(r["late"].get<int64_t>()),
+                static_cast<long long>(r["stalls"].get<int64_t>()),
+                r["missed_cycles"].get<double>(), four(r["transport"], "max_le_s").c_str(),
+                four(r["queueing"], "max_le_s").c_str(), four(r["jitter"], "max_le_s").c_str(),
+                four(r["send_to_feedback"], "max_s").c_str(), paper.c_str());
+    if (r["stream_status"] != "OK") {
+      std::printf("      stream ended: %s\n", r["stream_status"].get<std::string>().c_str());
+    }
+  }
+  return all_ok ? 0 : 1;
+}
+
+}  // namespace vrc::bench

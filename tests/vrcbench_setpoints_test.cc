@@ -1,0 +1,59 @@
+// `vrcbench setpoints` end to end: it starts the real machinebox (virtual bus), streams to it and
+// prints one JSON object whose figures come from the box's /metrics. Counts and keys only, no
+// timing thresholds (the machine is shared).
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "internal/testing/service_process.h"
+
+namespace vrc {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::string Vrcbench() { return std::string(VRC_BINARY_DIR) + "/bin/vrcbench"; }
+
+TEST(VrcbenchSetpoints, OneShortRunPrintsTheBoxFiguresAsJson) {
+  const testing::ExecResult r =
+      testing::Exec(Vrcbench() + " setpoints --seconds 1 --cycles-ms 25 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(r.out, nullptr, /*allow_exceptions=*/false);
+  ASSERT_FALSE(j.is_discarded()) << r.out;
+  EXPECT_EQ(j["experiment"], "setpoints");
+  EXPECT_DOUBLE_EQ(j["paper_latency_s"].get<double>(), 0.004);
+  ASSERT_EQ(j["rows"].size(), 1u);
+  const nlohmann::json& row = j["rows"][0];
+  EXPECT_EQ(row["cycle_ms"], 25);
+  EXPECT_EQ(row["stream_status"], "OK");
+  EXPECT_EQ(row["setpoints"], 41);  // 1 s at 25 ms, both ends
+  EXPECT_EQ(row["sent"], 41);
+  const int played = row["played"].get<int>();
+  EXPECT_GT(played, 0);
+  EXPECT_EQ(played + row["late"].get<int>(), 41);
+  // The box observed each played setpoint once in each latency histogram.
+  for (const char* key : {"transport", "queueing"}) {
+    SCOPED_TRACE(key);
+    ASSERT_TRUE(row[key].is_object()) << row.dump();
+    EXPECT_EQ(row[key]["count"].get<double>(), played);
+    for (const char* figure : {"mean_s", "p50_s", "p99_s", "max_le_s"}) {
+      EXPECT_TRUE(row[key].contains(figure)) << figure;
+    }
+    EXPECT_LE(row[key]["p50_s"].get<double>(), row[key]["p99_s"].get<double>());
+  }
+  EXPECT_GT(row["jitter"]["count"].get<double>(), 0);
+  EXPECT_GE(row["missed_cycles"].get<double>(), 0);
+  EXPECT_EQ(row["send_to_feedback"]["count"].get<int>(), played);
+}
+
+TEST(VrcbenchSetpoints, RefusesABadCycleNamingIt) {
+  const testing::ExecResult r =
+      testing::Exec(Vrcbench() + " setpoints --cycles-ms 25,0 --json 2>&1");
+  EXPECT_EQ(r.exit_code, 2) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("'0' is not a cycle of 1..50 ms"));
+}
+
+}  // namespace
+}  // namespace vrc
