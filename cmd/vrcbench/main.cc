@@ -14,7 +14,7 @@
 //       message on one pod: the per-call overhead of each transport.
 //   vrcbench query [--samples 20000] [--json]
 //       The cost of one whole-robot collision query (Service_none), free and in collision.
-//   vrcbench setpoints [--cycles-ms 25,4,1] [--seconds 10] [--lead-ms 10] [--json]
+//   vrcbench setpoints [--cycles-ms 25,4,1] [--seconds 10] [--lead-ms 25] [--json]
 //       The machine box's setpoint latency (transport, queueing), cycle jitter and missed cycles
 //       at each cycle time: one `machinebox --can virtual` per cycle on loopback, streamed a
 //       smooth motion (see setpoints.h).

@@ -77,7 +77,10 @@ double Quantile(std::vector<double> v, double q) {
 struct RunConfig {
   int cycle_ms = 25;
   double seconds = 10;
-  double lead_ms = 10;
+  // The same lead in time at every cycle time: one 25 ms cycle. Shorter leads stall the 1 and 4 ms
+  // streams on a loaded machine (a late setpoint mid-motion: the box holds, then refuses the
+  // acceleration step to the next one).
+  double lead_ms = 25;
   int lead = 1;  // cycles, from lead_ms at each cycle time
   double stall_ms = 200;
   double amplitude_rad = 0.05;
@@ -418,11 +421,9 @@ int Setpoints(const std::vector<std::string>& args) {
       "(p50/p99 interpolated in 1-2-5 buckets, mean exact, max_le = bucket bound); missed "
       "cycles: its counter; late, stalls, send_to_feedback: the client's view of the feedback";
   if (json) {
-    std::cout << nlohmann::json{{"experiment", "setpoints"},
-                                {"source", source},
-                                {"paper_latency_s", kPaperLatencyS},
-                                {"paper_cycle_ms", 25},
-                                {"rows", rows}}
+    std::cout << nlohmann::json{{"experiment", "setpoints"},         {"source", source},
+                                {"paper_latency_s", kPaperLatencyS}, {"paper_cycle_ms", 25},
+                                {"lead_ms", config.lead_ms},         {"rows", rows}}
                      .dump(1)
               << "\n";
     return all_ok ? 0 : 1;
