@@ -9,8 +9,11 @@
 #   - Prometheus configs and rules pass promtool (check config, check rules, test rules);
 #   - the Grafana dashboard is what its generator makes, its queries parse, and every metric a
 #     dashboard, rule or adapter rule names is one the services export.
-# Usage: tests/deploy/validate.sh [BUILD_DIR]   (BUILD_DIR: compare the robot copy with the
-# generated one in BUILD_DIR/share/vrc; skipped, with a note, when it is not built there).
+#   - the real binaries start with the manifests' and the compose file's arguments (on loopback,
+#     the ConfigMaps laid out as mounted; tests/deploy/smoke-args.sh) and hmi status sees them.
+# Usage: tests/deploy/validate.sh [BUILD_DIR [BIN_DIR]]   (BUILD_DIR: compare the robot copy with
+# the generated one in BUILD_DIR/share/vrc and run the binaries of BIN_DIR, default BUILD_DIR/bin;
+# each skipped, with a note, when not built there).
 # Needs: kubectl (v1.32), promtool (Debian: prometheus), docker-compose (Debian: 1.29), node and
 # tools/deploy-validate/node_modules (scripts/install-deps.sh runs `npm ci` there).
 set -uo pipefail
@@ -129,6 +132,32 @@ if [ -n "$robot" ] && [ -f "$robot/powercube6.urdf" ]; then
   done
 else
   echo "note robot copy not compared: no generated robot under '${BUILD_DIR:-<no build dir given>}'"
+fi
+
+# --- The manifests' arguments on the real binaries ---------------------------------------------
+step "smoke: the programs started with the manifests' and the compose file's arguments (loopback)"
+bins="${2:-${BUILD_DIR:+$BUILD_DIR/bin}}"
+if [ -n "$bins" ] && [ -x "$bins/collisiond" ] && [ -x "$bins/planner" ] && [ -x "$bins/machinebox" ] &&
+  [ -x "$bins/hmi" ] && [ -d "$BUILD_DIR/share/vrc/robots" ]; then
+  # The stacks start in parallel (each on its own free ports); results in order.
+  smokes=()
+  for o in "${overlays[@]}"; do
+    bash "$ROOT/tests/deploy/smoke-args.sh" k8s "${o#*=}" "$bins" "$BUILD_DIR/share/vrc" >"$TMP/smoke-${o%%=*}.out" 2>&1 &
+    smokes+=("$!:overlay ${o%%=*}:$TMP/smoke-${o%%=*}.out")
+  done
+  bash "$ROOT/tests/deploy/smoke-args.sh" compose "$ROOT/deploy/compose/docker-compose.yml" "$bins" \
+    "$BUILD_DIR/share/vrc" >"$TMP/smoke-compose.out" 2>&1 &
+  smokes+=("$!:compose:$TMP/smoke-compose.out")
+  for s in "${smokes[@]}"; do
+    IFS=: read -r pid what out <<<"$s"
+    if wait "$pid"; then
+      pass "$what: $(tail -1 "$out" | cut -c1-220)"
+    else
+      fail "$what, its args on the real binaries: $(cat "$out")"
+    fi
+  done
+else
+  echo "note smoke skipped: collisiond, planner, machinebox, hmi not all built in '${bins:-<no build dir given>}'"
 fi
 
 # --- Compose ----------------------------------------------------------------------------------

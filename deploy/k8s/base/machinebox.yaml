@@ -47,6 +47,10 @@ spec:
             - name: NODE_IP
               valueFrom:
                 fieldRef: {fieldPath: status.podIP}
+            # The box has no --package-path: the robot's package:// meshes (in the image) are
+            # found through ROS_PACKAGE_PATH.
+            - name: ROS_PACKAGE_PATH
+              value: /opt/vrc/share/vrc/robots
           args:
             - --listen=$(NODE_IP):50053
             - --metrics-listen=$(NODE_IP):9153
