@@ -18,7 +18,8 @@ std::string Vrcbench() { return std::string(VRC_BINARY_DIR) + "/bin/vrcbench"; }
 
 TEST(VrcbenchSetpoints, OneShortRunPrintsTheBoxFiguresAsJson) {
   const testing::ExecResult r =
-      testing::Exec(Vrcbench() + " setpoints --seconds 1 --cycles-ms 25 --json");
+      // A 100 ms lead (4 cycles): a shared, loaded machine must not stall the stream.
+      testing::Exec(Vrcbench() + " setpoints --seconds 1 --cycles-ms 25 --lead-ms 100 --json");
   ASSERT_EQ(r.exit_code, 0) << r.out;
   const nlohmann::json j = nlohmann::json::parse(r.out, nullptr, /*allow_exceptions=*/false);
   ASSERT_FALSE(j.is_discarded()) << r.out;
@@ -27,6 +28,7 @@ TEST(VrcbenchSetpoints, OneShortRunPrintsTheBoxFiguresAsJson) {
   ASSERT_EQ(j["rows"].size(), 1u);
   const nlohmann::json& row = j["rows"][0];
   EXPECT_EQ(row["cycle_ms"], 25);
+  EXPECT_EQ(row["lead"], 4);
   EXPECT_EQ(row["stream_status"], "OK");
   EXPECT_EQ(row["setpoints"], 41);  // 1 s at 25 ms, both ends
   EXPECT_EQ(row["sent"], 41);
