@@ -19,8 +19,9 @@ PACKAGES=(
   prometheus-cpp-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
-  # deployment checks (tests/deploy/validate.sh): promtool, docker-compose 1.29
-  prometheus docker-compose
+  # deployment checks (tests/deploy/validate.sh): promtool, docker-compose 1.29, nginx -t
+  # (on a host with systemd, Debian starts the installed nginx; these machines have none)
+  prometheus docker-compose nginx-light
 )
 
 # node and npm for the manifest validator; a node already installed (any source) is kept.

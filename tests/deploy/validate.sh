@@ -4,7 +4,8 @@
 #     Kubernetes OpenAPI schema (ServiceMonitor: the CRD's schema) plus cross-object checks
 #     (tools/deploy-validate/validate-k8s.mjs);
 #   - the robot and scene copies in deploy/k8s/base/files equal the project's data;
-#   - the compose file passes `docker-compose config -q` (Debian's 1.29), scales (no
+#   - the compose file passes `docker-compose config -q` (Debian's 1.29) and its nginx front
+#     `nginx -t`, scales (no
 #     container_name, no host ports on collisiond) and points the planner at dns:///collisiond;
 #   - Prometheus configs and rules pass promtool (check config, check rules, test rules);
 #   - the Grafana dashboard is what its generator makes, its queries parse, and every metric a
@@ -14,7 +15,7 @@
 # Usage: tests/deploy/validate.sh [BUILD_DIR [BIN_DIR]]   (BUILD_DIR: compare the robot copy with
 # the generated one in BUILD_DIR/share/vrc and run the binaries of BIN_DIR, default BUILD_DIR/bin;
 # each skipped, with a note, when not built there).
-# Needs: kubectl (v1.32), promtool (Debian: prometheus), docker-compose (Debian: 1.29), node and
+# Needs: kubectl (v1.32), promtool (Debian: prometheus), docker-compose (Debian: 1.29), nginx, node and
 # tools/deploy-validate/node_modules (scripts/install-deps.sh runs `npm ci` there).
 set -uo pipefail
 
@@ -40,6 +41,8 @@ need kubectl "kubectl v1.32"
 need promtool "Debian package prometheus"
 need docker-compose "Debian package docker-compose"
 need node "Debian package nodejs"
+PATH="$PATH:/usr/sbin"   # nginx lives there; a user's PATH may lack it
+need nginx "Debian package nginx-light"
 if [ ! -d "$TOOLS/node_modules/kubernetes-models" ]; then
   echo "FAIL $TOOLS/node_modules missing: run scripts/install-deps.sh (npm ci there)"
   exit 1
@@ -194,6 +197,12 @@ nginx="$ROOT/deploy/compose/nginx/nginx.conf"
 grep -q 'grpc_pass' "$nginx" && grep -q 'client_max_body_size 0;' "$nginx" \
   && pass "nginx.conf: grpc_pass, client_max_body_size 0" \
   || fail "nginx.conf lacks grpc_pass or client_max_body_size 0"
+# Upstreams are variables (re-resolved through compose's DNS), so nginx -t needs no name lookup.
+mkdir -p "$TMP/nginx/logs"
+nginx -t -q -p "$TMP/nginx" -c "$nginx" -e stderr -g "pid $TMP/nginx/nginx.pid; error_log stderr;" \
+  >"$TMP/nginx.out" 2>&1 \
+  && pass "nginx -t deploy/compose/nginx/nginx.conf ($(nginx -v 2>&1 | sed 's/.*: //'))" \
+  || fail "nginx -t deploy/compose/nginx/nginx.conf: $(cat "$TMP/nginx.out")"
 
 # --- Prometheus -------------------------------------------------------------------------------
 step "prometheus: promtool"
