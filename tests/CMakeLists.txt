@@ -29,6 +29,12 @@ vrc_test(vrcbench_setpoints_test SRCS vrcbench_setpoints_test.cc
   DEPS vrc::testing nlohmann_json::nlohmann_json)
 add_dependencies(vrcbench_setpoints_test vrcbench machinebox vrc_robot_data vrc_data)
 
+# The whole chain: hmi move -> planner (--machinebox, collisions on a collisiond pod) ->
+# machinebox on the virtual bus; the candump log's SETMOVE frames checked against the plan.
+vrc_test(chain_e2e_test SRCS chain_e2e_test.cc
+  DEPS vrc::testing vrc::canbus vrc::drives vrc::proto gRPC::grpc++ nlohmann_json::nlohmann_json)
+add_dependencies(chain_e2e_test collisiond planner machinebox hmi vrc_robot_data vrc_data)
+
 # Deployment files (deploy/): kustomize overlays rendered and schema-validated, compose config,
 # promtool checks and rule tests, dashboard queries against the exported metric names. Offline.
 add_test(NAME deploy_manifests

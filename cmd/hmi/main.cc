@@ -2,6 +2,8 @@
 //   hmi plan --local ...            plans in-process (no services)
 //   hmi plan --planner HOST:PORT    the same problem and flags, planned by a planner service
 //   hmi status --planner HOST:PORT [--collisiond TARGET ...]   health and model of each service
+//   hmi move --planner HOST:PORT [plan flags] [--stream]   plan on the planner and execute the
+//                                   plan on the planner's machine box, from where the arm is
 //
 // `plan` loads the problem here in both modes (scenario or URDF, scene, start, goal, constraint)
 // and, with --planner, sends it with the model hash of the robot as loaded here, so the planner
@@ -18,6 +20,7 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -45,6 +48,8 @@ constexpr char kUsage[] =
     "  plan --local            plan in-process and print the result (see hmi plan --help)\n"
     "  plan --planner ADDR     plan on a planner service, same flags and output\n"
     "  status --planner ADDR [--collisiond TARGET ...]   health and model hash of services\n"
+    "  move --planner ADDR     plan and execute on the planner's machine box (see hmi move "
+    "--help)\n"
     "  execute --machinebox ADDR traj.json   play a saved plan on a machine box\n";
 
 // Largest response accepted from a service (a long trajectory at a 1 ms cycle is a few MiB).
@@ -280,6 +285,7 @@ ServiceStatus PlannerStatus(const std::string& target, double timeout_s) {
                 {"robot_hash", info.robot_hash()},
                 {"collision", info.collision()},
                 {"collision_target", info.collision_target()},
+                {"machinebox", info.machinebox()},
                 {"pod_model_hashes", std::vector<std::string>(info.pod_model_hashes().begin(),
                                                               info.pod_model_hashes().end())}};
   return st;
@@ -373,6 +379,8 @@ int Status(const std::vector<std::string>& args) {
         absl::StrAppend(&line, "  collision ", s.details["collision"].get<std::string>());
         const std::string target = s.details["collision_target"].get<std::string>();
         if (!target.empty()) absl::StrAppend(&line, " via ", target);
+        const std::string box = s.details["machinebox"].get<std::string>();
+        if (!box.empty()) absl::StrAppend(&line, "  machine box ", box);
       }
       std::cout << line << "\n";
       if (!s.error.empty()) std::cout << "           " << s.error << "\n";
@@ -380,6 +388,162 @@ int Status(const std::vector<std::string>& args) {
     for (const std::string& p : problems) std::cout << "problem: " << p << "\n";
   }
   return problems.empty() ? 0 : 1;
+}
+
+// ------------------------------------------------------------------------------------------------
+// move
+
+constexpr char kMoveUsage[] =
+    "hmi move --planner HOST:PORT (--scenario pick-place | --robot URDF [--scene YAML] "
+    "--start-joints ...) (--goal-joints ... | --goal-pose x,y,z,rx,ry,rz) [--type "
+    "ptp|lin|circ|rrt] [--stream] [--out FILE]\n\n"
+    "Plans on the planner and executes the plan on the planner's machine box (planner\n"
+    "--machinebox). Planning starts from where the arm IS (the box's measured joints); a\n"
+    "--start-joints given here must match them within the box's start tolerance (0.005 rad or\n"
+    "m), else the move is refused. A scenario's own start is not used. --stream sends the\n"
+    "trajectory to the box as a setpoint stream, one sample per box cycle, instead of whole.\n"
+    "Exit codes: 0 executed, 1 refused or failed (planner's or box's message printed), 2 usage.";
+
+int Move(const std::vector<std::string>& args) {
+  cli::FlagSet flags(kMoveUsage);
+  cli::ProblemFlags problem_flags;
+  cli::PlannerFlags planner_flags;
+  bool stream = false, quiet = false;
+  std::string planner, out, client_id;
+  double deadline_s = 0;
+  flags.Add("planner", &planner, "the planner service at HOST:PORT (started with --machinebox)");
+  flags.Add("stream", &stream, "execute as a setpoint stream (default: the whole trajectory)");
+  flags.Add("client-id", &client_id, "name the planner takes the box's control under");
+  flags.Add("deadline-s", &deadline_s,
+            "give up (stopping the arm) after this many seconds; 0: none");
+  problem_flags.Register(&flags);
+  planner_flags.Register(&flags);
+  flags.Add("out", &out, "write the plan's JSON object (as hmi plan --out) to this file");
+  flags.Add("quiet", &quiet, "no progress lines on stderr");
+  if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (flags.help_requested()) {
+    std::cout << flags.Help();
+    return 0;
+  }
+  if (planner.empty()) {
+    return Fail(2, absl::InvalidArgumentError("hmi move needs --planner HOST:PORT"));
+  }
+  if (!flags.positional().empty()) {
+    return Fail(2, absl::InvalidArgumentError(
+                       absl::StrCat("unexpected argument '", flags.positional().front(), "'")));
+  }
+  if (!(deadline_s >= 0)) return Fail(2, absl::InvalidArgumentError("--deadline-s must be >= 0"));
+  if (!(planner_flags.padding_m >= 0)) {
+    return Fail(2, absl::InvalidArgumentError("--padding must be >= 0"));
+  }
+  const bool start_given = !problem_flags.start_joints.empty();
+  absl::StatusOr<cli::Problem> problem = cli::LoadProblem(problem_flags);
+  if (!problem.ok()) return Fail(2, problem.status());
+  absl::StatusOr<planning::PlanRequest> request = cli::BuildRequest(*problem, planner_flags);
+  if (!request.ok()) return Fail(2, request.status());
+  if (absl::Status s = rpc::CheckRequestRepresentable(*request); !s.ok()) return Fail(2, s);
+
+  const collision::AllowedCollisionMatrix acm =
+      collision::ComputeAllowedCollisionMatrix(*problem->robot);
+  const std::string collision_model_hash =
+      collision::CollisionModelHash(*problem->robot, planner_flags.padding_m, acm);
+  v1::PlanRequest wire;
+  rpc::PlanRequestToProto(*request, &problem->scene, collision_model_hash,
+                          problem->robot->content_hash(), &wire);
+  // The planner plans from the measured joints; a start named here is only checked against them.
+  if (!start_given) wire.clear_start();
+  wire.set_execute(stream ? v1::EXECUTE_MODE_STREAM : v1::EXECUTE_MODE_AFTER_PLANNING);
+  wire.set_client_id(client_id.empty() ? absl::StrCat("hmi-move-", getpid()) : client_id);
+
+  auto stub = v1::PlannerService::NewStub(Connect(planner));
+  grpc::ClientContext context;
+  SetTimeout(&context, deadline_s);
+  std::unique_ptr<grpc::ClientReader<v1::PlanEvent>> reader = stub->PlanStream(&context, wire);
+  const bool tty = isatty(STDERR_FILENO) == 1;
+  bool line_open = false;
+  int last_decile = -1;
+  v1::PlanEvent event;
+  std::optional<v1::PlanResponse> response;
+  std::optional<v1::ExecutionResult> execution;
+  while (reader->Read(&event)) {
+    if (event.has_result()) {
+      if (line_open) std::fprintf(stderr, "\n");
+      line_open = false;
+      response = std::move(*event.mutable_result());
+      if (!quiet) {
+        std::fprintf(stderr, "  planned in %.3f s; executing %.2f s of trajectory %s\n",
+                     response->stats().planning_time_s(),
+                     response->trajectory().points_size() > 0
+                         ? response->trajectory()
+                               .points(response->trajectory().points_size() - 1)
+                               .time_from_start_s()
+                         : 0.0,
+                     stream ? "as a setpoint stream" : "on the machine box");
+      }
+    } else if (event.has_execution_result()) {
+      execution = std::move(*event.mutable_execution_result());
+    } else if (event.has_execution() && !quiet) {
+      const v1::ExecutionProgress& p = event.execution();
+      if (p.trajectory_end_s() <= 0) continue;
+      const double fraction = p.trajectory_time_s() / p.trajectory_end_s();
+      if (tty) {
+        std::fprintf(stderr, "\r  ... executing %5.1f %% (t %.2f of %.2f s, cycle %lld)",
+                     100 * fraction, p.trajectory_time_s(), p.trajectory_end_s(),
+                     static_cast<long long>(p.cycle()));
+        line_open = true;
+      } else if (const int decile = static_cast<int>(fraction * 10); decile > last_decile) {
+        last_decile = decile;
+        std::fprintf(stderr, "  ... executing %3d %% (t %.2f of %.2f s)\n", decile * 10,
+                     p.trajectory_time_s(), p.trajectory_end_s());
+      }
+    } else if (event.has_progress() && !quiet) {
+      const v1::PlanProgress& p = event.progress();
+      if (tty) {
+        std::fprintf(stderr, "\r  ... iteration %d: tree %d nodes, closest %.3f m, %.1f s ",
+                     p.iteration(), p.tree_size(), p.best_goal_distance_m(), p.elapsed_s());
+        line_open = true;
+      } else if (p.iteration() % 5000 == 0) {
+        PrintProgressLine(p.iteration(), p.tree_size(), p.cd_queries(), p.best_goal_distance_m());
+      }
+    }
+  }
+  if (line_open) std::fprintf(stderr, "\n");
+  const grpc::Status status = reader->Finish();
+
+  // The plan, when there was one, is reported as hmi plan reports it, from the measured start.
+  if (response.has_value()) {
+    absl::StatusOr<planning::PlanResult> result = rpc::PlanResultFromProto(*response);
+    if (result.ok() && !result->trajectory.points.empty()) {
+      request->q_start = result->trajectory.points.front().positions;
+    }
+    const std::string model_hash =
+        collision::CheckerHash(collision_model_hash, scene::SceneHash(problem->scene));
+    if (!out.empty()) {
+      std::ofstream file(out);
+      file << cli::PlanToJson(*request, result, model_hash).dump(1) << "\n";
+      if (!file) return Fail(1, absl::InternalError(absl::StrCat("cannot write --out ", out)));
+    }
+    std::cout << cli::PlanSummary(*problem, *request, result);
+  }
+  if (!status.ok()) {
+    std::cout << "move failed: " << status.error_message() << "\n";
+    return Fail(1, PlannerError(status, planner));
+  }
+  if (!response.has_value() || !execution.has_value()) {
+    return Fail(1,
+                absl::InternalError(absl::StrCat(
+                    "planner ", planner, ": the stream ended without the plan and its execution")));
+  }
+  const v1::Trajectory& t = response->trajectory();
+  const double duration_s =
+      t.points_size() > 0 ? t.points(t.points_size() - 1).time_from_start_s() : 0;
+  std::cout << absl::StrFormat(
+      "executed on machine box %s (%s): %.3f s trajectory planned in %.3f s, %lld cycles played, "
+      "max following error %.6f\n",
+      execution->machinebox(), stream ? "setpoint stream" : "whole trajectory", duration_s,
+      response->stats().planning_time_s(), static_cast<long long>(execution->cycles()),
+      execution->max_following_error());
+  return 0;
 }
 
 }  // namespace
@@ -396,6 +560,7 @@ int main(int argc, char** argv) {
   if (command == "plan") return vrc::Plan(args);
   if (command == "status") return vrc::Status(args);
   if (command == "execute") return vrc::hmi::Execute(args);
+  if (command == "move") return vrc::Move(args);
   std::fprintf(stderr, "hmi: unknown command '%s'\n%s", command.c_str(), vrc::kUsage);
   return 2;
 }

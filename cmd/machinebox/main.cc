@@ -44,7 +44,7 @@ namespace {
 constexpr char kUsage[] =
     "machinebox [--listen HOST:PORT] [--metrics-listen HOST:PORT|none] "
     "[--can virtual|socketcan:IFNAME] [--can-log FILE] [--cycle-ms N] [--robot URDF] "
-    "[--modules ID:OFFSET:SIGN,...] [--home] [--stall-cycles N]\n\n"
+    "[--modules ID:OFFSET:SIGN,...] [--home] [--stall-cycles N] [--initial-joints q1,...]\n\n"
     "Drives the robot's modules (PowerCube protocol) on a CAN bus and serves\n"
     "vrc.v1.MachineBoxService. With --can virtual the arm is simulated on an in-process bus\n"
     "(modules with the robot's joint limits): the demo and the tests run on it.\n\n"
@@ -222,7 +222,7 @@ int Main(const std::vector<std::string>& args) {
   std::string can = "virtual", can_log, robot_urdf, modules_spec;
   int cycle_ms = 25, stall_cycles = 4;
   bool home = false;
-  std::string simulate_silent;
+  std::string simulate_silent, initial_joints;
   flags.Add("can", &can, "CAN bus: virtual (simulated arm) or socketcan:IFNAME");
   flags.Add("can-log", &can_log, "write every frame to this file in candump -l format");
   flags.Add("cycle-ms", &cycle_ms, "interpolation cycle (ms), 1..50");
@@ -234,6 +234,9 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("simulate-silent", &simulate_silent,
             "--can virtual only: comma-separated module ids whose simulated cable is out (to "
             "see the start refused)");
+  flags.Add("initial-joints", &initial_joints,
+            "--can virtual only: joint positions q1,...,qn (rad or m) the simulated arm stands at "
+            "when the box starts; empty: 0 (the middle of a range without 0)");
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
@@ -270,6 +273,30 @@ int Main(const std::vector<std::string>& args) {
 
   const absl::Duration cycle = absl::Milliseconds(cycle_ms);
   const int n = static_cast<int>(joints.size());
+  std::vector<double> q_initial;
+  if (!initial_joints.empty()) {
+    if (!is_virtual) {
+      return Fail(2, absl::InvalidArgumentError("--initial-joints needs --can virtual"));
+    }
+    absl::StatusOr<std::vector<double>> q =
+        cli::ParseNumberList(initial_joints, "--initial-joints");
+    if (!q.ok()) return Fail(2, q.status());
+    if (static_cast<int>(q->size()) != n) {
+      return Fail(
+          2, absl::InvalidArgumentError(absl::StrCat("--initial-joints has ", q->size(),
+                                                     " values, the robot has ", n, " joints")));
+    }
+    for (int j = 0; j < n; ++j) {
+      const model::JointLimits& l = joints[static_cast<size_t>(j)].limits;
+      const double v = (*q)[static_cast<size_t>(j)];
+      if (!(l.lower <= v && v <= l.upper)) {
+        return Fail(2, absl::InvalidArgumentError(absl::StrCat(
+                           "--initial-joints: joint '", joints[static_cast<size_t>(j)].name,
+                           "' = ", v, " outside [", l.lower, ", ", l.upper, "]")));
+      }
+    }
+    q_initial = *std::move(q);
+  }
   if (!is_virtual) {
     // Per cycle: N setpoints + STARTMOVE + watchdog + 2N state queries out; N step acks and 2N
     // answers in. Worst case: every frame 8 bytes with full stuffing.
@@ -297,8 +324,11 @@ int Main(const std::vector<std::string>& args) {
       c.id = m.id;
       const double a = m.sign * l.lower + m.offset, b = m.sign * l.upper + m.offset;
       c.limits = {std::min(a, b), std::max(a, b), l.max_velocity, l.max_acceleration};
-      // Joint position 0 when it is within the limits, else the middle of the range.
-      const double q0 = (l.lower <= 0 && 0 <= l.upper) ? 0.0 : 0.5 * (l.lower + l.upper);
+      // --initial-joints, else joint position 0 when it is within the limits, else the middle
+      // of the range.
+      const double q0 = !q_initial.empty()               ? q_initial[static_cast<size_t>(j)]
+                        : (l.lower <= 0 && 0 <= l.upper) ? 0.0
+                                                         : 0.5 * (l.lower + l.upper);
       c.initial_position = m.sign * q0 + m.offset;
       c.homed = true;
       configs.push_back(c);

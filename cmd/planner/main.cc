@@ -8,6 +8,9 @@
 // (--robot, --tip-link, --tcp). A request naming another model hash is refused, so the hmi and
 // the planner must load the robot the same way.
 //
+// With --machinebox HOST:PORT a PlanRequest may ask to execute the plan there (whole after
+// planning, or streamed as setpoints); planning then starts from the arm's measured joints.
+//
 // Exit codes: 0 after SIGTERM/SIGINT (graceful stop), 1 when it cannot start (a pod with another
 // model, an address in use), 2 bad flags or input files.
 #include <cstdio>
@@ -37,7 +40,7 @@ constexpr char kUsage[] =
     "planner [--listen HOST:PORT] [--metrics-listen HOST:PORT|none] [--threads N]\n"
     "        [--scenario NAME|YAML | --robot URDF [--tip-link LINK] [--tcp x,y,z,rx,ry,rz]]\n"
     "        [--scene YAML] [--collision none|links|arm|angles|batch --collision-target TARGET]\n"
-    "        [--padding M]";
+    "        [--padding M] [--machinebox HOST:PORT]";
 
 int Fail(int code, const absl::Status& status) {
   std::fprintf(stderr, "planner: %s\n", std::string(status.message()).c_str());
@@ -112,6 +115,8 @@ int Main(const std::vector<std::string>& args) {
   std::string collision = "none", collision_target;
   double padding_m = 0;
   int progress_every = 1000;
+  std::string machinebox;
+  int stream_lead_cycles = 10;
   flags.Add("scenario", &robot_flags.scenario,
             "take the robot, tip link, TCP and default scene from a scenario (name or YAML); "
             "empty, without --robot: the bundled pick-place robot and no default scene");
@@ -131,6 +136,10 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("padding", &padding_m, "robot link padding for collision checks (m)");
   flags.Add("progress-every", &progress_every,
             "PlanStream: one progress event every this many RRT iterations");
+  flags.Add("machinebox", &machinebox,
+            "machine box (HOST:PORT) that executes plans whose request asks for it; empty: none");
+  flags.Add("stream-lead-cycles", &stream_lead_cycles,
+            "streamed execution: setpoints sent ahead of the one the box plays");
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
@@ -142,6 +151,10 @@ int Main(const std::vector<std::string>& args) {
   }
   if (progress_every < 1) {
     return Fail(2, absl::InvalidArgumentError("--progress-every must be >= 1"));
+  }
+  if (stream_lead_cycles < 1) {
+    return Fail(2, absl::InvalidArgumentError(
+                       absl::StrCat("--stream-lead-cycles ", stream_lead_cycles, " must be >= 1")));
   }
   if (!(padding_m >= 0)) {
     return Fail(
@@ -181,6 +194,11 @@ int Main(const std::vector<std::string>& args) {
   options.collision = collision;
   options.progress_every = progress_every;
   options.metrics = metrics;
+  options.stream_lead_cycles = stream_lead_cycles;
+  if (!machinebox.empty()) {
+    // Not contacted now: the box may start after the planner; each executing request asks it.
+    options.machinebox = std::make_shared<rpc::MachineBoxClient>(machinebox);
+  }
   if (!remote_mode.has_value()) {
     // Built now, so that the first plan in the default scene does not pay for the BVHs.
     options.checker_factory = rpc::MakeInProcessCheckerFactory(setup->robot, fcl, 16, metrics);
@@ -210,10 +228,11 @@ int Main(const std::vector<std::string>& args) {
       return std::unique_ptr<collision::CollisionChecker>(*std::move(checker));
     };
   }
-  std::fprintf(stderr, "planner: robot %s (%d joints), model %s, collision %s%s\n",
+  std::fprintf(stderr, "planner: robot %s (%d joints), model %s, collision %s%s%s\n",
                setup->robot->name().c_str(), setup->robot->num_positions(), model_hash.c_str(),
                collision.c_str(),
-               collision_target.empty() ? "" : absl::StrCat(" via ", collision_target).c_str());
+               collision_target.empty() ? "" : absl::StrCat(" via ", collision_target).c_str(),
+               machinebox.empty() ? "" : absl::StrCat(", machine box ", machinebox).c_str());
 
   rpc::PlannerServiceImpl service(std::move(options));
   rpc::ServerOptions server_options;

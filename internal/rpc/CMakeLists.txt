@@ -14,8 +14,15 @@ vrc_library(rpc_server SRCS server.cc
 # The planner service (planner_service.*) and the PlanRequest/PlanResponse conversion that the
 # service and `hmi plan --planner` share (plan_convert.*).
 vrc_library(rpc_plan SRCS plan_convert.cc DEPS vrc::rpc vrc::planning)
+# vrc::machinebox_client: the planner's client of a machine box (state, ExecuteTrajectory,
+# paced StreamSetpoints).
+vrc_library(machinebox_client SRCS machinebox_client.cc
+  DEPS vrc::rpc vrc::common vrc::proto gRPC::grpc++ absl::status absl::statusor absl::strings
+       absl::time)
+vrc_test(machinebox_client_test SRCS machinebox_client_test.cc DEPS vrc::machinebox_client)
 vrc_library(planner_service SRCS planner_service.cc
-  DEPS vrc::rpc_plan vrc::collision vrc::metrics prometheus-cpp::core gRPC::grpc++)
+  DEPS vrc::rpc_plan vrc::machinebox_client vrc::collision vrc::metrics prometheus-cpp::core
+       gRPC::grpc++)
 vrc_test(planner_service_test SRCS planner_service_test.cc
   DEPS vrc::planner_service vrc::cli vrc::testing vrc::scene)
 add_dependencies(planner_service_test vrc_robot_data vrc_data)

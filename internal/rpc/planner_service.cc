@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <utility>
 
 #include "absl/strings/ascii.h"
@@ -176,8 +177,9 @@ PlannerServiceImpl::PlannerServiceImpl(PlannerServiceOptions options)
 }
 
 grpc::Status PlannerServiceImpl::RunPlan(
-    grpc::ServerContext* context, const v1::PlanRequest& request,
-    const std::function<bool(const v1::PlanProgress&)>& on_progress, v1::PlanResponse* response) {
+    grpc::ServerContext* context, const v1::PlanRequest& original,
+    const std::function<bool(const v1::PlanProgress&)>& on_progress, v1::PlanResponse* response,
+    v1::JointVector* measured_start) {
   const Clock::time_point start = Clock::now();
   PlannerMetrics* metrics = options_.metrics.get();
   InFlight in_flight(metrics);
@@ -193,6 +195,49 @@ grpc::Status PlannerServiceImpl::RunPlan(
     return finish(grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
                                "the deadline passed before planning started"));
   }
+  const v1::PlanRequest* request_ptr = &original;
+  v1::PlanRequest executing;  // the request with the box's start and cycle, when executing
+  if (original.execute() != v1::EXECUTE_MODE_NONE) {
+    if (options_.machinebox == nullptr) {
+      return finish(grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                                 absl::StrCat("execute ", v1::ExecuteMode_Name(original.execute()),
+                                              ": the planner has no machine box (start it with "
+                                              "--machinebox HOST:PORT)")));
+    }
+    // The arm must be at rest before its measured position is the start: right after a motion
+    // the drives are still catching up with the last setpoint.
+    absl::StatusOr<v1::MachineBoxState> box =
+        options_.machinebox->WaitForRest(options_.rest_timeout, options_.rest_tolerance);
+    if (!box.ok()) return finish(ToGrpcStatus(box.status()));
+    const std::vector<std::string> names(box->joint_names().begin(), box->joint_names().end());
+    if (box->measured().values_size() != options_.robot->num_positions()) {
+      return finish(grpc::Status(
+          grpc::StatusCode::FAILED_PRECONDITION,
+          absl::StrCat("machine box ", options_.machinebox->address(), " reports ",
+                       box->measured().values_size(), " joints, the planner's robot ",
+                       options_.robot->name(), " has ", options_.robot->num_positions())));
+    }
+    // Planning starts where the arm IS; a client that named a start must have named that one.
+    if (original.start().values_size() > 0) {
+      absl::Status matches =
+          CheckStartMatches(original.start().values(), box->measured().values(), names);
+      if (!matches.ok()) return finish(ToGrpcStatus(matches));
+    }
+    const double box_cycle_s = box->cycle_s();
+    if (original.execute() == v1::EXECUTE_MODE_STREAM && original.cycle_s() != 0 &&
+        std::abs(original.cycle_s() - box_cycle_s) > 1e-9) {
+      return finish(grpc::Status(
+          grpc::StatusCode::INVALID_ARGUMENT,
+          absl::StrCat("cycle_s ", original.cycle_s(), " differs from the machine box's cycle ",
+                       box_cycle_s, " s: a stream sends one sample per box cycle")));
+    }
+    executing = original;
+    *executing.mutable_start() = box->measured();
+    if (original.cycle_s() == 0) executing.set_cycle_s(box_cycle_s);
+    if (measured_start != nullptr) *measured_start = box->measured();
+    request_ptr = &executing;
+  }
+  const v1::PlanRequest& request = *request_ptr;
   if (!request.robot_hash().empty() && request.robot_hash() != options_.robot->content_hash()) {
     return finish(grpc::Status(
         grpc::StatusCode::FAILED_PRECONDITION,
@@ -268,15 +313,70 @@ grpc::Status PlannerServiceImpl::RunPlan(
   return finish(grpc::Status::OK);
 }
 
+grpc::Status PlannerServiceImpl::RunExecution(
+    grpc::ServerContext* context, const v1::PlanRequest& request, const v1::PlanResponse& response,
+    const std::function<bool(const v1::ExecutionProgress&)>& on_cycle,
+    v1::ExecutionResult* result) {
+  VRC_CHECK(options_.machinebox != nullptr);
+  const std::string client_id = request.client_id().empty() ? "planner" : request.client_id();
+  // The box wants its joint names on the trajectory (it refuses a trajectory without them).
+  v1::Trajectory trajectory = response.trajectory();
+  if (trajectory.joint_names_size() == 0) {
+    for (const std::string& name : options_.robot->joint_names()) trajectory.add_joint_names(name);
+  }
+  // A client that goes away stops the arm: the observer's false cancels the box call.
+  bool client_gone = false;
+  const ExecutionObserver observer = [&](const v1::ExecutionProgress& p) {
+    if (context->IsCancelled()) {
+      client_gone = true;
+      return false;
+    }
+    if (on_cycle && !on_cycle(p)) {
+      client_gone = true;
+      return false;
+    }
+    return true;
+  };
+  absl::StatusOr<ExecutionSummary> summary =
+      request.execute() == v1::EXECUTE_MODE_STREAM
+          ? options_.machinebox->Stream(trajectory, client_id, options_.stream_lead_cycles,
+                                        observer)
+          : options_.machinebox->Execute(trajectory, client_id, observer);
+  if (!summary.ok()) {
+    if (client_gone) {
+      return grpc::Status(
+          grpc::StatusCode::CANCELLED,
+          absl::StrCat("the client went away during the execution: ", summary.status().message()));
+    }
+    return ToGrpcStatus(summary.status());
+  }
+  result->set_mode(request.execute());
+  result->set_code(0);
+  result->set_message("executed");
+  result->set_cycles(summary->cycles);
+  result->set_max_following_error(summary->max_following_error);
+  result->set_machinebox(options_.machinebox->address());
+  return grpc::Status::OK;
+}
+
 grpc::Status PlannerServiceImpl::Plan(grpc::ServerContext* context, const v1::PlanRequest* request,
                                       v1::PlanResponse* response) {
-  return RunPlan(context, *request, nullptr, response);
+  v1::JointVector measured_start;
+  grpc::Status status = RunPlan(context, *request, nullptr, response, &measured_start);
+  if (!status.ok() || request->execute() == v1::EXECUTE_MODE_NONE) return status;
+  v1::ExecutionResult result;
+  status = RunExecution(context, *request, *response, nullptr, &result);
+  if (!status.ok()) return status;
+  *result.mutable_measured_start() = measured_start;
+  *response->mutable_execution() = std::move(result);
+  return grpc::Status::OK;
 }
 
 grpc::Status PlannerServiceImpl::PlanStream(grpc::ServerContext* context,
                                             const v1::PlanRequest* request,
                                             grpc::ServerWriter<v1::PlanEvent>* writer) {
   v1::PlanEvent result_event;
+  v1::JointVector measured_start;
   grpc::Status status = RunPlan(
       context, *request,
       [writer](const v1::PlanProgress& progress) {
@@ -284,10 +384,29 @@ grpc::Status PlannerServiceImpl::PlanStream(grpc::ServerContext* context,
         *event.mutable_progress() = progress;
         return writer->Write(event);
       },
-      result_event.mutable_result());
+      result_event.mutable_result(), &measured_start);
   if (!status.ok()) return status;
   if (!writer->Write(result_event)) {
     return grpc::Status(grpc::StatusCode::CANCELLED, "the client went away before the result");
+  }
+  if (request->execute() == v1::EXECUTE_MODE_NONE) return grpc::Status::OK;
+  // The observer runs on the box client's threads while this one waits in RunExecution: the
+  // writes never overlap.
+  v1::PlanEvent end_event;
+  v1::ExecutionResult* result = end_event.mutable_execution_result();
+  status = RunExecution(
+      context, *request, result_event.result(),
+      [writer](const v1::ExecutionProgress& p) {
+        v1::PlanEvent event;
+        *event.mutable_execution() = p;
+        return writer->Write(event);
+      },
+      result);
+  if (!status.ok()) return status;
+  *result->mutable_measured_start() = measured_start;
+  if (!writer->Write(end_event)) {
+    return grpc::Status(grpc::StatusCode::CANCELLED,
+                        "the client went away before the execution result");
   }
   return grpc::Status::OK;
 }
@@ -302,6 +421,7 @@ grpc::Status PlannerServiceImpl::GetPlannerInfo(grpc::ServerContext* /*context*/
   response->set_collision(options_.collision);
   response->set_collision_target(options_.collision_target);
   for (const std::string& h : options_.pod_model_hashes) response->add_pod_model_hashes(h);
+  if (options_.machinebox != nullptr) response->set_machinebox(options_.machinebox->address());
   return grpc::Status::OK;
 }
 

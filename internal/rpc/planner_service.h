@@ -10,6 +10,13 @@
 // millisecond, so a plan past its deadline stops promptly with DEADLINE_EXCEEDED, a cancelled one
 // with CANCELLED); errors map as planner.proto documents.
 //
+// Execution (PlanRequest.execute, with a machine box configured): before planning the service asks
+// the box for the measured joints and plans from them (a request start further than
+// kMachineBoxStartTolerance from them is refused, FAILED_PRECONDITION naming both); after planning
+// it plays the trajectory on the box (ExecuteTrajectory, or StreamSetpoints one sample per box
+// cycle) and relays the box's per-cycle feedback as PlanEvent.execution, then an
+// execution_result. The box's refusals and aborts end the call with the box's code and message.
+//
 // Thread-safety: the service is safe for concurrent calls; the factory must be too.
 #pragma once
 
@@ -22,9 +29,11 @@
 
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
+#include "absl/time/time.h"
 #include "internal/collision/collision_checker.h"
 #include "internal/collision/fcl_checker.h"
 #include "internal/model/robot_model.h"
+#include "internal/rpc/machinebox_client.h"
 #include "internal/rpc/plan_convert.h"
 #include "internal/scene/scene.h"
 #include "prometheus/counter.h"
@@ -100,6 +109,14 @@ struct PlannerServiceOptions {
   std::vector<std::string> pod_model_hashes;
   int progress_every = 1000;  // PlanStream: a progress event every this many RRT iterations
   std::shared_ptr<PlannerMetrics> metrics;  // null: no metrics
+  // The machine box plans are executed on (planner --machinebox); null: execution refused.
+  std::shared_ptr<MachineBoxClient> machinebox;
+  // Before an execution: how long to wait for the arm to come to rest (every measured joint
+  // within rest_tolerance, rad or m, of the box's setpoint) before its position is the start.
+  absl::Duration rest_timeout = absl::Seconds(5);
+  double rest_tolerance = 0.001;
+  // STREAM: setpoints sent ahead of the one the box plays (>= 1).
+  int stream_lead_cycles = 10;
 };
 
 class PlannerServiceImpl final : public v1::PlannerService::Service {
@@ -116,9 +133,17 @@ class PlannerServiceImpl final : public v1::PlannerService::Service {
 
  private:
   // One plan; `on_progress` (may be empty) receives progress events and returns false to stop.
+  // When the request executes, `measured_start` receives the box's measured joints it started
+  // from.
   grpc::Status RunPlan(grpc::ServerContext* context, const v1::PlanRequest& request,
                        const std::function<bool(const v1::PlanProgress&)>& on_progress,
-                       v1::PlanResponse* response);
+                       v1::PlanResponse* response, v1::JointVector* measured_start);
+  // Plays `response`'s trajectory on the box as `request` asks; `on_cycle` (may be empty) sees
+  // every cycle and returns false to stop. Fills *result on success.
+  grpc::Status RunExecution(grpc::ServerContext* context, const v1::PlanRequest& request,
+                            const v1::PlanResponse& response,
+                            const std::function<bool(const v1::ExecutionProgress&)>& on_cycle,
+                            v1::ExecutionResult* result);
 
   const PlannerServiceOptions options_;
   const std::string default_scene_hash_;

@@ -470,6 +470,19 @@ TEST_F(TwoJointPlanner, PlanStreamEndsWithTheErrorStatus) {
   EXPECT_THAT(s.error_message(), HasSubstr("start in collision: link_2 vs pillar"));
 }
 
+TEST_F(TwoJointPlanner, ExecutionWithoutAMachineBoxIsFailedPrecondition) {
+  for (v1::ExecuteMode mode : {v1::EXECUTE_MODE_AFTER_PLANNING, v1::EXECUTE_MODE_STREAM}) {
+    v1::PlanRequest wire = Wire(Request(planning::PlanningType::kPtp), nullptr);
+    wire.set_execute(mode);
+    v1::PlanResponse response;
+    const grpc::Status s = CallPlan(server_->stub(), wire, &response);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << v1::ExecuteMode_Name(mode);
+    EXPECT_THAT(s.error_message(), HasSubstr("execute " + v1::ExecuteMode_Name(mode) +
+                                             ": the planner has no machine box"));
+    EXPECT_FALSE(response.has_execution());
+  }
+}
+
 TEST_F(TwoJointPlanner, WithoutASceneTheDefaultSceneIsUsed) {
   PlannerServer with_pillar(robot_, scene_);
   planning::PlanRequest r = Request(planning::PlanningType::kPtp);
