@@ -25,6 +25,7 @@
 #include "internal/drives/powercube_protocol.h"
 #include "internal/testing/service_process.h"
 #include "vrc/v1/machinebox.grpc.pb.h"
+#include "vrc/v1/planner.grpc.pb.h"
 
 namespace vrc {
 namespace {
@@ -249,6 +250,44 @@ TEST_F(ChainEndToEnd, LinMoveIsPlayedOnTheBus) {
 
 TEST_F(ChainEndToEnd, RrtMoveIsPlayedOnTheBus) {
   MoveAndCheckTheBus("rrt", "--type rrt --seed 1 --goal-joints " + kBesideA);
+}
+
+TEST_F(ChainEndToEnd, UnaryPlanExecutesFromAStartWithinTheToleranceAndReportsIt) {
+  // Plan (not PlanStream): the response carries the execution's result. The request names a start
+  // 0.001 rad off the measured one: accepted, and the plan starts at the measured joints.
+  const v1::MachineBoxState state = AtRest();
+  ASSERT_EQ(state.measured().values_size(), kJoints);
+  v1::PlanRequest request;
+  request.set_type(v1::PLANNING_TYPE_PTP);
+  for (int j = 0; j < kJoints; ++j) {
+    request.mutable_start()->add_values(state.measured().values(j) + (j == 0 ? 0.001 : 0.0));
+    request.mutable_goal_joints()->add_values(state.measured().values(j) + (j == 0 ? 0.05 : 0.0));
+  }
+  request.set_velocity_scaling(0.9);
+  request.set_execute(v1::EXECUTE_MODE_AFTER_PLANNING);
+  request.set_client_id("chain-test-unary");
+  auto planner = v1::PlannerService::NewStub(
+      grpc::CreateChannel(planner_->address(), grpc::InsecureChannelCredentials()));
+  grpc::ClientContext c;
+  c.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  v1::PlanResponse response;
+  const size_t before = Setpoints().size();
+  const grpc::Status s = planner->Plan(&c, request, &response);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  ASSERT_TRUE(response.has_execution());
+  EXPECT_EQ(response.execution().code(), 0);
+  EXPECT_EQ(response.execution().mode(), v1::EXECUTE_MODE_AFTER_PLANNING);
+  EXPECT_EQ(response.execution().machinebox(), box_->address());
+  EXPECT_GE(response.execution().cycles(), response.trajectory().points_size() - 1);
+  ASSERT_EQ(response.execution().measured_start().values_size(), kJoints);
+  ASSERT_GE(response.trajectory().points_size(), 2);
+  for (int j = 0; j < kJoints; ++j) {
+    EXPECT_EQ(response.trajectory().points(0).positions(j),
+              response.execution().measured_start().values(j))
+        << "joint " << j;
+  }
+  EXPECT_GE(Setpoints().size() - before,
+            static_cast<size_t>(response.trajectory().points_size() - 1));
 }
 
 TEST_F(ChainEndToEnd, RefusedMovesExitOneAndPutNoSetpointOnTheBus) {
