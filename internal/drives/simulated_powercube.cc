@@ -1,6 +1,7 @@
 #include "internal/drives/simulated_powercube.h"
 
 #include <algorithm>
+#include <cfloat>
 #include <cmath>
 #include <set>
 #include <utility>
@@ -303,8 +304,12 @@ bool SimulatedPowerCube::AcceptStep(double target, absl::Duration time) {
   const double distance = std::abs(target - setpoint_);
   const double seconds = absl::ToDoubleSeconds(time);
   const double needed = seconds > 0 ? distance / seconds : (distance > 0 ? INFINITY : 0);
-  // A relative tolerance for the float32 round trip of the positions.
-  if (needed > limits_.max_velocity * (1 + 1e-6) + 1e-9) {
+  // Positions cross the bus as float32: each end of the step may be off by half an ulp of its
+  // magnitude (FLT_EPSILON / 2 relative), so a host stepping at exactly max_velocity asks for a
+  // little more by the wire's arithmetic alone. Allow that much, over the step's time.
+  const double wire_rounding =
+      seconds > 0 ? (std::abs(target) + std::abs(setpoint_)) * FLT_EPSILON / seconds : 0;
+  if (needed > limits_.max_velocity * (1 + 1e-6) + wire_rounding + 1e-9) {
     EnterFault(sb::kTowError,
                absl::StrFormat("velocity limit: step of %g in %s needs %g, max velocity %g",
                                target - setpoint_, absl::FormatDuration(time), needed,

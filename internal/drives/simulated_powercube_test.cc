@@ -146,6 +146,19 @@ TEST_F(SimulatedPowerCubeTest, StepLagsWhenAskedForMoreAccelerationThanItHas) {
   EXPECT_EQ(QueryState(), pc::state_bits::kRampEnd);
 }
 
+// A host that plans at exactly the top velocity sends positions rounded to float32 on the wire:
+// the step lengths then differ from max_velocity * step time by an ulp or two, which must not
+// read as a velocity fault.
+TEST_F(SimulatedPowerCubeTest, StepsAtExactlyTopVelocityInFloat32AreAccepted) {
+  Make(/*acc=*/1000, /*sync=*/false, /*initial=*/0.5);
+  for (int k = 1; k <= 56; ++k) {
+    Step(static_cast<float>(0.5 + 0.025 * k), 25);  // 1 rad/s, the module's maximum
+    ASSERT_FALSE(module_->fault()) << "step " << k << ": " << module_->fault_reason();
+    Advance(25);
+  }
+  EXPECT_NEAR(module_->position(), 1.9, 1e-6);
+}
+
 TEST_F(SimulatedPowerCubeTest, StepOverTheVelocityLimitFaults) {
   Make();
   Step(0.2f, 100);  // 2 rad/s for a 1 rad/s module
