@@ -261,6 +261,7 @@ absl::Status MotionController::OpenStream(const LeaseToken& token) {
   if (absl::Status s = CheckIdleLocked(); !s.ok()) return s;
   stream_ = Stream{};
   stream_.open = true;
+  stream_.generation = ++stream_generation_;
   ++stats_.streams_opened;
   SetStateLocked(MachineState::kStream, "stream opened");
   return absl::OkStatus();
@@ -330,10 +331,12 @@ absl::StatusOr<PushOutcome> MotionController::PushSetpoint(const LeaseToken& tok
     } else if (k == 1 && !stream_.started) {
       // The stream's first setpoint: it is commanded from rest.
       before = CommandHistory{queue[0].positions, Eigen::VectorXd::Zero(q.size())};
-    } else if (k == 1 && stream_sequence_played_ == sequence - 2) {
+    } else if (k == 1 && stream_.settled && stream_.settled_slot == sequence - 2) {
       before = CommandHistory{queue[0].positions, (queue[0].positions - history_.q) / cycle_s_};
     }
-  } else if (queue.empty() && stream_.started && stream_sequence_played_ == sequence - 1) {
+  } else if (queue.empty() && stream_.settled && stream_.settled_slot == sequence - 1) {
+    // Also after a gap: the arm was braked through the missing slots, and this setpoint is
+    // checked against that braked state, exactly as its cycle will check it.
     before = history_;
   }
   if (before) {
@@ -510,7 +513,18 @@ void MotionController::PlanStreamLocked(MonoTime now, CyclePlan* plan) {
       EnterFaultLocked(absl::StrCat("setpoint stream stalled for ", s.stalled, " cycles"));
       return;
     }
+    // Bridging the missing slot. Standing still while moving would be an instantaneous stop,
+    // itself over the acceleration limits, and would leave the next setpoint to be checked from
+    // rest; braking along the current direction keeps the commanded motion within the limits
+    // and gives the next setpoint a well-defined state to be checked against. At rest nothing
+    // needs sending (the drives hold the last setpoint).
+    if (!(history_.v.array() == 0).all()) {
+      plan->setpoint = BrakeStep(history_, limits_, cycle_s_);
+      plan->what = absl::StrCat("braking through the missing stream setpoint ", s.next_slot);
+    }
   }
+  plan->stream_slot = s.next_slot;
+  plan->stream_generation = s.generation;
   ++s.next_slot;
 }
 
@@ -663,7 +677,6 @@ CycleFeedback MotionController::RunCycle() {
         history_ = Advance(plan.first ? nullptr : &history_, *plan.setpoint, cycle_s_);
         if (plan.stream_setpoint) {
           ++stats_.stream_setpoints_played;
-          stream_sequence_played_ = plan.stream_setpoint->sequence;
           latencies.push_back(SetpointLatency{
               plan.stream_setpoint->sequence,
               plan.stream_setpoint->received - plan.stream_setpoint->client_send_time,
@@ -678,6 +691,13 @@ CycleFeedback MotionController::RunCycle() {
       }
     } else {
       history_.v.setZero();  // nothing sent: the drives stand at the last setpoint
+    }
+    if (plan.stream_slot && state_ == MachineState::kStream && stream_.open &&
+        stream_.generation == plan.stream_generation) {
+      // history_ is now the state at the end of this slot (played or braked through), which
+      // PushSetpoint checks the next slot's setpoint against.
+      stream_.settled = true;
+      stream_.settled_slot = *plan.stream_slot;
     }
     if (!watchdog_status.ok()) {
       ++stats_.watchdog_errors;

@@ -4,8 +4,8 @@
 // Each cycle (RunCycle, at clock.Now()):
 //   1. picks the next setpoint: trajectory playback under a time scaling (pause, stop and speed
 //      override ramp it within the acceleration limits; TrajectoryPlayer), the stream's setpoint
-//      for this cycle, or braking to rest (a stop during a stream); none when idle, faulted or
-//      when a stream has no setpoint for the cycle;
+//      for this cycle, or braking (a stop during a stream, or a stream slot whose setpoint is
+//      missing while the arm moves); none when idle, faulted, or at rest in a missing slot;
 //   2. SAFETY-checks it (CheckStep: DOF count, finite, positions within the limits, the finite-
 //      difference velocity and acceleration against the setpoints sent before, with
 //      config.safety_tolerance); a failure sends nothing, halts and enters FAULT;
@@ -36,15 +36,29 @@
 // Streams: OpenStream, then PushSetpoint(sequence, positions, client send time). Sequence
 // numbers are cycle slots: the first setpoint is played in the first cycle after it arrived, and
 // setpoint first + n in the n-th cycle after that. A client queues setpoints ahead (up to
-// max_stream_queue) to ride out its own jitter. A cycle whose setpoint has not arrived is a stall:
-// nothing is sent (the drives stand at the last setpoint) and that slot is over; a setpoint that
-// arrives after its slot is late: counted, reported by PushSetpoint, not played. The next
-// setpoint after a stall is checked from rest (the arm stood), so a client that stalls while
-// moving fast ends in a safety FAULT: queue ahead. More than stall_cycles consecutive stalls
-// (while the stream is not closed) trip the stream watchdog: HALT, FAULT "setpoint stream stalled
-// for 5 cycles". CancelStream (the client vanished) after the stream started moving does the
-// same. CloseStream finishes a stream: its queued setpoints play, then (braking to rest if the
-// last ones were still moving) the box is idle.
+// max_stream_queue) to ride out its own jitter. A cycle whose setpoint has not arrived (late or
+// not sent yet) is a stall, and that slot is over. The controller bridges it: while the arm moves
+// it sends one BrakeStep (setpoint_check.h) - braking along the current direction in joint space,
+// the most constrained joint decelerating at its max_acceleration - so the commanded motion never
+// stops instantaneously; at rest nothing is sent (the drives hold the last setpoint). A setpoint
+// that arrives after its slot is late: counted, reported by PushSetpoint (kLate), not played.
+// Resuming after a gap: the next setpoint is checked against the BRAKED state (its position and
+// velocity after the bridged slots), not against the setpoints the client sent, so the stream
+// continues only if that setpoint is reachable from there within the velocity and acceleration
+// limits. A client that just carries on along its original path after a missed slot is
+// generally not (at constant velocity the binding joint needs 2 x max_acceleration to rejoin);
+// it must re-plan from the braked state (status().setpoint, CycleFeedback::setpoint) or, better,
+// send ahead so that no slot is missed. When the braked state is known at PushSetpoint (the
+// setpoint is for the next slot and nothing is queued), an unreachable setpoint is refused there
+// (INVALID_ARGUMENT "setpoint 7: joint 'a1' acceleration ... (velocity 0.13 -> 0.35)"), the slot
+// is bridged and the stream goes on; one queued before the gap showed is refused by the cycle's
+// safety check: HALT, FAULT "safety check refused the stream setpoint 7: joint 'a1' acceleration
+// ...". More than stall_cycles consecutive stalls (while the stream is not closed) trip the
+// stream watchdog: HALT, FAULT "setpoint stream stalled for 5 cycles" (the bridged slots before
+// it are sent). CancelStream (the client vanished) after the stream started moving does the
+// same. CloseStream finishes a stream: its queued setpoints play (gaps among them are bridged as
+// above, without the watchdog), then (braking to rest if the last ones were still moving) the
+// box is idle.
 //
 // Timing: RunCycle is the cycle body; the caller provides the schedule. Start() runs it on a
 // CycleThread (absolute-time schedule via Clock::SleepUntil, missed cycles counted); tests call
@@ -251,7 +265,8 @@ class MotionController {
   // position); INVALID_ARGUMENT for a sequence not after the last one received ("setpoint
   // sequence 7 is a duplicate", "setpoint sequence 5 is not after 7"), a wrong joint count, a
   // non-finite value or a position outside the limits, or (for a setpoint whose predecessor slot
-  // is queued) a velocity or acceleration over the limits ("setpoint 8: joint 'a1' velocity ...");
+  // is queued, or was just played or braked through) a velocity or acceleration over the limits
+  // ("setpoint 8: joint 'a1' velocity ...");
   // RESOURCE_EXHAUSTED when max_stream_queue setpoints wait. kLate when its slot is over.
   absl::StatusOr<PushOutcome> PushSetpoint(const LeaseToken& token, int64_t sequence,
                                            absl::Span<const double> positions,
@@ -317,7 +332,12 @@ class MotionController {
     bool any_received = false;
     int64_t last_received = 0;  // highest sequence received
     std::deque<QueuedSetpoint> queue;
-    int stalled = 0;  // consecutive stall cycles
+    int stalled = 0;         // consecutive stall cycles
+    int64_t generation = 0;  // which stream (stream_generation_ when opened)
+    // history_ is the commanded state at the end of slot settled_slot (played or braked through;
+    // set once that slot's cycle finished).
+    bool settled = false;
+    int64_t settled_slot = 0;
   };
   struct PendingEvent {
     MachineState from;
@@ -331,6 +351,8 @@ class MotionController {
     bool first = false;  // the first setpoint of a motion: checked for its position only
     std::string what;    // what produced the setpoint, for the safety check's message
     std::optional<QueuedSetpoint> stream_setpoint;
+    std::optional<int64_t> stream_slot;  // the stream slot this cycle serves (played or bridged)
+    int64_t stream_generation = 0;       // of the stream that slot belongs to
     bool halt = false;
   };
 
@@ -399,7 +421,7 @@ class MotionController {
   std::vector<int> silent_;  // per module: consecutive silent cycles
   int bus_error_streak_ = 0;
   int64_t cycle_ = 0;
-  int64_t stream_sequence_played_ = -1;
+  int64_t stream_generation_ = 0;  // streams opened, numbering them
   MachineStats stats_;
   std::vector<PendingEvent> events_;
   CycleFeedback last_feedback_;

@@ -153,6 +153,21 @@ class MotionControllerTest : public ::testing::Test {
     return worst;
   }
 
+  // The same from rest, but without the final stop (for a sequence that ends still moving).
+  double MaxRelativeAccelerationFromRest(const std::vector<Eigen::VectorXd>& q) {
+    double worst = 0;
+    Eigen::VectorXd v_prev = Eigen::VectorXd::Zero(2);
+    for (size_t k = 1; k < q.size(); ++k) {
+      const Eigen::VectorXd v = (q[k] - q[k - 1]) / kCycle;
+      for (Eigen::Index i = 0; i < 2; ++i) {
+        worst = std::max(worst, std::abs(v[i] - v_prev[i]) / kCycle /
+                                    controller_->limits()[static_cast<size_t>(i)].max_acceleration);
+      }
+      v_prev = v;
+    }
+    return worst;
+  }
+
   absl::Status Push(int64_t seq, double a1, double a2) {
     const double q[2] = {a1, a2};
     absl::StatusOr<PushOutcome> r =
@@ -706,21 +721,151 @@ TEST_F(MotionControllerTest, DisconnectBeforeTheStreamStartedJustEndsIt) {
   EXPECT_EQ(drives_->sent_count(), 0u);
 }
 
-TEST_F(MotionControllerTest, ResumingAFastStreamAfterAStallIsASafetyFault) {
+// A stream along the joint-space line q = s * (1, -0.5): s accelerates at 1 (half of a1's limit)
+// to 0.3 and cruises; path_s(k) is s at slot k.
+double PathS(int k) {
+  const double t = k * kCycle;
+  const double t_ramp = 0.3;  // 12 cycles
+  if (t <= t_ramp) return 0.5 * t * t;
+  return 0.5 * t_ramp * t_ramp + 0.3 * (t - t_ramp);
+}
+
+TEST_F(MotionControllerTest, AMissedSlotWhileMovingIsBridgedByBrakingAndTheStreamContinues) {
+  ASSERT_TRUE(controller_->OpenStream(token_).ok());
+  for (int k = 0; k <= 15; ++k) ASSERT_TRUE(Push(k, PathS(k), -0.5 * PathS(k)).ok()) << k;
+  Cycles(16);  // slots 0..15 played, cruising at s' = 0.3
+  // Slot 16's setpoint has not arrived: the arm brakes along its line instead of standing.
+  const CycleFeedback gap = Cycle();
+  EXPECT_EQ(gap.state, MachineState::kStream);
+  EXPECT_TRUE(gap.setpoint_sent);
+  EXPECT_EQ(gap.stream_sequence, -1);
+  EXPECT_EQ(Push(16, PathS(16), -0.5 * PathS(16)).code(),
+            absl::StatusCode::kDeadlineExceeded);  // kLate
+  // BrakeStep: a1 (the binding joint, 2 rad/s^2) loses 0.05 rad/s, so s' = 0.25.
+  const std::vector<double> braked = controller_->status().setpoint;
+  const double s_braked = braked[0];
+  EXPECT_NEAR(s_braked, PathS(15) + 0.25 * kCycle, 1e-12);
+  EXPECT_NEAR(braked[1], -0.5 * s_braked, 1e-12);
+  // The original path is out of reach from there (it would need 4 rad/s^2 on a1)...
+  absl::Status s = Push(17, PathS(17), -0.5 * PathS(17));
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(s.message(), HasSubstr("setpoint 17: joint 'a1' acceleration 4"));
+  // ...so the client re-plans from the braked state: back up to 0.3 at 1 rad/s^2, cruise, close.
+  double s_now = s_braked;
+  double speed = 0.25;
+  for (int k = 17; k <= 24; ++k) {
+    speed = std::min(0.3, speed + 1.0 * kCycle);
+    s_now += speed * kCycle;
+    ASSERT_TRUE(Push(k, s_now, -0.5 * s_now).ok()) << k;
+  }
+  ASSERT_TRUE(controller_->CloseStream(token_).ok());
+  for (int k = 17; k <= 24; ++k) {
+    const CycleFeedback f = Cycle();
+    EXPECT_EQ(f.state, MachineState::kStream) << k;
+    EXPECT_EQ(f.stream_sequence, k);
+  }
+  CyclesUntil(MachineState::kIdle);
+  // Every slot of the motion got a setpoint, one cycle apart, all on the line, and the whole
+  // commanded sequence (from rest to rest, the bridged slot included) is within the limits.
+  const std::vector<FakeDriveGroup::Sent> sent = drives_->sent();
+  for (size_t k = 1; k < sent.size(); ++k) {
+    EXPECT_EQ(sent[k].time - sent[k - 1].time, Nanos(milliseconds(25))) << k;
+  }
+  const std::vector<Eigen::VectorXd> q = SentJoints();
+  ASSERT_GT(q.size(), 26u);
+  for (const Eigen::VectorXd& p : q) EXPECT_NEAR(p[1], -0.5 * p[0], 1e-12);
+  EXPECT_NEAR(q[16][0], s_braked, 1e-12);
+  EXPECT_LE(MaxRelativeAcceleration(q), 1 + 1e-6);
+  const MachineStats stats = controller_->stats();
+  EXPECT_EQ(stats.faults, 0);
+  EXPECT_EQ(stats.safety_violations, 0);
+  EXPECT_EQ(stats.stream_stall_cycles, 1);
+  EXPECT_EQ(stats.late_setpoints, 1);
+  EXPECT_EQ(stats.stream_setpoints_played, 24);
+  EXPECT_EQ(drives_->halts(), 0);
+}
+
+TEST_F(MotionControllerTest, AGapLongerThanStallCyclesWhileMovingStillTripsTheWatchdog) {
+  ASSERT_TRUE(controller_->OpenStream(token_).ok());
+  for (int k = 0; k <= 15; ++k) ASSERT_TRUE(Push(k, PathS(k), -0.5 * PathS(k)).ok()) << k;
+  Cycles(16);
+  // stall_cycles = 4: four bridged (braking) cycles, then the watchdog, as for a stream at rest.
+  for (int k = 1; k <= 4; ++k) {
+    const CycleFeedback f = Cycle();
+    EXPECT_EQ(f.state, MachineState::kStream) << "stall " << k;
+    EXPECT_TRUE(f.setpoint_sent) << "stall " << k;
+  }
+  EXPECT_EQ(drives_->halts(), 0);
+  EXPECT_EQ(drives_->sent_count(), 20u);
+  const CycleFeedback f = Cycle();  // the 5th stalled cycle
+  EXPECT_EQ(f.state, MachineState::kFault);
+  EXPECT_EQ(f.fault_reason, "setpoint stream stalled for 5 cycles");
+  EXPECT_FALSE(f.setpoint_sent);
+  EXPECT_EQ(drives_->halts(), 1);
+  EXPECT_EQ(drives_->halt_at_sent().back(), 20u);
+  const MachineStats stats = controller_->stats();
+  EXPECT_EQ(stats.watchdog_trips, 1);
+  EXPECT_EQ(stats.faults, 1);
+  EXPECT_EQ(stats.safety_violations, 0);
+  EXPECT_EQ(stats.stream_stall_cycles, 5);
+  // The bridged cycles braked within the limits (still moving when halted: s' = 0.3 - 4 * 0.05).
+  const std::vector<Eigen::VectorXd> q = SentJoints();
+  const double last_speed = (q[19][0] - q[18][0]) / kCycle;
+  EXPECT_NEAR(last_speed, 0.1, 1e-9);
+  EXPECT_LE(MaxRelativeAccelerationFromRest(q), 1 + 1e-6);
+  const auto changes = recorder_.Changes();
+  ASSERT_EQ(changes.size(), 2u);
+  EXPECT_EQ(std::get<1>(changes[1]), MachineState::kFault);
+  EXPECT_EQ(std::get<2>(changes[1]), "setpoint stream stalled for 5 cycles");
+}
+
+TEST_F(MotionControllerTest, AnUnreachableSetpointQueuedAcrossAGapIsASafetyFault) {
   ASSERT_TRUE(controller_->OpenStream(token_).ok());
   auto a1 = [](int k) { return 0.8 * (k * kCycle) * (k * kCycle); };  // 1.6 rad/s^2
   for (int k = 0; k <= 5; ++k) ASSERT_TRUE(Push(k, a1(k), 0).ok()) << k;
-  Cycles(6);
-  EXPECT_FALSE(Cycle().setpoint_sent);  // slot 6 stalls: the arm stands at setpoint 5
+  // Setpoint 6 never comes; 7 is queued before its predecessor's slot is known to be missing, so
+  // only the cycle can check it: against the state braked through slot 6 (0.18 -> 0.13 rad/s).
   ASSERT_TRUE(Push(7, a1(7), 0).ok());
+  Cycles(6);
+  const CycleFeedback gap = Cycle();
+  EXPECT_TRUE(gap.setpoint_sent);
+  EXPECT_EQ(gap.state, MachineState::kStream);
   const CycleFeedback f = Cycle();
   EXPECT_EQ(f.state, MachineState::kFault);
   EXPECT_THAT(f.fault_reason,
-              HasSubstr("safety check refused the stream setpoint 7: joint 'a1' acceleration"));
-  EXPECT_THAT(f.fault_reason, HasSubstr("exceeds limit 2 (velocity 0 -> "));
-  EXPECT_EQ(drives_->sent_count(), 6u);
+              ::testing::MatchesRegex(
+                  "safety check refused the stream setpoint 7: joint 'a1' acceleration 8\\.8[0-9]* "
+                  "exceeds limit 2 \\(velocity 0\\.1(3|29999)[0-9]* -> 0\\.(35|349999)[0-9]*\\)"));
+  EXPECT_EQ(drives_->sent_count(), 7u);  // 0..5 and the bridged slot 6
   EXPECT_EQ(drives_->halts(), 1);
   EXPECT_EQ(controller_->stats().safety_violations, 1);
+}
+
+TEST_F(MotionControllerTest, AnUnreachableSetpointAfterAGapIsRefusedAndTheStreamGoesOn) {
+  ASSERT_TRUE(controller_->OpenStream(token_).ok());
+  auto a1 = [](int k) { return 0.8 * (k * kCycle) * (k * kCycle); };
+  for (int k = 0; k <= 5; ++k) ASSERT_TRUE(Push(k, a1(k), 0).ok()) << k;
+  Cycles(7);  // 0..5 played, 6 bridged
+  // Far beyond reach of the braked state (0.13 rad/s): refused to the client, nothing faults.
+  absl::Status s = Push(7, a1(7) + 0.02, 0);
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(s.message(), HasSubstr("setpoint 7: joint 'a1' velocity 1.1"));
+  EXPECT_THAT(s.message(), HasSubstr("exceeds limit 1"));
+  s = Push(7, a1(7), 0);
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(s.message()),
+              ::testing::MatchesRegex(
+                  "setpoint 7: joint 'a1' acceleration 8\\.8[0-9]* exceeds limit 2 \\(velocity "
+                  "0\\.1(3|29999)[0-9]* -> 0\\.(35|349999)[0-9]*\\)"));
+  EXPECT_EQ(controller_->status().state, MachineState::kStream);
+  // A setpoint within reach (holding 0.13 rad/s) is accepted and played in its slot.
+  const double q6 = controller_->status().setpoint[0];
+  ASSERT_TRUE(Push(7, q6 + 0.13 * kCycle, 0).ok());
+  const CycleFeedback f = Cycle();
+  EXPECT_EQ(f.state, MachineState::kStream);
+  EXPECT_EQ(f.stream_sequence, 7);
+  EXPECT_EQ(controller_->stats().faults, 0);
+  EXPECT_LE(MaxRelativeAccelerationFromRest(SentJoints()), 1 + 1e-6);
 }
 
 TEST_F(MotionControllerTest, StopBrakesAStream) {
