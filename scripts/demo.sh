@@ -4,8 +4,8 @@
 # robin) and executes on a machine box, the machine box driving a simulated PowerCube arm on a
 # virtual CAN bus (every frame logged to out/pick-place.candump), and the hmi that asks the
 # planner. The arm starts at home (all joints 0); the hmi moves it to A (two PTP moves from the
-# measured home position: the base turns, then the arm goes down), then plans from A to B around the wall with the box kept level (RRT of the
-# paper's Alg. 1) and executes it. Services pick free ports; logs go to out/.
+# measured home position: the base turns, then the arm goes down), then plans from A to B
+# around the wall with the box kept level (RRT of the paper's Alg. 1) and executes it. Services pick free ports; logs go to out/.
 # VRC_DEMO_SKIP_BUILD=1 skips the build; VRC_DEMO_BIN (default build/bin) names the binaries.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -69,10 +69,8 @@ echo "== PTP down to A, streamed to the machine box as setpoints"
   --stream | tee out/move-to-a.txt
 echo
 echo "== RRT from A to B, carried box kept level (Con=1), collision checks on the pods, executed"
-# At 90 % of the joints' top speed: a step at exactly the top speed can exceed it after the
-# float32 rounding of the CAN setpoints, which the simulated modules fault on (following error).
 "$bin/hmi" move --planner "$planner" --scenario pick-place --type rrt --constraint horizontal \
-  --seed 4 --velocity-scaling 0.9 --out out/pick-place-rrt.json | tee out/move-a-to-b.txt
+  --seed 4 --out out/pick-place-rrt.json | tee out/move-a-to-b.txt
 echo
 # The report: the numbers of the A -> B move from its "executed on machine box" line.
 line=$(grep '^executed on machine box' out/move-a-to-b.txt)
