@@ -8,6 +8,7 @@
 #include <gmock/gmock.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -80,18 +81,25 @@ double MaxDiff(const std::vector<double>& a, const nlohmann::json& b) {
   return m;
 }
 
+// The scenario's A (data/scenarios/pick-place.yaml), where the simulated arm starts.
+const std::string kA = "1.5707963267948966,0.5226,1.2266,0,1.3923926535897935,0";
+
 class ChainEndToEnd : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    log_path_ = new std::string(::testing::TempDir() + "/chain_e2e.candump");
+    // One log per process: ctest runs each test of this suite in a process of its own, at the
+    // same time as others.
+    log_path_ =
+        new std::string(absl::StrCat(::testing::TempDir(), "/chain_e2e.", getpid(), ".candump"));
     std::remove(log_path_->c_str());
     auto pod = testing::ServiceProcess::Start(
         Bin("collisiond"), {"--listen", "127.0.0.1:0", "--metrics-listen", "none"});
     ASSERT_TRUE(pod.ok()) << pod.status();
     pod_ = pod->release();
     auto box = testing::ServiceProcess::Start(
-        Bin("machinebox"), {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--can",
-                            "virtual", "--can-log", *log_path_, "--stall-cycles", "4"});
+        Bin("machinebox"),
+        {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--can", "virtual", "--can-log",
+         *log_path_, "--stall-cycles", "4", "--initial-joints", kA});
     ASSERT_TRUE(box.ok()) << box.status();
     box_ = box->release();
     auto planner = testing::ServiceProcess::Start(
@@ -135,11 +143,11 @@ class ChainEndToEnd : public ::testing::Test {
     return stub_->Reset(&c, reset, &response);
   }
 
-  // At 90 % of the top joint speeds: a step at exactly the top speed can exceed it after the
-  // float32 rounding of the CAN setpoint, which the simulated modules fault on.
+  // At the joints' full speed, as the demo moves (steps at exactly the top speed must pass the
+  // simulated modules' check after the float32 rounding of the CAN setpoints).
   static std::string Move(const std::string& flags) {
-    return Bin("hmi") + " move --planner " + planner_->address() +
-           " --scenario pick-place --velocity-scaling 0.9 " + flags + " 2>&1";
+    return Bin("hmi") + " move --planner " + planner_->address() + " --scenario pick-place " +
+           flags + " 2>&1";
   }
 
   std::vector<std::vector<double>> Setpoints() {
@@ -232,10 +240,10 @@ testing::ServiceProcess* ChainEndToEnd::pod_ = nullptr;
 testing::ServiceProcess* ChainEndToEnd::box_ = nullptr;
 testing::ServiceProcess* ChainEndToEnd::planner_ = nullptr;
 
-// The tests run in this order and share the arm: it starts at home (all joints 0) and goes to the
-// scenario's A the way the demo takes it (the straight PTP from home hits the gantry beam).
+// The tests share the arm of their process's box, which starts at the scenario's A; each move is
+// planned from wherever the arm is, so the tests pass alone (ctest: a process per test) and in
+// any order in one process.
 const std::string kTurned = "1.5707963267948966,0,0,0,0,0";
-const std::string kA = "1.5707963267948966,0.5226,1.2266,0,1.3923926535897935,0";
 const std::string kBelowA = "1.5707963267948966,0.6,1.15,0,1.39,0";
 const std::string kBesideA = "1.3,0.5226,1.2266,0,1.3924,0";
 
