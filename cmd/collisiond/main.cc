@@ -28,18 +28,6 @@ int Fail(int code, const absl::Status& status) {
   return code;
 }
 
-// The bundled robot with the bundled pick-place scenario's tip link (the chain ends at the tool),
-// so that its model hash equals that of `hmi`/`planner --scenario pick-place`. (The TCP is not
-// part of the collision model hash: it moves no link.)
-absl::Status BundledRobot(std::string* urdf, model::LoadOptions* load) {
-  absl::StatusOr<scene::Scenario> scenario =
-      scene::LoadScenarioFile(absl::StrCat(cli::DataDir(), "/scenarios/pick-place.yaml"));
-  if (!scenario.ok()) return scenario.status();
-  *urdf = scenario->robot_urdf;
-  if (load->tip_link.empty()) load->tip_link = scenario->tip_link;
-  return absl::OkStatus();
-}
-
 int Main(const std::vector<std::string>& args) {
   cli::FlagSet flags(
       "collisiond [--listen HOST:PORT] [--metrics-listen HOST:PORT|none] [--threads N] "
@@ -75,7 +63,7 @@ int Main(const std::vector<std::string>& args) {
   load.package_paths = package_paths;
   load.tip_link = tip_link;
   if (robot_urdf.empty()) {
-    if (absl::Status s = BundledRobot(&robot_urdf, &load); !s.ok()) return Fail(2, s);
+    if (absl::Status s = cli::BundledRobot(&robot_urdf, &load); !s.ok()) return Fail(2, s);
   }
   absl::StatusOr<model::RobotModel> robot = model::RobotModel::LoadUrdfFile(robot_urdf, load);
   if (!robot.ok()) return Fail(2, robot.status());

@@ -62,15 +62,6 @@ int Fail(int code, const absl::Status& status) {
   return code;
 }
 
-absl::Status BundledRobot(std::string* urdf, model::LoadOptions* load) {
-  absl::StatusOr<scene::Scenario> scenario =
-      scene::LoadScenarioFile(absl::StrCat(cli::DataDir(), "/scenarios/pick-place.yaml"));
-  if (!scenario.ok()) return scenario.status();
-  *urdf = scenario->robot_urdf;
-  if (load->tip_link.empty()) load->tip_link = scenario->tip_link;
-  return absl::OkStatus();
-}
-
 struct ModuleMap {
   int id = 0;
   double offset = 0;
@@ -262,7 +253,7 @@ int Main(const std::vector<std::string>& args) {
 
   model::LoadOptions load;
   if (robot_urdf.empty()) {
-    if (absl::Status s = BundledRobot(&robot_urdf, &load); !s.ok()) return Fail(2, s);
+    if (absl::Status s = cli::BundledRobot(&robot_urdf, &load); !s.ok()) return Fail(2, s);
   }
   absl::StatusOr<model::RobotModel> robot = model::RobotModel::LoadUrdfFile(robot_urdf, load);
   if (!robot.ok()) return Fail(2, robot.status());

@@ -63,6 +63,15 @@ std::string DataDir() {
   return (std::filesystem::path(ExecutableDir()).parent_path() / "share" / "vrc").string();
 }
 
+absl::Status BundledRobot(std::string* urdf, model::LoadOptions* load) {
+  absl::StatusOr<scene::Scenario> scenario =
+      scene::LoadScenarioFile(absl::StrCat(DataDir(), "/scenarios/pick-place.yaml"));
+  if (!scenario.ok()) return scenario.status();
+  *urdf = scenario->robot_urdf;
+  if (load->tip_link.empty()) load->tip_link = scenario->tip_link;
+  return absl::OkStatus();
+}
+
 absl::StatusOr<Problem> LoadProblem(const ProblemFlags& flags) {
   if (flags.scenario.empty() == flags.robot.empty()) {
     return absl::InvalidArgumentError("give exactly one of --scenario and --robot");

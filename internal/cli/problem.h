@@ -58,6 +58,12 @@ std::string DataDir();
 // The directory of the running executable (where the other vrc binaries are).
 std::string ExecutableDir();
 
+// The bundled robot as the services load it: *urdf is the URDF of the bundled pick-place
+// scenario's robot, and load->tip_link (when empty) its tip link, so that a service's model hash
+// equals that of `hmi`/`planner --scenario pick-place` (the TCP is not part of the collision model
+// hash: it moves no link). Errors: those of loading the scenario file.
+absl::Status BundledRobot(std::string* urdf, model::LoadOptions* load);
+
 // Errors as the loaders report them (naming the file and element), plus INVALID_ARGUMENT for
 // conflicting or missing flags ("--robot needs --start-joints"), a wrong joint count, and
 // malformed number lists.
