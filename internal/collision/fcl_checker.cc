@@ -429,7 +429,7 @@ bool FclCollisionChecker::PosesFree(bool self, int only_link, Contact* contact) 
   // The pair that was in contact last time goes first, and within it the two primitives that
   // touched: a planner asks about runs of nearby configurations (an expansion step, a motion),
   // which mostly hit the same thing at the same place, and one triangle test then replaces a
-  // traversal of two BVHs (measured on Pick & Place: 11-20 us a query down to about 1 us). Only
+  // traversal of two BVHs (measured on Pick & Place: 11-20 us a query down to about 2.5 us). Only
   // the order changes, never the verdict (see WitnessTouches); FindContact (contact != nullptr)
   // keeps the fixed order so that its message does not depend on history.
   const bool use_cache = contact == nullptr && self && only_link < 0;
