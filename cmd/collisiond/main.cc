@@ -54,10 +54,7 @@ int Main(const std::vector<std::string>& args) {
     std::cout << flags.Help();
     return 0;
   }
-  if (!flags.positional().empty()) {
-    return Fail(2, absl::InvalidArgumentError(
-                       absl::StrCat("unexpected argument '", flags.positional().front(), "'")));
-  }
+  if (absl::Status s = flags.ExpectNoPositional(); !s.ok()) return Fail(2, s);
 
   model::LoadOptions load;
   load.package_paths = package_paths;

@@ -428,10 +428,7 @@ int Move(const std::vector<std::string>& args) {
   if (planner.empty()) {
     return Fail(2, absl::InvalidArgumentError("hmi move needs --planner HOST:PORT"));
   }
-  if (!flags.positional().empty()) {
-    return Fail(2, absl::InvalidArgumentError(
-                       absl::StrCat("unexpected argument '", flags.positional().front(), "'")));
-  }
+  if (absl::Status s = flags.ExpectNoPositional(); !s.ok()) return Fail(2, s);
   if (!(deadline_s >= 0)) return Fail(2, absl::InvalidArgumentError("--deadline-s must be >= 0"));
   if (!(planner_flags.padding_m >= 0)) {
     return Fail(2, absl::InvalidArgumentError("--padding must be >= 0"));

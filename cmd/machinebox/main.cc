@@ -233,10 +233,7 @@ int Main(const std::vector<std::string>& args) {
     std::cout << flags.Help();
     return 0;
   }
-  if (!flags.positional().empty()) {
-    return Fail(2, absl::InvalidArgumentError(
-                       absl::StrCat("unexpected argument '", flags.positional().front(), "'")));
-  }
+  if (absl::Status s = flags.ExpectNoPositional(); !s.ok()) return Fail(2, s);
   if (cycle_ms < 1 || cycle_ms > 50) {
     return Fail(
         2, absl::InvalidArgumentError(absl::StrCat("--cycle-ms ", cycle_ms, " outside 1..50")));

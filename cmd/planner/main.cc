@@ -145,10 +145,7 @@ int Main(const std::vector<std::string>& args) {
     std::cout << flags.Help();
     return 0;
   }
-  if (!flags.positional().empty()) {
-    return Fail(2, absl::InvalidArgumentError(
-                       absl::StrCat("unexpected argument '", flags.positional()[0], "'")));
-  }
+  if (absl::Status s = flags.ExpectNoPositional(); !s.ok()) return Fail(2, s);
   if (progress_every < 1) {
     return Fail(2, absl::InvalidArgumentError("--progress-every must be >= 1"));
   }

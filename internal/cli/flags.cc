@@ -101,6 +101,12 @@ absl::Status FlagSet::Assign(Flag& flag, absl::string_view value) {
       flag.target);
 }
 
+absl::Status FlagSet::ExpectNoPositional() const {
+  if (positional_.empty()) return absl::OkStatus();
+  return absl::InvalidArgumentError(
+      absl::StrCat("unexpected argument '", positional_.front(), "'"));
+}
+
 absl::Status FlagSet::Parse(const std::vector<std::string>& args) {
   for (size_t i = 0; i < args.size(); ++i) {
     absl::string_view arg = args[i];

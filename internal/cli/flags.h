@@ -38,6 +38,9 @@ class FlagSet {
   bool help_requested() const { return help_requested_; }
   bool WasSet(absl::string_view name) const;
   const std::vector<std::string>& positional() const { return positional_; }
+  // For programs that take flags only: INVALID_ARGUMENT "unexpected argument 'X'" naming the first
+  // positional argument, else OK.
+  absl::Status ExpectNoPositional() const;
   // Usage line and every flag with its default and help text.
   std::string Help() const;
 

@@ -51,6 +51,18 @@ TEST(FlagSetTest, ErrorsNameTheFlag) {
   EXPECT_THAT(flags.Parse({"--kmax"}).message(), HasSubstr("needs a value"));
 }
 
+TEST(FlagSetTest, PositionalArgumentsAreNamedWhenNoneAreExpected) {
+  FlagSet flags("test");
+  int kmax = 0;
+  flags.Add("kmax", &kmax, "");
+  ASSERT_TRUE(flags.Parse({"--kmax=3"}).ok());
+  EXPECT_TRUE(flags.ExpectNoPositional().ok());
+  ASSERT_TRUE(flags.Parse({"--kmax=3", "extra", "more"}).ok());
+  const absl::Status s = flags.ExpectNoPositional();
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(s.message(), "unexpected argument 'extra'");
+}
+
 TEST(FlagSetTest, HelpListsEveryFlag) {
   FlagSet flags("prog [flags]");
   int kmax = 150000;
