@@ -18,6 +18,11 @@
 //       The machine box's setpoint latency (transport, queueing), cycle jitter and missed cycles
 //       at each cycle time: one `machinebox --can virtual` per cycle on loopback, streamed a
 //       smooth motion (see setpoints.h).
+//   vrcbench elasticity [--pods 1,2,4] [--threads 1] [--seconds 10] [--plans 4] [--json]
+//                       [--plot elasticity.svg]
+//       Checks per second, p50/p99 query latency and planning time against the number of
+//       collisiond pods, read back from a real Prometheus server scraping them and cross-checked
+//       against the bench's own counts; an SVG plot (see elasticity.h).
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -34,6 +39,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "cmd/vrcbench/elasticity.h"
 #include "cmd/vrcbench/setpoints.h"
 #include "internal/cli/flags.h"
 #include "internal/cli/plan_command.h"
@@ -56,7 +62,8 @@ constexpr char kUsage[] =
     "  query   cost of one whole-robot collision query\n"
     "  concurrent  several plans at once, in-process and against 1..K collisiond pods\n"
     "  roundtrip   one check: in-process, unary call, stream message (per-call overhead)\n"
-    "  setpoints   machine box setpoint latency, cycle jitter, missed cycles at 25/4/1 ms\n";
+    "  setpoints   machine box setpoint latency, cycle jitter, missed cycles at 25/4/1 ms\n"
+    "  elasticity  checks/s and latency against 1..K pods, read back from a real Prometheus\n";
 
 struct MeanSd {
   double mean = 0, sd = 0;
@@ -696,6 +703,7 @@ int main(int argc, char** argv) {
   if (experiment == "concurrent") return vrc::Concurrent(args);
   if (experiment == "roundtrip") return vrc::Roundtrip(args);
   if (experiment == "setpoints") return vrc::bench::Setpoints(args);
+  if (experiment == "elasticity") return vrc::bench::Elasticity(args);
   std::fprintf(stderr, "vrcbench: unknown experiment '%s'\n%s", experiment.c_str(), vrc::kUsage);
   return 2;
 }

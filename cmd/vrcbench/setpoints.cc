@@ -1,11 +1,6 @@
 #include "cmd/vrcbench/setpoints.h"
 
-#include <arpa/inet.h>
 #include <grpcpp/grpcpp.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <sys/time.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -26,6 +21,7 @@
 #include "absl/strings/strip.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
+#include "cmd/vrcbench/http_get.h"
 #include "internal/cli/flags.h"
 #include "internal/cli/problem.h"
 #include "internal/testing/service_process.h"
@@ -316,48 +312,6 @@ double BucketMaxBound(const ScrapedHistogram& h) {
     if (h.cumulative[i] >= h.cumulative.back()) return h.le[i];
   }
   return kInf;
-}
-
-absl::StatusOr<std::string> HttpGet(const std::string& address, const std::string& path) {
-  const size_t colon = address.rfind(':');
-  int port = 0;
-  sockaddr_in sa{};
-  sa.sin_family = AF_INET;
-  if (colon == std::string::npos || !absl::SimpleAtoi(address.substr(colon + 1), &port) ||
-      port <= 0 || port > 65535 ||
-      inet_pton(AF_INET, address.substr(0, colon).c_str(), &sa.sin_addr) != 1) {
-    return absl::InvalidArgumentError(absl::StrCat("'", address, "' is not IPv4HOST:PORT"));
-  }
-  sa.sin_port = htons(static_cast<uint16_t>(port));
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return absl::UnavailableError(absl::StrCat("socket for ", address));
-  timeval timeout{5, 0};
-  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof(timeout));
-  setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &timeout, sizeof(timeout));
-  if (connect(fd, reinterpret_cast<sockaddr*>(&sa), sizeof(sa)) != 0) {
-    close(fd);
-    return absl::UnavailableError(absl::StrCat("cannot connect to ", address));
-  }
-  // HTTP/1.0: the server closes the connection after the body, which is not chunked.
-  const std::string request =
-      absl::StrCat("GET ", path, " HTTP/1.0\r\nHost: ", address, "\r\n\r\n");
-  if (send(fd, request.data(), request.size(), MSG_NOSIGNAL) !=
-      static_cast<ssize_t>(request.size())) {
-    close(fd);
-    return absl::UnavailableError(absl::StrCat("cannot send to ", address));
-  }
-  std::string response;
-  char buffer[16384];
-  ssize_t got;
-  while ((got = recv(fd, buffer, sizeof(buffer), 0)) > 0) response.append(buffer, got);
-  close(fd);
-  const size_t body = response.find("\r\n\r\n");
-  const size_t line_end = response.find("\r\n");
-  if (body == std::string::npos || response.substr(0, line_end).find(" 200") == std::string::npos) {
-    return absl::UnavailableError(absl::StrCat("GET http://", address, path, " answered '",
-                                               response.substr(0, line_end), "'"));
-  }
-  return response.substr(body + 4);
 }
 
 int Setpoints(const std::vector<std::string>& args) {

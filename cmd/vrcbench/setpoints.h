@@ -44,10 +44,6 @@ double BucketQuantile(const ScrapedHistogram& h, double q);
 // +Inf bucket; 0 when empty): an upper bound of the maximum, not the maximum itself.
 double BucketMaxBound(const ScrapedHistogram& h);
 
-// GET http://HOST:PORT/PATH over HTTP/1.0 (address "HOST:PORT", an IPv4 host); the body.
-// UNAVAILABLE naming the address when it cannot connect or the answer is not 200.
-absl::StatusOr<std::string> HttpGet(const std::string& address, const std::string& path);
-
 // `vrcbench setpoints [flags]`; the process exit code (0 ok, 1 a run failed, 2 bad usage).
 int Setpoints(const std::vector<std::string>& args);
 

@@ -1,0 +1,1128 @@
+#include "cmd/vrcbench/elasticity.h"
+
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <stdlib.h>
+#include <sys/prctl.h>
+#include <sys/resource.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <atomic>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/strings/match.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
+#include "absl/strings/strip.h"
+#include "absl/time/clock.h"
+#include "cmd/vrcbench/http_get.h"
+#include "internal/cli/flags.h"
+#include "internal/cli/plan_command.h"
+#include "internal/cli/problem.h"
+#include "internal/collision/fcl_checker.h"
+#include "internal/common/rng.h"
+#include "internal/planning/rrt.h"
+#include "internal/rpc/remote_checker.h"
+#include "internal/testing/service_process.h"
+
+namespace vrc::bench {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+int Fail(int code, const absl::Status& s) {
+  std::fprintf(stderr, "vrcbench elasticity: %s\n", std::string(s.message()).c_str());
+  return code;
+}
+
+// The last `bytes` of a file (a child's log), for error messages.
+std::string FileTail(const std::string& path, size_t bytes = 1500) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string text = ss.str();
+  if (text.size() > bytes) text = "..." + text.substr(text.size() - bytes);
+  return text;
+}
+
+// A free loopback TCP port (bound and released: another process may take it before the child
+// binds it, which Start then reports as an early exit and retries).
+absl::StatusOr<int> FreeLoopbackPort() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  if (fd < 0) return absl::InternalError("socket() failed");
+  sockaddr_in sa{};
+  sa.sin_family = AF_INET;
+  sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  sa.sin_port = 0;
+  socklen_t len = sizeof(sa);
+  if (bind(fd, reinterpret_cast<sockaddr*>(&sa), sizeof(sa)) != 0 ||
+      getsockname(fd, reinterpret_cast<sockaddr*>(&sa), &len) != 0) {
+    close(fd);
+    return absl::InternalError("cannot bind a loopback port");
+  }
+  const int port = ntohs(sa.sin_port);
+  close(fd);
+  return port;
+}
+
+// CPU seconds (user + system) a process has used, from /proc/PID/stat; 0 when it is gone.
+double ProcessCpuS(pid_t pid) {
+  std::ifstream in(absl::StrCat("/proc/", pid, "/stat"));
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const size_t close_paren = text.rfind(')');
+  if (close_paren == std::string::npos) return 0;
+  // After "pid (comm) " come the fields from 3 (state) on; utime and stime are fields 14 and 15.
+  std::vector<std::string> fields =
+      absl::StrSplit(text.substr(close_paren + 2), ' ', absl::SkipEmpty());
+  double utime = 0, stime = 0;
+  if (fields.size() < 13 || !absl::SimpleAtod(fields[11], &utime) ||
+      !absl::SimpleAtod(fields[12], &stime)) {
+    return 0;
+  }
+  return (utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
+
+double SelfCpuS() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+// Busy and total CPU seconds of the whole machine (all cores), from /proc/stat.
+struct MachineCpu {
+  double busy_s = 0, total_s = 0;
+};
+MachineCpu ReadMachineCpu() {
+  std::ifstream in("/proc/stat");
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> f = absl::StrSplit(line, ' ', absl::SkipEmpty());
+  MachineCpu m;
+  const double tick = static_cast<double>(sysconf(_SC_CLK_TCK));
+  for (size_t i = 1; i < f.size() && i <= 8; ++i) {  // user nice system idle iowait irq softirq
+    double v = 0;                                    // steal
+    if (!absl::SimpleAtod(f[i], &v)) continue;
+    m.total_s += v / tick;
+    if (i != 4 && i != 5) m.busy_s += v / tick;  // idle and iowait are not busy
+  }
+  return m;
+}
+
+// Nearest-rank quantile of exact samples; 0 when empty.
+double ExactQuantile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const double rank = std::ceil(q * static_cast<double>(v.size()));
+  const size_t k = static_cast<size_t>(std::max(1.0, rank)) - 1;
+  return v[std::min(k, v.size() - 1)];
+}
+
+std::string PromTime(absl::Time t) {
+  return absl::StrFormat("%.3f", absl::ToDoubleSeconds(t - absl::UnixEpoch()));
+}
+
+std::string Json(const nlohmann::json& j) { return j.dump(); }
+
+}  // namespace
+
+// --- PrometheusServer -------------------------------------------------------------------------
+
+absl::StatusOr<std::unique_ptr<PrometheusServer>> PrometheusServer::Start(
+    const std::string& binary, const std::string& dir, const std::string& config_yaml,
+    double timeout_s) {
+  const std::string config_path = dir + "/prometheus.yml";
+  {
+    std::ofstream out(config_path);
+    out << config_yaml;
+    if (!out) {
+      return absl::InvalidArgumentError(absl::StrCat("cannot write ", config_path));
+    }
+  }
+  if (access(binary.c_str(), X_OK) != 0) {
+    return absl::InternalError(absl::StrCat("prometheus binary '", binary, "' is not executable"));
+  }
+  std::string last_error;
+  // A port taken between FreeLoopbackPort and the child's bind: try again on another.
+  for (int attempt = 1; attempt <= 3; ++attempt) {
+    absl::StatusOr<int> port = FreeLoopbackPort();
+    if (!port.ok()) return port.status();
+    auto server = std::unique_ptr<PrometheusServer>(new PrometheusServer());
+    server->address_ = absl::StrCat("127.0.0.1:", *port);
+    server->log_path_ = absl::StrCat(dir, "/prometheus.log");
+    // Everything the child needs is built before fork: after it only async-signal-safe calls.
+    std::vector<std::string> args = {
+        binary, "--config.file=" + config_path, "--storage.tsdb.path=" + dir + "/data",
+        "--web.listen-address=" + server->address_, "--log.level=info"};
+    std::vector<char*> argv;
+    for (std::string& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    const int log_fd = open(server->log_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (log_fd < 0) {
+      return absl::InvalidArgumentError(absl::StrCat("cannot write ", server->log_path_));
+    }
+    const pid_t parent = getpid();
+    const pid_t pid = fork();
+    if (pid < 0) {
+      close(log_fd);
+      return absl::InternalError("fork failed");
+    }
+    if (pid == 0) {
+      // The server must not outlive a bench that crashed or was killed.
+      prctl(PR_SET_PDEATHSIG, SIGTERM);
+      if (getppid() != parent) _exit(127);
+      const int null_fd = open("/dev/null", O_RDONLY);
+      if (null_fd >= 0) dup2(null_fd, 0);
+      dup2(log_fd, 1);
+      dup2(log_fd, 2);
+      execv(argv[0], argv.data());
+      _exit(127);
+    }
+    close(log_fd);
+    server->pid_ = pid;
+    const absl::Time deadline = absl::Now() + absl::Seconds(timeout_s);
+    bool exited = false;
+    while (absl::Now() < deadline) {
+      int wstatus = 0;
+      if (waitpid(pid, &wstatus, WNOHANG) == pid) {
+        exited = true;
+        server->pid_ = -1;
+        break;
+      }
+      if (HttpGet(server->address_, "/-/ready", 2).ok()) return server;
+      absl::SleepFor(absl::Milliseconds(100));
+    }
+    last_error = FileTail(server->log_path_);
+    if (!exited) {
+      return absl::UnavailableError(absl::StrCat("prometheus at ", server->address_,
+                                                 " not ready within ", timeout_s,
+                                                 " s; its log ends: ", last_error));
+    }
+  }
+  return absl::UnavailableError(
+      absl::StrCat("prometheus exited at start (3 attempts); its log ends: ", last_error));
+}
+
+PrometheusServer::~PrometheusServer() {
+  if (pid_ <= 0) return;
+  kill(pid_, SIGTERM);
+  const absl::Time deadline = absl::Now() + absl::Seconds(10);
+  int wstatus = 0;
+  while (absl::Now() < deadline) {
+    if (waitpid(pid_, &wstatus, WNOHANG) == pid_) return;
+    absl::SleepFor(absl::Milliseconds(50));
+  }
+  kill(pid_, SIGKILL);
+  waitpid(pid_, &wstatus, 0);
+}
+
+absl::StatusOr<std::vector<PrometheusServer::Sample>> PrometheusServer::Query(
+    const std::string& expr, absl::Time time) const {
+  std::string path = absl::StrCat("/api/v1/query?query=", UrlEncode(expr));
+  if (time != absl::InfinitePast()) absl::StrAppend(&path, "&time=", PromTime(time));
+  absl::StatusOr<std::string> body = HttpGet(address_, path, 10);
+  if (!body.ok()) return body.status();
+  const nlohmann::json j = nlohmann::json::parse(*body, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded() || !j.is_object() || j.value("status", "") != "success" ||
+      !j.contains("data") || j["data"].value("resultType", "") != "vector" ||
+      !j["data"]["result"].is_array()) {
+    return absl::InternalError(
+        absl::StrCat("prometheus query '", expr, "' answered '", body->substr(0, 500), "'"));
+  }
+  std::vector<Sample> out;
+  for (const nlohmann::json& r : j["data"]["result"]) {
+    Sample s;
+    if (r.contains("metric") && r["metric"].is_object()) {
+      for (const auto& [k, v] : r["metric"].items()) {
+        if (v.is_string()) s.labels[k] = v.get<std::string>();
+      }
+    }
+    if (!r.contains("value") || !r["value"].is_array() || r["value"].size() != 2 ||
+        !r["value"][1].is_string()) {
+      return absl::InternalError(
+          absl::StrCat("prometheus query '", expr, "': a sample without a value: ", Json(r)));
+    }
+    // strtod reads Prometheus's "NaN", "+Inf" and "-Inf" as well as numbers.
+    const std::string text = r["value"][1].get<std::string>();
+    char* end = nullptr;
+    s.value = std::strtod(text.c_str(), &end);
+    if (end == text.c_str()) {
+      return absl::InternalError(
+          absl::StrCat("prometheus query '", expr, "': value '", text, "' is not a number"));
+    }
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+absl::StatusOr<double> PrometheusServer::QueryValue(const std::string& expr,
+                                                    absl::Time time) const {
+  absl::StatusOr<std::vector<Sample>> v = Query(expr, time);
+  if (!v.ok()) return v.status();
+  if (v->empty()) {
+    return absl::NotFoundError(absl::StrCat("prometheus query '", expr, "' has no series"));
+  }
+  if (v->size() > 1) {
+    return absl::InternalError(
+        absl::StrCat("prometheus query '", expr, "' has ", v->size(), " series, expected one"));
+  }
+  return (*v)[0].value;
+}
+
+// --- the SVG plot -----------------------------------------------------------------------------
+
+namespace {
+
+std::string XmlEscape(absl::string_view text) {
+  std::string out;
+  for (const char c : text) {
+    switch (c) {
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out.push_back(c);
+    }
+  }
+  return out;
+}
+
+// A tick step of 1, 2 or 5 times a power of ten giving about `ticks` intervals up to max_value.
+double NiceStep(double max_value, int ticks) {
+  if (!(max_value > 0) || !std::isfinite(max_value)) return 1;
+  const double raw = max_value / ticks;
+  const double power = std::pow(10.0, std::floor(std::log10(raw)));
+  for (double m : {1.0, 2.0, 5.0, 10.0}) {
+    if (m * power >= raw) return m * power;
+  }
+  return 10 * power;
+}
+
+std::string TickLabel(double v, double step) {
+  if (step >= 1) return absl::StrFormat("%.0f", v);
+  const int decimals = static_cast<int>(std::ceil(-std::log10(step)));
+  return absl::StrFormat("%.*f", decimals, v);
+}
+
+struct Series {
+  std::string name;
+  std::string color;
+  bool dashed = false;
+  bool hollow = false;  // hollow markers (the bench's own figures)
+  bool markers = true;  // a marker at every point
+  std::vector<std::pair<double, double>> xy;
+};
+
+// One panel: axes from 0 to the data maxima, ticks, labels, polylines with markers, legend.
+void Panel(std::string* svg, double left, double top, double width, double height,
+           const std::string& title, const std::string& x_label, const std::string& y_label,
+           const std::vector<Series>& series, const std::vector<int>& x_ticks) {
+  double x_max = 1, y_max = 0;
+  for (int x : x_ticks) x_max = std::max(x_max, static_cast<double>(x));
+  for (const Series& s : series) {
+    for (const auto& [x, y] : s.xy) {
+      if (std::isfinite(y)) y_max = std::max(y_max, y);
+    }
+  }
+  if (!(y_max > 0)) y_max = 1;
+  const double y_step = NiceStep(y_max * 1.1, 5);
+  const double y_top = std::ceil(y_max * 1.1 / y_step) * y_step;
+  x_max += 0.25 * x_max;  // room right of the last point for the legend's lines
+  auto px = [&](double x) { return left + width * x / x_max; };
+  auto py = [&](double y) { return top + height - height * y / y_top; };
+  absl::StrAppendFormat(svg,
+                        "<text x=\"%.1f\" y=\"%.1f\" font-size=\"15\" font-weight=\"bold\" "
+                        "text-anchor=\"middle\">%s</text>\n",
+                        left + width / 2, top - 14, XmlEscape(title));
+  // Grid and y ticks.
+  for (double y = 0; y <= y_top + 1e-9 * y_top; y += y_step) {
+    absl::StrAppendFormat(
+        svg,
+        "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"#ddd\"/>\n"
+        "<text x=\"%.1f\" y=\"%.1f\" font-size=\"12\" text-anchor=\"end\">%s"
+        "</text>\n",
+        left, py(y), left + width, py(y), left - 6, py(y) + 4, TickLabel(y, y_step));
+  }
+  for (int x : x_ticks) {
+    absl::StrAppendFormat(
+        svg,
+        "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"#333\"/>\n"
+        "<text x=\"%.1f\" y=\"%.1f\" font-size=\"12\" text-anchor=\"middle\">%d"
+        "</text>\n",
+        px(x), top + height, px(x), top + height + 5, px(x), top + height + 19, x);
+  }
+  // Axes.
+  absl::StrAppendFormat(svg,
+                        "<polyline points=\"%.1f,%.1f %.1f,%.1f %.1f,%.1f\" fill=\"none\" "
+                        "stroke=\"#333\"/>\n",
+                        left, top, left, top + height, left + width, top + height);
+  absl::StrAppendFormat(svg,
+                        "<text x=\"%.1f\" y=\"%.1f\" font-size=\"13\" text-anchor=\"middle\">%s"
+                        "</text>\n",
+                        left + width / 2, top + height + 40, XmlEscape(x_label));
+  absl::StrAppendFormat(svg,
+                        "<text x=\"%.1f\" y=\"%.1f\" font-size=\"13\" text-anchor=\"middle\" "
+                        "transform=\"rotate(-90 %.1f %.1f)\">%s</text>\n",
+                        left - 58, top + height / 2, left - 58, top + height / 2,
+                        XmlEscape(y_label));
+  // Data.
+  int legend_row = 0;
+  for (const Series& s : series) {
+    std::vector<std::pair<double, double>> xy;
+    for (const auto& p : s.xy) {
+      if (std::isfinite(p.second)) xy.push_back(p);
+    }
+    std::sort(xy.begin(), xy.end());
+    std::string points;
+    for (const auto& [x, y] : xy) absl::StrAppendFormat(&points, "%.1f,%.1f ", px(x), py(y));
+    const std::string dash = s.dashed ? " stroke-dasharray=\"6,4\"" : "";
+    if (xy.size() > 1) {
+      absl::StrAppendFormat(
+          svg, "<polyline points=\"%s\" fill=\"none\" stroke=\"%s\" stroke-width=\"2\"%s/>\n",
+          points, s.color, dash);
+    }
+    if (s.markers) {
+      for (const auto& [x, y] : xy) {
+        absl::StrAppendFormat(svg,
+                              "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"4.5\" fill=\"%s\" stroke=\"%s\" "
+                              "stroke-width=\"2\"/>\n",
+                              px(x), py(y), s.hollow ? "white" : s.color, s.color);
+      }
+    }
+    // Legend, top left inside the panel.
+    const double lx = left + 12, ly = top + 14 + 18 * legend_row++;
+    absl::StrAppendFormat(svg,
+                          "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"%s\" "
+                          "stroke-width=\"2\"%s/>\n"
+                          "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"4\" fill=\"%s\" stroke=\"%s\" "
+                          "stroke-width=\"2\" visibility=\"%s\"/>\n"
+                          "<text x=\"%.1f\" y=\"%.1f\" font-size=\"12\">%s</text>\n",
+                          lx, ly, lx + 26, ly, s.color, dash, lx + 13, ly,
+                          s.hollow ? "white" : s.color, s.color, s.markers ? "visible" : "hidden",
+                          lx + 32, ly + 4, XmlEscape(s.name));
+  }
+}
+
+}  // namespace
+
+std::string ElasticitySvg(const std::vector<ElasticityPoint>& points, const std::string& subtitle) {
+  const double width = 1000, height = 470;
+  std::string svg = absl::StrFormat(
+      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%.0f\" height=\"%.0f\" "
+      "viewBox=\"0 0 %.0f %.0f\" font-family=\"DejaVu Sans, Helvetica, Arial, sans-serif\">\n"
+      "<rect width=\"100%%\" height=\"100%%\" fill=\"white\"/>\n"
+      "<text x=\"%.0f\" y=\"26\" font-size=\"18\" font-weight=\"bold\" text-anchor=\"middle\">"
+      "vrcbench elasticity: collision checking against collisiond pods</text>\n"
+      "<text x=\"%.0f\" y=\"46\" font-size=\"12\" text-anchor=\"middle\" fill=\"#444\">%s"
+      "</text>\n",
+      width, height, width, height, width / 2, width / 2, XmlEscape(subtitle));
+  std::vector<int> x_ticks = {0};
+  int min_pods = 0;
+  double min_pods_rate = 0;
+  for (const ElasticityPoint& p : points) {
+    if (std::find(x_ticks.begin(), x_ticks.end(), p.pods) == x_ticks.end()) {
+      x_ticks.push_back(p.pods);
+    }
+    if (min_pods == 0 || p.pods < min_pods) {
+      min_pods = p.pods;
+      min_pods_rate = p.checks_per_s;
+    }
+  }
+  std::sort(x_ticks.begin(), x_ticks.end());
+  Series prom{"Prometheus: sum(rate(configurations_total))", "#1f77b4", false, false, true, {}};
+  Series bench{"bench's own count / wall time", "#ff7f0e", false, true, true, {}};
+  Series ideal{"linear scaling from the fewest pods", "#999999", true, false, false, {}};
+  Series p50{"p50, pods' handler time (Prometheus)", "#2ca02c", false, false, true, {}};
+  Series p99{"p99, pods' handler time (Prometheus)", "#d62728", false, false, true, {}};
+  Series c50{"p50, client round trip (bench)", "#2ca02c", true, true, true, {}};
+  Series c99{"p99, client round trip (bench)", "#d62728", true, true, true, {}};
+  for (const ElasticityPoint& p : points) {
+    const double x = p.pods;
+    prom.xy.push_back({x, p.checks_per_s});
+    bench.xy.push_back({x, p.bench_checks_per_s});
+    if (min_pods > 0) ideal.xy.push_back({x, min_pods_rate * p.pods / min_pods});
+    p50.xy.push_back({x, p.p50_ms});
+    p99.xy.push_back({x, p.p99_ms});
+    c50.xy.push_back({x, p.client_p50_ms});
+    c99.xy.push_back({x, p.client_p99_ms});
+  }
+  Panel(&svg, 95, 100, 360, 290, "Throughput", "collisiond pods (processes)",
+        "checks per second (configurations/s)", {prom, bench, ideal}, x_ticks);
+  Panel(&svg, 600, 100, 360, 290, "Query latency", "collisiond pods (processes)",
+        "latency per CheckBatch message (ms)", {p50, p99, c50, c99}, x_ticks);
+  svg += "</svg>\n";
+  return svg;
+}
+
+// --- the experiment ---------------------------------------------------------------------------
+
+namespace {
+
+struct Config {
+  std::vector<int> pod_counts;
+  int threads = 1;
+  int clients = 0;
+  int batch = 32;
+  double seconds = 10;
+  int plans = 4;
+  double scrape_interval_s = 1;
+  double count_tolerance = 0.01;
+  double rate_tolerance = 0.25;
+  std::string collisiond, prometheus;
+  std::string collision_target;
+  std::vector<std::string> collision_metrics;
+};
+
+// What one client thread did during the timed load.
+struct ClientResult {
+  int64_t messages = 0;
+  int64_t configurations = 0;
+  int64_t pod_configurations = 0;  // what the pods said they checked (configurations_checked)
+  std::vector<double> round_trip_s;
+  absl::Status status;
+};
+
+// Polls until Prometheus holds, for `expected` series of `selector`, a sample scraped after
+// `after` (so the pods' counters as of `after` are in the TSDB). DEADLINE_EXCEEDED naming the
+// selector and what was seen.
+absl::Status WaitForScrapesAfter(const PrometheusServer& prom, const std::string& selector,
+                                 int expected, absl::Time after, double timeout_s) {
+  const absl::Time deadline = absl::Now() + absl::Seconds(timeout_s);
+  std::string seen = "nothing";
+  while (true) {
+    absl::StatusOr<std::vector<PrometheusServer::Sample>> ts =
+        prom.Query(absl::StrCat("timestamp(", selector, ")"));
+    if (!ts.ok()) return ts.status();
+    int fresh = 0;
+    for (const PrometheusServer::Sample& s : *ts) {
+      if (s.value > absl::ToDoubleSeconds(after - absl::UnixEpoch())) ++fresh;
+    }
+    seen = absl::StrCat(ts->size(), " series, ", fresh, " scraped after ", PromTime(after));
+    if (fresh >= expected && static_cast<int>(ts->size()) == expected) return absl::OkStatus();
+    if (absl::Now() > deadline) {
+      return absl::DeadlineExceededError(absl::StrCat("prometheus did not scrape ", expected,
+                                                      " pod(s) of ", selector, " within ",
+                                                      timeout_s, " s (saw ", seen, ")"));
+    }
+    absl::SleepFor(absl::Milliseconds(100));
+  }
+}
+
+// The pods' file_sd target list: the pods of row `row`, labelled with it.
+absl::Status WriteTargets(const std::string& path, const std::vector<std::string>& addresses,
+                          int row, int pods) {
+  const nlohmann::json targets = nlohmann::json::array(
+      {{{"targets", addresses},
+        {"labels", {{"row", absl::StrCat(row)}, {"pods", absl::StrCat(pods)}}}}});
+  // Written aside and renamed: Prometheus's file watcher must never read half a file.
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp);
+    out << targets.dump(1) << "\n";
+    if (!out) return absl::InternalError(absl::StrCat("cannot write ", tmp));
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    return absl::InternalError(absl::StrCat("cannot rename ", tmp, " to ", path));
+  }
+  return absl::OkStatus();
+}
+
+struct Shared {
+  const Config& config;
+  const cli::Problem& problem;
+  const collision::FclOptions& fcl;
+  const planning::PlanRequest& request;
+  const std::vector<Eigen::MatrixXd>& batches;
+  const PrometheusServer& prom;
+  std::string targets_path;
+};
+
+// One pod count: pods, load, Prometheus read-back, cross-checks, plans. The row, with
+// "cross_check_errors" listing any disagreement beyond the tolerances.
+absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_count) {
+  const Config& config = s.config;
+  std::vector<std::unique_ptr<testing::ServiceProcess>> processes;
+  std::string target = config.collision_target;
+  std::vector<std::string> metrics = config.collision_metrics;
+  if (target.empty()) {
+    target = "ipv4:";
+    for (int k = 0; k < pod_count; ++k) {
+      absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> pod = testing::ServiceProcess::Start(
+          config.collisiond,
+          {"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
+           absl::StrCat(config.threads), "--robot", s.problem.robot_urdf, "--tip-link",
+           s.problem.tip_link, "--padding", absl::StrCat(s.fcl.padding_m)});
+      if (!pod.ok()) return pod.status();
+      absl::StrAppend(&target, k == 0 ? "" : ",", (*pod)->address());
+      metrics.push_back((*pod)->metrics_address());
+      processes.push_back(*std::move(pod));
+    }
+  }
+  std::fprintf(stderr, "vrcbench elasticity: %d pod(s) at %s, metrics %s\n", pod_count,
+               target.c_str(), absl::StrJoin(metrics, ",").c_str());
+  if (absl::Status st = WriteTargets(s.targets_path, metrics, row_index, pod_count); !st.ok()) {
+    return st;
+  }
+  const std::string selector =
+      absl::StrCat("vrc_collisiond_configurations_total{job=\"collisiond\",method=\"CheckStream\",",
+                   "row=\"", row_index, "\"}");
+  const std::string latency_selector = absl::StrCat(
+      "vrc_collisiond_query_latency_seconds_bucket{job=\"collisiond\",method=\"CheckStream\",",
+      "row=\"", row_index, "\"}");
+  const double scrape_wait_s = 10 * config.scrape_interval_s + 20;
+
+  absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> pods = rpc::CollisionPods::Connect(
+      target, collision::CollisionModelHash(*s.problem.robot, s.fcl.padding_m, *s.fcl.acm));
+  if (!pods.ok()) return pods.status();
+
+  // The clients' checkers, one CheckStream each. Round robin places stream k on the pods in
+  // turn once all are connected; the warm-up (which also registers the scene on every pod) shows
+  // where each went, and an uneven spread (a pod connected late) is retried.
+  rpc::RemoteOptions remote_options;
+  remote_options.mode = rpc::RemoteMode::kBatch;
+  remote_options.split_streams = 1;  // one message per batch: the load is C streams, no more
+  std::vector<std::unique_ptr<rpc::RemoteCollisionChecker>> checkers;
+  std::map<std::string, int> streams_per_pod;
+  bool balanced = false;
+  const int batches = static_cast<int>(s.batches.size());
+  for (int attempt = 1; attempt <= 5 && !balanced; ++attempt) {
+    checkers.clear();
+    streams_per_pod.clear();
+    for (int c = 0; c < config.clients; ++c) {
+      absl::StatusOr<std::unique_ptr<rpc::RemoteCollisionChecker>> checker =
+          rpc::MakeRemoteChecker(*pods, s.problem.robot, s.problem.scene, s.fcl, remote_options);
+      if (!checker.ok()) return checker.status();
+      absl::StatusOr<std::vector<bool>> warm =
+          (*checker)->AreConfigurationsFree(s.batches[static_cast<size_t>(c % batches)]);
+      if (!warm.ok()) return warm.status();
+      for (const std::string& peer : (*checker)->stream_peers()) ++streams_per_pod[peer];
+      checkers.push_back(*std::move(checker));
+    }
+    if (!config.collision_target.empty()) break;  // the pods' addresses are not known here
+    int lo = config.clients, hi = 0;
+    for (const auto& p : processes) {
+      int n = 0;
+      for (const auto& [peer, count] : streams_per_pod) {
+        if (absl::EndsWith(peer, p->address())) n += count;
+      }
+      lo = std::min(lo, n);
+      hi = std::max(hi, n);
+    }
+    balanced = hi - lo <= 1;
+    if (!balanced) absl::SleepFor(absl::Milliseconds(500));
+  }
+  if (!balanced && config.collision_target.empty()) {
+    std::fprintf(stderr, "vrcbench elasticity: streams unevenly spread over the pods: %s\n",
+                 Json(streams_per_pod).c_str());
+  }
+
+  // Baseline: every pod scraped after the warm-up; nothing is checked until the load starts.
+  const absl::Time warm_end = absl::Now();
+  if (absl::Status st = WaitForScrapesAfter(s.prom, selector, pod_count, warm_end, scrape_wait_s);
+      !st.ok()) {
+    return st;
+  }
+  absl::StatusOr<double> before = s.prom.QueryValue(absl::StrCat("sum(", selector, ")"));
+  if (!before.ok()) return before.status();
+
+  // The timed load: C closed-loop clients for D seconds.
+  std::vector<ClientResult> results(static_cast<size_t>(config.clients));
+  const double self_cpu0 = SelfCpuS();
+  std::vector<double> pod_cpu0;
+  for (const auto& p : processes) pod_cpu0.push_back(ProcessCpuS(p->pid()));
+  const double prom_cpu0 = ProcessCpuS(s.prom.pid());
+  const MachineCpu machine0 = ReadMachineCpu();
+  std::atomic<bool> go{false};
+  std::vector<std::thread> threads;
+  for (int c = 0; c < config.clients; ++c) {
+    threads.emplace_back([&, c] {
+      while (!go.load()) std::this_thread::yield();
+      ClientResult& r = results[static_cast<size_t>(c)];
+      const auto end = std::chrono::steady_clock::now() +
+                       std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                           std::chrono::duration<double>(config.seconds));
+      // Each client starts at its own place in the pool, so they do not check in lockstep.
+      int next = static_cast<int>((static_cast<int64_t>(c) * batches) / config.clients);
+      rpc::RemoteCollisionChecker& checker = *checkers[static_cast<size_t>(c)];
+      while (std::chrono::steady_clock::now() < end) {
+        const Eigen::MatrixXd& q = s.batches[static_cast<size_t>(next)];
+        next = (next + 1) % batches;
+        const uint64_t pod_count_before = checker.stats().configurations;
+        const auto t0 = std::chrono::steady_clock::now();
+        absl::StatusOr<std::vector<bool>> free = checker.AreConfigurationsFree(q);
+        const double dt =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        if (!free.ok()) {
+          r.status = free.status();
+          return;
+        }
+        ++r.messages;
+        r.configurations += q.cols();
+        r.pod_configurations +=
+            static_cast<int64_t>(checker.stats().configurations - pod_count_before);
+        r.round_trip_s.push_back(dt);
+      }
+    });
+  }
+  const absl::Time t0 = absl::Now();
+  const auto steady0 = std::chrono::steady_clock::now();
+  go.store(true);
+  for (std::thread& t : threads) t.join();
+  const absl::Time t1 = absl::Now();
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - steady0).count();
+  const double self_cpu_s = SelfCpuS() - self_cpu0;
+  double pods_cpu_s = 0;
+  for (size_t k = 0; k < processes.size(); ++k) {
+    pods_cpu_s += ProcessCpuS(processes[k]->pid()) - pod_cpu0[k];
+  }
+  const double prom_cpu_s = ProcessCpuS(s.prom.pid()) - prom_cpu0;
+  const MachineCpu machine1 = ReadMachineCpu();
+
+  int64_t bench_checks = 0, pod_reported = 0, messages = 0;
+  std::vector<double> round_trips;
+  for (ClientResult& r : results) {
+    if (!r.status.ok()) return r.status;
+    bench_checks += r.configurations;
+    pod_reported += r.pod_configurations;
+    messages += r.messages;
+    round_trips.insert(round_trips.end(), r.round_trip_s.begin(), r.round_trip_s.end());
+  }
+
+  // Read back: the exact increase once every pod was scraped after the last answer, and rate()
+  // and histogram_quantile() over the load's window, evaluated at its end.
+  if (absl::Status st = WaitForScrapesAfter(s.prom, selector, pod_count, t1, scrape_wait_s);
+      !st.ok()) {
+    return st;
+  }
+  absl::StatusOr<double> after = s.prom.QueryValue(absl::StrCat("sum(", selector, ")"));
+  if (!after.ok()) return after.status();
+  const std::string window =
+      absl::StrCat("[", std::max<int64_t>(1, absl::ToInt64Milliseconds(t1 - t0)), "ms]");
+  absl::StatusOr<double> rate =
+      s.prom.QueryValue(absl::StrCat("sum(rate(", selector, window, "))"), t1);
+  if (!rate.ok()) return rate.status();
+  absl::StatusOr<std::vector<PrometheusServer::Sample>> per_pod =
+      s.prom.Query(absl::StrCat("sum by (instance) (rate(", selector, window, "))"), t1);
+  if (!per_pod.ok()) return per_pod.status();
+  double quantile_s[2] = {kNaN, kNaN};
+  const double quantiles[2] = {0.5, 0.99};
+  for (int i = 0; i < 2; ++i) {
+    absl::StatusOr<double> v =
+        s.prom.QueryValue(absl::StrFormat("histogram_quantile(%g, sum by (le) (rate(%s%s)))",
+                                          quantiles[i], latency_selector, window),
+                          t1);
+    if (!v.ok()) return v.status();
+    quantile_s[i] = *v;
+  }
+
+  const double prom_checks = *after - *before;
+  const double bench_rate = static_cast<double>(bench_checks) / wall_s;
+  nlohmann::json errors = nlohmann::json::array();
+  if (std::abs(prom_checks - static_cast<double>(bench_checks)) >
+      config.count_tolerance * static_cast<double>(bench_checks)) {
+    errors.push_back(absl::StrFormat(
+        "%d pod(s): Prometheus counted %.0f configurations checked during the load (increase of "
+        "sum(vrc_collisiond_configurations_total{method=\"CheckStream\"})), the clients %lld: "
+        "more than %.3g%% apart",
+        pod_count, prom_checks, static_cast<long long>(bench_checks),
+        config.count_tolerance * 100));
+  }
+  if (!(std::abs(*rate - bench_rate) <= config.rate_tolerance * bench_rate)) {
+    errors.push_back(absl::StrFormat(
+        "%d pod(s): Prometheus's sum(rate(...%s)) is %.1f checks/s, the bench's own count / wall "
+        "time %.1f checks/s: more than %.3g%% apart",
+        pod_count, window, *rate, bench_rate, config.rate_tolerance * 100));
+  }
+  nlohmann::json pod_rates = nlohmann::json::object();
+  for (const PrometheusServer::Sample& p : *per_pod) {
+    pod_rates[p.labels.count("instance") ? p.labels.at("instance") : "?"] = p.value;
+  }
+  const double machine_total = machine1.total_s - machine0.total_s;
+  nlohmann::json row = {
+      {"pods", pod_count},
+      {"checks_per_s", *rate},
+      {"p50_ms", quantile_s[0] * 1e3},
+      {"p99_ms", quantile_s[1] * 1e3},
+      {"planning_s", nullptr},
+      {"bench_checks_per_s", bench_rate},
+      {"prometheus_checks", prom_checks},
+      {"bench_checks", bench_checks},
+      {"pod_reported_checks", pod_reported},
+      {"messages", messages},
+      {"wall_s", wall_s},
+      {"prometheus_window", window},
+      {"client_p50_ms", ExactQuantile(round_trips, 0.5) * 1e3},
+      {"client_p99_ms", ExactQuantile(round_trips, 0.99) * 1e3},
+      {"pod_checks_per_s", pod_rates},
+      {"streams_per_pod", streams_per_pod},
+      {"streams_balanced", balanced},
+      {"cpu_cores",
+       {{"bench", self_cpu_s / wall_s},
+        {"pods", processes.empty() ? nlohmann::json() : nlohmann::json(pods_cpu_s / wall_s)},
+        {"prometheus", prom_cpu_s / wall_s},
+        {"machine_busy", machine_total > 0
+                             ? (machine1.busy_s - machine0.busy_s) / machine_total *
+                                   static_cast<double>(std::thread::hardware_concurrency())
+                             : 0.0},
+        {"machine_cores", std::thread::hardware_concurrency()}}},
+      {"cross_check_errors", errors}};
+
+  // The planning load: P plans at once through the batch checker, after the check load (their
+  // checks are not part of the figures above).
+  if (config.plans > 0) {
+    checkers.clear();
+    std::vector<std::unique_ptr<rpc::RemoteCollisionChecker>> plan_checkers;
+    for (int i = 0; i < config.plans; ++i) {
+      absl::StatusOr<std::unique_ptr<rpc::RemoteCollisionChecker>> checker = rpc::MakeRemoteChecker(
+          *pods, s.problem.robot, s.problem.scene, s.fcl, rpc::RemoteOptions());
+      if (!checker.ok()) return checker.status();
+      plan_checkers.push_back(*std::move(checker));
+    }
+    std::vector<absl::StatusOr<planning::RrtResult>> plans(static_cast<size_t>(config.plans),
+                                                           absl::UnknownError("not run"));
+    std::vector<double> plan_s(static_cast<size_t>(config.plans));
+    const auto plans0 = std::chrono::steady_clock::now();
+    std::vector<std::thread> plan_threads;
+    for (int i = 0; i < config.plans; ++i) {
+      plan_threads.emplace_back([&, i] {
+        planning::RrtOptions options = s.request.rrt;
+        options.seed = static_cast<uint64_t>(i + 1);
+        const auto start = std::chrono::steady_clock::now();
+        plans[static_cast<size_t>(i)] =
+            planning::PlanRrt(*s.problem.robot, *plan_checkers[static_cast<size_t>(i)],
+                              s.problem.q_start, *s.problem.q_goal, s.problem.constraint, options);
+        plan_s[static_cast<size_t>(i)] =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      });
+    }
+    for (std::thread& t : plan_threads) t.join();
+    const double plans_wall_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - plans0).count();
+    int solved = 0;
+    double sum = 0;
+    for (int i = 0; i < config.plans; ++i) {
+      if (!plans[static_cast<size_t>(i)].ok()) return plans[static_cast<size_t>(i)].status();
+      solved += plans[static_cast<size_t>(i)]->solved ? 1 : 0;
+      sum += plan_s[static_cast<size_t>(i)];
+    }
+    row["planning_s"] = sum / config.plans;
+    row["plans"] = config.plans;
+    row["plans_solved"] = solved;
+    row["plans_wall_s"] = plans_wall_s;
+  }
+  return row;
+}
+
+// "1,2,4" -> {1, 2, 4}; INVALID_ARGUMENT naming a bad entry.
+absl::StatusOr<std::vector<int>> ParsePodCounts(const std::string& text) {
+  std::vector<int> out;
+  for (absl::string_view entry : absl::StrSplit(text, ',', absl::SkipEmpty())) {
+    int k = 0;
+    if (!absl::SimpleAtoi(entry, &k) || k < 1 || k > 64) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("--pods: '", entry, "' is not a pod count of 1..64"));
+    }
+    out.push_back(k);
+  }
+  if (out.empty()) return absl::InvalidArgumentError("--pods is empty");
+  return out;
+}
+
+// The prometheus binary: the flag's, else the first on PATH. NOT_FOUND saying so.
+absl::StatusOr<std::string> FindPrometheus(const std::string& flag) {
+  if (!flag.empty()) return flag;
+  const char* path = std::getenv("PATH");
+  for (absl::string_view dir : absl::StrSplit(path ? path : "", ':', absl::SkipEmpty())) {
+    const std::string candidate = absl::StrCat(dir, "/prometheus");
+    if (access(candidate.c_str(), X_OK) == 0) return candidate;
+  }
+  return absl::NotFoundError(
+      "no prometheus on PATH (Debian package prometheus, see scripts/install-deps.sh; or give "
+      "--prometheus PATH)");
+}
+
+// A temp directory removed with everything in it when destroyed (unless kept).
+struct TempDir {
+  std::string path;
+  bool keep = false;
+  ~TempDir() {
+    if (path.empty() || keep) return;
+    std::error_code ec;
+    std::filesystem::remove_all(path, ec);
+  }
+};
+
+std::string Cell(double v, int decimals) {
+  if (!std::isfinite(v)) return "-";
+  return absl::StrFormat("%.*f", decimals, v);
+}
+
+}  // namespace
+
+int Elasticity(const std::vector<std::string>& args) {
+  cli::FlagSet flags("vrcbench elasticity [flags]");
+  Config config;
+  std::string pods_text = "1,2,4", metrics_text, plot = "elasticity.svg";
+  bool json = false, keep_tmp = false;
+  cli::ProblemFlags problem_flags;
+  problem_flags.scenario = "pick-place";
+  cli::PlannerFlags planner_flags;
+  flags.Add("pods", &pods_text, "comma-separated collisiond pod counts, one row each");
+  flags.Add("threads", &config.threads, "collisiond --threads of every pod (checks at once)");
+  flags.Add("clients", &config.clients,
+            "closed-loop clients (threads, one CheckStream each), the same for every row; 0: "
+            "2 x the largest pod count");
+  flags.Add("batch", &config.batch, "configurations per CheckBatch message");
+  flags.Add("seconds", &config.seconds, "length of the check load per row (s)");
+  flags.Add("plans", &config.plans,
+            "RRT plans run at once after the check load of each row (planning_s: their mean "
+            "wall time); 0: none (planning_s null)");
+  flags.Add("scrape-interval-s", &config.scrape_interval_s, "Prometheus scrape interval (s)");
+  flags.Add("count-tolerance", &config.count_tolerance,
+            "largest relative difference between Prometheus's and the bench's check counts");
+  flags.Add("rate-tolerance", &config.rate_tolerance,
+            "largest relative difference between Prometheus's rate() and the bench's checks/s");
+  flags.Add("collisiond", &config.collisiond, "collisiond binary (default: beside vrcbench)");
+  flags.Add("prometheus", &config.prometheus, "prometheus binary (default: the one on PATH)");
+  flags.Add("collision-target", &config.collision_target,
+            "gRPC target of running collisiond pods (one row; --pods is then unused)");
+  flags.Add("collision-metrics", &metrics_text,
+            "with --collision-target: the pods' metrics HOST:PORT, comma-separated (the row's "
+            "pod count)");
+  flags.Add("plot", &plot, "SVG file written with the figures; 'none': no plot");
+  flags.Add("json", &json, "print the rows as one JSON object");
+  flags.Add("keep-tmp", &keep_tmp, "keep Prometheus's temp directory (config, log, TSDB)");
+  problem_flags.Register(&flags);
+  planner_flags.Register(&flags);
+  if (absl::Status st = flags.Parse(args); !st.ok()) return Fail(2, st);
+  if (flags.help_requested()) {
+    std::cout << flags.Help();
+    return 0;
+  }
+  if (absl::Status st = flags.ExpectNoPositional(); !st.ok()) return Fail(2, st);
+  if (config.collision_target.empty()) {
+    absl::StatusOr<std::vector<int>> counts = ParsePodCounts(pods_text);
+    if (!counts.ok()) return Fail(2, counts.status());
+    config.pod_counts = *counts;
+    if (!metrics_text.empty()) {
+      return Fail(2, absl::InvalidArgumentError("--collision-metrics needs --collision-target"));
+    }
+  } else {
+    config.collision_metrics = absl::StrSplit(metrics_text, ',', absl::SkipEmpty());
+    if (config.collision_metrics.empty()) {
+      return Fail(2, absl::InvalidArgumentError(absl::StrCat(
+                         "--collision-target ", config.collision_target,
+                         " needs --collision-metrics HOST:PORT,... (Prometheus scrapes them)")));
+    }
+    config.pod_counts = {static_cast<int>(config.collision_metrics.size())};
+  }
+  const int max_pods = *std::max_element(config.pod_counts.begin(), config.pod_counts.end());
+  if (config.threads < 1) {
+    return Fail(
+        2, absl::InvalidArgumentError(absl::StrCat("--threads ", config.threads, " must be >= 1")));
+  }
+  if (config.clients == 0) config.clients = std::max(2, 2 * max_pods);
+  if (config.clients < 2 * max_pods) {
+    return Fail(2, absl::InvalidArgumentError(absl::StrCat("--clients ", config.clients,
+                                                           " is fewer than 2 x ", max_pods,
+                                                           " pods: every pod must be kept busy")));
+  }
+  if (config.batch < 1 || config.batch > 65536) {
+    return Fail(2, absl::InvalidArgumentError(
+                       absl::StrCat("--batch ", config.batch, " is not in 1..65536")));
+  }
+  if (!(config.scrape_interval_s >= 0.1) || config.scrape_interval_s > 60) {
+    return Fail(2, absl::InvalidArgumentError(absl::StrCat(
+                       "--scrape-interval-s ", config.scrape_interval_s, " is not in 0.1..60")));
+  }
+  // rate() needs at least two scrapes inside the window.
+  if (!(config.seconds >= 3 * config.scrape_interval_s)) {
+    return Fail(2, absl::InvalidArgumentError(absl::StrCat("--seconds ", config.seconds,
+                                                           " must be >= 3 scrape intervals (",
+                                                           3 * config.scrape_interval_s, " s)")));
+  }
+  if (config.plans < 0) {
+    return Fail(
+        2, absl::InvalidArgumentError(absl::StrCat("--plans ", config.plans, " must be >= 0")));
+  }
+  if (!(config.count_tolerance >= 0) || !(config.rate_tolerance >= 0)) {
+    return Fail(2,
+                absl::InvalidArgumentError("--count-tolerance and --rate-tolerance must be >= 0"));
+  }
+  absl::StatusOr<std::string> prometheus = FindPrometheus(config.prometheus);
+  if (!prometheus.ok()) return Fail(2, prometheus.status());
+  config.prometheus = *prometheus;
+  if (config.collisiond.empty()) config.collisiond = cli::ExecutableDir() + "/collisiond";
+
+  absl::StatusOr<cli::Problem> problem = cli::LoadProblem(problem_flags);
+  if (!problem.ok()) return Fail(2, problem.status());
+  if (!problem->q_goal.has_value() && config.plans > 0) {
+    return Fail(2, absl::InvalidArgumentError(
+                       "--plans needs a goal configuration (the scenario has none; --plans 0)"));
+  }
+  planner_flags.type = "rrt";
+  absl::StatusOr<planning::PlanRequest> request = cli::BuildRequest(*problem, planner_flags);
+  if (!request.ok()) return Fail(2, request.status());
+  collision::FclOptions fcl;
+  fcl.padding_m = planner_flags.padding_m;
+  fcl.acm = collision::ComputeAllowedCollisionMatrix(*problem->robot, {});
+
+  // The fixed work: 4096 configurations (at least one batch) uniform within the joint limits.
+  const model::RobotModel& robot = *problem->robot;
+  Rng rng(1);
+  const int num_batches = std::max(1, 4096 / config.batch);
+  std::vector<Eigen::MatrixXd> batches;
+  for (int b = 0; b < num_batches; ++b) {
+    Eigen::MatrixXd q(robot.num_positions(), config.batch);
+    for (int c = 0; c < config.batch; ++c) {
+      for (int j = 0; j < q.rows(); ++j) {
+        q(j, c) = rng.Uniform(robot.limits()[j].lower, robot.limits()[j].upper);
+      }
+    }
+    batches.push_back(std::move(q));
+  }
+
+  TempDir tmp;
+  tmp.keep = keep_tmp;
+  {
+    const char* base = std::getenv("TMPDIR");
+    std::string templ = absl::StrCat(base && *base ? base : "/tmp", "/vrcbench-elasticity-XXXXXX");
+    if (mkdtemp(templ.data()) == nullptr) {
+      return Fail(1, absl::InternalError(absl::StrCat("mkdtemp ", templ, " failed")));
+    }
+    tmp.path = templ;
+  }
+  const std::string targets_path = tmp.path + "/collisiond-targets.json";
+  if (absl::Status st = WriteTargets(targets_path, {}, -1, 0); !st.ok()) return Fail(1, st);
+  const int interval_ms = static_cast<int>(std::lround(config.scrape_interval_s * 1e3));
+  const std::string config_yaml = absl::StrFormat(
+      "# written by vrcbench elasticity\n"
+      "global:\n"
+      "  scrape_interval: %dms\n"
+      "  scrape_timeout: %dms\n"
+      "  evaluation_interval: %dms\n"
+      "scrape_configs:\n"
+      "  - job_name: collisiond\n"
+      "    file_sd_configs:\n"
+      "      - files: ['%s']\n"
+      "        refresh_interval: 1s\n",
+      interval_ms, interval_ms, interval_ms, targets_path);
+  absl::StatusOr<std::unique_ptr<PrometheusServer>> prom =
+      PrometheusServer::Start(config.prometheus, tmp.path, config_yaml);
+  if (!prom.ok()) return Fail(1, prom.status());
+  std::fprintf(stderr, "vrcbench elasticity: prometheus %s at %s (dir %s)\n",
+               config.prometheus.c_str(), (*prom)->address().c_str(), tmp.path.c_str());
+
+  Shared shared{config, *problem, fcl, *request, batches, **prom, targets_path};
+  nlohmann::json rows = nlohmann::json::array();
+  std::vector<ElasticityPoint> points;
+  std::vector<std::string> cross_check_errors;
+  for (size_t i = 0; i < config.pod_counts.size(); ++i) {
+    absl::StatusOr<nlohmann::json> row = RunRow(shared, static_cast<int>(i), config.pod_counts[i]);
+    if (!row.ok()) return Fail(1, row.status());
+    for (const nlohmann::json& e : (*row)["cross_check_errors"]) {
+      cross_check_errors.push_back(e.get<std::string>());
+    }
+    auto number = [](const nlohmann::json& v) { return v.is_number() ? v.get<double>() : kNaN; };
+    points.push_back(ElasticityPoint{(*row)["pods"].get<int>(), number((*row)["checks_per_s"]),
+                                     number((*row)["bench_checks_per_s"]), number((*row)["p50_ms"]),
+                                     number((*row)["p99_ms"]), number((*row)["client_p50_ms"]),
+                                     number((*row)["client_p99_ms"])});
+    rows.push_back(*std::move(row));
+  }
+  prom->reset();  // stops Prometheus before its directory goes
+
+  const std::string what = absl::StrFormat(
+      "%s: %d clients x CheckBatch of %d configurations, closed loop, %.3g s per row; "
+      "collisiond --threads %d; %d-core machine",
+      problem->name, config.clients, config.batch, config.seconds, config.threads,
+      std::thread::hardware_concurrency());
+  if (plot != "none" && !plot.empty()) {
+    std::ofstream out(plot);
+    out << ElasticitySvg(points, what);
+    if (!out) return Fail(1, absl::InternalError(absl::StrCat("cannot write --plot ", plot)));
+    std::fprintf(stderr, "vrcbench elasticity: plot written to %s\n", plot.c_str());
+  }
+  const std::string source =
+      "checks_per_s: Prometheus sum(rate(vrc_collisiond_configurations_total{method="
+      "\"CheckStream\"}[load window])); p50/p99_ms: histogram_quantile over the pods' CheckStream "
+      "handler latency buckets (1-2-5, interpolated); prometheus_checks: the counter's increase "
+      "over the load; bench_*: the clients' own counts and round trips; planning_s: mean wall "
+      "time of the --plans RRT plans run at once after the load (bench clock)";
+  if (json) {
+    std::cout << nlohmann::json{{"experiment", "elasticity"},
+                                {"scenario", problem->name},
+                                {"threads", config.threads},
+                                {"clients", config.clients},
+                                {"batch", config.batch},
+                                {"seconds", config.seconds},
+                                {"plans", config.plans},
+                                {"scrape_interval_s", config.scrape_interval_s},
+                                {"count_tolerance", config.count_tolerance},
+                                {"rate_tolerance", config.rate_tolerance},
+                                {"plot", plot},
+                                {"source", source},
+                                {"rows", rows}}
+                     .dump(1)
+              << "\n";
+  } else {
+    std::printf("%s\n%s\n", what.c_str(), source.c_str());
+    std::printf("%4s %12s %12s %8s %8s %9s %9s %10s | %-28s\n", "pods", "checks/s", "bench c/s",
+                "p50 ms", "p99 ms", "cli p50", "cli p99", "planning_s",
+                "CPU cores bench/pods/prom/all");
+    for (const nlohmann::json& r : rows) {
+      auto num = [](const nlohmann::json& v) { return v.is_number() ? v.get<double>() : kNaN; };
+      const nlohmann::json& cpu = r["cpu_cores"];
+      std::printf("%4d %12s %12s %8s %8s %9s %9s %10s | %s/%s/%s/%s\n", r["pods"].get<int>(),
+                  Cell(num(r["checks_per_s"]), 0).c_str(),
+                  Cell(num(r["bench_checks_per_s"]), 0).c_str(), Cell(num(r["p50_ms"]), 3).c_str(),
+                  Cell(num(r["p99_ms"]), 3).c_str(), Cell(num(r["client_p50_ms"]), 3).c_str(),
+                  Cell(num(r["client_p99_ms"]), 3).c_str(), Cell(num(r["planning_s"]), 2).c_str(),
+                  Cell(num(cpu["bench"]), 2).c_str(), Cell(num(cpu["pods"]), 2).c_str(),
+                  Cell(num(cpu["prometheus"]), 2).c_str(),
+                  Cell(num(cpu["machine_busy"]), 2).c_str());
+    }
+  }
+  for (const std::string& e : cross_check_errors) {
+    std::fprintf(stderr, "vrcbench elasticity: cross-check failed: %s\n", e.c_str());
+  }
+  return cross_check_errors.empty() ? 0 : 1;
+}
+
+}  // namespace vrc::bench

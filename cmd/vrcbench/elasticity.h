@@ -1,0 +1,105 @@
+// vrcbench elasticity: collision throughput and latency against the number of collisiond pods,
+// read back from a real Prometheus server that scrapes the pods.
+//
+// For each pod count K (--pods 1,2,4): K `collisiond --threads T` processes on loopback (or the
+// pods at --collision-target, scraped at --collision-metrics), a Prometheus child process scraping
+// their /metrics every --scrape-interval-s, and a FIXED load: --clients C closed-loop clients
+// (threads of this process, the same C for every K, C >= 2 K), each with its own batch-mode
+// RemoteCollisionChecker (one CheckStream), sending CheckBatch messages of --batch B
+// configurations for --seconds D. The configurations are a fixed pool of uniform samples within
+// the robot's joint limits (seed 1), taken in turn, so every K checks the same mix of free and
+// colliding configurations. Then --plans P Pick & Place RRT plans (seeds 1..P) run at once
+// through the batch checker on the same pods: planning_s is their mean wall time per plan (not
+// from Prometheus: no planner service runs here).
+//
+// Per K, from Prometheus's HTTP API (/api/v1/query evaluated at the end of the load, over the
+// load's window W): checks_per_s = sum(rate(vrc_collisiond_configurations_total{method=
+// "CheckStream"}[W])), p50/p99 = histogram_quantile over the pods' summed CheckStream handler
+// latency buckets (1-2-5 buckets: interpolated, coarse), and the exact counter increase over the
+// load (scrapes after the warm-up and after the last answer). Cross-checks, failing the run
+// (exit 1) with both numbers named: that increase against the configurations the clients had
+// answered (--count-tolerance, default 1%), and the rate against the bench's own count / wall
+// time (--rate-tolerance, default 25%: rate() extrapolates over few scrapes). The clients' own
+// round-trip quantiles are printed beside the pods' handler latency, and the CPU used during the
+// load by this process, the pods, Prometheus and the whole machine (/proc), since on a small
+// machine they share the cores.
+//
+// Thread-safety: Elasticity runs on the calling thread (it starts its client threads itself);
+// PrometheusServer and ElasticitySvg are not thread-safe / share no state.
+#pragma once
+
+#include <sys/types.h>
+
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "absl/time/time.h"
+
+namespace vrc::bench {
+
+// A real Prometheus server as a child process: `binary` with the configuration `config_yaml`
+// (written to DIR/prometheus.yml), its TSDB in DIR/data, its log in DIR/prometheus.log, listening
+// on a free loopback port. Killed (SIGTERM, then SIGKILL after 10 s) when destroyed, and by the
+// kernel if this process dies first.
+class PrometheusServer {
+ public:
+  // One series of an instant vector: its labels and value (NaN when Prometheus says so).
+  struct Sample {
+    std::map<std::string, std::string> labels;
+    double value = 0;
+  };
+
+  // Starts it and waits up to timeout_s for /-/ready. Errors: INVALID_ARGUMENT when `dir` is not
+  // writable (naming it); INTERNAL when `binary` cannot be run; UNAVAILABLE when it exits or
+  // does not become ready (the end of its log quoted).
+  static absl::StatusOr<std::unique_ptr<PrometheusServer>> Start(const std::string& binary,
+                                                                 const std::string& dir,
+                                                                 const std::string& config_yaml,
+                                                                 double timeout_s = 30);
+  ~PrometheusServer();
+
+  const std::string& address() const { return address_; }  // "127.0.0.1:PORT"
+  pid_t pid() const { return pid_; }
+
+  // GET /api/v1/query?query=EXPR[&time=T]: the instant vector at `time` (now when
+  // absl::InfinitePast()). Errors: UNAVAILABLE (cannot connect, an HTTP error: a bad expression
+  // gives 400), INTERNAL when the answer is not a success with a vector result (naming the
+  // expression and quoting the answer).
+  absl::StatusOr<std::vector<Sample>> Query(const std::string& expr,
+                                            absl::Time time = absl::InfinitePast()) const;
+  // The single value of an expression that aggregates to one series (sum(...), count(...)).
+  // NOT_FOUND naming the expression when the vector is empty; INTERNAL when it has several.
+  absl::StatusOr<double> QueryValue(const std::string& expr,
+                                    absl::Time time = absl::InfinitePast()) const;
+
+ private:
+  PrometheusServer() = default;
+  pid_t pid_ = -1;
+  std::string address_;
+  std::string log_path_;
+};
+
+// One pod count's figures for the plot (latencies in ms, rates in configurations/s).
+struct ElasticityPoint {
+  int pods = 0;
+  double checks_per_s = 0;                      // Prometheus
+  double bench_checks_per_s = 0;                // the clients' own count / wall time
+  double p50_ms = 0, p99_ms = 0;                // Prometheus, the pods' handler time
+  double client_p50_ms = 0, client_p99_ms = 0;  // the clients' round trip
+};
+
+// An SVG document (UTF-8 text) with two panels: checks per second against pods (Prometheus, the
+// bench's own count, and linear scaling from the smallest pod count) and query latency against
+// pods (p50/p99 of the pods' handler time and of the clients' round trip). Axes labelled with
+// units; `subtitle` is printed under the title (what was run). Points need not be sorted; an
+// empty list gives empty axes.
+std::string ElasticitySvg(const std::vector<ElasticityPoint>& points, const std::string& subtitle);
+
+// `vrcbench elasticity [flags]`; the process exit code (0 ok, 1 a run or a cross-check failed,
+// 2 bad usage).
+int Elasticity(const std::vector<std::string>& args);
+
+}  // namespace vrc::bench
