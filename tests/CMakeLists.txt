@@ -40,3 +40,9 @@ add_dependencies(chain_e2e_test collisiond planner machinebox hmi vrc_robot_data
 add_test(NAME deploy_manifests
   COMMAND bash ${PROJECT_SOURCE_DIR}/tests/deploy/validate.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(deploy_manifests PROPERTIES TIMEOUT 120 LABELS deploy)
+
+# vrcbench elasticity against a real Prometheus and real collisiond pods (1 and 2): its JSON,
+# Prometheus's count against the bench's, the plot, bad flags. Skips without prometheus.
+vrc_test(vrcbench_elasticity_test SRCS vrcbench_elasticity_test.cc
+  DEPS vrc::testing nlohmann_json::nlohmann_json)
+add_dependencies(vrcbench_elasticity_test vrcbench collisiond vrc_robot_data vrc_data)

@@ -350,32 +350,58 @@ struct Series {
 // One panel: axes from 0 to the data maxima, ticks, labels, polylines with markers, legend.
 void Panel(std::string* svg, double left, double top, double width, double height,
            const std::string& title, const std::string& x_label, const std::string& y_label,
-           const std::vector<Series>& series, const std::vector<int>& x_ticks) {
-  double x_max = 1, y_max = 0;
+           const std::vector<Series>& series, const std::vector<int>& x_ticks, bool log_y) {
+  double x_max = 1, y_max = 0, y_min_positive = std::numeric_limits<double>::infinity();
   for (int x : x_ticks) x_max = std::max(x_max, static_cast<double>(x));
   for (const Series& s : series) {
     for (const auto& [x, y] : s.xy) {
-      if (std::isfinite(y)) y_max = std::max(y_max, y);
+      if (!std::isfinite(y)) continue;
+      y_max = std::max(y_max, y);
+      if (y > 0) y_min_positive = std::min(y_min_positive, y);
     }
   }
   if (!(y_max > 0)) y_max = 1;
-  const double y_step = NiceStep(y_max * 1.1, 5);
-  const double y_top = std::ceil(y_max * 1.1 / y_step) * y_step;
-  x_max += 0.25 * x_max;  // room right of the last point for the legend's lines
-  auto px = [&](double x) { return left + width * x / x_max; };
-  auto py = [&](double y) { return top + height - height * y / y_top; };
+  if (!std::isfinite(y_min_positive)) y_min_positive = y_max;
+  // Linear: 0 to a 1-2-5 step above the maximum. Log: whole decades around the data, ticks at
+  // 1, 2 and 5 of each (a p50 of 1 ms stays readable beside a p99 of 100 ms).
+  std::vector<double> y_ticks;
+  double y_lo = 0, y_hi = 0, y_step = 1;
+  if (log_y) {
+    y_lo = std::pow(10.0, std::floor(std::log10(y_min_positive)));
+    y_hi = std::pow(10.0, std::ceil(std::log10(y_max)));
+    if (y_hi <= y_lo) y_hi = 10 * y_lo;
+    for (double decade = y_lo; decade < y_hi * 1.001; decade *= 10) {
+      for (double m : {1.0, 2.0, 5.0}) {
+        if (m * decade <= y_hi * 1.001) y_ticks.push_back(m * decade);
+      }
+    }
+  } else {
+    y_step = NiceStep(y_max * 1.1, 5);
+    y_hi = std::ceil(y_max * 1.1 / y_step) * y_step;
+    for (double y = 0; y <= y_hi * (1 + 1e-9); y += y_step) y_ticks.push_back(y);
+  }
+  auto px = [&](double x) { return left + width * x / (x_max * 1.1); };
+  auto py = [&](double y) {
+    if (log_y) {
+      const double f = (std::log10(std::max(y, y_lo)) - std::log10(y_lo)) /
+                       (std::log10(y_hi) - std::log10(y_lo));
+      return top + height - height * f;
+    }
+    return top + height - height * y / y_hi;
+  };
   absl::StrAppendFormat(svg,
                         "<text x=\"%.1f\" y=\"%.1f\" font-size=\"15\" font-weight=\"bold\" "
                         "text-anchor=\"middle\">%s</text>\n",
                         left + width / 2, top - 14, XmlEscape(title));
   // Grid and y ticks.
-  for (double y = 0; y <= y_top + 1e-9 * y_top; y += y_step) {
+  for (double y : y_ticks) {
+    const std::string label = log_y ? absl::StrFormat("%g", y) : TickLabel(y, y_step);
     absl::StrAppendFormat(
         svg,
         "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"#ddd\"/>\n"
         "<text x=\"%.1f\" y=\"%.1f\" font-size=\"12\" text-anchor=\"end\">%s"
         "</text>\n",
-        left, py(y), left + width, py(y), left - 6, py(y) + 4, TickLabel(y, y_step));
+        left, py(y), left + width, py(y), left - 6, py(y) + 4, label);
   }
   for (int x : x_ticks) {
     absl::StrAppendFormat(
@@ -423,8 +449,8 @@ void Panel(std::string* svg, double left, double top, double width, double heigh
                               px(x), py(y), s.hollow ? "white" : s.color, s.color);
       }
     }
-    // Legend, top left inside the panel.
-    const double lx = left + 12, ly = top + 14 + 18 * legend_row++;
+    // Legend under the panel, clear of the data.
+    const double lx = left, ly = top + height + 62 + 18 * legend_row++;
     absl::StrAppendFormat(svg,
                           "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"%s\" "
                           "stroke-width=\"2\"%s/>\n"
@@ -440,7 +466,7 @@ void Panel(std::string* svg, double left, double top, double width, double heigh
 }  // namespace
 
 std::string ElasticitySvg(const std::vector<ElasticityPoint>& points, const std::string& subtitle) {
-  const double width = 1000, height = 470;
+  const double width = 1000, height = 560;
   std::string svg = absl::StrFormat(
       "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
       "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%.0f\" height=\"%.0f\" "
@@ -482,9 +508,9 @@ std::string ElasticitySvg(const std::vector<ElasticityPoint>& points, const std:
     c99.xy.push_back({x, p.client_p99_ms});
   }
   Panel(&svg, 95, 100, 360, 290, "Throughput", "collisiond pods (processes)",
-        "checks per second (configurations/s)", {prom, bench, ideal}, x_ticks);
+        "checks per second (configurations/s)", {prom, bench, ideal}, x_ticks, false);
   Panel(&svg, 600, 100, 360, 290, "Query latency", "collisiond pods (processes)",
-        "latency per CheckBatch message (ms)", {p50, p99, c50, c99}, x_ticks);
+        "latency per CheckBatch message (ms, log scale)", {p50, p99, c50, c99}, x_ticks, true);
   svg += "</svg>\n";
   return svg;
 }

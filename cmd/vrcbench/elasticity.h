@@ -93,9 +93,9 @@ struct ElasticityPoint {
 
 // An SVG document (UTF-8 text) with two panels: checks per second against pods (Prometheus, the
 // bench's own count, and linear scaling from the smallest pod count) and query latency against
-// pods (p50/p99 of the pods' handler time and of the clients' round trip). Axes labelled with
-// units; `subtitle` is printed under the title (what was run). Points need not be sorted; an
-// empty list gives empty axes.
+// pods on a log scale (p50/p99 of the pods' handler time and of the clients' round trip), the
+// legends under the panels. Axes labelled with units; `subtitle` is printed under the title (what
+// was run). Points need not be sorted; an empty list gives empty axes.
 std::string ElasticitySvg(const std::vector<ElasticityPoint>& points, const std::string& subtitle);
 
 // `vrcbench elasticity [flags]`; the process exit code (0 ok, 1 a run or a cross-check failed,
