@@ -1,3 +1,3 @@
-vrc_library(collision SRCS collision_checker.cc allowed_collision_matrix.cc fcl_checker.cc
+vrc_library(collision SRCS collision_checker.cc allowed_collision_matrix.cc fcl_checker.cc mesh_box.cc
   DEPS vrc::model vrc::scene vrc::common fcl absl::status absl::statusor absl::strings absl::span)
-vrc_test(collision_test SRCS fcl_checker_test.cc DEPS vrc::collision vrc::testing)
+vrc_test(collision_test SRCS fcl_checker_test.cc mesh_box_test.cc DEPS vrc::collision vrc::testing)

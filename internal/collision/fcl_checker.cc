@@ -10,6 +10,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "internal/collision/mesh_box.h"
 #include "internal/common/check.h"
 #include "internal/common/rng.h"
 #include "internal/common/sha256.h"
@@ -20,31 +21,14 @@ namespace {
 using fcl::CollisionGeometryd;
 using fcl::CollisionObjectd;
 
-// The 12 triangles of a box's surface.
-geometry::Mesh BoxSurface(const geometry::Box& b) {
-  auto mesh = std::make_shared<geometry::TriangleMesh>();
-  const Eigen::Vector3d h = 0.5 * b.size;
-  for (int i = 0; i < 8; ++i) {
-    mesh->vertices.emplace_back((i & 1) ? h.x() : -h.x(), (i & 2) ? h.y() : -h.y(),
-                                (i & 4) ? h.z() : -h.z());
-  }
-  mesh->triangles = {{0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}, {0, 1, 5}, {0, 5, 4},
-                     {2, 6, 7}, {2, 7, 3}, {0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5}};
-  return geometry::Mesh{"box", std::move(mesh)};
-}
-
-// Converts a shape to FCL geometry. Meshes become BVHs with OBBRSS bounding volumes (fast for
-// mesh-vs-primitive and mesh-vs-mesh overlap tests); primitives stay primitives, so that boxes in
-// the workspace are exact and cheap. Boxes that ride on the robot (a carried box) become their
-// surface mesh instead: FCL tests a box against a mesh triangle by triangle with GJK, which
-// measured 60-180 us per link pair when the carried box comes near the arm, against 14-24 us as
-// mesh-vs-mesh. (Fixed workspace boxes measured the other way round: 3 us as primitives, 8 us as
-// meshes, since they are mostly near, not inside, a link.)
-std::shared_ptr<CollisionGeometryd> ToFcl(const geometry::Shape& shape, bool box_as_mesh) {
+// Converts a shape to FCL geometry. Meshes become BVHs with OBBRSS bounding volumes; primitives
+// stay primitives (solid), so boxes are exact and cheap: a mesh against a box goes to
+// MeshOverlapsBox, a box against a box to FCL's box-box test. (Before MeshOverlapsBox, boxes riding
+// on the robot were turned into their 12-triangle surface mesh, since FCL's mesh-box test with GJK
+// on every triangle measured 60-180 us per link pair near a carried box.)
+std::shared_ptr<CollisionGeometryd> ToFcl(const geometry::Shape& shape) {
   struct Visitor {
-    bool box_as_mesh;
     std::shared_ptr<CollisionGeometryd> operator()(const geometry::Box& b) const {
-      if (box_as_mesh) return (*this)(BoxSurface(b));
       return std::make_shared<fcl::Boxd>(b.size.x(), b.size.y(), b.size.z());
     }
     std::shared_ptr<CollisionGeometryd> operator()(const geometry::Sphere& s) const {
@@ -65,7 +49,7 @@ std::shared_ptr<CollisionGeometryd> ToFcl(const geometry::Shape& shape, bool box
       return bvh;
     }
   };
-  auto geometry = std::visit(Visitor{box_as_mesh}, shape);
+  auto geometry = std::visit(Visitor{}, shape);
   geometry->computeLocalAABB();
   return geometry;
 }
@@ -102,8 +86,36 @@ const fcl::CollisionRequestd& Request() {
   return kRequest;
 }
 
-// FCL's collision test; on contact, `witness` (if given) receives the primitives that touch.
+const fcl::BVHModel<fcl::OBBRSSd>* AsMesh(const CollisionObjectd* o) {
+  return o->getObjectType() == fcl::OT_BVH
+             ? static_cast<const fcl::BVHModel<fcl::OBBRSSd>*>(o->collisionGeometry().get())
+             : nullptr;
+}
+
+const fcl::Boxd* AsBox(const CollisionObjectd* o) {
+  return o->getNodeType() == fcl::GEOM_BOX
+             ? static_cast<const fcl::Boxd*>(o->collisionGeometry().get())
+             : nullptr;
+}
+
+// The collision test of a pair; on contact, `witness` (if given) receives the primitives that
+// touch. A mesh against a box goes to MeshOverlapsBox (see mesh_box.h for why), everything else
+// to FCL.
 bool Collide(const CollisionObjectd* a, const CollisionObjectd* b, Witness* witness = nullptr) {
+  {
+    const CollisionObjectd* mesh = a;
+    const CollisionObjectd* box = b;
+    if (AsMesh(mesh) == nullptr || AsBox(box) == nullptr) std::swap(mesh, box);
+    if (AsMesh(mesh) != nullptr && AsBox(box) != nullptr) {
+      int triangle = -1;
+      if (!MeshOverlapsBox(*AsMesh(mesh), mesh->getTransform(), 0.5 * AsBox(box)->side,
+                           box->getTransform(), &triangle)) {
+        return false;
+      }
+      if (witness != nullptr) *witness = Witness{mesh, box, triangle, -1};
+      return true;
+    }
+  }
   fcl::CollisionResultd result;
   fcl::collide(a, b, Request(), result);
   if (!result.isCollision()) return false;
@@ -115,12 +127,6 @@ bool Collide(const CollisionObjectd* a, const CollisionObjectd* b, Witness* witn
                        static_cast<int>(contact.b2)};
   }
   return true;
-}
-
-const fcl::BVHModel<fcl::OBBRSSd>* AsMesh(const CollisionObjectd* o) {
-  return o->getObjectType() == fcl::OT_BVH
-             ? static_cast<const fcl::BVHModel<fcl::OBBRSSd>*>(o->collisionGeometry().get())
-             : nullptr;
 }
 
 // FCL's own leaf test of one mesh triangle against a primitive shape (as the mesh-shape traversal
@@ -138,7 +144,7 @@ bool TriangleTouches(const fcl::BVHModel<fcl::OBBRSSd>& mesh, int triangle,
 }
 
 // Whether the witness's primitives still touch at the objects' current poses, by the same leaf
-// test FCL's traversal applies to them. True means fcl::collide on the pair reports a contact too
+// test Collide's traversal applies to them. True means Collide on the pair reports a contact too
 // (the traversal prunes only bounding volumes that are disjoint, and the bounding volumes hold
 // their triangles), so taking this shortcut never changes a verdict; false says nothing, and the
 // full test follows.
@@ -162,7 +168,8 @@ bool WitnessTouches(const Witness& w) {
   }
   switch (w.o2->getNodeType()) {
     case fcl::GEOM_BOX:
-      return TriangleTouches<fcl::Boxd>(*m1, w.b1, X_W1, *w.o2);
+      return MeshTriangleOverlapsBox(*m1, w.b1, X_W1, 0.5 * AsBox(w.o2)->side,
+                                     w.o2->getTransform());
     case fcl::GEOM_SPHERE:
       return TriangleTouches<fcl::Sphered>(*m1, w.b1, X_W1, *w.o2);
     case fcl::GEOM_CYLINDER:
@@ -220,7 +227,7 @@ std::shared_ptr<const LinkGeometries> RobotGeometry(const model::RobotModel& rob
   auto built = std::make_shared<LinkGeometries>(robot.num_links());
   for (int i = 0; i < robot.num_links(); ++i) {
     for (const geometry::Geometry& g : robot.link(i).collision) {
-      (*built)[i].push_back(ToFcl(geometry::Padded(g.shape, padding_m), /*box_as_mesh=*/true));
+      (*built)[i].push_back(ToFcl(geometry::Padded(g.shape, padding_m)));
     }
   }
   std::lock_guard<std::mutex> lock(mu);
@@ -361,9 +368,7 @@ absl::StatusOr<std::unique_ptr<FclCollisionChecker>> FclCollisionChecker::Create
       shared->owner_names.push_back(object.name);
       shared->bodies_of_link[link].push_back(static_cast<int>(shared->bodies.size()));
       shared->bodies.push_back(
-          Body{link, owner,
-               ToFcl(geometry::Padded(object.geometry.shape, options.padding_m),
-                     /*box_as_mesh=*/true),
+          Body{link, owner, ToFcl(geometry::Padded(object.geometry.shape, options.padding_m)),
                object.geometry.X_FG});
     }
     for (size_t a = 0; a < shared->bodies.size(); ++a) {
@@ -374,8 +379,8 @@ absl::StatusOr<std::unique_ptr<FclCollisionChecker>> FclCollisionChecker::Create
       }
     }
     for (const scene::Object& object : scene.objects) {
-      shared->scene.push_back(SceneBody{
-          object.name, ToFcl(object.geometry.shape, /*box_as_mesh=*/false), object.geometry.X_FG});
+      shared->scene.push_back(
+          SceneBody{object.name, ToFcl(object.geometry.shape), object.geometry.X_FG});
     }
   } catch (const std::exception& e) {
     return absl::InternalError(absl::StrCat("FCL failed to build the collision model: ", e.what()));
