@@ -68,6 +68,21 @@ class Expander {
     scratch_p_.resize(num_);
     scratch_axis_.resize(num_);
     q_.resize(n_);
+    // Each candidate's step per joint (-1, 0, +1) and how many joints it moves, once: the loops
+    // below run for every candidate of every iteration (728 x n for six joints), and dividing by
+    // 3 there was about 6 % of a whole Pick & Place plan's instructions.
+    offset_.assign(static_cast<size_t>(num_) * n_, 0);
+    moved_.assign(num_, 0);
+    for (int c = 0; c < num_; ++c) {
+      int8_t* u = &offset_[static_cast<size_t>(c) * n_];
+      if (set_ == ExpansionSet::kAllCombinations) {
+        for (int j = 0, rest = c; j < n_; ++j, rest /= 3) u[j] = static_cast<int8_t>(rest % 3 - 1);
+      } else {
+        u[c / 2] = (c % 2 == 0) ? -1 : 1;
+      }
+      for (int j = 0; j < n_; ++j) moved_[c] += (u[j] != 0);
+    }
+    within_limits_.resize(3 * static_cast<size_t>(n_));
   }
 
   int num_candidates() const { return num_; }
@@ -85,36 +100,34 @@ class Expander {
 
   // Lattice coordinates of candidate c of the node at k_near.
   void CandidateLattice(const int64_t* k_near, int c, int64_t* k) const {
-    for (int j = 0; j < n_; ++j) k[j] = k_near[j];
-    if (set_ == ExpansionSet::kAllCombinations) {
-      for (int j = 0; j < n_; ++j, c /= 3) k[j] += c % 3 - 1;
-    } else {
-      k[c / 2] += (c % 2 == 0 ? -1 : 1);
-    }
+    const int8_t* u = &offset_[static_cast<size_t>(c) * n_];
+    for (int j = 0; j < n_; ++j) k[j] = k_near[j] + u[j];
   }
 
-  // False for u = 0 (the node itself) and for candidates outside the joint limits.
-  bool IsCandidate(const int64_t* k_near, int c) const {
-    if (set_ == ExpansionSet::kAllCombinations) {
-      if (c == (num_ - 1) / 2) return false;  // all digits 1: u = 0
-      for (int j = 0; j < n_; ++j, c /= 3) {
-        if (!WithinLimits(j, k_near[j] + c % 3 - 1)) return false;
-      }
-      return true;
+  // False for u = 0 (the node itself) and for candidates outside the joint limits. Valid for the
+  // k_near of the last Expand().
+  bool IsCandidate(int c) const {
+    if (moved_[c] == 0) return false;
+    if (all_within_limits_) return true;
+    const int8_t* u = &offset_[static_cast<size_t>(c) * n_];
+    for (int j = 0; j < n_; ++j) {
+      if (!within_limits_[3 * j + u[j] + 1]) return false;
     }
-    const int j = c / 2;
-    return WithinLimits(j, k_near[j] + (c % 2 == 0 ? -1 : 1));
+    return true;
   }
 
   // How many joints candidate c changes.
-  int JointsMoved(int c) const {
-    if (set_ == ExpansionSet::kSingleJoint) return 1;
-    int moved = 0;
-    for (int j = 0; j < n_; ++j, c /= 3) moved += (c % 3 != 1);
-    return moved;
-  }
+  int JointsMoved(int c) const { return moved_[c]; }
 
   void Expand(const int64_t* k_near) {
+    all_within_limits_ = true;
+    for (int j = 0; j < n_; ++j) {
+      for (int d = 0; d < 3; ++d) {
+        const bool ok = WithinLimits(j, k_near[j] + d - 1);
+        within_limits_[3 * j + d] = ok;
+        all_within_limits_ = all_within_limits_ && ok;
+      }
+    }
     if (set_ == ExpansionSet::kSingleJoint) {
       std::vector<int64_t> k(n_);
       for (int c = 0; c < num_; ++c) {
@@ -165,6 +178,11 @@ class Expander {
   Eigen::Vector3d tip_point_, tip_axis_, axis_E_;
   std::vector<Eigen::Vector3d> p_, axis_, scratch_p_, scratch_axis_;
   Eigen::VectorXd q_;
+  std::vector<int8_t> offset_;  // [c * n + j]: candidate c's step of joint j, in units of e
+  std::vector<int> moved_;      // [c]: joints candidate c moves
+  // Of the last Expand()'s node: [3 j + d], whether joint j at k_near_j + d - 1 is within limits.
+  std::vector<bool> within_limits_;
+  bool all_within_limits_ = false;
 };
 
 // Packs lattice coordinates into one 128-bit memo key: joint j gets a field of just enough bits
@@ -393,7 +411,7 @@ absl::StatusOr<RrtResult> PlanRrt(const model::RobotModel& robot,
     expander.Expand(k_near);
     heap.clear();
     for (int c = 0; c < expander.num_candidates(); ++c) {
-      if (!expander.IsCandidate(k_near, c)) continue;
+      if (!expander.IsCandidate(c)) continue;
       if (constraint.has_value() && !constraint->IsSatisfiedByAxis(expander.axis_W(c))) continue;
       const double d2 = (expander.p_WE(c) - p_rand).squaredNorm();
       heap.push_back(CandidateKey{std::llround(d2 * 1e12), expander.JointsMoved(c), c});
