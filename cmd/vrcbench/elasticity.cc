@@ -526,6 +526,11 @@ struct Config {
   int batch = 32;
   double seconds = 10;
   int plans = 4;
+  // One stream per plan: the same work at every pod count. Split across K streams (the planner's
+  // default) the RRT's first-free batches check their later parts speculatively, which costs CPU
+  // the pods and the planners share on a small machine (Pick & Place, 4 plans, 4 pods: +47% CD
+  // queries, 3.8x the calls, twice the planning time; 1 stream: 0.75x the 1-pod time).
+  int plan_split_streams = 1;
   double scrape_interval_s = 1;
   double count_tolerance = 0.01;
   double rate_tolerance = 0.25;
@@ -828,21 +833,31 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
                              : 0.0},
         {"machine_cores", std::thread::hardware_concurrency()}}},
       {"cross_check_errors", errors}};
+  // Checks per CPU second the pods used: flat across rows when the pods' share of the cores, not
+  // the pods themselves, limits the throughput.
+  if (!processes.empty() && pods_cpu_s > 0) {
+    row["checks_per_pod_cpu_s"] = static_cast<double>(bench_checks) / pods_cpu_s;
+  }
 
   // The planning load: P plans at once through the batch checker, after the check load (their
   // checks are not part of the figures above).
   if (config.plans > 0) {
     checkers.clear();
     std::vector<std::unique_ptr<rpc::RemoteCollisionChecker>> plan_checkers;
+    rpc::RemoteOptions plan_options;  // the planner's defaults, but for the split
+    plan_options.split_streams = config.plan_split_streams;
     for (int i = 0; i < config.plans; ++i) {
-      absl::StatusOr<std::unique_ptr<rpc::RemoteCollisionChecker>> checker = rpc::MakeRemoteChecker(
-          *pods, s.problem.robot, s.problem.scene, s.fcl, rpc::RemoteOptions());
+      absl::StatusOr<std::unique_ptr<rpc::RemoteCollisionChecker>> checker =
+          rpc::MakeRemoteChecker(*pods, s.problem.robot, s.problem.scene, s.fcl, plan_options);
       if (!checker.ok()) return checker.status();
       plan_checkers.push_back(*std::move(checker));
     }
     std::vector<absl::StatusOr<planning::RrtResult>> plans(static_cast<size_t>(config.plans),
                                                            absl::UnknownError("not run"));
     std::vector<double> plan_s(static_cast<size_t>(config.plans));
+    const double plan_self_cpu0 = SelfCpuS();
+    double plan_pods_cpu0 = 0;
+    for (const auto& p : processes) plan_pods_cpu0 += ProcessCpuS(p->pid());
     const auto plans0 = std::chrono::steady_clock::now();
     std::vector<std::thread> plan_threads;
     for (int i = 0; i < config.plans; ++i) {
@@ -862,15 +877,32 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
         std::chrono::duration<double>(std::chrono::steady_clock::now() - plans0).count();
     int solved = 0;
     double sum = 0;
+    uint64_t cd_queries = 0, speculative = 0, remote_calls = 0;
     for (int i = 0; i < config.plans; ++i) {
       if (!plans[static_cast<size_t>(i)].ok()) return plans[static_cast<size_t>(i)].status();
       solved += plans[static_cast<size_t>(i)]->solved ? 1 : 0;
       sum += plan_s[static_cast<size_t>(i)];
+      cd_queries += plans[static_cast<size_t>(i)]->cd_queries;
+      const collision::QueryStats stats = plan_checkers[static_cast<size_t>(i)]->stats();
+      speculative += stats.speculative_configurations;
+      remote_calls += stats.remote_calls;
     }
+    // A first-free batch split across several streams checks the later parts speculatively:
+    // work that pays off with idle cores and competes with the useful checks without them.
+    row["plan_cd_queries"] = cd_queries;
+    row["plan_speculative_configurations"] = speculative;
+    row["plan_remote_calls"] = remote_calls;
     row["planning_s"] = sum / config.plans;
     row["plans"] = config.plans;
     row["plans_solved"] = solved;
     row["plans_wall_s"] = plans_wall_s;
+    // The planners (RRT, forward kinematics of the tree, the streams) run in this process.
+    double plan_pods_cpu = -plan_pods_cpu0;
+    for (const auto& p : processes) plan_pods_cpu += ProcessCpuS(p->pid());
+    row["plan_cpu_cores"] = {
+        {"bench", (SelfCpuS() - plan_self_cpu0) / plans_wall_s},
+        {"pods",
+         processes.empty() ? nlohmann::json() : nlohmann::json(plan_pods_cpu / plans_wall_s)}};
   }
   return row;
 }
@@ -939,6 +971,10 @@ int Elasticity(const std::vector<std::string>& args) {
   flags.Add("plans", &config.plans,
             "RRT plans run at once after the check load of each row (planning_s: their mean "
             "wall time); 0: none (planning_s null)");
+  flags.Add("plan-split-streams", &config.plan_split_streams,
+            "streams a plan's large first-free batch is split across (RemoteOptions::"
+            "split_streams); 1: none, the same work for every pod count; 0: one per pod, as the "
+            "planner does");
   flags.Add("scrape-interval-s", &config.scrape_interval_s, "Prometheus scrape interval (s)");
   flags.Add("count-tolerance", &config.count_tolerance,
             "largest relative difference between Prometheus's and the bench's check counts");
@@ -1002,6 +1038,10 @@ int Elasticity(const std::vector<std::string>& args) {
     return Fail(2, absl::InvalidArgumentError(absl::StrCat("--seconds ", config.seconds,
                                                            " must be >= 3 scrape intervals (",
                                                            3 * config.scrape_interval_s, " s)")));
+  }
+  if (config.plan_split_streams < 0) {
+    return Fail(2, absl::InvalidArgumentError(absl::StrCat(
+                       "--plan-split-streams ", config.plan_split_streams, " must be >= 0")));
   }
   if (config.plans < 0) {
     return Fail(
@@ -1119,6 +1159,7 @@ int Elasticity(const std::vector<std::string>& args) {
                                 {"batch", config.batch},
                                 {"seconds", config.seconds},
                                 {"plans", config.plans},
+                                {"plan_split_streams", config.plan_split_streams},
                                 {"scrape_interval_s", config.scrape_interval_s},
                                 {"count_tolerance", config.count_tolerance},
                                 {"rate_tolerance", config.rate_tolerance},

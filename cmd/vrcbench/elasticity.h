@@ -9,8 +9,10 @@
 // configurations for --seconds D. The configurations are a fixed pool of uniform samples within
 // the robot's joint limits (seed 1), taken in turn, so every K checks the same mix of free and
 // colliding configurations. Then --plans P Pick & Place RRT plans (seeds 1..P) run at once
-// through the batch checker on the same pods: planning_s is their mean wall time per plan (not
-// from Prometheus: no planner service runs here).
+// through the batch checker on the same pods, each on one stream (--plan-split-streams 1, so the
+// same work at every K; 0 splits large batches over K streams as the planner does, adding
+// speculative checks): planning_s is their mean wall time per plan (the bench's clock, not
+// Prometheus: no planner service runs here).
 //
 // Per K, from Prometheus's HTTP API (/api/v1/query evaluated at the end of the load, over the
 // load's window W): checks_per_s = sum(rate(vrc_collisiond_configurations_total{method=
