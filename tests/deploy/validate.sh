@@ -193,6 +193,23 @@ if docker-compose -f "$compose" --profile front config >"$TMP/compose-full.yml" 
 else
   fail "docker-compose --profile front config: $(cat "$TMP/compose.err")"
 fi
+live="$ROOT/deploy/compose/live/compose.live.yml"
+docker-compose -f "$compose" -f "$live" config -q 2>"$TMP/compose.err" \
+  && pass "docker-compose config -q with deploy/compose/live/compose.live.yml (run-live.sh's override)" \
+  || fail "docker-compose config -q with the live override: $(cat "$TMP/compose.err")"
+# The image (deploy/image/build.sh builds it; too slow for this test): the Containerfile builds
+# the four services' binaries and the bundled robot, from a base given as an ARG.
+cf="$ROOT/Containerfile"
+cf_targets="$(sed -n 's/^ARG VRC_TARGETS="\(.*\)"/\1/p' "$cf")"
+cf_miss=""
+for t in collisiond planner machinebox hmi vrc_robot_data vrc_data; do
+  grep -qw -- "$t" <<<"$cf_targets" || cf_miss="$cf_miss $t"
+done
+if [ -z "$cf_miss" ] && grep -q '^ARG BASE=' "$cf" && grep -q '^FROM \${BASE}' "$cf" && grep -q '^USER 10001' "$cf"; then
+  pass "Containerfile: builds $cf_targets; FROM \${BASE}; USER 10001"
+else
+  fail "Containerfile: VRC_TARGETS '$cf_targets' lacks${cf_miss:- nothing}, or no ARG BASE / FROM \${BASE} / USER 10001"
+fi
 nginx="$ROOT/deploy/compose/nginx/nginx.conf"
 grep -q 'grpc_pass' "$nginx" && grep -q 'client_max_body_size 0;' "$nginx" \
   && pass "nginx.conf: grpc_pass, client_max_body_size 0" \
