@@ -344,6 +344,7 @@ struct Series {
   bool dashed = false;
   bool hollow = false;  // hollow markers (the bench's own figures)
   bool markers = true;  // a marker at every point
+  double radius = 4.5;  // of the markers (px); larger for a series another may cover
   std::vector<std::pair<double, double>> xy;
 };
 
@@ -443,10 +444,11 @@ void Panel(std::string* svg, double left, double top, double width, double heigh
     }
     if (s.markers) {
       for (const auto& [x, y] : xy) {
-        absl::StrAppendFormat(svg,
-                              "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"4.5\" fill=\"%s\" stroke=\"%s\" "
-                              "stroke-width=\"2\"/>\n",
-                              px(x), py(y), s.hollow ? "white" : s.color, s.color);
+        absl::StrAppendFormat(
+            svg,
+            "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"%.1f\" fill=\"%s\" stroke=\"%s\" "
+            "stroke-width=\"2\"/>\n",
+            px(x), py(y), s.radius, s.hollow ? "white" : s.color, s.color);
       }
     }
     // Legend under the panel, clear of the data.
@@ -465,7 +467,8 @@ void Panel(std::string* svg, double left, double top, double width, double heigh
 
 }  // namespace
 
-std::string ElasticitySvg(const std::vector<ElasticityPoint>& points, const std::string& subtitle) {
+std::string ElasticitySvg(const std::vector<ElasticityPoint>& points, const std::string& subtitle,
+                          int machine_cores) {
   const double width = 1000, height = 560;
   std::string svg = absl::StrFormat(
       "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
@@ -490,18 +493,31 @@ std::string ElasticitySvg(const std::vector<ElasticityPoint>& points, const std:
     }
   }
   std::sort(x_ticks.begin(), x_ticks.end());
-  Series prom{"Prometheus: sum(rate(configurations_total))", "#1f77b4", false, false, true, {}};
-  Series bench{"bench's own count / wall time", "#ff7f0e", false, true, true, {}};
-  Series ideal{"linear scaling from the fewest pods", "#999999", true, false, false, {}};
-  Series p50{"p50, pods' handler time (Prometheus)", "#2ca02c", false, false, true, {}};
-  Series p99{"p99, pods' handler time (Prometheus)", "#d62728", false, false, true, {}};
-  Series c50{"p50, client round trip (bench)", "#2ca02c", true, true, true, {}};
-  Series c99{"p99, client round trip (bench)", "#d62728", true, true, true, {}};
+  // Drawn first and larger: the bench's figures usually fall on top of Prometheus's.
+  Series prom{"Prometheus: sum(rate(configurations_total))", "#1f77b4", false, false, true, 7, {}};
+  Series bench{"bench's own count / wall time", "#ff7f0e", false, true, true, 3.5, {}};
+  Series ideal{machine_cores > 0 ? absl::StrCat("linear scaling from the fewest pods, up to ",
+                                                machine_cores, " cores")
+                                 : std::string("linear scaling from the fewest pods"),
+               "#999999",
+               true,
+               false,
+               false,
+               4.5,
+               {}};
+  Series p50{"p50, pods' handler time (Prometheus)", "#2ca02c", false, false, true, 4.5, {}};
+  Series p99{"p99, pods' handler time (Prometheus)", "#d62728", false, false, true, 4.5, {}};
+  Series c50{"p50, client round trip (bench)", "#2ca02c", true, true, true, 4.5, {}};
+  Series c99{"p99, client round trip (bench)", "#d62728", true, true, true, 4.5, {}};
   for (const ElasticityPoint& p : points) {
     const double x = p.pods;
     prom.xy.push_back({x, p.checks_per_s});
     bench.xy.push_back({x, p.bench_checks_per_s});
-    if (min_pods > 0) ideal.xy.push_back({x, min_pods_rate * p.pods / min_pods});
+    // A pod with --threads 1 keeps about one core busy: past the machine's cores, more pods
+    // cannot add throughput.
+    const int useful =
+        machine_cores > 0 ? std::min(p.pods, std::max(machine_cores, min_pods)) : p.pods;
+    if (min_pods > 0) ideal.xy.push_back({x, min_pods_rate * useful / min_pods});
     p50.xy.push_back({x, p.p50_ms});
     p99.xy.push_back({x, p.p99_ms});
     c50.xy.push_back({x, p.client_p50_ms});
@@ -1141,7 +1157,10 @@ int Elasticity(const std::vector<std::string>& args) {
       std::thread::hardware_concurrency());
   if (plot != "none" && !plot.empty()) {
     std::ofstream out(plot);
-    out << ElasticitySvg(points, what);
+    out << ElasticitySvg(points, what,
+                         config.threads == 1 && config.collision_target.empty()
+                             ? static_cast<int>(std::thread::hardware_concurrency())
+                             : 0);
     if (!out) return Fail(1, absl::InternalError(absl::StrCat("cannot write --plot ", plot)));
     std::fprintf(stderr, "vrcbench elasticity: plot written to %s\n", plot.c_str());
   }

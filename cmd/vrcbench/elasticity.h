@@ -94,11 +94,13 @@ struct ElasticityPoint {
 };
 
 // An SVG document (UTF-8 text) with two panels: checks per second against pods (Prometheus, the
-// bench's own count, and linear scaling from the smallest pod count) and query latency against
-// pods on a log scale (p50/p99 of the pods' handler time and of the clients' round trip), the
-// legends under the panels. Axes labelled with units; `subtitle` is printed under the title (what
-// was run). Points need not be sorted; an empty list gives empty axes.
-std::string ElasticitySvg(const std::vector<ElasticityPoint>& points, const std::string& subtitle);
+// bench's own count, and linear scaling from the smallest pod count, see machine_cores) and query
+// latency against pods on a log scale (p50/p99 of the pods' handler time and of the clients' round
+// trip), the legends under the panels. Axes labelled with units; `subtitle` is printed under the
+// title (what was run). Points need not be sorted; an empty list gives empty axes. machine_cores >
+// 0 caps the linear-scaling line there (pods of one worker thread on this many cores); 0: no cap.
+std::string ElasticitySvg(const std::vector<ElasticityPoint>& points, const std::string& subtitle,
+                          int machine_cores = 0);
 
 // `vrcbench elasticity [flags]`; the process exit code (0 ok, 1 a run or a cross-check failed,
 // 2 bad usage).
