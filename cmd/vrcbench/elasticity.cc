@@ -7,14 +7,12 @@
 #include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
-#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <Eigen/Core>
 #include <algorithm>
 #include <atomic>
-#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -838,7 +836,9 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
       {"client_p99_ms", ExactQuantile(round_trips, 0.99) * 1e3},
       {"pod_checks_per_s", pod_rates},
       {"streams_per_pod", streams_per_pod},
-      {"streams_balanced", balanced},
+      // Unknown for pods given from outside (their addresses behind the target are not known).
+      {"streams_balanced",
+       config.collision_target.empty() ? nlohmann::json(balanced) : nlohmann::json()},
       {"cpu_cores",
        {{"bench", self_cpu_s / wall_s},
         {"pods", processes.empty() ? nlohmann::json() : nlohmann::json(pods_cpu_s / wall_s)},
@@ -1151,9 +1151,11 @@ int Elasticity(const std::vector<std::string>& args) {
   prom->reset();  // stops Prometheus before its directory goes
 
   const std::string what = absl::StrFormat(
-      "%s: %d clients x CheckBatch of %d configurations, closed loop, %.3g s per row; "
-      "collisiond --threads %d; %d-core machine",
-      problem->name, config.clients, config.batch, config.seconds, config.threads,
+      "%s: %d clients x CheckBatch of %d configurations, closed loop, %.3g s per row; %s; "
+      "%d-core machine",
+      problem->name, config.clients, config.batch, config.seconds,
+      config.collision_target.empty() ? absl::StrCat("collisiond --threads ", config.threads)
+                                      : absl::StrCat("pods at ", config.collision_target),
       std::thread::hardware_concurrency());
   if (plot != "none" && !plot.empty()) {
     std::ofstream out(plot);
