@@ -1191,20 +1191,22 @@ int Elasticity(const std::vector<std::string>& args) {
               << "\n";
   } else {
     std::printf("%s\n%s\n", what.c_str(), source.c_str());
-    std::printf("%4s %12s %12s %8s %8s %9s %9s %10s | %-28s\n", "pods", "checks/s", "bench c/s",
-                "p50 ms", "p99 ms", "cli p50", "cli p99", "planning_s",
-                "CPU cores bench/pods/prom/all");
+    std::printf("%4s %12s %12s %21s %8s %8s %9s %9s %10s | %-28s\n", "pods", "checks/s",
+                "bench c/s", "checks prom/bench", "p50 ms", "p99 ms", "cli p50", "cli p99",
+                "planning_s", "CPU cores bench/pods/prom/all");
     for (const nlohmann::json& r : rows) {
       auto num = [](const nlohmann::json& v) { return v.is_number() ? v.get<double>() : kNaN; };
       const nlohmann::json& cpu = r["cpu_cores"];
-      std::printf("%4d %12s %12s %8s %8s %9s %9s %10s | %s/%s/%s/%s\n", r["pods"].get<int>(),
-                  Cell(num(r["checks_per_s"]), 0).c_str(),
-                  Cell(num(r["bench_checks_per_s"]), 0).c_str(), Cell(num(r["p50_ms"]), 3).c_str(),
-                  Cell(num(r["p99_ms"]), 3).c_str(), Cell(num(r["client_p50_ms"]), 3).c_str(),
-                  Cell(num(r["client_p99_ms"]), 3).c_str(), Cell(num(r["planning_s"]), 2).c_str(),
-                  Cell(num(cpu["bench"]), 2).c_str(), Cell(num(cpu["pods"]), 2).c_str(),
-                  Cell(num(cpu["prometheus"]), 2).c_str(),
-                  Cell(num(cpu["machine_busy"]), 2).c_str());
+      std::printf(
+          "%4d %12s %12s %21s %8s %8s %9s %9s %10s | %s/%s/%s/%s\n", r["pods"].get<int>(),
+          Cell(num(r["checks_per_s"]), 0).c_str(), Cell(num(r["bench_checks_per_s"]), 0).c_str(),
+          absl::StrCat(Cell(num(r["prometheus_checks"]), 0), "/", Cell(num(r["bench_checks"]), 0))
+              .c_str(),
+          Cell(num(r["p50_ms"]), 3).c_str(), Cell(num(r["p99_ms"]), 3).c_str(),
+          Cell(num(r["client_p50_ms"]), 3).c_str(), Cell(num(r["client_p99_ms"]), 3).c_str(),
+          Cell(num(r["planning_s"]), 2).c_str(), Cell(num(cpu["bench"]), 2).c_str(),
+          Cell(num(cpu["pods"]), 2).c_str(), Cell(num(cpu["prometheus"]), 2).c_str(),
+          Cell(num(cpu["machine_busy"]), 2).c_str());
     }
   }
   for (const std::string& e : cross_check_errors) {
