@@ -52,6 +52,9 @@ services:
     volumes:
       - candump:/var/log/vrc
     ports: ["127.0.0.1:50053:50053"]
+    # The 25 ms cycle must not starve while planner and pods saturate the cores (the arm's
+    # modules fault after 100 ms without a watchdog frame): 4x the default CPU weight.
+    cpu_shares: 4096
     stop_grace_period: 15s
 
   prometheus:
