@@ -2,7 +2,9 @@
 # box on the virtual bus, Prometheus and Grafana; an nginx gRPC front in the "front" profile.
 #   docker compose up -d --scale collisiond=4          (or docker-compose / podman-compose)
 #   docker compose --profile front up -d               (adds nginx on :8080 in front of the planner)
-# Image: vrc:latest (every binary on PATH, bundled data in /opt/vrc/share/vrc).
+# Image: vrc:latest (every binary on PATH, bundled data in /opt/vrc/share/vrc), built by
+# deploy/image/build.sh; deploy/compose/run-live.sh runs this stack for real with podman-compose
+# (plus live/compose.live.yml: replicas, a local Prometheus image).
 # No container_name and no host ports on collisiond, so it scales.
 version: "3.8"
 
