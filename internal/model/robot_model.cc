@@ -719,6 +719,67 @@ void RobotModel::CalcLinkPoses(const Eigen::VectorXd& q,
   }
 }
 
+namespace {
+
+// The nearest common ancestor of links a and b (links are in topological order: a parent's index
+// is below its children's).
+int CommonAncestor(const std::vector<Link>& links, int a, int b) {
+  while (a != b) {
+    if (a > b) {
+      a = links[a].parent;
+    } else {
+      b = links[b].parent;
+    }
+  }
+  return a;
+}
+
+// X_CL for an ancestor C of link l, composed root-side first along the path.
+Eigen::Isometry3d PoseBelow(const std::vector<Link>& links, int c, int l,
+                            const Eigen::VectorXd& q) {
+  int path[64];
+  int depth = 0;
+  for (int i = l; i != c; i = links[i].parent) {
+    VRC_CHECK(depth < 64) << "kinematic path deeper than 64 links";
+    path[depth++] = i;
+  }
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  for (int k = depth - 1; k >= 0; --k) {
+    const Link& link = links[path[k]];
+    X = X * link.X_PJ;
+    const double position = link.q_index >= 0 ? q[link.q_index] : link.frozen_position;
+    ApplyJointMotion(link.joint_type, link.axis_J, position, &X);
+  }
+  return X;
+}
+
+}  // namespace
+
+Eigen::Isometry3d RobotModel::CalcRelativePose(int a, int b, const Eigen::VectorXd& q) const {
+  VRC_CHECK(q.size() == num_positions())
+      << "CalcRelativePose: q has " << q.size() << " entries, expected " << num_positions();
+  VRC_CHECK(a >= 0 && a < num_links() && b >= 0 && b < num_links())
+      << "CalcRelativePose: links " << a << ", " << b << " of " << num_links();
+  const int c = CommonAncestor(links_, a, b);
+  const Eigen::Isometry3d X_CB = PoseBelow(links_, c, b, q);
+  if (c == a) return X_CB;
+  return PoseBelow(links_, c, a, q).inverse() * X_CB;
+}
+
+std::vector<int> RobotModel::PathPositions(int a, int b) const {
+  VRC_CHECK(a >= 0 && a < num_links() && b >= 0 && b < num_links())
+      << "PathPositions: links " << a << ", " << b << " of " << num_links();
+  const int c = CommonAncestor(links_, a, b);
+  std::vector<int> positions;
+  for (int start : {a, b}) {
+    for (int i = start; i != c; i = links_[i].parent) {
+      if (links_[i].q_index >= 0) positions.push_back(links_[i].q_index);
+    }
+  }
+  std::sort(positions.begin(), positions.end());
+  return positions;
+}
+
 Eigen::Isometry3d RobotModel::CalcEndEffectorPose(const Eigen::VectorXd& q) const {
   VRC_CHECK(q.size() == num_positions())
       << "CalcEndEffectorPose: q has " << q.size() << " entries, expected " << num_positions();

@@ -122,6 +122,14 @@ class RobotModel {
   // Poses of every link in the world for q. Precondition: q.size() == num_positions() (checked).
   void CalcLinkPoses(const Eigen::VectorXd& q, std::vector<Eigen::Isometry3d>* X_WL) const;
   Eigen::Isometry3d CalcEndEffectorPose(const Eigen::VectorXd& q) const;
+  // Pose of link b in the frame of link a, X_AB, composed along the path between them only (up
+  // from a and from b to their nearest common ancestor). It therefore depends, bit for bit, on
+  // nothing but the entries of q listed by PathPositions(a, b): a caller may cache anything it
+  // computes from X_AB under those entries. Precondition: q.size() == num_positions(), a and b
+  // valid link indices (checked).
+  Eigen::Isometry3d CalcRelativePose(int a, int b, const Eigen::VectorXd& q) const;
+  // The indices into q of the movable chain joints on the path between links a and b, ascending.
+  std::vector<int> PathPositions(int a, int b) const;
   // Geometric Jacobian of E in the world: rows 0-2 angular velocity, rows 3-5 the velocity of E's
   // origin; one column per entry of q.
   Eigen::Matrix<double, 6, Eigen::Dynamic> CalcEndEffectorJacobian(const Eigen::VectorXd& q) const;

@@ -310,6 +310,63 @@ TEST(RobotModelTest, ChainProductEqualsEndEffectorPose) {
   ExpectChainProductMatches(LoadOrDie(kTwoLinkUrdf, hand), &rng);
 }
 
+TEST(RobotModelTest, RelativePoseDependsOnlyOnThePathBetweenTheLinks) {
+  const RobotModel robot = LoadOrDie(SixDofUrdf());
+  Rng rng(3);
+  std::vector<Eigen::Isometry3d> X_WL;
+  for (int trial = 0; trial < 20; ++trial) {
+    Eigen::VectorXd q(robot.num_positions());
+    for (int j = 0; j < q.size(); ++j) q[j] = rng.Uniform(-1.5, 1.5);
+    robot.CalcLinkPoses(q, &X_WL);
+    for (int a = 0; a < robot.num_links(); ++a) {
+      for (int b = 0; b < robot.num_links(); ++b) {
+        const Eigen::Isometry3d X_AB = robot.CalcRelativePose(a, b, q);
+        EXPECT_TRUE(X_AB.isApprox(X_WL[a].inverse() * X_WL[b], 1e-12)) << a << " " << b;
+        // Every joint off the path moved: the same pose, bit for bit.
+        const std::vector<int> path = robot.PathPositions(a, b);
+        Eigen::VectorXd q_other = q;
+        for (int j = 0; j < q.size(); ++j) {
+          if (std::find(path.begin(), path.end(), j) == path.end()) q_other[j] += 0.3;
+        }
+        EXPECT_EQ(robot.CalcRelativePose(a, b, q_other).matrix(), X_AB.matrix()) << a << " " << b;
+      }
+    }
+  }
+  // In a serial chain the path between two links holds the joints that move the lower one.
+  const int l1 = robot.chain()[1].link;
+  const int l4 = robot.chain()[4].link;
+  EXPECT_EQ(robot.PathPositions(l1, l4), (std::vector<int>{2, 3, 4}));
+  EXPECT_EQ(robot.PathPositions(l4, l1), (std::vector<int>{2, 3, 4}));
+  EXPECT_TRUE(robot.PathPositions(l4, l4).empty());
+}
+
+TEST(RobotModelTest, RelativePoseAcrossABranch) {
+  // Two fingers on one palm: the path between them goes up to the palm and down again.
+  const std::string xml = R"(
+<robot name="hand">
+  <link name="base"/><link name="palm"/><link name="finger_a"/><link name="finger_b"/>
+  <joint name="wrist" type="revolute"><parent link="base"/><child link="palm"/>
+    <origin xyz="0 0 0.5"/><axis xyz="0 0 1"/>
+    <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+  <joint name="a" type="revolute"><parent link="palm"/><child link="finger_a"/>
+    <origin xyz="0.1 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+  <joint name="b" type="revolute"><parent link="palm"/><child link="finger_b"/>
+    <origin xyz="-0.1 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="0.5" upper="2" effort="1" velocity="1"/></joint>
+</robot>)";
+  LoadOptions options;
+  options.tip_link = "finger_a";
+  const RobotModel robot = LoadOrDie(xml, options);
+  ASSERT_EQ(robot.num_positions(), 2);  // wrist, a; b is off the chain, frozen at 0.5
+  const int a = robot.FindLink("finger_a"), b = robot.FindLink("finger_b");
+  const Eigen::VectorXd q = Eigen::Vector2d(0.7, -0.4);
+  std::vector<Eigen::Isometry3d> X_WL;
+  robot.CalcLinkPoses(q, &X_WL);
+  EXPECT_TRUE(robot.CalcRelativePose(a, b, q).isApprox(X_WL[a].inverse() * X_WL[b], 1e-12));
+  EXPECT_EQ(robot.PathPositions(a, b), (std::vector<int>{1}));
+}
+
 TEST(RobotModelTest, PrismaticChainJoint) {
   const std::string xml = R"(
 <robot name="gantry">
