@@ -8,6 +8,9 @@
 #include <list>
 #include <mutex>
 
+#include "absl/base/casts.h"
+#include "absl/container/flat_hash_map.h"
+#include "absl/container/inlined_vector.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "internal/collision/mesh_box.h"
@@ -72,11 +75,23 @@ class PlacedObject : public CollisionObjectd {
   }
 };
 
-// A pair of primitives (mesh triangles, or a triangle and a whole primitive shape) that FCL found
-// in contact: o1's primitive b1 touches o2's primitive b2 (b = -1 for a primitive shape).
+// A geometry at a pose: what the narrow phase works on. Workspace pairs are tested in the world
+// (the pose is the collision object's), pairs of robot bodies in the frame of the first body's link
+// (see FclCollisionChecker::SelfPairInContact).
+struct Posed {
+  const CollisionGeometryd* geometry = nullptr;
+  const fcl::Transform3d* X = nullptr;
+};
+
+Posed Of(const CollisionObjectd* o) {
+  return Posed{o->collisionGeometry().get(), &o->getTransform()};
+}
+
+// A pair of primitives (mesh triangles, or a triangle and a whole primitive shape) found in
+// contact: g1's primitive b1 touches g2's primitive b2 (b = -1 for a primitive shape).
 struct Witness {
-  const CollisionObjectd* o1 = nullptr;
-  const CollisionObjectd* o2 = nullptr;
+  const CollisionGeometryd* g1 = nullptr;
+  const CollisionGeometryd* g2 = nullptr;
   int b1 = -1;
   int b2 = -1;
 };
@@ -86,94 +101,95 @@ const fcl::CollisionRequestd& Request() {
   return kRequest;
 }
 
-const fcl::BVHModel<fcl::OBBRSSd>* AsMesh(const CollisionObjectd* o) {
-  return o->getObjectType() == fcl::OT_BVH
-             ? static_cast<const fcl::BVHModel<fcl::OBBRSSd>*>(o->collisionGeometry().get())
-             : nullptr;
+const fcl::BVHModel<fcl::OBBRSSd>* AsMesh(const CollisionGeometryd* g) {
+  return g->getObjectType() == fcl::OT_BVH ? static_cast<const fcl::BVHModel<fcl::OBBRSSd>*>(g)
+                                           : nullptr;
 }
 
-const fcl::Boxd* AsBox(const CollisionObjectd* o) {
-  return o->getNodeType() == fcl::GEOM_BOX
-             ? static_cast<const fcl::Boxd*>(o->collisionGeometry().get())
-             : nullptr;
+const fcl::Boxd* AsBox(const CollisionGeometryd* g) {
+  return g->getNodeType() == fcl::GEOM_BOX ? static_cast<const fcl::Boxd*>(g) : nullptr;
 }
 
 // The collision test of a pair; on contact, `witness` (if given) receives the primitives that
 // touch. A mesh against a box goes to MeshOverlapsBox (see mesh_box.h for why), everything else
 // to FCL.
-bool Collide(const CollisionObjectd* a, const CollisionObjectd* b, Witness* witness = nullptr) {
+bool Collide(const Posed& a, const Posed& b, Witness* witness = nullptr) {
   {
-    const CollisionObjectd* mesh = a;
-    const CollisionObjectd* box = b;
-    if (AsMesh(mesh) == nullptr || AsBox(box) == nullptr) std::swap(mesh, box);
-    if (AsMesh(mesh) != nullptr && AsBox(box) != nullptr) {
+    Posed mesh = a, box = b;
+    if (AsMesh(mesh.geometry) == nullptr || AsBox(box.geometry) == nullptr) std::swap(mesh, box);
+    if (AsMesh(mesh.geometry) != nullptr && AsBox(box.geometry) != nullptr) {
       int triangle = -1;
-      if (!MeshOverlapsBox(*AsMesh(mesh), mesh->getTransform(), 0.5 * AsBox(box)->side,
-                           box->getTransform(), &triangle)) {
+      if (!MeshOverlapsBox(*AsMesh(mesh.geometry), *mesh.X, 0.5 * AsBox(box.geometry)->side, *box.X,
+                           &triangle)) {
         return false;
       }
-      if (witness != nullptr) *witness = Witness{mesh, box, triangle, -1};
+      if (witness != nullptr) *witness = Witness{mesh.geometry, box.geometry, triangle, -1};
       return true;
     }
   }
   fcl::CollisionResultd result;
-  fcl::collide(a, b, Request(), result);
+  fcl::collide(a.geometry, *a.X, b.geometry, *b.X, Request(), result);
   if (!result.isCollision()) return false;
   if (witness != nullptr) {
     // FCL reports the mesh first in a mesh-shape pair, whichever order it was given.
     const fcl::Contactd& contact = result.getContact(0);
-    const bool a_first = contact.o1 == a->collisionGeometry().get();
-    *witness = Witness{a_first ? a : b, a_first ? b : a, static_cast<int>(contact.b1),
-                       static_cast<int>(contact.b2)};
+    const bool a_first = contact.o1 == a.geometry;
+    *witness = Witness{a_first ? a.geometry : b.geometry, a_first ? b.geometry : a.geometry,
+                       static_cast<int>(contact.b1), static_cast<int>(contact.b2)};
   }
   return true;
+}
+
+bool Collide(const CollisionObjectd* a, const CollisionObjectd* b, Witness* witness = nullptr) {
+  return Collide(Of(a), Of(b), witness);
 }
 
 // FCL's own leaf test of one mesh triangle against a primitive shape (as the mesh-shape traversal
 // calls it, with the solver fcl::collide sets up for Request()).
 template <typename Shape>
 bool TriangleTouches(const fcl::BVHModel<fcl::OBBRSSd>& mesh, int triangle,
-                     const fcl::Transform3d& X_WM, const CollisionObjectd& shape) {
+                     const fcl::Transform3d& X_M, const CollisionGeometryd& shape,
+                     const fcl::Transform3d& X_S) {
   fcl::detail::GJKSolver_libccd<double> solver;
   solver.collision_tolerance = Request().gjk_tolerance;
   const fcl::Triangle& t = mesh.tri_indices[triangle];
-  return solver.shapeTriangleIntersect(*static_cast<const Shape*>(shape.collisionGeometry().get()),
-                                       shape.getTransform(), mesh.vertices[t[0]],
-                                       mesh.vertices[t[1]], mesh.vertices[t[2]], X_WM, nullptr,
+  return solver.shapeTriangleIntersect(static_cast<const Shape&>(shape), X_S, mesh.vertices[t[0]],
+                                       mesh.vertices[t[1]], mesh.vertices[t[2]], X_M, nullptr,
                                        nullptr, nullptr);
 }
 
-// Whether the witness's primitives still touch at the objects' current poses, by the same leaf
-// test Collide's traversal applies to them. True means Collide on the pair reports a contact too
-// (the traversal prunes only bounding volumes that are disjoint, and the bounding volumes hold
-// their triangles), so taking this shortcut never changes a verdict; false says nothing, and the
-// full test follows.
-bool WitnessTouches(const Witness& w) {
-  if (w.o1 == nullptr) return false;
-  const fcl::BVHModel<fcl::OBBRSSd>* m1 = AsMesh(w.o1);
+// Whether the witness's primitives still touch with the pair (a, b, in either order) at the given
+// poses, by the same leaf test Collide's traversal applies to them. True means Collide on the pair
+// reports a contact too (the traversal prunes only bounding volumes that are disjoint, and the
+// bounding volumes hold their triangles), so taking this shortcut never changes a verdict; false
+// says nothing, and the full test follows.
+bool WitnessTouches(const Witness& w, const Posed& a, const Posed& b) {
+  if (w.g1 == nullptr || w.g1 == w.g2) return false;
+  const Posed* p1 = w.g1 == a.geometry ? &a : (w.g1 == b.geometry ? &b : nullptr);
+  const Posed* p2 = w.g2 == a.geometry ? &a : (w.g2 == b.geometry ? &b : nullptr);
+  if (p1 == nullptr || p2 == nullptr) return false;
+  const fcl::BVHModel<fcl::OBBRSSd>* m1 = AsMesh(w.g1);
   if (m1 == nullptr || w.b1 < 0 || w.b1 >= m1->num_tris) return false;
-  const fcl::Transform3d& X_W1 = w.o1->getTransform();
-  if (const fcl::BVHModel<fcl::OBBRSSd>* m2 = AsMesh(w.o2); m2 != nullptr) {
+  const fcl::Transform3d& X_1 = *p1->X;
+  const fcl::Transform3d& X_2 = *p2->X;
+  if (const fcl::BVHModel<fcl::OBBRSSd>* m2 = AsMesh(w.g2); m2 != nullptr) {
     if (w.b2 < 0 || w.b2 >= m2->num_tris) return false;
-    const fcl::Transform3d& X_W2 = w.o2->getTransform();
     fcl::Matrix3d R;
     fcl::Vector3d T;
-    fcl::relativeTransform(X_W1.linear(), X_W1.translation(), X_W2.linear(), X_W2.translation(), R,
-                           T);
+    fcl::relativeTransform(X_1.linear(), X_1.translation(), X_2.linear(), X_2.translation(), R, T);
     const fcl::Triangle& p = m1->tri_indices[w.b1];
     const fcl::Triangle& q = m2->tri_indices[w.b2];
     return fcl::detail::Intersect<double>::intersect_Triangle(
         m1->vertices[p[0]], m1->vertices[p[1]], m1->vertices[p[2]], m2->vertices[q[0]],
         m2->vertices[q[1]], m2->vertices[q[2]], R, T);
   }
-  switch (w.o2->getNodeType()) {
+  switch (w.g2->getNodeType()) {
     case fcl::GEOM_BOX:
-      return MeshTriangleOverlapsBox(*m1, w.b1, X_W1, 0.5 * AsBox(w.o2)->side,
-                                     w.o2->getTransform());
+      return MeshTriangleOverlapsBox(*m1, w.b1, X_1, 0.5 * AsBox(w.g2)->side, X_2);
     case fcl::GEOM_SPHERE:
-      return TriangleTouches<fcl::Sphered>(*m1, w.b1, X_W1, *w.o2);
+      return TriangleTouches<fcl::Sphered>(*m1, w.b1, X_1, *w.g2, X_2);
     case fcl::GEOM_CYLINDER:
-      return TriangleTouches<fcl::Cylinderd>(*m1, w.b1, X_W1, *w.o2);
+      return TriangleTouches<fcl::Cylinderd>(*m1, w.b1, X_1, *w.g2, X_2);
     default:
       return false;
   }
@@ -254,13 +270,35 @@ struct SceneBody {
   Eigen::Isometry3d X_WO = Eigen::Isometry3d::Identity();
 };
 
+// Two robot bodies (indices into Shared::bodies) tested against each other, and the entries of q
+// their relative pose depends on (RobotModel::PathPositions of their links).
+struct SelfPair {
+  int a = -1;
+  int b = -1;
+  std::vector<int> positions;
+};
+
+// A self pair's verdict is a function of its positions' joint values alone (the pair is tested in
+// the frame of a's link, with the relative pose composed along the path between the two links), so
+// it is remembered under them. Values are keyed by their bits, with -0 as +0 (both give the same
+// transforms).
+struct SelfKey {
+  int pair = -1;
+  absl::InlinedVector<uint64_t, 6> q_bits;
+  bool operator==(const SelfKey& o) const { return pair == o.pair && q_bits == o.q_bits; }
+  template <typename H>
+  friend H AbslHashValue(H h, const SelfKey& k) {
+    return H::combine(std::move(h), k.pair, k.q_bits);
+  }
+};
+
 struct FclCollisionChecker::Shared {
   model::RobotModel robot;
   AllowedCollisionMatrix acm;
   std::vector<std::string> owner_names;
   std::vector<Body> bodies;
   std::vector<std::vector<int>> bodies_of_link;  // robot link -> bodies riding on it
-  std::vector<std::pair<int, int>> self_pairs;   // body pairs to check against each other
+  std::vector<SelfPair> self_pairs;              // body pairs to check against each other
   std::vector<SceneBody> scene;
   std::string hash;
   std::string collision_model_hash;
@@ -270,14 +308,22 @@ struct FclCollisionChecker::Shared {
 // primitives of theirs that touched.
 struct LastHit {
   enum Kind { kNone, kWorld, kSelf } kind = kNone;
-  int body = -1;
-  int other = -1;
+  int body = -1;   // kWorld: the body; kSelf: unused
+  int other = -1;  // kWorld: the workspace object; kSelf: the index into Shared::self_pairs
   Witness witness;
 };
+
+// Self-pair verdicts remembered per checker (see SelfKey). On Pick & Place about half of the
+// self-pair tests repeat an earlier key: the planner's configurations lie on a lattice, so a pair
+// spanning few joints sees few distinct values. The map is emptied when it reaches this size
+// (about 3 MB), which bounds memory without changing any verdict.
+constexpr size_t kMaxSelfVerdicts = 1 << 15;
 
 struct FclCollisionChecker::State {
   LastHit last_hit;
   Eigen::VectorXd q;
+  bool q_valid = false;  // X_WL came from q (false: the caller gave link poses)
+  absl::flat_hash_map<SelfKey, bool> self_verdicts;
   std::vector<Eigen::Isometry3d> X_WL;
   std::vector<std::unique_ptr<PlacedObject>> body_objects;
   std::vector<std::unique_ptr<PlacedObject>> scene_objects;
@@ -374,7 +420,9 @@ absl::StatusOr<std::unique_ptr<FclCollisionChecker>> FclCollisionChecker::Create
     for (size_t a = 0; a < shared->bodies.size(); ++a) {
       for (size_t b = a + 1; b < shared->bodies.size(); ++b) {
         if (!allowed[shared->bodies[a].owner][shared->bodies[b].owner]) {
-          shared->self_pairs.emplace_back(static_cast<int>(a), static_cast<int>(b));
+          shared->self_pairs.push_back(
+              SelfPair{static_cast<int>(a), static_cast<int>(b),
+                       robot.PathPositions(shared->bodies[a].link, shared->bodies[b].link)});
         }
       }
     }
@@ -431,23 +479,68 @@ bool FclCollisionChecker::PosesFree(bool self, int only_link, Contact* contact) 
     if (only_link >= 0 && s.bodies[i].link != only_link) continue;
     st.body_objects[i]->Place(st.X_WL[s.bodies[i].link] * s.bodies[i].X_LG);
   }
+  // A self pair is tested in the frame of its first body's link, with the relative pose composed
+  // along the kinematic path between the links (RobotModel::CalcRelativePose), so that its verdict
+  // depends on the path's joint values alone and can be remembered under them (SelfKey). Link
+  // poses given by the caller (AreLinkPosesFree) have no joint values: X_AB is then X_WA^-1 X_WB,
+  // equal up to rounding, and nothing is remembered.
+  const auto self_pair_in_contact = [&](int k, const Witness* hint, Witness* witness) {
+    const SelfPair& pair = s.self_pairs[k];
+    SelfKey key;
+    if (st.q_valid) {
+      key.pair = k;
+      for (int j : pair.positions) {
+        key.q_bits.push_back(st.q[j] == 0.0 ? 0 : absl::bit_cast<uint64_t>(st.q[j]));
+      }
+      if (auto it = st.self_verdicts.find(key); it != st.self_verdicts.end()) {
+        if (witness != nullptr) *witness = Witness{};
+        return it->second;
+      }
+    }
+    const Body& a = s.bodies[pair.a];
+    const Body& b = s.bodies[pair.b];
+    const Eigen::Isometry3d X_AB = st.q_valid ? s.robot.CalcRelativePose(a.link, b.link, st.q)
+                                              : st.X_WL[a.link].inverse() * st.X_WL[b.link];
+    const fcl::Transform3d X_A_Ga = a.X_LG;
+    const fcl::Transform3d X_A_Gb = X_AB * b.X_LG;
+    const Posed pa{a.geometry.get(), &X_A_Ga}, pb{b.geometry.get(), &X_A_Gb};
+    bool in_contact = false;
+    if (hint != nullptr && WitnessTouches(*hint, pa, pb)) {
+      in_contact = true;
+      if (witness != nullptr && witness != hint) *witness = *hint;
+    } else {
+      in_contact = Collide(pa, pb, witness);
+    }
+    if (st.q_valid) {
+      if (st.self_verdicts.size() >= kMaxSelfVerdicts) st.self_verdicts.clear();
+      st.self_verdicts.emplace(std::move(key), in_contact);
+    }
+    return in_contact;
+  };
   // The pair that was in contact last time goes first, and within it the two primitives that
   // touched: a planner asks about runs of nearby configurations (an expansion step, a motion),
   // which mostly hit the same thing at the same place, and one triangle test then replaces a
   // traversal of two BVHs (measured on Pick & Place: 11-20 us a query down to about 2.5 us). Only
   // the order changes, never the verdict (see WitnessTouches); FindContact (contact != nullptr)
   // keeps the fixed order so that its message does not depend on history.
-  const bool use_cache = contact == nullptr && self && only_link < 0;
+  const bool use_last_hit = contact == nullptr && self && only_link < 0;
   // When the cached pair turns out free, the loops below skip it: a pair that was in contact a
   // moment ago is near contact now, the most expensive kind of free pair to test.
   LastHit known_free;
-  if (use_cache && st.last_hit.kind != LastHit::kNone) {
+  if (use_last_hit && st.last_hit.kind == LastHit::kWorld) {
     const CollisionObjectd* oa = st.body_objects[st.last_hit.body].get();
-    const CollisionObjectd* ob = st.last_hit.kind == LastHit::kWorld
-                                     ? st.scene_objects[st.last_hit.other].get()
-                                     : st.body_objects[st.last_hit.other].get();
+    const CollisionObjectd* ob = st.scene_objects[st.last_hit.other].get();
     if (oa->getAABB().overlap(ob->getAABB())) {
-      if (WitnessTouches(st.last_hit.witness) || Collide(oa, ob, &st.last_hit.witness)) {
+      if (WitnessTouches(st.last_hit.witness, Of(oa), Of(ob)) ||
+          Collide(oa, ob, &st.last_hit.witness)) {
+        return false;
+      }
+      known_free = st.last_hit;
+    }
+  } else if (use_last_hit && st.last_hit.kind == LastHit::kSelf) {
+    const SelfPair& pair = s.self_pairs[st.last_hit.other];
+    if (st.body_objects[pair.a]->getAABB().overlap(st.body_objects[pair.b]->getAABB())) {
+      if (self_pair_in_contact(st.last_hit.other, &st.last_hit.witness, &st.last_hit.witness)) {
         return false;
       }
       known_free = st.last_hit;
@@ -465,25 +558,24 @@ bool FclCollisionChecker::PosesFree(bool self, int only_link, Contact* contact) 
       if (contact != nullptr) {
         *contact = Contact{s.owner_names[s.bodies[i].owner], s.scene[object].name};
       }
-      if (use_cache) {
+      if (use_last_hit) {
         st.last_hit = {LastHit::kWorld, static_cast<int>(i), static_cast<int>(object), hit.witness};
       }
       return false;
     }
   }
   if (!self) return true;
-  for (const auto& [a, b] : s.self_pairs) {
-    if (known_free.kind == LastHit::kSelf && known_free.body == a && known_free.other == b)
-      continue;
-    const CollisionObjectd* oa = st.body_objects[a].get();
-    const CollisionObjectd* ob = st.body_objects[b].get();
-    if (!oa->getAABB().overlap(ob->getAABB())) continue;
+  for (int k = 0; k < static_cast<int>(s.self_pairs.size()); ++k) {
+    if (known_free.kind == LastHit::kSelf && known_free.other == k) continue;
+    const SelfPair& pair = s.self_pairs[k];
+    if (!st.body_objects[pair.a]->getAABB().overlap(st.body_objects[pair.b]->getAABB())) continue;
     Witness witness;
-    if (Collide(oa, ob, &witness)) {
+    if (self_pair_in_contact(k, nullptr, &witness)) {
       if (contact != nullptr) {
-        *contact = Contact{s.owner_names[s.bodies[a].owner], s.owner_names[s.bodies[b].owner]};
+        *contact =
+            Contact{s.owner_names[s.bodies[pair.a].owner], s.owner_names[s.bodies[pair.b].owner]};
       }
-      if (use_cache) st.last_hit = {LastHit::kSelf, a, b, witness};
+      if (use_last_hit) st.last_hit = {LastHit::kSelf, -1, k, witness};
       return false;
     }
   }
@@ -500,6 +592,7 @@ absl::Status FclCollisionChecker::LoadConfiguration(const double* q, absl::strin
     state_->q[j] = q[j];
   }
   shared_->robot.CalcLinkPoses(state_->q, &state_->X_WL);
+  state_->q_valid = true;
   return absl::OkStatus();
 }
 
@@ -534,6 +627,7 @@ absl::StatusOr<bool> FclCollisionChecker::IsLinkPoseFree(int link_index,
   }
   ++stats_.link_queries;
   state_->X_WL[link_index] = X_WL;
+  state_->q_valid = false;
   return PosesFree(/*self=*/false, link_index, nullptr);
 }
 
@@ -550,6 +644,7 @@ absl::StatusOr<bool> FclCollisionChecker::AreLinkPosesFree(
     }
     state_->X_WL[i] = X_WL[i];
   }
+  state_->q_valid = false;
   ++stats_.configurations;
   return PosesFree(/*self=*/true, -1, nullptr);
 }
@@ -630,6 +725,7 @@ std::vector<std::pair<int, int>> FclCollisionChecker::LinkPairsInContact(
   State& st = *state_;
   const int n = s.robot.num_links();
   s.robot.CalcLinkPoses(q, &st.X_WL);
+  st.q_valid = false;  // X_WL is q's, but st.q is not: nothing may be remembered under st.q
   for (size_t i = 0; i < s.bodies.size(); ++i) {
     st.body_objects[i]->Place(st.X_WL[s.bodies[i].link] * s.bodies[i].X_LG);
   }

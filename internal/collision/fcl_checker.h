@@ -32,6 +32,13 @@ struct FclOptions {
 std::string CollisionModelHash(const model::RobotModel& robot, double padding_m,
                                const AllowedCollisionMatrix& acm);
 
+// History: a checker remembers the last pair it found in contact (tested first next time) and the
+// verdicts of robot self pairs under the joint values they depend on (at most 32768, about 3 MB).
+// Neither changes a verdict, only what it costs; a Clone() starts with none. Self pairs are tested
+// in the frame of one of the two links with their relative pose composed along the chain between
+// them; AreLinkPosesFree, which has no joint values, composes it from the two given poses instead,
+// which agrees up to rounding (a verdict could differ only for a contact within about 1e-15 m).
+// Not thread-safe: one checker per thread (Clone() is cheap).
 class FclCollisionChecker final : public CollisionChecker {
  public:
   // Builds the BVHs. Errors: INVALID_ARGUMENT for a negative padding, an attached object on an

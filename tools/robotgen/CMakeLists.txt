@@ -48,3 +48,8 @@ add_dependencies(robotgen_test vrc_robot_data vrc_data)
 vrc_test(powercube6_model_test SRCS powercube6_model_test.cc
          DEPS vrc_robotgen_design vrc::model vrc::scene)
 add_dependencies(powercube6_model_test vrc_robot_data vrc_data)
+
+# The collision checker on the generated meshes (mesh-pair witnesses, remembered self verdicts).
+vrc_test(powercube6_collision_test SRCS powercube6_collision_test.cc
+         DEPS vrc::collision vrc::model vrc::scene)
+add_dependencies(powercube6_collision_test vrc_robot_data vrc_data)
