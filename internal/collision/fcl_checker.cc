@@ -111,9 +111,17 @@ const fcl::Boxd* AsBox(const CollisionGeometryd* g) {
 }
 
 // The collision test of a pair; on contact, `witness` (if given) receives the primitives that
-// touch. A mesh against a box goes to MeshOverlapsBox (see mesh_box.h for why), everything else
-// to FCL.
+// touch. A mesh against a box goes to MeshOverlapsBox and a mesh against a mesh to MeshesOverlap
+// (see mesh_box.h for why), everything else to FCL.
 bool Collide(const Posed& a, const Posed& b, Witness* witness = nullptr) {
+  if (AsMesh(a.geometry) != nullptr && AsMesh(b.geometry) != nullptr) {
+    int ta = -1, tb = -1;
+    if (!MeshesOverlap(*AsMesh(a.geometry), *a.X, *AsMesh(b.geometry), *b.X, &ta, &tb)) {
+      return false;
+    }
+    if (witness != nullptr) *witness = Witness{a.geometry, b.geometry, ta, tb};
+    return true;
+  }
   {
     Posed mesh = a, box = b;
     if (AsMesh(mesh.geometry) == nullptr || AsBox(box.geometry) == nullptr) std::swap(mesh, box);

@@ -1,6 +1,7 @@
 #include "internal/collision/mesh_box.h"
 
 #include <fcl/math/bv/OBB.h>
+#include <fcl/narrowphase/detail/traversal/collision/intersect.h>
 
 #include <algorithm>
 #include <cmath>
@@ -98,6 +99,65 @@ bool MeshOverlapsBox(const fcl::BVHModel<fcl::OBBRSSd>& mesh, const Eigen::Isome
     }
     stack.push_back(node.rightChild());
     stack.push_back(node.leftChild());
+  }
+  return false;
+}
+
+bool MeshesOverlap(const fcl::BVHModel<fcl::OBBRSSd>& mesh1, const Eigen::Isometry3d& X_1,
+                   const fcl::BVHModel<fcl::OBBRSSd>& mesh2, const Eigen::Isometry3d& X_2, int* t1,
+                   int* t2) {
+  VRC_CHECK(mesh1.getNumBVs() > 0 && mesh2.getNumBVs() > 0)
+      << "MeshesOverlap on a BVH that was not built";
+  // X_12 with FCL's own relativeTransform, as its mesh-mesh traversal and leaf test use it.
+  Eigen::Matrix3d R_12;
+  Eigen::Vector3d p_12;
+  fcl::relativeTransform(X_1.linear(), X_1.translation(), X_2.linear(), X_2.translation(), R_12,
+                         p_12);
+  // A pair of nodes to test, with node j's axes and centre already in mesh 1's frame.
+  struct Pair {
+    int i, j;
+    Eigen::Matrix3d A_j;
+    Eigen::Vector3d c_j;
+  };
+  const auto in_frame_1 = [&](int i, int j) {
+    const fcl::OBBd& obb = mesh2.getBV(j).bv.obb;
+    return Pair{i, j, R_12 * obb.axis, R_12 * obb.To + p_12};
+  };
+  absl::InlinedVector<Pair, 64> stack = {in_frame_1(0, 0)};
+  while (!stack.empty()) {
+    const Pair pair = stack.back();
+    stack.pop_back();
+    const fcl::BVNode<fcl::OBBRSSd>& n1 = mesh1.getBV(pair.i);
+    const fcl::BVNode<fcl::OBBRSSd>& n2 = mesh2.getBV(pair.j);
+    const fcl::OBBd& b1 = n1.bv.obb;
+    // Node j in node i's box frame: B = A_i^T A_j, T = A_i^T (c_j - c_i) (FCL's OBB overlap test).
+    if (fcl::obbDisjoint<double>(b1.axis.transpose() * pair.A_j,
+                                 b1.axis.transpose() * (pair.c_j - b1.To), b1.extent,
+                                 n2.bv.obb.extent)) {
+      continue;
+    }
+    const bool leaf1 = n1.isLeaf(), leaf2 = n2.isLeaf();
+    if (leaf1 && leaf2) {
+      const fcl::Triangle& p = mesh1.tri_indices[n1.primitiveId()];
+      const fcl::Triangle& q = mesh2.tri_indices[n2.primitiveId()];
+      if (fcl::detail::Intersect<double>::intersect_Triangle(
+              mesh1.vertices[p[0]], mesh1.vertices[p[1]], mesh1.vertices[p[2]],
+              mesh2.vertices[q[0]], mesh2.vertices[q[1]], mesh2.vertices[q[2]], R_12, p_12)) {
+        if (t1 != nullptr) *t1 = n1.primitiveId();
+        if (t2 != nullptr) *t2 = n2.primitiveId();
+        return true;
+      }
+      continue;
+    }
+    // Split mesh 1's node when mesh 2's is a leaf or mesh 1's is the larger (FCL's rule), right
+    // child pushed first so that the left one is tested first.
+    if (leaf2 || (!leaf1 && b1.extent.squaredNorm() > n2.bv.obb.extent.squaredNorm())) {
+      stack.push_back(Pair{n1.rightChild(), pair.j, pair.A_j, pair.c_j});
+      stack.push_back(Pair{n1.leftChild(), pair.j, pair.A_j, pair.c_j});
+    } else {
+      stack.push_back(in_frame_1(pair.i, n2.rightChild()));
+      stack.push_back(in_frame_1(pair.i, n2.leftChild()));
+    }
   }
   return false;
 }

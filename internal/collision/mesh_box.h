@@ -1,5 +1,6 @@
-// Exact overlap of a triangle mesh (FCL's BVH of OBBRSS volumes) with a solid box, the narrow
-// phase FclCollisionChecker uses for a robot link against a workspace box.
+// Exact overlap tests of a triangle mesh (FCL's BVH of OBBRSS volumes) with a solid box and with
+// another mesh: the narrow phase FclCollisionChecker uses for a robot link against a workspace box
+// and for two links of the robot.
 //
 // FCL tests a mesh against a box by descending the mesh's BVH with the same OBB overlap test as
 // here, then testing each leaf triangle with GJK/MPR (libccd), which allocates two support objects
@@ -33,5 +34,15 @@ bool MeshOverlapsBox(const fcl::BVHModel<fcl::OBBRSSd>& mesh, const Eigen::Isome
 bool MeshTriangleOverlapsBox(const fcl::BVHModel<fcl::OBBRSSd>& mesh, int triangle,
                              const Eigen::Isometry3d& X_WM, const Eigen::Vector3d& half,
                              const Eigen::Isometry3d& X_WB);
+
+// Whether any triangle of mesh 1 (in pose X_1) intersects any triangle of mesh 2 (in pose X_2), by
+// the descent FCL's mesh-mesh collision uses (the larger of two overlapping volumes is split; OBB
+// separating-axis tests; FCL's triangle-triangle test at the leaves), so the verdict is FCL's. It
+// differs in cost only: no traversal objects, virtual calls or front list, and a node of mesh 2
+// is moved into mesh 1's frame once for all the nodes of mesh 1 it meets. On overlap, *t1 and *t2
+// (if given) receive the first pair of triangles found.
+bool MeshesOverlap(const fcl::BVHModel<fcl::OBBRSSd>& mesh1, const Eigen::Isometry3d& X_1,
+                   const fcl::BVHModel<fcl::OBBRSSd>& mesh2, const Eigen::Isometry3d& X_2,
+                   int* t1 = nullptr, int* t2 = nullptr);
 
 }  // namespace vrc::collision

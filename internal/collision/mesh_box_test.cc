@@ -1,6 +1,7 @@
 #include "internal/collision/mesh_box.h"
 
 #include <fcl/fcl.h>
+#include <fcl/narrowphase/detail/traversal/collision/intersect.h>
 #include <gtest/gtest.h>
 
 #include <memory>
@@ -100,6 +101,46 @@ TEST(MeshOverlapsBoxTest, AgreesWithBruteForceAndWithFcl) {
   // Both verdicts occur often enough for the comparison to mean something.
   EXPECT_GT(overlaps, 500);
   EXPECT_LT(overlaps, 4500);
+}
+
+// Two triangle soups at random poses around contact: the descent against every pair of triangles
+// through FCL's own leaf test, and against FCL's mesh-mesh collision.
+TEST(MeshesOverlapTest, AgreesWithBruteForceAndWithFcl) {
+  Rng rng(8);
+  const auto soup1 = TriangleSoup(rng, 120);
+  const auto soup2 = TriangleSoup(rng, 80);
+  int overlaps = 0;
+  for (int trial = 0; trial < 1500; ++trial) {
+    const Eigen::Isometry3d X_1 = RandomPose(rng, 0.1);
+    const Eigen::Isometry3d X_2 = RandomPose(rng, 0.3);
+    int t1 = -1, t2 = -1;
+    const bool ours = MeshesOverlap(*soup1, X_1, *soup2, X_2, &t1, &t2);
+    fcl::Matrix3d R;
+    fcl::Vector3d T;
+    fcl::relativeTransform(X_1.linear(), X_1.translation(), X_2.linear(), X_2.translation(), R, T);
+    const auto touch = [&](int a, int b) {
+      const fcl::Triangle& p = soup1->tri_indices[a];
+      const fcl::Triangle& q = soup2->tri_indices[b];
+      return fcl::detail::Intersect<double>::intersect_Triangle(
+          soup1->vertices[p[0]], soup1->vertices[p[1]], soup1->vertices[p[2]],
+          soup2->vertices[q[0]], soup2->vertices[q[1]], soup2->vertices[q[2]], R, T);
+    };
+    bool brute = false;
+    for (int a = 0; a < soup1->num_tris && !brute; ++a) {
+      for (int b = 0; b < soup2->num_tris && !brute; ++b) brute = touch(a, b);
+    }
+    ASSERT_EQ(ours, brute) << "trial " << trial;
+    if (ours) {
+      ++overlaps;
+      EXPECT_TRUE(touch(t1, t2));
+    }
+    fcl::CollisionObjectd o1(soup1, X_1), o2(soup2, X_2);
+    fcl::CollisionResultd result;
+    fcl::collide(&o1, &o2, fcl::CollisionRequestd(), result);
+    ASSERT_EQ(ours, result.isCollision()) << "trial " << trial;
+  }
+  EXPECT_GT(overlaps, 150);
+  EXPECT_LT(overlaps, 1350);
 }
 
 }  // namespace
