@@ -46,9 +46,23 @@ inline void ApplyJointMotion(JointType type, const Eigen::Vector3d& axis_J, doub
                              Eigen::Isometry3d* X) {
   switch (type) {
     case JointType::kRevolute:
-    case JointType::kContinuous:
+    case JointType::kContinuous: {
+      // Most URDF joints turn about a coordinate axis of their frame: then the rotation only mixes
+      // two columns of X (12 products instead of building a rotation matrix and a 3x3 product;
+      // link poses are about a tenth of a Pick & Place plan's instructions).
+      for (int k = 0; k < 3; ++k) {
+        const int i = (k + 1) % 3, j = (k + 2) % 3;
+        if (axis_J[i] != 0.0 || axis_J[j] != 0.0 || std::abs(axis_J[k]) != 1.0) continue;
+        const double angle = axis_J[k] * q;
+        const double c = std::cos(angle), s = std::sin(angle);
+        const Eigen::Vector3d L_i = X->linear().col(i), L_j = X->linear().col(j);
+        X->linear().col(i) = c * L_i + s * L_j;
+        X->linear().col(j) = c * L_j - s * L_i;
+        return;
+      }
       X->linear() = X->linear() * Eigen::AngleAxisd(q, axis_J).toRotationMatrix();
       break;
+    }
     case JointType::kPrismatic:
       X->translation() += X->linear() * (q * axis_J);
       break;
