@@ -462,7 +462,9 @@ std::string CollisionModelHash(const model::RobotModel& robot, double padding_m,
                                const AllowedCollisionMatrix& acm) {
   const int n = acm.num_links();
   Sha256 hash;
-  hash.UpdateString("vrc.fcl.v1");
+  // v2: boxes solid everywhere, self pairs tested in a link frame (verdicts may differ from v1
+  // at contact, so pods of the two versions must not be mixed).
+  hash.UpdateString("vrc.fcl.v2");
   hash.UpdateString(robot.collision_hash());
   hash.UpdateDouble(padding_m);
   for (int a = 0; a < n; ++a) {
