@@ -32,6 +32,7 @@ RUN apt-get update -q && apt-get install -y -q --no-install-recommends \
       libboost-program-options-dev \
       prometheus-cpp-dev \
       libgtest-dev libgmock-dev libbenchmark-dev \
+      ccache \
     && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /src
@@ -48,16 +49,25 @@ COPY data data
 # JOBS: parallel compile jobs (the default 2 fits a 2-core machine; each gRPC unit needs ~1 GB).
 ARG VRC_TARGETS="collisiond planner machinebox hmi vrcbench vrc_robot_data vrc_data"
 ARG JOBS=2
-# Debug info is of no use at run time and triples the image (the binaries are 55-77 MB each with
-# it): ship them stripped.
-RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVRC_WERROR=ON >/dev/null \
+# Any change under the copied sources reruns this whole step (a fresh /build), so the compiler
+# output is kept in a build cache mount across image builds (ccache: podman/buildah and BuildKit
+# keep it on the build host, it is not part of any layer): a rebuild after a few edited files
+# recompiles those files only; the build tree (GBs of objects) is then dropped, so no layer keeps
+# it. Debug info is of no use at run time and triples the image (the
+# binaries are 55-77 MB each with it): ship them stripped.
+ENV CCACHE_DIR=/ccache CCACHE_MAXSIZE=3G
+RUN --mount=type=cache,target=/ccache,id=vrc-ccache \
+    cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVRC_WERROR=ON \
+      -DCMAKE_C_COMPILER_LAUNCHER=ccache -DCMAKE_CXX_COMPILER_LAUNCHER=ccache >/dev/null \
     && cmake --build /build -j"${JOBS}" --target ${VRC_TARGETS} \
+    && ccache --show-stats | grep -iE 'hits|misses' | head -4 \
     && mkdir -p /opt/vrc/bin /opt/vrc/share \
     && for t in ${VRC_TARGETS}; do \
          if [ -x "/build/bin/$t" ]; then cp "/build/bin/$t" /opt/vrc/bin/; fi; \
        done \
     && strip --strip-debug /opt/vrc/bin/* \
-    && cp -r /build/share/vrc /opt/vrc/share/vrc
+    && cp -r /build/share/vrc /opt/vrc/share/vrc \
+    && rm -rf /build
 
 # --- runtime stage: only the shared libraries the binaries link ---------------------------------
 FROM ${BASE}

@@ -6,8 +6,9 @@
 #      manifests run them (read-only root, ALL capabilities dropped, no-new-privileges): two
 #      collisiond replicas behind one DNS name, a machine box on the virtual bus, a planner
 #      balancing over the replicas by DNS (dns:///collisiond:50051); `hmi status` in a container
-#      sees them SERVING, an RRT plan goes through planner and pods, each replica's metrics show
-#      it checked configurations, and `hmi move` executes a PTP on the box (candump log written).
+#      sees them SERVING, `hmi move` executes a PTP on the box (candump log written), two RRT
+#      plans go through planner and pods, each replica's metrics show it checked configurations,
+#      and every service exits 0 on SIGTERM.
 # Usage: deploy/image/smoke.sh [IMAGE]   (default vrc:latest). Needs root (rootful podman).
 # Prints every check; exits 1 if any failed.
 set -uo pipefail
