@@ -71,7 +71,8 @@ compose() {
   podman-compose -p "$PROJECT" -f "$HERE/docker-compose.yml" -f "$HERE/live/compose.live.yml" \
     --podman-run-args=--cgroup-parent=/ "$@"
 }
-down() { compose down -v >/dev/null 2>&1; }
+# podman-compose 1.0.3's down leaves the network behind: remove it too.
+down() { compose down -v >/dev/null 2>&1; podman network rm -f "$NET" >/dev/null 2>&1; }
 if [ "$keep" -eq 0 ]; then trap down EXIT; fi
 down   # a stack left over from a --keep run
 
@@ -184,7 +185,7 @@ box="$(for m in missed_cycles faults watchdog_trips; do echo "$m=$(query "vrc_ma
 echo "note Prometheus: machine box $box(cycles missed while the plans saturated the cores)"
 
 if [ "$keep" -eq 1 ]; then
-  echo "stack left running; stop it with: CONTAINERS_CONF=$CONTAINERS_CONF podman-compose -p $PROJECT -f $HERE/docker-compose.yml -f $HERE/live/compose.live.yml down -v"
+  echo "stack left running; stop it with: CONTAINERS_CONF=$CONTAINERS_CONF podman-compose -p $PROJECT -f $HERE/docker-compose.yml -f $HERE/live/compose.live.yml down -v; podman network rm $NET"
 fi
 echo "compose-live: $((checks - failed)) passed, $failed failed ($((SECONDS - t0)) s)"
 [ "$failed" -eq 0 ]
