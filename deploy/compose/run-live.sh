@@ -41,12 +41,7 @@ if [ "$REPLICAS" -lt 1 ] || [ "$PLANS" -lt 1 ]; then
   echo "run-live.sh: REPLICAS ($REPLICAS) and PLANS ($PLANS) must be >= 1" >&2
   exit 2
 fi
-failed=0
-checks=0
-t0=$SECONDS
-pass() { checks=$((checks + 1)); echo "ok   $*"; }
-fail() { checks=$((checks + 1)); failed=$((failed + 1)); echo "FAIL $*"; }
-step() { echo "== [$((SECONDS - t0))s] $*"; }
+. "$ROOT/deploy/image/checks.sh"
 
 if [ "$(id -u)" -ne 0 ]; then echo "run-live.sh: needs root (rootful podman)" >&2; exit 2; fi
 for t in podman podman-compose curl; do

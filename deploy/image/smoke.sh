@@ -17,12 +17,7 @@ HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 IMAGE="${1:-vrc:latest}"
 export CONTAINERS_CONF="${CONTAINERS_CONF:-$HERE/containers.conf}"
 P="vrc-smoke-$$"   # prefix of every container, the network and the volume made here
-failed=0
-checks=0
-t0=$SECONDS
-pass() { checks=$((checks + 1)); echo "ok   $*"; }
-fail() { checks=$((checks + 1)); failed=$((failed + 1)); echo "FAIL $*"; }
-step() { echo "== [$((SECONDS - t0))s] $*"; }
+. "$HERE/checks.sh"
 
 made=()
 cleanup() {

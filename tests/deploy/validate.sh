@@ -24,13 +24,9 @@ BUILD_DIR="${1:-}"
 TOOLS="$ROOT/tools/deploy-validate"
 TMP="$(mktemp -d)"
 trap 'rm -rf "$TMP"' EXIT
-failed=0
-checks=0
+. "$ROOT/deploy/image/checks.sh"   # failed, checks, pass, fail, step
 cd "$TOOLS"   # node resolves the packages (yaml, kubernetes-models) from here
 
-step() { echo "== $*"; }
-pass() { checks=$((checks + 1)); echo "ok   $*"; }
-fail() { checks=$((checks + 1)); failed=$((failed + 1)); echo "FAIL $*"; }
 need() {
   if ! command -v "$1" >/dev/null 2>&1; then
     echo "FAIL missing tool '$1' ($2): run scripts/install-deps.sh"
