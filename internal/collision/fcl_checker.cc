@@ -77,7 +77,7 @@ class PlacedObject : public CollisionObjectd {
 
 // A geometry at a pose: what the narrow phase works on. Workspace pairs are tested in the world
 // (the pose is the collision object's), pairs of robot bodies in the frame of the first body's link
-// (see FclCollisionChecker::SelfPairInContact).
+// (see self_pair_in_contact in FclCollisionChecker::PosesFree).
 struct Posed {
   const CollisionGeometryd* geometry = nullptr;
   const fcl::Transform3d* X = nullptr;
