@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -34,6 +35,7 @@
 #include "internal/rpc/server.h"
 #include "internal/scene/scenario.h"
 #include "prometheus/counter.h"
+#include "prometheus/gauge.h"
 #include "prometheus/histogram.h"
 #include "prometheus/registry.h"
 #include "vrc/v1/machinebox.grpc.pb.h"
@@ -44,7 +46,8 @@ namespace {
 constexpr char kUsage[] =
     "machinebox [--listen HOST:PORT] [--metrics-listen HOST:PORT|none] "
     "[--can virtual|socketcan:IFNAME] [--can-log FILE] [--cycle-ms N] [--robot URDF] "
-    "[--modules ID:OFFSET:SIGN,...] [--home] [--stall-cycles N] [--initial-joints q1,...]\n\n"
+    "[--modules ID:OFFSET:SIGN,...] [--home] [--stall-cycles N] [--rt-priority N]\n"
+    "        [--initial-joints q1,...]\n\n"
     "Drives the robot's modules (PowerCube protocol) on a CAN bus and serves\n"
     "vrc.v1.MachineBoxService. With --can virtual the arm is simulated on an in-process bus\n"
     "(modules with the robot's joint limits): the demo and the tests run on it.\n\n"
@@ -211,7 +214,7 @@ int Main(const std::vector<std::string>& args) {
   rpc::ServerFlags server_flags{.listen = "127.0.0.1:50053", .metrics_listen = "127.0.0.1:9153"};
   server_flags.Register(&flags);
   std::string can = "virtual", can_log, robot_urdf, modules_spec;
-  int cycle_ms = 25, stall_cycles = 4;
+  int cycle_ms = 25, stall_cycles = 4, rt_priority = 50;
   bool home = false;
   std::string simulate_silent, initial_joints;
   flags.Add("can", &can, "CAN bus: virtual (simulated arm) or socketcan:IFNAME");
@@ -220,6 +223,9 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("robot", &robot_urdf, "URDF of the robot; empty: the bundled powercube6");
   flags.Add("modules", &modules_spec, "joint-to-module mapping ID:OFFSET:SIGN,... (see above)");
   flags.Add("home", &home, "home every module at start");
+  flags.Add("rt-priority", &rt_priority,
+            "SCHED_FIFO priority of the cycle thread, 1..99, when the process may (root or "
+            "CAP_SYS_NICE; otherwise normal scheduling, said at start); 0: normal scheduling");
   flags.Add("stall-cycles", &stall_cycles,
             "a setpoint stream silent for more cycles than this trips the watchdog");
   flags.Add("simulate-silent", &simulate_silent,
@@ -241,6 +247,10 @@ int Main(const std::vector<std::string>& args) {
   if (stall_cycles < 1) {
     return Fail(2, absl::InvalidArgumentError(
                        absl::StrCat("--stall-cycles ", stall_cycles, " must be >= 1")));
+  }
+  if (rt_priority < 0 || rt_priority > 99) {
+    return Fail(2, absl::InvalidArgumentError(
+                       absl::StrCat("--rt-priority ", rt_priority, " outside 0..99")));
   }
   const bool is_virtual = can == "virtual";
   if (!is_virtual && can.rfind("socketcan:", 0) != 0) {
@@ -363,6 +373,7 @@ int Main(const std::vector<std::string>& args) {
   machine::MachineConfig config;
   config.cycle_period = cycle;
   config.stall_cycles = stall_cycles;
+  config.realtime_priority = rt_priority;
   for (int j = 0; j < n; ++j) {
     machine::JointConfig& jc = joints[static_cast<size_t>(j)];
     jc.module_index = j;
@@ -394,8 +405,17 @@ int Main(const std::vector<std::string>& args) {
   BoxObserver observer(*registry, **controller, counting, log.get());
   (*controller)->AddObserver(&observer);
   if (absl::Status s = (*controller)->Start(); !s.ok()) return Fail(1, s);
-  std::fprintf(stderr, "machinebox: robot %s, %d joints, modules on %s, cycle %d ms\n",
-               robot_urdf.c_str(), n, can.c_str(), cycle_ms);
+  std::fprintf(stderr, "machinebox: robot %s, %d joints, modules on %s, cycle %d ms, %s\n",
+               robot_urdf.c_str(), n, can.c_str(), cycle_ms,
+               (*controller)->cycle_scheduling().c_str());
+  // 0 when the cycle thread was refused real-time scheduling (a container without
+  // CAP_SYS_NICE): its cycles then compete with every other process on the node.
+  prometheus::BuildGauge()
+      .Name("vrc_machinebox_cycle_realtime")
+      .Help("1 when the cycle thread runs SCHED_FIFO (--rt-priority), else 0")
+      .Register(*registry)
+      .Add({})
+      .Set(absl::StartsWith((*controller)->cycle_scheduling(), "SCHED_FIFO") ? 1 : 0);
 
   rpc::MachineBoxServiceImpl service(**controller, clock);
   rpc::ServerOptions server_options{

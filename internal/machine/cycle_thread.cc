@@ -1,8 +1,13 @@
 #include "internal/machine/cycle_thread.h"
 
+#include <pthread.h>
+#include <sched.h>
+
 #include <algorithm>
+#include <cstring>
 #include <utility>
 
+#include "absl/strings/str_cat.h"
 #include "internal/common/check.h"
 
 namespace vrc::machine {
@@ -28,9 +33,25 @@ CycleThread::~CycleThread() {
   Join();
 }
 
-void CycleThread::Start() {
+void CycleThread::Start(int realtime_priority) {
   VRC_CHECK(!thread_.joinable()) << "CycleThread started twice";
+  VRC_CHECK(realtime_priority >= 0 && realtime_priority <= 99)
+      << "realtime priority " << realtime_priority << " outside 0..99";
   thread_ = std::thread([this] { Loop(-1); });
+  bool realtime = false;
+  std::string scheduling = "normal";
+  if (realtime_priority > 0) {
+    sched_param param{};
+    param.sched_priority = realtime_priority;
+    const int rc = pthread_setschedparam(thread_.native_handle(), SCHED_FIFO, &param);
+    realtime = rc == 0;
+    scheduling = realtime ? absl::StrCat("SCHED_FIFO priority ", realtime_priority)
+                          : absl::StrCat("normal (SCHED_FIFO priority ", realtime_priority,
+                                         " refused: ", std::strerror(rc), ")");
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  stats_.realtime = realtime;
+  stats_.scheduling = scheduling;
 }
 
 void CycleThread::RequestStop() { stop_.store(true); }

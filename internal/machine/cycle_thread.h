@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <functional>
 #include <mutex>
+#include <string>
 #include <thread>
 
 #include "absl/time/time.h"
@@ -36,6 +37,10 @@ struct CycleThreadStats {
   int64_t cycles = 0;  // bodies run
   int64_t missed = 0;  // slots skipped in total
   Nanos max_jitter{0};
+  // How Start() scheduled the thread: "SCHED_FIFO priority 50", or "normal" with the reason a
+  // requested real-time priority was refused (no CAP_SYS_NICE, RLIMIT_RTPRIO 0). Empty before.
+  bool realtime = false;
+  std::string scheduling;
 };
 
 class CycleThread {
@@ -51,8 +56,11 @@ class CycleThread {
   CycleThread& operator=(const CycleThread&) = delete;
 
   // Starts the cycle thread; the first slot is Clock::Now(). At most once (VRC_CHECK), and not
-  // together with RunInCallingThread.
-  void Start();
+  // together with RunInCallingThread. With realtime_priority in 1..99 the thread runs SCHED_FIFO at
+  // that priority when the process may (as a controller beside a robot should: a cycle stalled by
+  // other work starves the drives' watchdog); when refused it runs with normal scheduling and
+  // stats() says why. 0: normal scheduling. Other values: VRC_CHECK.
+  void Start(int realtime_priority = 0);
   // The schedule ends before the next cycle (the current one completes). Any thread.
   void RequestStop();
   // Waits for the cycle thread to end (after RequestStop or the body returning false). No-op when

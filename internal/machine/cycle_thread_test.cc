@@ -3,7 +3,12 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <pthread.h>
+#include <sched.h>
+
 #include <atomic>
+#include <iostream>
+#include <thread>
 #include <vector>
 
 namespace vrc::machine {
@@ -152,6 +157,44 @@ TEST(CycleThreadTest, RequestStopFromAnotherThread) {
   const int after = count.load();
   EXPECT_GE(after, 50);
   EXPECT_EQ(thread.stats().cycles, after);
+}
+
+// Whether this process may run a thread SCHED_FIFO (root or CAP_SYS_NICE, and RLIMIT_RTPRIO),
+// found out on a thread of the test's own.
+bool RealtimePermitted() {
+  int rc = -1;
+  std::thread probe([&] {
+    sched_param param{};
+    param.sched_priority = 10;
+    rc = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param);
+  });
+  probe.join();
+  return rc == 0;
+}
+
+TEST(CycleThreadTest, RealtimePriorityIsAppliedOrRefusedWithTheReason) {
+  FakeClock clock;
+  CycleThread normal(clock, absl::Milliseconds(25), [](const CycleTiming&) { return false; });
+  normal.Start();
+  normal.Join();
+  EXPECT_FALSE(normal.stats().realtime);
+  EXPECT_EQ(normal.stats().scheduling, "normal");
+
+  std::atomic<int> count{0};
+  CycleThread fifo(clock, absl::Milliseconds(25), [&](const CycleTiming&) { return ++count < 10; });
+  fifo.Start(10);
+  fifo.Join();
+  EXPECT_EQ(count.load(), 10);  // it runs either way
+  const CycleThreadStats stats = fifo.stats();
+  if (RealtimePermitted()) {
+    EXPECT_TRUE(stats.realtime);
+    EXPECT_EQ(stats.scheduling, "SCHED_FIFO priority 10");
+  } else {
+    EXPECT_FALSE(stats.realtime);
+    EXPECT_THAT(stats.scheduling,
+                ::testing::StartsWith("normal (SCHED_FIFO priority 10 refused: "));
+    std::cout << "SCHED_FIFO is not permitted here: " << stats.scheduling << "\n";
+  }
 }
 
 }  // namespace

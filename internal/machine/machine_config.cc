@@ -54,6 +54,9 @@ absl::Status ValidateMachineConfig(const MachineConfig& config) {
     return absl::InvalidArgumentError(absl::StrCat(
         "cycle_period = ", absl::FormatDuration(config.cycle_period), " outside [1ms, 50ms]"));
   }
+  if (config.realtime_priority < 0 || config.realtime_priority > 99) {
+    return OutOfRange("realtime_priority", config.realtime_priority, "0..99");
+  }
   if (!(std::isfinite(config.start_tolerance) && config.start_tolerance > 0)) {
     return OutOfRange("start_tolerance", config.start_tolerance, "finite and > 0");
   }

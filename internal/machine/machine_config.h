@@ -37,6 +37,9 @@ struct MachineConfig {
 
   // Interpolation cycle: one setpoint per joint per cycle. 1 ms .. 50 ms.
   absl::Duration cycle_period = absl::Milliseconds(25);
+  // SCHED_FIFO priority of the cycle thread, 1..99, used when the process may (see
+  // CycleThread::Start); 0: normal scheduling. 0..99.
+  int realtime_priority = 0;
   // A trajectory or stream whose first point is further than this (per joint, rad or m) from the
   // measured position is refused with FAILED_PRECONDITION. > 0 and finite. The step from the
   // measured position to the first point is left to the drives (it is no larger than this).

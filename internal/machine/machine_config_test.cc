@@ -61,6 +61,11 @@ TEST(MachineConfigTest, EachBadFieldIsNamed) {
   }
   {
     MachineConfig c = TwoJoints();
+    c.realtime_priority = 100;
+    ExpectInvalid(c, "realtime_priority = 100 must be 0..99");
+  }
+  {
+    MachineConfig c = TwoJoints();
     c.joints[1].sign = 0.5;
     ExpectInvalid(c, "joints[1].sign = 0.5 must be +1 or -1");
   }

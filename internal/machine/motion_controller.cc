@@ -826,8 +826,13 @@ absl::Status MotionController::Start() {
                                             RecordCycleTiming(timing);
                                             return RunCycle().state != MachineState::kShutdown;
                                           });
-  thread_->Start();
+  thread_->Start(config_.realtime_priority);
   return absl::OkStatus();
+}
+
+std::string MotionController::cycle_scheduling() const {
+  std::lock_guard<std::mutex> thread_lock(thread_mu_);
+  return thread_ == nullptr ? "" : thread_->stats().scheduling;
 }
 
 void MotionController::Shutdown() {

@@ -229,6 +229,8 @@ class MotionController {
   // Runs RunCycle on a CycleThread at config.cycle_period. FAILED_PRECONDITION when already
   // started or shut down.
   absl::Status Start();
+  // How Start() scheduled the cycle thread (CycleThreadStats::scheduling); "" before Start().
+  std::string cycle_scheduling() const;
 
   // Controlled shutdown: refuses new commands ("machine box is shutting down"), stops any motion
   // as Stop() does, halts the drives, and ends in kShutdown; with the cycle thread running, waits
@@ -395,7 +397,7 @@ class MotionController {
   // so TSan would see no ordering through an absl::Mutex.
   std::atomic<bool> in_cycle_{false};
   std::unique_ptr<CycleThread> thread_;  // set by Start (commands never touch it)
-  std::mutex thread_mu_;                 // serialises Start and Shutdown
+  mutable std::mutex thread_mu_;         // serialises Start and Shutdown
 
   // mu_ guards everything below up to observers_mu_ (the commands' inputs and the state the
   // cycle shares with them). Names ending in Locked need it held.
