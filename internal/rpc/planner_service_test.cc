@@ -584,16 +584,19 @@ TEST_F(TwoJointPlanner, DeadlineDuringTheSearchStopsTheWork) {
   grpc::Status s = server_->stub().Plan(&context, Wire(r, &scene_), &response);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << s.error_message();
   EXPECT_LT(std::chrono::duration<double>(Clock::now() - start).count(), 1.0);
-  // The server gives up on its own within moments, not after Kmax.
-  const Clock::time_point wait_until = Clock::now() + std::chrono::seconds(2);
-  while (server_->Counter("vrc_planner_plans_total",
-                          {{"type", "rrt"}, {"result", "deadline_exceeded"}}) < 1 &&
-         Clock::now() < wait_until) {
+  // The server gives up on its own within moments, not after Kmax: when its own deadline
+  // passes, or a moment earlier when it sees the client go (the client's deadline fires first:
+  // the server's is the sent timeout counted from when the call arrived, later under load).
+  const auto stopped = [&] {
+    return server_->Counter("vrc_planner_plans_total",
+                            {{"type", "rrt"}, {"result", "deadline_exceeded"}}) +
+           server_->Counter("vrc_planner_plans_total", {{"type", "rrt"}, {"result", "cancelled"}});
+  };
+  const Clock::time_point wait_until = Clock::now() + std::chrono::seconds(5);
+  while (stopped() < 1 && Clock::now() < wait_until) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  EXPECT_EQ(server_->Counter("vrc_planner_plans_total",
-                             {{"type", "rrt"}, {"result", "deadline_exceeded"}}),
-            1);
+  EXPECT_EQ(stopped(), 1);
   EXPECT_EQ(server_->Gauge("vrc_planner_plans_in_flight"), 0);
 }
 
