@@ -71,6 +71,14 @@ inline void ApplyJointMotion(JointType type, const Eigen::Vector3d& axis_J, doub
   }
 }
 
+// X_AL from X_AP: one link down from its parent P, through the joint's origin and its motion at
+// q (or its frozen position off the chain).
+inline void MoveToChild(const Link& link, const Eigen::VectorXd& q, Eigen::Isometry3d* X) {
+  *X = *X * link.X_PJ;
+  const double position = link.q_index >= 0 ? q[link.q_index] : link.frozen_position;
+  ApplyJointMotion(link.joint_type, link.axis_J, position, X);
+}
+
 // One pass down the chain: the end-effector pose and, when J is given, its geometric Jacobian.
 void ChainKinematics(const std::vector<ChainJoint>& chain, const Eigen::Isometry3d& X_LastE,
                      const Eigen::VectorXd& q, Eigen::Isometry3d* X_WE, Matrix6X* J) {
@@ -726,10 +734,8 @@ void RobotModel::CalcLinkPoses(const Eigen::VectorXd& q,
   (*X_WL)[0].setIdentity();
   for (size_t i = 1; i < links_.size(); ++i) {
     const Link& link = links_[i];
-    Eigen::Isometry3d& X = (*X_WL)[i];
-    X = (*X_WL)[link.parent] * link.X_PJ;
-    const double position = link.q_index >= 0 ? q[link.q_index] : link.frozen_position;
-    ApplyJointMotion(link.joint_type, link.axis_J, position, &X);
+    (*X_WL)[i] = (*X_WL)[link.parent];
+    MoveToChild(link, q, &(*X_WL)[i]);
   }
 }
 
@@ -758,12 +764,7 @@ Eigen::Isometry3d PoseBelow(const std::vector<Link>& links, int c, int l,
     path[depth++] = i;
   }
   Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-  for (int k = depth - 1; k >= 0; --k) {
-    const Link& link = links[path[k]];
-    X = X * link.X_PJ;
-    const double position = link.q_index >= 0 ? q[link.q_index] : link.frozen_position;
-    ApplyJointMotion(link.joint_type, link.axis_J, position, &X);
-  }
+  for (int k = depth - 1; k >= 0; --k) MoveToChild(links[path[k]], q, &X);
   return X;
 }
 
