@@ -14,7 +14,6 @@
 #include <string>
 #include <vector>
 
-#include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -405,9 +404,9 @@ int Main(const std::vector<std::string>& args) {
   BoxObserver observer(*registry, **controller, counting, log.get());
   (*controller)->AddObserver(&observer);
   if (absl::Status s = (*controller)->Start(); !s.ok()) return Fail(1, s);
+  const machine::CycleThreadStats cycle_thread = (*controller)->cycle_thread_stats();
   std::fprintf(stderr, "machinebox: robot %s, %d joints, modules on %s, cycle %d ms, %s\n",
-               robot_urdf.c_str(), n, can.c_str(), cycle_ms,
-               (*controller)->cycle_scheduling().c_str());
+               robot_urdf.c_str(), n, can.c_str(), cycle_ms, cycle_thread.scheduling.c_str());
   // 0 when the cycle thread was refused real-time scheduling (a container without
   // CAP_SYS_NICE): its cycles then compete with every other process on the node.
   prometheus::BuildGauge()
@@ -415,7 +414,7 @@ int Main(const std::vector<std::string>& args) {
       .Help("1 when the cycle thread runs SCHED_FIFO (--rt-priority), else 0")
       .Register(*registry)
       .Add({})
-      .Set(absl::StartsWith((*controller)->cycle_scheduling(), "SCHED_FIFO") ? 1 : 0);
+      .Set(cycle_thread.realtime ? 1 : 0);
 
   rpc::MachineBoxServiceImpl service(**controller, clock);
   rpc::ServerOptions server_options{

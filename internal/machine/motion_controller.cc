@@ -830,9 +830,9 @@ absl::Status MotionController::Start() {
   return absl::OkStatus();
 }
 
-std::string MotionController::cycle_scheduling() const {
+CycleThreadStats MotionController::cycle_thread_stats() const {
   std::lock_guard<std::mutex> thread_lock(thread_mu_);
-  return thread_ == nullptr ? "" : thread_->stats().scheduling;
+  return thread_ == nullptr ? CycleThreadStats{} : thread_->stats();
 }
 
 void MotionController::Shutdown() {

@@ -229,8 +229,8 @@ class MotionController {
   // Runs RunCycle on a CycleThread at config.cycle_period. FAILED_PRECONDITION when already
   // started or shut down.
   absl::Status Start();
-  // How Start() scheduled the cycle thread (CycleThreadStats::scheduling); "" before Start().
-  std::string cycle_scheduling() const;
+  // The cycle thread's stats (cycles, misses, how Start() scheduled it); all empty before Start().
+  CycleThreadStats cycle_thread_stats() const;
 
   // Controlled shutdown: refuses new commands ("machine box is shutting down"), stops any motion
   // as Stop() does, halts the drives, and ends in kShutdown; with the cycle thread running, waits
