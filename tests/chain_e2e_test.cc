@@ -13,10 +13,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -31,18 +29,11 @@
 namespace vrc {
 namespace {
 
+using testing::Bin;
 using testing::Exec;
 using testing::ExecResult;
 using ::testing::HasSubstr;
-
-std::string Bin(const std::string& name) { return std::string(VRC_BINARY_DIR) + "/bin/" + name; }
-
-std::string ReadFile(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using testing::ReadFile;
 
 constexpr int kJoints = 6;
 

@@ -27,9 +27,8 @@
 namespace vrc {
 namespace {
 
+using testing::Bin;
 using ::testing::HasSubstr;
-
-std::string Bin(const std::string& name) { return std::string(VRC_BINARY_DIR) + "/bin/" + name; }
 
 constexpr double kCycleS = 0.025;
 

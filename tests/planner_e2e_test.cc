@@ -9,10 +9,8 @@
 
 #include <array>
 #include <cstdio>
-#include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -26,17 +24,10 @@ namespace {
 
 using ::testing::HasSubstr;
 
+using testing::Bin;
 using testing::Exec;
 using testing::ExecResult;
-
-std::string Bin(const std::string& name) { return std::string(VRC_BINARY_DIR) + "/bin/" + name; }
-
-std::string ReadFile(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using testing::ReadFile;
 
 class PlannerEndToEnd : public ::testing::Test {
  protected:

@@ -9,6 +9,8 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <fstream>
+#include <sstream>
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
@@ -31,6 +33,15 @@ std::string AddressAfter(const std::string& line, const std::string& marker) {
 }
 
 }  // namespace
+
+std::string Bin(const std::string& name) { return std::string(VRC_BINARY_DIR) + "/bin/" + name; }
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
 
 ExecResult Exec(const std::string& command) {
   ExecResult run;

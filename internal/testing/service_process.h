@@ -25,6 +25,12 @@ struct ExecResult {
 // Runs a shell command to completion (popen), capturing stdout; stderr goes to the caller's.
 ExecResult Exec(const std::string& command);
 
+// A program of this build tree: BUILD_DIR/bin/NAME.
+std::string Bin(const std::string& name);
+
+// The whole content of a file; "" when it cannot be read.
+std::string ReadFile(const std::string& path);
+
 class ServiceProcess {
  public:
   // Starts `binary` with `args` and waits up to timeout_s for its "listening on" line (and its
