@@ -10,14 +10,7 @@ set -uo pipefail
 BUILD="${1:?usage: dashboards-live.sh BUILD_DIR}"
 BIN="${2:-$BUILD/bin}"
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
-TMP="$(mktemp -d)"
-pids=()
-cleanup() {
-  for p in "${pids[@]}"; do kill "$p" 2>/dev/null; done
-  for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
-  rm -rf "$TMP"
-}
-trap cleanup EXIT
+. "$ROOT/tests/deploy/processes.sh"   # TMP, pids, cleanup on exit
 
 # start NAME LOG ARGS...: waits for "NAME listening on" and "NAME metrics on"; sets PORT, MPORT.
 start() {

@@ -11,14 +11,7 @@
 set -uo pipefail
 MODE="$1" SRC="$(realpath "$2")" BIN="$3" SHARE="$4"
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
-TMP="$(mktemp -d)"
-pids=()
-cleanup() {
-  for p in "${pids[@]}"; do kill "$p" 2>/dev/null; done
-  for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
-  rm -rf "$TMP"
-}
-trap cleanup EXIT
+. "$ROOT/tests/deploy/processes.sh"   # TMP, pids, cleanup on exit
 
 # The args of each program, one per line, from the rendered objects or the compose file.
 (cd "$ROOT/tools/deploy-validate" && node --input-type=module -e '
