@@ -817,6 +817,7 @@ TEST_F(CollisiondTest, CheckStreamAnswersInOrderAndSurvivesAPerMessageError) {
     EXPECT_EQ(responses[4].status_code(), 0);
     EXPECT_EQ(responses[4].check().free(), motion_free);
   }
+  EXPECT_EQ(MetricValue(Metrics(), "vrc_collisiond_open_streams"), 1);
   v1::StreamCheckRequest empty;
   empty.set_id(9);
   ASSERT_TRUE(stream->Write(empty));
@@ -826,6 +827,13 @@ TEST_F(CollisiondTest, CheckStreamAnswersInOrderAndSurvivesAPerMessageError) {
   ASSERT_TRUE(stream->WritesDone());
   const grpc::Status s = stream->Finish();
   EXPECT_TRUE(s.ok()) << s.error_message();
+  // The pod forgets the call once its Finish and its done notification are back (async API):
+  // moments after the client's Finish returned.
+  const auto until = Clock::now() + std::chrono::seconds(5);
+  while (MetricValue(Metrics(), "vrc_collisiond_open_streams") != 0 && Clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  EXPECT_EQ(MetricValue(Metrics(), "vrc_collisiond_open_streams"), 0);
 }
 
 TEST_F(CollisiondTest, MetricsPageCountsQueriesConfigurationsAndCacheLookups) {
@@ -871,6 +879,23 @@ TEST_F(CollisiondTest, MetricsPageCountsQueriesConfigurationsAndCacheLookups) {
                                "le=\"1e-05\"}"));
 }
 
+// The empty scene is always cached: a long batch checked on it (self-collision only), about a
+// second of work on one worker.
+constexpr int kLong = 150000;
+v1::CheckBatchRequest LongBatch(const v1::ModelInfo& info) {
+  v1::CheckBatchRequest batch;
+  batch.mutable_context()->set_model_hash(info.model_hash());
+  batch.mutable_context()->set_scene_hash(scene::SceneHash(scene::Scene{}));
+  batch.set_mode(v1::CheckBatchRequest::MODE_ALL);
+  batch.set_num_joints(info.joints_size());
+  Rng rng(1);
+  for (int c = 0; c < kLong; ++c) {
+    for (const auto& joint : info.joints())
+      batch.add_positions(rng.Uniform(joint.lower(), joint.upper()));
+  }
+  return batch;
+}
+
 // A second pod: SIGTERM while a long call runs. Health turns NOT_SERVING, the call still
 // finishes within the grace period, and the process exits 0.
 TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
@@ -883,19 +908,7 @@ TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
   ASSERT_TRUE(stub->GetModelInfo(Context().get(), {}, &info).ok());
   ASSERT_THAT(HttpGet(pod->metrics_port(), "/metrics"), HasSubstr("vrc_collisiond_queries_total"));
 
-  // The empty scene is always cached: a long batch checked on it (self-collision only), about a
-  // second of work on the pod's one worker.
-  constexpr int kLong = 150000;
-  v1::CheckBatchRequest batch;
-  batch.mutable_context()->set_model_hash(info.model_hash());
-  batch.mutable_context()->set_scene_hash(scene::SceneHash(scene::Scene{}));
-  batch.set_mode(v1::CheckBatchRequest::MODE_ALL);
-  batch.set_num_joints(info.joints_size());
-  Rng rng(1);
-  for (int c = 0; c < kLong; ++c) {
-    for (const auto& joint : info.joints())
-      batch.add_positions(rng.Uniform(joint.lower(), joint.upper()));
-  }
+  const v1::CheckBatchRequest batch = LongBatch(info);
   grpc::Status in_flight;
   v1::CheckBatchResponse response;
   std::chrono::duration<double> call_time{};
@@ -944,6 +957,56 @@ TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
   EXPECT_EQ(response.configurations_checked(), static_cast<uint64_t>(kLong));
   EXPECT_GT(call_time.count(), 0.3) << "the call ended before SIGTERM came; make it longer";
   std::printf("in-flight call took %.2f s; exit %.2f s after SIGTERM\n", call_time.count(),
+              exit_time.count());
+}
+
+// SIGTERM while a CheckStream (on the async API) computes a long message and a second stream sits
+// idle: the message is answered in full, the idle stream is cancelled when the grace period ends,
+// and the pod exits 0 soon after.
+TEST(CollisiondShutdownTest, SigtermAnswersTheStreamMessageInFlightAndEndsIdleStreams) {
+  constexpr double kGraceS = 3;
+  auto pod = Pod::Start({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
+                         "1", "--shutdown-grace-s", "3", "--max-batch", "150000"});
+  ASSERT_NE(pod, nullptr);
+  auto stub = v1::CollisionService::NewStub(
+      grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials()));
+  v1::ModelInfo info;
+  ASSERT_TRUE(stub->GetModelInfo(Context().get(), {}, &info).ok());
+  v1::StreamCheckRequest request;
+  request.set_id(5);
+  *request.mutable_batch() = LongBatch(info);
+
+  auto idle_context = Context();
+  auto idle = stub->CheckStream(idle_context.get());
+  auto busy_context = Context();
+  auto busy = stub->CheckStream(busy_context.get());
+  ASSERT_TRUE(busy->Write(request));
+  const auto wait_until = Clock::now() + std::chrono::seconds(20);
+  while (Clock::now() < wait_until && MetricValue(HttpGet(pod->metrics_port(), "/metrics"),
+                                                  "vrc_collisiond_in_flight_requests") < 1) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(MetricValue(HttpGet(pod->metrics_port(), "/metrics"), "vrc_collisiond_open_streams"),
+            2);
+  const auto signalled = Clock::now();
+  ASSERT_EQ(kill(pod->pid(), SIGTERM), 0);
+
+  v1::StreamCheckResponse response;
+  ASSERT_TRUE(busy->Read(&response)) << "the message in flight was not answered";
+  EXPECT_EQ(response.id(), 5u);
+  EXPECT_EQ(response.status_code(), 0) << response.status_message();
+  EXPECT_EQ(response.batch().configurations_checked(), static_cast<uint64_t>(kLong));
+  EXPECT_FALSE(idle->Read(&response)) << "the idle stream got a message";
+  const grpc::Status idle_status = idle->Finish();
+  EXPECT_FALSE(idle_status.ok());
+  const int code = pod->WaitExit(15);
+  const std::chrono::duration<double> exit_time = Clock::now() - signalled;
+  EXPECT_EQ(code, 0);
+  EXPECT_GE(exit_time.count(), kGraceS - 0.5) << "the idle stream did not get its grace period";
+  EXPECT_LT(exit_time.count(), kGraceS + 5);
+  busy_context->TryCancel();
+  std::printf("idle stream ended with %d '%s'; exit %.2f s after SIGTERM\n",
+              static_cast<int>(idle_status.error_code()), idle_status.error_message().c_str(),
               exit_time.count());
 }
 

@@ -33,7 +33,8 @@ int Main(const std::vector<std::string>& args) {
       "collisiond [--listen HOST:PORT] [--metrics-listen HOST:PORT|none] [--threads N] "
       "[--robot URDF [--tip-link LINK]] [--padding M] [--scene-cache N] "
       "[--max-batch N]");
-  rpc::ServerFlags server_flags{.listen = "127.0.0.1:50051", .metrics_listen = "127.0.0.1:9151"};
+  rpc::ServerFlags server_flags{
+      .listen = "127.0.0.1:50051", .metrics_listen = "127.0.0.1:9151", .poll_strategy = "poll"};
   server_flags.Register(&flags);
   std::string robot_urdf, tip_link;
   std::vector<std::string> package_paths;
@@ -50,6 +51,7 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("max-batch", &max_batch,
             "largest CheckBatch (configurations) and longest motion (samples) accepted");
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = server_flags.ApplyPollStrategy(); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;
@@ -84,6 +86,7 @@ int Main(const std::vector<std::string>& args) {
       .name = "collisiond", .flags = server_flags, .services = {}, .registry = registry};
   server_options.services.push_back(
       {service->get(), vrc::v1::CollisionService::service_full_name()});
+  server_options.async_methods.push_back(service->get());  // CheckStream
   if (absl::Status s = rpc::RunServer(std::move(server_options)); !s.ok()) return Fail(1, s);
   return 0;
 }

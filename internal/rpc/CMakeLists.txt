@@ -10,6 +10,7 @@ vrc_library(rpc
 vrc_library(rpc_server SRCS server.cc
   DEPS vrc::cli vrc::metrics vrc::common vrc::proto gRPC::grpc++ gRPC::grpc++_reflection absl::status
        absl::statusor absl::strings)
+vrc_test(rpc_server_test SRCS server_test.cc DEPS vrc::rpc_server vrc::proto)
 
 # The planner service (planner_service.*) and the PlanRequest/PlanResponse conversion that the
 # service and `hmi plan --planner` share (plan_convert.*).

@@ -460,6 +460,39 @@ struct CollisionServiceImpl::Impl {
     return absl::OkStatus();
   }
 
+  // One CheckStream message: its answer in *response, a failed check's status inside it. Not OK
+  // when the stream must end (cancelled, past its deadline); any other error is the check's alone.
+  absl::Status StreamMessage(grpc::ServerContextBase* context,
+                             const v1::StreamCheckRequest& request,
+                             v1::StreamCheckResponse* response, std::unique_ptr<Lease>* lease) {
+    response->Clear();
+    response->set_id(request.id());
+    const absl::Status status =
+        Run(kCheckStream, context, true, [&](uint64_t* configurations) -> absl::Status {
+          switch (request.check_case()) {
+            case v1::StreamCheckRequest::kBatch:
+              return DoCheckBatch(context, request.batch(), response->mutable_batch(),
+                                  configurations, lease);
+            case v1::StreamCheckRequest::kMotion:
+              return DoCheckMotion(context, request.motion(), response->mutable_check(),
+                                   configurations, lease);
+            case v1::StreamCheckRequest::kAngles:
+              return DoCheckAngles(request.angles(), response->mutable_check(), configurations,
+                                   lease);
+            case v1::StreamCheckRequest::CHECK_NOT_SET:
+              break;
+          }
+          return absl::InvalidArgumentError("check is not set (batch, motion or angles)");
+        });
+    if (!status.ok()) {
+      response->clear_result();
+      response->set_status_code(static_cast<int32_t>(status.code()));
+      response->set_status_message(std::string(status.message()));
+    }
+    if (status.code() == absl::StatusCode::kCancelled) return status;
+    return Alive(context, /*check_cancelled=*/false);
+  }
+
   absl::Status DoCheckBatch(grpc::ServerContextBase* context, const v1::CheckBatchRequest& r,
                             v1::CheckBatchResponse* out, uint64_t* configurations,
                             std::unique_ptr<Lease>* kept = nullptr) {
@@ -693,54 +726,101 @@ grpc::Status CollisionServiceImpl::FindContact(grpc::ServerContext* context,
 // The stream keeps the scene's checker it leased for its first message while later messages name
 // the same scene, so a plan's self-pair history stays with its stream whatever other streams and
 // calls do on the pod (the pool alone hands the most recently returned checker to whoever asks).
-grpc::Status CollisionServiceImpl::CheckStream(
-    grpc::ServerContext* context,
-    grpc::ServerReaderWriter<v1::StreamCheckResponse, v1::StreamCheckRequest>* stream) {
-  impl_->open_streams->Increment();
-  v1::StreamCheckRequest request;
-  v1::StreamCheckResponse response;
-  std::unique_ptr<Lease> lease;
-  absl::Status ended = absl::OkStatus();
-  while (stream->Read(&request)) {
-    response.Clear();
-    response.set_id(request.id());
-    const absl::Status status =
-        impl_->Run(kCheckStream, context, true, [&](uint64_t* configurations) -> absl::Status {
-          switch (request.check_case()) {
-            case v1::StreamCheckRequest::kBatch:
-              return impl_->DoCheckBatch(context, request.batch(), response.mutable_batch(),
-                                         configurations, &lease);
-            case v1::StreamCheckRequest::kMotion:
-              return impl_->DoCheckMotion(context, request.motion(), response.mutable_check(),
-                                          configurations, &lease);
-            case v1::StreamCheckRequest::kAngles:
-              return impl_->DoCheckAngles(request.angles(), response.mutable_check(),
-                                          configurations, &lease);
-            case v1::StreamCheckRequest::CHECK_NOT_SET:
-              break;
-          }
-          return absl::InvalidArgumentError("check is not set (batch, motion or angles)");
-        });
-    if (!status.ok()) {
-      response.clear_result();
-      response.set_status_code(static_cast<int32_t>(status.code()));
-      response.set_status_message(std::string(status.message()));
-    }
-    // A deadline or cancellation ends the stream itself; any other error is this check's alone.
-    // (A cancellation no check noticed makes the Write below fail.)
-    if (status.code() == absl::StatusCode::kCancelled) {
-      ended = status;
-      break;
-    }
-    if (absl::Status alive = Alive(context, /*check_cancelled=*/false); !alive.ok()) {
-      ended = alive;
-      break;
-    }
-    if (!stream->Write(response)) break;
+// One CheckStream call, bound to one completion queue and so to one thread: its state needs no
+// lock. Reads a message, answers it, reads the next; ends when the client half-closes, the stream
+// breaks, or a check ends it (deadline, cancellation). It deletes itself once both its Finish and
+// the call's done notification came back (a request that never became a call: at once).
+class CollisionServiceImpl::StreamCall {
+ public:
+  StreamCall(CollisionServiceImpl* service, grpc::ServerCompletionQueue* cq)
+      : service_(service), cq_(cq), stream_(&context_) {
+    context_.AsyncNotifyWhenDone(&done_tag_);
+    service_->RequestCheckStream(&context_, &stream_, cq_, cq_, &op_tag_);
   }
-  lease.reset();
-  impl_->open_streams->Decrement();
-  return ToGrpcStatus(ended);
-}
+
+ private:
+  enum class State { kRequested, kReading, kWriting, kFinishing };
+  struct Tag final : AsyncTag {
+    Tag(StreamCall* c, void (StreamCall::*f)(bool)) : call(c), on(f) {}
+    void Proceed(bool ok) override { (call->*on)(ok); }
+    StreamCall* call;
+    void (StreamCall::*on)(bool);
+  };
+
+  void OnOperation(bool ok) {
+    Impl& impl = *service_->impl_;
+    switch (state_) {
+      case State::kRequested:
+        if (!ok) {  // the server is shutting down: no call, so no done notification either
+          delete this;
+          return;
+        }
+        new StreamCall(service_, cq_);  // the next call on this queue
+        impl.open_streams->Increment();
+        Read();
+        return;
+      case State::kReading: {
+        if (!ok) {  // the client half-closed, or the call ended
+          Finish(absl::OkStatus());
+          return;
+        }
+        const absl::Status ended = impl.StreamMessage(&context_, request_, &response_, &lease_);
+        if (!ended.ok()) {
+          Finish(ended);
+          return;
+        }
+        state_ = State::kWriting;
+        stream_.Write(response_, &op_tag_);
+        return;
+      }
+      case State::kWriting:
+        if (!ok) {  // the stream broke: nobody is left to tell
+          Finish(absl::OkStatus());
+          return;
+        }
+        Read();
+        return;
+      case State::kFinishing:
+        finished_ = true;
+        MaybeDelete();
+        return;
+    }
+  }
+
+  void OnDone(bool) {
+    done_ = true;
+    MaybeDelete();
+  }
+
+  void Read() {
+    state_ = State::kReading;
+    stream_.Read(&request_, &op_tag_);
+  }
+  void Finish(const absl::Status& status) {
+    lease_.reset();
+    state_ = State::kFinishing;
+    stream_.Finish(ToGrpcStatus(status), &op_tag_);
+  }
+  void MaybeDelete() {
+    if (!finished_ || !done_) return;
+    service_->impl_->open_streams->Decrement();
+    delete this;
+  }
+
+  CollisionServiceImpl* const service_;
+  grpc::ServerCompletionQueue* const cq_;
+  grpc::ServerContext context_;
+  grpc::ServerAsyncReaderWriter<v1::StreamCheckResponse, v1::StreamCheckRequest> stream_;
+  Tag op_tag_{this, &StreamCall::OnOperation};
+  Tag done_tag_{this, &StreamCall::OnDone};
+  State state_ = State::kRequested;
+  bool finished_ = false;
+  bool done_ = false;
+  v1::StreamCheckRequest request_;
+  v1::StreamCheckResponse response_;
+  std::unique_ptr<Lease> lease_;
+};
+
+void CollisionServiceImpl::Listen(grpc::ServerCompletionQueue* cq) { new StreamCall(this, cq); }
 
 }  // namespace vrc::rpc

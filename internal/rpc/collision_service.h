@@ -16,7 +16,11 @@
 // difference): a link pose (CheckLinkPose) is not a configuration and counts 0.
 //
 // A CheckStream keeps the checker it leased while its messages name the same scene (the plan's
-// self-pair history stays with its stream).
+// self-pair history stays with its stream). CheckStream is on gRPC's async API: the service is an
+// AsyncMethod for rpc::Server, whose completion-queue threads read, check and answer each message
+// on one thread (async_method.h says why). A client's cancellation is seen between messages (and
+// the stream's deadline within one), since the thread checking a message is the one that would
+// deliver the cancellation.
 //
 // At most `max_concurrent_checks` checks compute at once; further calls (and stream messages)
 // wait for a slot until their deadline. Open streams hold no slot while they wait for a message.
@@ -39,6 +43,7 @@
 
 #include "absl/status/statusor.h"
 #include "internal/model/robot_model.h"
+#include "internal/rpc/async_method.h"
 #include "prometheus/registry.h"
 #include "vrc/v1/collision.grpc.pb.h"
 
@@ -51,7 +56,9 @@ struct CollisionServiceOptions {
   int max_concurrent_checks = 1;         // checks computing at once (collisiond: --threads), >= 1
 };
 
-class CollisionServiceImpl final : public v1::CollisionService::Service {
+class CollisionServiceImpl final
+    : public v1::CollisionService::WithAsyncMethod_CheckStream<v1::CollisionService::Service>,
+      public AsyncMethod {
  public:
   // Configurations between two cancellation/deadline checks in a batch or motion (a check costs
   // 5-20 us, so a cancelled call stops within about a millisecond).
@@ -85,12 +92,12 @@ class CollisionServiceImpl final : public v1::CollisionService::Service {
                            v1::CheckResponse* response) override;
   grpc::Status FindContact(grpc::ServerContext* context, const v1::CheckAnglesRequest* request,
                            v1::FindContactResponse* response) override;
-  grpc::Status CheckStream(
-      grpc::ServerContext* context,
-      grpc::ServerReaderWriter<v1::StreamCheckResponse, v1::StreamCheckRequest>* stream) override;
+  // AsyncMethod: posts the request for the next CheckStream call on `cq`.
+  void Listen(grpc::ServerCompletionQueue* cq) override;
 
  private:
   struct Impl;
+  class StreamCall;
   explicit CollisionServiceImpl(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };

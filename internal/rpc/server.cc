@@ -1,6 +1,7 @@
 #include "internal/rpc/server.h"
 
 #include <fcntl.h>
+#include <grpc/grpc.h>
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <signal.h>
 #include <unistd.h>
@@ -10,6 +11,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <mutex>
 #include <thread>
@@ -126,6 +128,25 @@ void ServerFlags::Register(cli::FlagSet* flags) {
   flags->Add("threads", &threads, "worker threads (0: one per core)");
   flags->Add("shutdown-grace-s", &shutdown_grace_s,
              "on SIGTERM, seconds in-flight calls get before they are cancelled");
+  flags->Add("poll-strategy", &poll_strategy,
+             "gRPC polling engine: poll, epoll1, or empty for gRPC's default (GRPC_POLL_STRATEGY)");
+}
+
+absl::Status ServerFlags::ApplyPollStrategy() const {
+  if (poll_strategy.empty()) return absl::OkStatus();
+  if (poll_strategy != "poll" && poll_strategy != "epoll1") {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--poll-strategy must be poll, epoll1 or empty, got '", poll_strategy, "'"));
+  }
+  if (grpc_is_initialized()) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("--poll-strategy ", poll_strategy, ": gRPC is already initialized"));
+  }
+  // gRPC reads its configuration from the environment when it initializes.
+  if (setenv("GRPC_POLL_STRATEGY", poll_strategy.c_str(), /*overwrite=*/1) != 0) {
+    return absl::InternalError("setenv GRPC_POLL_STRATEGY failed");
+  }
+  return absl::OkStatus();
 }
 
 int ServerFlags::ResolvedThreads() const {
@@ -144,6 +165,23 @@ struct Server::Impl {
   struct sigaction old_term {};
   struct sigaction old_int {};
   std::thread signal_watcher;
+  // The async methods' completion queues, one thread each.
+  std::vector<std::unique_ptr<grpc::ServerCompletionQueue>> queues;
+  std::vector<std::thread> queue_threads;
+
+  // After the gRPC server stopped (or failed to start): every queue shut down and drained.
+  void StopQueues() {
+    for (auto& queue : queues) queue->Shutdown();
+    for (std::thread& thread : queue_threads) thread.join();
+    queue_threads.clear();
+    if (queues.empty()) return;
+    for (auto& queue : queues) {  // the queues of a server that never started have no thread
+      void* tag;
+      bool ok;
+      while (queue->Next(&tag, &ok)) static_cast<AsyncTag*>(tag)->Proceed(ok);
+    }
+    queues.clear();
+  }
 };
 
 Server::Server(ServerOptions options)
@@ -200,12 +238,30 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   grpc::ResourceQuota quota(absl::StrCat(o.name, "-threads"));
   quota.SetMaxThreads(threads + kStreamThreadHeadroom);
   builder.SetResourceQuota(quota);
+  // One queue per thread (not one queue for all threads): a call's operations then complete on
+  // the thread that holds its state, and an idle thread is not woken for another's message.
+  Impl& impl = *server->impl_;
+  if (!o.async_methods.empty()) {
+    for (int i = 0; i < threads; ++i) impl.queues.push_back(builder.AddCompletionQueue());
+  }
 
   server->server_ = builder.BuildAndStart();
   if (server->server_ == nullptr || bound_port == 0) {
     if (server->server_ != nullptr) server->server_->Shutdown();
+    impl.StopQueues();
     return absl::UnavailableError(
         absl::StrCat("--listen: cannot listen on ", o.flags.listen, " (address in use?)"));
+  }
+  for (AsyncMethod* method : o.async_methods) {
+    VRC_CHECK(method != nullptr) << "ServerOptions.async_methods: null method";
+    for (auto& queue : impl.queues) method->Listen(queue.get());
+  }
+  for (auto& queue : impl.queues) {
+    impl.queue_threads.emplace_back([cq = queue.get()] {
+      void* tag;
+      bool ok;
+      while (cq->Next(&tag, &ok)) static_cast<AsyncTag*>(tag)->Proceed(ok);
+    });
   }
   server->port_ = bound_port;
   server->address_ = absl::StrCat(host, ":", bound_port);
@@ -214,7 +270,6 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   server->impl_->health.Set("", true);
 
   if (o.handle_signals) {
-    Impl& impl = *server->impl_;
     VRC_CHECK(g_signal_pipe[0] < 0) << "only one Server may handle signals at a time";
     VRC_CHECK(pipe2(g_signal_pipe, O_CLOEXEC) == 0) << "pipe2 failed";
     struct sigaction action {};
@@ -271,6 +326,7 @@ absl::Status Server::Wait() {
       std::chrono::microseconds(static_cast<int64_t>(options_.flags.shutdown_grace_s * 1e6));
   server_->Shutdown(deadline);
   server_->Wait();
+  impl_->StopQueues();
 
   if (impl_->signals_installed) {
     sigaction(SIGTERM, &impl_->old_term, nullptr);

@@ -1,6 +1,7 @@
 // The bootstrap every vrc server shares (collisiond, planner, machinebox): flags, a gRPC server
 // with health checking (grpc.health.v1, answered by a sync service of its own), reflection, message
-// size limits, a maximum connection age and a sync thread pool; a Prometheus exposer on its own
+// size limits, a maximum connection age, a sync thread pool and, for methods on the async API,
+// completion-queue threads (async_method.h); a Prometheus exposer on its own
 // port; and a graceful stop on SIGTERM/SIGINT.
 //
 //   rpc::ServerFlags server_flags{.listen = "127.0.0.1:50051", .metrics_listen = "127.0.0.1:9151"};
@@ -32,6 +33,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "internal/cli/flags.h"
+#include "internal/rpc/async_method.h"
 #include "prometheus/registry.h"
 
 namespace vrc::rpc {
@@ -53,12 +55,22 @@ struct ServerFlags {
   // concurrent CPU work by it (collisiond: at most `threads` checks compute at once).
   int threads = 0;
   double shutdown_grace_s = 5.0;  // time in-flight calls get after SIGTERM
+  // gRPC's polling engine for the process (its GRPC_POLL_STRATEGY): "poll", "epoll1", or "" for
+  // gRPC's default (epoll1 on Linux) or what the environment says. collisiond defaults to "poll":
+  // epoll1 runs one poller for the whole process, so every stream message woke a second thread
+  // (futex and eventfd hand-offs, 9 syscalls per message on the pod), where with poll the thread
+  // that waits on a call's queue reads, answers and writes it itself (3 syscalls).
+  std::string poll_strategy = "";
 
-  // Registers --listen, --metrics-listen, --threads and --shutdown-grace-s, with the values above
-  // as the defaults shown by --help.
+  // Registers --listen, --metrics-listen, --threads, --shutdown-grace-s and --poll-strategy, with
+  // the values above as the defaults shown by --help.
   void Register(cli::FlagSet* flags);
   // threads, or the number of cores when 0 (at least 1).
   int ResolvedThreads() const;
+  // Sets the polling engine (a no-op for ""). Must run before the process's first gRPC object:
+  // the mains call it right after parsing flags. INVALID_ARGUMENT for another value than "",
+  // "poll" and "epoll1"; FAILED_PRECONDITION once gRPC is initialized.
+  absl::Status ApplyPollStrategy() const;
 };
 
 struct ServiceEntry {
@@ -79,6 +91,10 @@ struct ServerOptions {
   bool handle_signals = true;
   // Print the "NAME listening on" / "NAME metrics on" lines to stdout.
   bool print_addresses = true;
+  // Methods of `services` on gRPC's async API (not owned; they outlive the server). When there
+  // are any, the server runs one completion queue and one thread per --threads for them (see
+  // async_method.h); the sync methods keep the sync pool.
+  std::vector<AsyncMethod*> async_methods = {};
 };
 
 class Server {
@@ -103,7 +119,8 @@ class Server {
 
   // Begins the graceful stop (thread-safe, idempotent; what SIGTERM does).
   void Stop();
-  // Blocks until stopped and drained: health NOT_SERVING, Shutdown(now + grace), Wait(). OK.
+  // Blocks until stopped and drained: health NOT_SERVING, Shutdown(now + grace), Wait(), then the
+  // async methods' queues are shut down and their threads joined. OK.
   absl::Status Wait();
 
  private:
