@@ -243,6 +243,7 @@ int Main(const std::vector<std::string>& args) {
             "--can virtual only: joint positions q1,...,qn (rad or m) the simulated arm stands at "
             "when the box starts; empty: 0 (the middle of a range without 0)");
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = server_flags.ApplyPollStrategy(); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;

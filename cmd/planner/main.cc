@@ -108,6 +108,8 @@ absl::StatusOr<RobotSetup> LoadRobot(const RobotFlags& flags) {
 int Main(const std::vector<std::string>& args) {
   cli::FlagSet flags(kUsage);
   rpc::ServerFlags server_flags;
+  // poll: the plan's checks go out and come back on the plan's own thread (see server.h).
+  server_flags.poll_strategy = "poll";
   server_flags.listen = "127.0.0.1:50052";
   server_flags.metrics_listen = "127.0.0.1:9152";
   server_flags.Register(&flags);
@@ -141,6 +143,7 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("stream-lead-cycles", &stream_lead_cycles,
             "streamed execution: setpoints sent ahead of the one the box plays");
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = server_flags.ApplyPollStrategy(); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;
