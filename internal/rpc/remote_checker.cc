@@ -149,10 +149,13 @@ std::vector<StreamBalancer::Load> StreamBalancer::loads() const {
 namespace {
 
 // One CheckStream to whichever pod the channel picked when it was opened, on gRPC's async API
-// with a completion queue this thread polls itself: Send posts the read of the answer together
-// with the write, so the answer is taken in the moment it arrives, and no other thread is woken
-// on the way (the sync API waits for the write to complete before it can post the read). A
-// message that gets no answer within the call timeout cancels the stream (a hung pod).
+// with a completion queue this thread polls itself: Send posts the read of the answer right after
+// the write, so the answer is taken in the moment it arrives, and no other thread is woken on the
+// way (the sync API waits for the write to complete before it can post the read). The read is
+// posted after the write, not earlier: a read posted while the stream is idle makes the transport
+// send its flow-control window update at once, a sendmsg of its own per message; posted behind
+// the write, the update rides in the next write. A message that gets no answer within the call
+// timeout cancels the stream (a hung pod).
 class CheckStream {
  public:
   CheckStream(Stub* stub, StreamBalancer* balancer, int timeout_ms)
@@ -175,9 +178,8 @@ class CheckStream {
     if (rw_ == nullptr) {
       if (absl::Status s = Open(); !s.ok()) return s;
     }
-    if (!read_posted_) rw_->Read(&response_, Tag(kRead));
-    read_posted_ = false;
     rw_->Write(request, Tag(kWrite));
+    rw_->Read(&response_, Tag(kRead));
     pending_ = 2;
     balancer_->Sent(peer_);
     return absl::OkStatus();
@@ -190,12 +192,6 @@ class CheckStream {
     if (!Drain(&all_ok)) return Fail("waiting for an answer from");
     if (!all_ok) return Fail("talking to");
     response->Swap(&response_);
-    // The read of the next answer is posted now: posting it sends the flow-control window update
-    // for this answer (a sendmsg of its own), which so leaves while the caller works on the answer
-    // instead of just before the next message, in front of it on the critical path.
-    rw_->Read(&response_, Tag(kRead));
-    read_posted_ = true;
-    pending_ = 1;
     return absl::OkStatus();
   }
 
@@ -243,7 +239,6 @@ class CheckStream {
     grpc::Status status;
     (void)Finish(&status);
     rw_.reset();
-    read_posted_ = false;
     context_.reset();
   }
 
@@ -290,7 +285,6 @@ class CheckStream {
       status = grpc::Status(grpc::StatusCode::UNAVAILABLE, "stream ended");
     }
     rw_.reset();
-    read_posted_ = false;
     context_.reset();
     if (!peer_.empty()) {
       balancer_->Closed(peer_);
@@ -312,7 +306,6 @@ class CheckStream {
       rw_;
   v1::StreamCheckResponse response_;
   int pending_ = 0;
-  bool read_posted_ = false;  // the read of the next answer is pending (see Receive)
   std::chrono::steady_clock::time_point opened_;
   std::string peer_;
 };
