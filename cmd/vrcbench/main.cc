@@ -625,11 +625,19 @@ int Concurrent(const std::vector<std::string>& args) {
 int Roundtrip(const std::vector<std::string>& args) {
   cli::FlagSet flags("vrcbench roundtrip [flags]");
   int samples = 5000;
+  int batch = 1;
+  int think_us = 0;
+  std::string only;
   bool json = false;
   std::string collisiond, collision_target;
   cli::ProblemFlags problem_flags;
   problem_flags.scenario = "pick-place";
   flags.Add("samples", &samples, "round trips per variant");
+  flags.Add("batch", &batch,
+            "configurations per check, copies of the start (an RRT call carries about 26)");
+  flags.Add("think-us", &think_us,
+            "CPU work between two round trips (us; a planner's iteration is tens of us)");
+  flags.Add("only", &only, "one variant: in-process, angles or stream (default: all three)");
   flags.Add("collisiond", &collisiond, "collisiond binary (default: beside vrcbench)");
   flags.Add("collision-target", &collision_target, "a running pod instead of starting one");
   flags.Add("json", &json, "print JSON");
@@ -638,6 +646,15 @@ int Roundtrip(const std::vector<std::string>& args) {
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;
+  }
+  if (samples < 1 || batch < 1 || think_us < 0) {
+    return Fail(2, absl::InvalidArgumentError(
+                       absl::StrCat("--samples and --batch must be >= 1 and --think-us >= 0, got ",
+                                    samples, ", ", batch, ", ", think_us)));
+  }
+  if (!only.empty() && only != "in-process" && only != "angles" && only != "stream") {
+    return Fail(2, absl::InvalidArgumentError(absl::StrCat(
+                       "--only must be in-process, angles or stream, got '", only, "'")));
   }
   absl::StatusOr<cli::Problem> problem = cli::LoadProblem(problem_flags);
   if (!problem.ok()) return Fail(2, problem.status());
@@ -650,16 +667,27 @@ int Roundtrip(const std::vector<std::string>& args) {
       ConnectPods(*problem, fcl_options, collision_target, 1, collisiond, &processes);
   if (!pods.ok()) return Fail(1, pods.status());
   nlohmann::json rows = nlohmann::json::array();
+  Eigen::MatrixXd q_batch(problem->q_start.size(), batch);
+  for (int i = 0; i < q_batch.cols(); ++i) q_batch.col(i) = problem->q_start;
   auto time_one = [&](const std::string& name,
                       collision::CollisionChecker& checker) -> absl::Status {
     std::vector<double> us;
     for (int i = 0; i < samples + samples / 10; ++i) {
       const auto t0 = std::chrono::steady_clock::now();
-      VRC_ASSIGN_OR_RETURN(bool free, checker.IsConfigurationFree(problem->q_start));
+      bool free = true;
+      if (batch <= 1) {
+        VRC_ASSIGN_OR_RETURN(free, checker.IsConfigurationFree(problem->q_start));
+      } else {
+        VRC_ASSIGN_OR_RETURN(std::vector<bool> verdicts, checker.AreConfigurationsFree(q_batch));
+        for (bool v : verdicts) free = free && v;
+      }
       const double dt =
           std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
       if (!free) return absl::InternalError("the start should be free");
       if (i >= samples / 10) us.push_back(dt);  // the first tenth warms up connections
+      const auto think_end = std::chrono::steady_clock::now() + std::chrono::microseconds(think_us);
+      while (std::chrono::steady_clock::now() < think_end) {
+      }
     }
     rows.push_back({{"variant", name}, {"median_us", Median(us)}, {"mean_us", Summarise(us).mean}});
     if (!json)
@@ -668,9 +696,13 @@ int Roundtrip(const std::vector<std::string>& args) {
     return absl::OkStatus();
   };
   if (!json)
-    std::printf("one free configuration of %s, %d samples each\n", problem->name.c_str(), samples);
-  if (absl::Status s = time_one("in-process", **local); !s.ok()) return Fail(1, s);
+    std::printf("%d free configuration(s) per check of %s, %d us between checks, %d samples each\n",
+                batch, problem->name.c_str(), think_us, samples);
+  if (only.empty() || only == "in-process") {
+    if (absl::Status s = time_one("in-process", **local); !s.ok()) return Fail(1, s);
+  }
   for (rpc::RemoteMode mode : {rpc::RemoteMode::kAngles, rpc::RemoteMode::kBatch}) {
+    if (!only.empty() && only != (mode == rpc::RemoteMode::kAngles ? "angles" : "stream")) continue;
     rpc::RemoteOptions options;
     options.mode = mode;
     auto remote =
