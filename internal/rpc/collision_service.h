@@ -20,7 +20,10 @@
 // AsyncMethod for rpc::Server, whose completion-queue threads read, check and answer each message
 // on one thread (async_method.h says why). A client's cancellation is seen between messages (and
 // the stream's deadline within one), since the thread checking a message is the one that would
-// deliver the cancellation.
+// deliver the cancellation. A message that takes long (a scene sent inline the first time, a batch
+// of thousands) holds its queue's thread, and the streams on that queue wait for it; the unary
+// methods stay on the sync pool for that reason (on the async API CheckAngles was 4-15 us faster,
+// and a scene build on one queue's thread held back the calls bound to that queue).
 //
 // At most `max_concurrent_checks` checks compute at once; further calls (and stream messages)
 // wait for a slot until their deadline. Open streams hold no slot while they wait for a message.
