@@ -1010,5 +1010,36 @@ TEST(CollisiondShutdownTest, SigtermAnswersTheStreamMessageInFlightAndEndsIdleSt
               exit_time.count());
 }
 
+// SIGTERM while a client keeps its channel open and idle after its calls ended (every planner
+// holds one to its pods): the pod no longer waits for that connection through its grace period
+// (gRPC's own drain would, 10 s here): it exits 0 as soon as no call is in flight.
+TEST(CollisiondShutdownTest, SigtermWithAnIdleChannelOpenExitsAtOnce) {
+  auto pod = Pod::Start({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
+                         "1", "--shutdown-grace-s", "10"});
+  ASSERT_NE(pod, nullptr);
+  auto channel = grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials());
+  auto stub = v1::CollisionService::NewStub(channel);
+  v1::ModelInfo info;
+  const grpc::Status unary = stub->GetModelInfo(Context().get(), {}, &info);
+  ASSERT_TRUE(unary.ok()) << unary.error_message();
+  {
+    // And a CheckStream (async API) that ended: opened and closed by the client.
+    auto context = Context();
+    auto stream = stub->CheckStream(context.get());
+    ASSERT_TRUE(stream->WritesDone());
+    const grpc::Status s = stream->Finish();
+    ASSERT_TRUE(s.ok()) << s.error_message();
+  }
+  ASSERT_EQ(channel->GetState(false), GRPC_CHANNEL_READY);  // connected, idle
+
+  const auto signalled = Clock::now();
+  ASSERT_EQ(kill(pod->pid(), SIGTERM), 0);
+  const int code = pod->WaitExit(15);
+  const std::chrono::duration<double> exit_time = Clock::now() - signalled;
+  EXPECT_EQ(code, 0);
+  EXPECT_LT(exit_time.count(), 3.0) << "the pod waited for the idle channel";
+  std::printf("idle channel open; exit %.2f s after SIGTERM (grace 10 s)\n", exit_time.count());
+}
+
 }  // namespace
 }  // namespace vrc

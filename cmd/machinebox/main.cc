@@ -9,14 +9,11 @@
 #include <signal.h>
 
 #include <chrono>
-#include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
 #include <memory>
-#include <mutex>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "absl/strings/numbers.h"
@@ -202,9 +199,9 @@ class BoxObserver final : public machine::MachineObserver {
           last_missed_ = 0;
 };
 
-// The server after a signal-initiated stop, left to the process exit as rpc::RunServer leaves
-// its metrics exposer (destroying one that served a scrape takes ~2 s). Volatile so that the
-// store is kept (and LeakSanitizer sees it reachable).
+// The server after a drained signal-initiated stop, left to the process exit as rpc::RunServer
+// leaves its metrics exposer (destroying one that served a scrape takes ~2 s). Volatile so that
+// the store is kept (and LeakSanitizer sees it reachable).
 rpc::Server* volatile g_server_left_to_exit = nullptr;
 
 int Main(const std::vector<std::string>& args) {
@@ -455,39 +452,12 @@ int Main(const std::vector<std::string>& args) {
   (*controller)->Shutdown();
   service.Shutdown();
   (*server)->Stop();
-  // gRPC's drain (rpc::Server::Wait) ends when every call ended AND every client connection
-  // closed: a client holding an idle channel open keeps it waiting to the end of the grace period
-  // (measured: 5 s of the default grace with one idle channel). The box waits for its own calls
-  // only; once they ended, the arm halted and the log closed, nothing is left to drain, and an
-  // idle connection is no reason to stay. So the drain runs beside, and the process may exit
-  // before it ends (the server is left to the exit, as rpc::RunServer leaves its exposer).
-  struct Drain {
-    std::mutex mu;
-    std::condition_variable cv;
-    bool done = false;
-    absl::Status status;
-  };
-  auto drain = std::make_shared<Drain>();
-  rpc::Server* draining = server->release();
-  g_server_left_to_exit = draining;
-  std::thread([draining, drain] {
-    const absl::Status s = draining->Wait();
-    std::lock_guard<std::mutex> lock(drain->mu);
-    drain->status = s;
-    drain->done = true;
-    drain->cv.notify_all();
-  }).detach();
-  const bool calls_ended =
-      service.WaitForCallsToEnd(absl::Seconds(server_flags.shutdown_grace_s) + absl::Seconds(1));
-  bool drained = false;
-  absl::Status served;
-  {
-    // The last calls' statuses go out after their handlers returned: a moment for them (or for
-    // the whole drain, which is quick without idle clients).
-    std::unique_lock<std::mutex> lock(drain->mu);
-    drained = drain->cv.wait_for(lock, std::chrono::milliseconds(200), [&] { return drain->done; });
-    if (drained) served = drain->status;
-  }
+  // rpc::Server::Wait returns once no call is in flight (or at the grace period's end plus a
+  // margin), not when gRPC's drain ended: that one also waits for idle client connections to
+  // close, and an idle connection is no reason for the halted box to stay.
+  const absl::Status served = (*server)->Wait();
+  const bool calls_ended = (*server)->calls_in_flight() == 0;
+  const bool drained = (*server)->drained();
   (*controller)->RemoveObserver(&observer);
   absl::Status log_status = log != nullptr ? log->Close() : absl::OkStatus();
   int code = 0;
@@ -510,6 +480,7 @@ int Main(const std::vector<std::string>& args) {
     std::fflush(nullptr);
     std::_Exit(code);
   }
+  g_server_left_to_exit = server->release();
   return code;
 }
 

@@ -3,10 +3,13 @@
 #include <fcntl.h>
 #include <grpc/grpc.h>
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/support/interceptor.h>
+#include <grpcpp/support/server_interceptor.h>
 #include <signal.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <condition_variable>
@@ -119,6 +122,49 @@ class HealthService final : public grpc::health::v1::Health::Service {
   bool shut_down_ = false;
 };
 
+// The calls in flight (Server::calls_in_flight), counted by an interceptor on every call.
+struct CallCount {
+  std::atomic<int64_t> in_flight{0};
+  std::atomic<uint64_t> started{0};  // ever; Wait's quiet time restarts when it changes
+};
+
+// One per call. gRPC creates it when a call is matched to a method, also for an async request
+// that the shutdown ends without a call (no hook runs then), so the call counts from its first
+// hook (POST_RECV_INITIAL_METADATA, before the handler sees the call and before any other
+// operation of it) until the call's ServerContext destroys it.
+class CountingInterceptor final : public grpc::experimental::Interceptor {
+ public:
+  explicit CountingInterceptor(CallCount* count) : count_(count) {}
+  ~CountingInterceptor() override {
+    if (counted_.load(std::memory_order_relaxed)) count_->in_flight.fetch_sub(1);
+  }
+  void Intercept(grpc::experimental::InterceptorBatchMethods* methods) override {
+    // A relaxed load per hook after the first (every message's read and write pass here).
+    if (!counted_.load(std::memory_order_relaxed) && !counted_.exchange(true)) {
+      count_->in_flight.fetch_add(1);
+      count_->started.fetch_add(1);
+    }
+    methods->Proceed();
+  }
+
+ private:
+  CallCount* const count_;
+  std::atomic<bool> counted_{false};
+};
+
+class CountingInterceptorFactory final
+    : public grpc::experimental::ServerInterceptorFactoryInterface {
+ public:
+  explicit CountingInterceptorFactory(CallCount* count) : count_(count) {}
+  grpc::experimental::Interceptor* CreateServerInterceptor(
+      grpc::experimental::ServerRpcInfo*) override {
+    return new CountingInterceptor(count_);
+  }
+
+ private:
+  CallCount* const count_;
+};
+
 }  // namespace
 
 void ServerFlags::Register(cli::FlagSet* flags) {
@@ -157,10 +203,15 @@ int ServerFlags::ResolvedThreads() const {
 struct Server::Impl {
   std::unique_ptr<metrics::MetricsExposer> exposer;
   HealthService health;
+  CallCount calls;  // outlives the gRPC server (server_ is destroyed before impl_)
   std::mutex mu;
   std::condition_variable cv;
   bool stop_requested = false;
-  bool drained = false;
+  bool stopping = false;        // Wait started the drain thread
+  bool shutdown_began = false;  // the drain thread is calling gRPC's Shutdown
+  bool drained = false;         // gRPC's Shutdown and Wait returned, queues stopped
+  bool wait_ended = false;      // a Wait returned
+  std::thread drain_thread;
   bool signals_installed = false;
   struct sigaction old_term {};
   struct sigaction old_int {};
@@ -238,6 +289,14 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   grpc::ResourceQuota quota(absl::StrCat(o.name, "-threads"));
   quota.SetMaxThreads(threads + kStreamThreadHeadroom);
   builder.SetResourceQuota(quota);
+  // The count Wait ends the stop on. With an interceptor, each operation's completion makes one
+  // more (empty) batch round trip through gRPC's core, on the same thread and queue: no syscall
+  // (strace on collisiond: 1.1 poll, 1.3 recvmsg, 1.3 sendmsg per stream message, as without),
+  // but about 4,400 more instructions per stream message (a read and a write; callgrind on the
+  // pod: 44.1 k -> 48.5 k at 1 configuration per message, 310 k -> 315 k at 26).
+  std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> creators;
+  creators.push_back(std::make_unique<CountingInterceptorFactory>(&server->impl_->calls));
+  builder.experimental().SetInterceptorCreators(std::move(creators));
   // One queue per thread (not one queue for all threads): a call's operations then complete on
   // the thread that holds its state, and an idle thread is not woken for another's message.
   Impl& impl = *server->impl_;
@@ -306,6 +365,13 @@ void Server::SetServing(const std::string& service, bool serving) {
 
 int Server::metrics_port() const { return impl_->exposer != nullptr ? impl_->exposer->port() : 0; }
 
+int64_t Server::calls_in_flight() const { return impl_->calls.in_flight.load(); }
+
+bool Server::drained() const {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  return impl_->drained;
+}
+
 void Server::Stop() {
   std::lock_guard<std::mutex> lock(impl_->mu);
   impl_->stop_requested = true;
@@ -313,33 +379,70 @@ void Server::Stop() {
 }
 
 absl::Status Server::Wait() {
-  std::unique_lock<std::mutex> lock(impl_->mu);
-  impl_->cv.wait(lock, [this] { return impl_->stop_requested; });
-  if (impl_->drained) return absl::OkStatus();
+  Impl& impl = *impl_;
+  std::unique_lock<std::mutex> lock(impl.mu);
+  impl.cv.wait(lock, [&] { return impl.stop_requested; });
+  if (impl.wait_ended) return absl::OkStatus();
+  const auto grace =
+      std::chrono::microseconds(static_cast<int64_t>(options_.flags.shutdown_grace_s * 1e6));
+  if (!impl.stopping) {
+    impl.stopping = true;
+    // Report NOT_SERVING first (probes and health-checking clients move away), then stop
+    // accepting calls and give those in flight the grace period; Shutdown cancels what is left
+    // after it. gRPC's Shutdown and Wait return only once every client connection closed too, so
+    // they run on a thread of their own and this Wait watches the calls.
+    impl.health.Shutdown();
+    const auto deadline = std::chrono::system_clock::now() + grace;
+    impl.drain_thread = std::thread([this, deadline] {
+      {
+        std::lock_guard<std::mutex> l(impl_->mu);
+        impl_->shutdown_began = true;
+        impl_->cv.notify_all();
+      }
+      server_->Shutdown(deadline);
+      server_->Wait();
+      impl_->StopQueues();
+      std::lock_guard<std::mutex> l(impl_->mu);
+      impl_->drained = true;
+      impl_->cv.notify_all();
+    });
+  }
+  // The quiet time starts when the drain thread is about to call gRPC's Shutdown (the moment it
+  // stops accepting calls is inside that blocking call, microseconds later).
+  impl.cv.wait(lock, [&] { return impl.shutdown_began; });
+
+  // Real time (steady_clock), not an injected Clock: the bounds are about gRPC's own drain, which
+  // runs on real time. The count is polled: its hot path (the interceptor) only touches atomics.
+  const auto began = std::chrono::steady_clock::now();
+  const auto give_up = began + grace + std::chrono::milliseconds(kStopMarginMs);
+  auto quiet_since = began;
+  uint64_t started_seen = impl.calls.started.load();
+  while (!impl.drained) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now >= give_up) break;
+    const uint64_t started = impl.calls.started.load();
+    if (impl.calls.in_flight.load() > 0 || started != started_seen) {
+      started_seen = started;
+      quiet_since = now;
+    } else if (now - quiet_since >= std::chrono::milliseconds(kStopQuietMs)) {
+      break;  // only idle connections hold gRPC's drain
+    }
+    impl.cv.wait_for(lock, std::chrono::milliseconds(10));
+  }
+  impl.wait_ended = true;
+  const bool release_signals = impl.signals_installed;
+  impl.signals_installed = false;
   lock.unlock();
 
-  // Report NOT_SERVING first (probes and health-checking clients move away), then stop accepting
-  // calls and give those in flight the grace period; Shutdown cancels what is left after it.
-  impl_->health.Shutdown();
-  const auto deadline =
-      std::chrono::system_clock::now() +
-      std::chrono::microseconds(static_cast<int64_t>(options_.flags.shutdown_grace_s * 1e6));
-  server_->Shutdown(deadline);
-  server_->Wait();
-  impl_->StopQueues();
-
-  if (impl_->signals_installed) {
-    sigaction(SIGTERM, &impl_->old_term, nullptr);
-    sigaction(SIGINT, &impl_->old_int, nullptr);
+  if (release_signals) {
+    sigaction(SIGTERM, &impl.old_term, nullptr);
+    sigaction(SIGINT, &impl.old_int, nullptr);
     OnTerminationSignal(0);  // wakes the watcher if no signal came
-    impl_->signal_watcher.join();
+    impl.signal_watcher.join();
     close(g_signal_pipe[0]);
     close(g_signal_pipe[1]);
     g_signal_pipe[0] = g_signal_pipe[1] = -1;
-    impl_->signals_installed = false;
   }
-  lock.lock();
-  impl_->drained = true;
   return absl::OkStatus();
 }
 
@@ -347,6 +450,7 @@ Server::~Server() {
   if (server_ != nullptr) {
     Stop();
     (void)Wait();
+    impl_->drain_thread.join();  // gRPC's drain: until the last connection closed, or the grace
   }
 }
 
@@ -354,6 +458,16 @@ absl::Status RunServer(ServerOptions options) {
   absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(std::move(options));
   if (!server.ok()) return server.status();
   absl::Status status = (*server)->Wait();
+  if (!(*server)->drained()) {
+    // Nothing of ours is left to finish: only idle client connections (or handlers that ignored
+    // their cancellation) hold gRPC's drain thread, and the destructors would race with it.
+    if (const int64_t left = (*server)->calls_in_flight(); left > 0) {
+      std::fprintf(stderr, "%s: %lld call(s) still running after the grace period\n",
+                   (*server)->options_.name.c_str(), static_cast<long long>(left));
+    }
+    std::fflush(nullptr);
+    std::_Exit(0);
+  }
   g_exposer_left_to_exit = (*server)->impl_->exposer.release();
   return status;
 }

@@ -18,7 +18,9 @@
 //   collisiond metrics on 127.0.0.1:9151          (no line with --metrics-listen none)
 // then serves until SIGTERM or SIGINT (or Server::Stop()): health turns NOT_SERVING, the gRPC
 // server stops accepting calls and gives those in flight the grace period to finish; calls still
-// running then are cancelled (handlers see ServerContext::IsCancelled()). Run/Wait return OK.
+// running then are cancelled (handlers see ServerContext::IsCancelled()). The stop ends as soon as
+// no call is left in flight: a client that merely keeps an idle channel open (every planner holds
+// one to its pods) does not hold it (see Server::Wait). RunServer/Wait return OK.
 //
 // Default addresses (loopback; containers pass --listen 0.0.0.0:PORT): collisiond 50051 / 9151,
 // planner 50052 / 9152, machinebox 50053 / 9153.
@@ -26,6 +28,7 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -45,6 +48,11 @@ inline constexpr int kMaxMessageBytes = 64 << 20;
 // traffic; calls running at that moment get the grace period to finish.
 inline constexpr int kMaxConnectionAgeMs = 30'000;
 inline constexpr int kMaxConnectionAgeGraceMs = 10'000;
+// Server::Wait: how long no call may have been in flight before the stop counts as done (a call
+// gRPC matched just before the stop is counted when a thread takes it up, a moment later), and
+// how long after the grace period Wait still waits for cancelled calls to end.
+inline constexpr int kStopQuietMs = 100;
+inline constexpr int kStopMarginMs = 1000;
 
 struct ServerFlags {
   std::string listen = "127.0.0.1:50051";         // HOST:PORT; port 0 picks a free port
@@ -117,11 +125,34 @@ class Server {
   void SetServing(const std::string& service, bool serving);
   const std::shared_ptr<prometheus::Registry>& registry() const { return options_.registry; }
 
+  // Calls in flight across every service of the server (sync and async methods, health and
+  // reflection included). A call counts from its first interceptor hook (its metadata arrived and
+  // a gRPC thread took it up) until its grpc::ServerContext is destroyed: for a sync method after
+  // its handler returned and its status went out, for an async method when the method deletes
+  // the call's state (which must happen before the server is destroyed). An open stream counts,
+  // idle or not; an idle client connection does not. Thread-safe.
+  int64_t calls_in_flight() const;
+
   // Begins the graceful stop (thread-safe, idempotent; what SIGTERM does).
   void Stop();
-  // Blocks until stopped and drained: health NOT_SERVING, Shutdown(now + grace), Wait(), then the
-  // async methods' queues are shut down and their threads joined. OK.
+  // Blocks until Stop() (or a signal), then stops the server: health NOT_SERVING (Watch streams
+  // end), then gRPC's Shutdown(now + --shutdown-grace-s) on a drain thread of the server's own:
+  // no new call is accepted, calls in flight run on and those still running at the deadline are
+  // cancelled. gRPC's drain also waits for every client connection to close, which a client
+  // holding an idle channel open does not do before the deadline; so Wait returns as soon as
+  //   - gRPC's drain finished (drained() is true; the async queues are shut down, their threads
+  //     joined), or
+  //   - no call has been in flight, and none started, for kStopQuietMs since gRPC's shutdown
+  //     began (drained() may still be false: only idle connections are left),
+  // and at the latest kStopMarginMs after the grace deadline (calls_in_flight() > 0 then: handlers
+  // that did not end on their cancellation). Returns OK.
+  // When it returned before drained(), gRPC's drain thread still runs (until the last connection
+  // closes or the grace deadline): ~Server joins it, so destroying the server may block until
+  // then; a main with nothing left to do leaves with std::_Exit instead, as RunServer does.
+  // Thread-safe; calls after the first return at once (OK).
   absl::Status Wait();
+  // True once gRPC's drain finished (every call and client connection ended). Thread-safe.
+  bool drained() const;
 
  private:
   friend absl::Status RunServer(ServerOptions options);
@@ -138,6 +169,10 @@ class Server {
 // Start() then Wait(): what a server's main calls, right before it returns. OK after a
 // signal-initiated stop. The metrics exposer is left to the process exit (destroying one that
 // served a scrape takes ~2 s), so SIGTERM ends the process as soon as the gRPC calls drained.
+// When gRPC's drain has not finished as Wait returns (idle client connections left, or calls
+// that ignored their cancellation, said on stderr), it flushes stdio and ends the process with
+// std::_Exit(0) (no destructor races gRPC's drain thread): the main's code after RunServer then
+// does not run.
 absl::Status RunServer(ServerOptions options);
 
 }  // namespace vrc::rpc

@@ -1,14 +1,21 @@
 #include "internal/rpc/server.h"
 
+#include <arpa/inet.h>
 #include <grpc/grpc.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cstdlib>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "gmock/gmock.h"
 #include "vrc/v1/collision.grpc.pb.h"
@@ -67,6 +74,102 @@ class AsyncModelInfo final
   std::atomic<int> live_{0};
   std::atomic<int> answered_{0};
 };
+
+// CheckAngles (sync) and GetModelInfo (async) held open until Release(): calls in flight that a
+// test ends when it wants. CheckAngles ignores cancellation, as a stuck handler would.
+class HeldCalls final
+    : public v1::CollisionService::WithAsyncMethod_GetModelInfo<v1::CollisionService::Service>,
+      public AsyncMethod {
+ public:
+  void Listen(grpc::ServerCompletionQueue* cq) override { new Call(this, cq); }
+
+  grpc::Status CheckAngles(grpc::ServerContext*, const v1::CheckAnglesRequest*,
+                           v1::CheckResponse* response) override {
+    std::unique_lock<std::mutex> lock(mu_);
+    ++sync_entered_;
+    cv_.notify_all();
+    cv_.wait(lock, [&] { return released_; });
+    response->set_free(true);
+    return grpc::Status::OK;
+  }
+
+  // Answers every held call and every later one at once.
+  void Release() {
+    std::lock_guard<std::mutex> lock(mu_);
+    released_ = true;
+    for (Call* call : held_) call->Answer();
+    held_.clear();
+    cv_.notify_all();
+  }
+  // Until `sync` CheckAngles and `async` GetModelInfo calls arrived (at most 20 s).
+  bool WaitEntered(int sync, int async) {
+    std::unique_lock<std::mutex> lock(mu_);
+    return cv_.wait_for(lock, std::chrono::seconds(20),
+                        [&] { return sync_entered_ >= sync && async_entered_ >= async; });
+  }
+
+ private:
+  class Call final : public AsyncTag {
+   public:
+    Call(HeldCalls* service, grpc::ServerCompletionQueue* cq)
+        : service_(service), cq_(cq), responder_(&context_) {
+      service_->RequestGetModelInfo(&context_, &request_, &responder_, cq_, cq_, this);
+    }
+    void Proceed(bool ok) override {
+      if (!ok || answered_) {  // a request the shutdown ended, or the answer went out
+        delete this;
+        return;
+      }
+      new Call(service_, cq_);
+      std::lock_guard<std::mutex> lock(service_->mu_);
+      ++service_->async_entered_;
+      service_->cv_.notify_all();
+      if (service_->released_) {
+        Answer();
+      } else {
+        service_->held_.push_back(this);
+      }
+    }
+    // Under the service's mu_ (so not while Proceed runs for the call's arrival).
+    void Answer() {
+      answered_ = true;
+      responder_.Finish(v1::ModelInfo(), grpc::Status::OK, this);
+    }
+
+   private:
+    HeldCalls* service_;
+    grpc::ServerCompletionQueue* cq_;
+    grpc::ServerContext context_;
+    v1::GetModelInfoRequest request_;
+    grpc::ServerAsyncResponseWriter<v1::ModelInfo> responder_;
+    bool answered_ = false;
+  };
+
+  std::mutex mu_;
+  std::condition_variable cv_;
+  bool released_ = false;
+  int sync_entered_ = 0;
+  int async_entered_ = 0;
+  std::vector<Call*> held_;
+};
+
+// Polls `done` for at most 20 s (not a timing assert: a generous bound on something that happens
+// within milliseconds).
+template <typename F>
+bool Eventually(F done) {
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (!done()) {
+    if (std::chrono::steady_clock::now() > until) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  return true;
+}
+
+std::unique_ptr<grpc::ClientContext> Context() {
+  auto context = std::make_unique<grpc::ClientContext>();
+  context->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  return context;
+}
 
 ServerOptions TestOptions() {
   ServerOptions options;
@@ -128,6 +231,180 @@ TEST(ServerTest, TheServicesOtherMethodsStayOnTheSyncPool) {
   v1::CheckResponse response;
   EXPECT_EQ(stub->CheckAngles(&context, {}, &response).error_code(),
             grpc::StatusCode::UNIMPLEMENTED);
+}
+
+TEST(ServerTest, CallsInFlightCountsSyncAndAsyncCallsUntilTheyEnd) {
+  HeldCalls service;
+  ServerOptions options = TestOptions();
+  options.services.push_back({&service, v1::CollisionService::service_full_name()});
+  options.async_methods.push_back(&service);
+  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
+  ASSERT_TRUE(server.ok()) << server.status();
+  EXPECT_EQ((*server)->calls_in_flight(), 0);
+
+  auto stub = v1::CollisionService::NewStub(
+      grpc::CreateChannel((*server)->address(), grpc::InsecureChannelCredentials()));
+  grpc::Status sync_status, async_status;
+  std::thread sync_call([&] {
+    v1::CheckResponse response;
+    sync_status = stub->CheckAngles(Context().get(), {}, &response);
+  });
+  std::thread async_call([&] {
+    v1::ModelInfo info;
+    async_status = stub->GetModelInfo(Context().get(), {}, &info);
+  });
+  ASSERT_TRUE(service.WaitEntered(1, 1));
+  EXPECT_EQ((*server)->calls_in_flight(), 2);  // one sync, one async: both held
+
+  service.Release();
+  sync_call.join();
+  async_call.join();
+  EXPECT_TRUE(sync_status.ok()) << sync_status.error_message();
+  EXPECT_TRUE(async_status.ok()) << async_status.error_message();
+  // A call stops counting when its ServerContext goes, just after its status went out.
+  EXPECT_TRUE(Eventually([&] { return (*server)->calls_in_flight() == 0; }))
+      << (*server)->calls_in_flight() << " call(s) still counted";
+}
+
+// A client connection that speaks just enough HTTP/2 for the server to take it as a channel (the
+// client preface and an empty SETTINGS frame; it reads the server's first frame, so the server's
+// transport is up), then stays open and reads nothing: an idle channel whose client does not
+// answer the server's GOAWAY. (A gRPC client in another process reads the GOAWAY only when it
+// next polls that connection: its backup poller, every 5 s. An in-process gRPC client is polled
+// by the server's own threads under epoll1, so it would close at once and prove nothing.)
+class IdleConnection {
+ public:
+  explicit IdleConnection(int port) {
+    fd_ = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_port = htons(static_cast<uint16_t>(port));
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (connect(fd_, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) return;
+    static constexpr char kPrefaceAndSettings[] =
+        "PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n"  // 24 bytes
+        "\0\0\0\x04\0\0\0\0\0";             // SETTINGS, length 0, stream 0
+    const size_t length = sizeof(kPrefaceAndSettings) - 1;
+    if (write(fd_, kPrefaceAndSettings, length) != static_cast<ssize_t>(length)) return;
+    char header[9];  // the server's SETTINGS frame header
+    size_t got = 0;
+    while (got < sizeof(header)) {
+      const ssize_t n = read(fd_, header + got, sizeof(header) - got);
+      if (n <= 0) return;
+      got += static_cast<size_t>(n);
+    }
+    up_ = header[3] == 0x04;
+  }
+  ~IdleConnection() { Close(); }
+  bool up() const { return up_; }
+  void Close() {
+    if (fd_ >= 0) close(fd_);
+    fd_ = -1;
+  }
+
+ private:
+  int fd_ = -1;
+  bool up_ = false;
+};
+
+// The stop waits for the calls in flight, not for an idle client connection: with a 30 s grace,
+// Wait returns once no call is left, while gRPC's own drain still waits for the open connection
+// (drained() false); that drain finishes when the client closes it.
+TEST(ServerTest, WaitEndsWithTheCallsWhileAnIdleConnectionStaysOpen) {
+  HeldCalls service;
+  service.Release();  // answered at once
+  ServerOptions options = TestOptions();
+  options.flags.shutdown_grace_s = 30;
+  options.services.push_back({&service, v1::CollisionService::service_full_name()});
+  options.async_methods.push_back(&service);
+  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
+  ASSERT_TRUE(server.ok()) << server.status();
+  {
+    auto stub = v1::CollisionService::NewStub(
+        grpc::CreateChannel((*server)->address(), grpc::InsecureChannelCredentials()));
+    v1::CheckResponse response;
+    const grpc::Status sync = stub->CheckAngles(Context().get(), {}, &response);
+    ASSERT_TRUE(sync.ok()) << sync.error_message();
+    v1::ModelInfo info;
+    const grpc::Status async = stub->GetModelInfo(Context().get(), {}, &info);
+    ASSERT_TRUE(async.ok()) << async.error_message();
+  }
+  IdleConnection idle((*server)->port());
+  ASSERT_TRUE(idle.up()) << "no HTTP/2 connection to " << (*server)->address();
+
+  (*server)->Stop();
+  ASSERT_TRUE((*server)->Wait().ok());
+  EXPECT_EQ((*server)->calls_in_flight(), 0);
+  EXPECT_FALSE((*server)->drained()) << "gRPC's drain ended: the idle connection did not hold it";
+  EXPECT_TRUE((*server)->Wait().ok());  // a second Wait returns at once
+
+  idle.Close();
+  EXPECT_TRUE(Eventually([&] { return (*server)->drained(); }))
+      << "gRPC's drain did not end when the idle connection closed";
+}
+
+// A call in flight keeps Wait waiting; it is answered (not cancelled) and Wait returns after it.
+TEST(ServerTest, WaitWaitsForTheCallInFlight) {
+  HeldCalls service;
+  ServerOptions options = TestOptions();
+  options.flags.shutdown_grace_s = 30;
+  options.services.push_back({&service, v1::CollisionService::service_full_name()});
+  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
+  ASSERT_TRUE(server.ok()) << server.status();
+  auto stub = v1::CollisionService::NewStub(
+      grpc::CreateChannel((*server)->address(), grpc::InsecureChannelCredentials()));
+  grpc::Status held_status;
+  v1::CheckResponse response;
+  std::thread held([&] { held_status = stub->CheckAngles(Context().get(), {}, &response); });
+  ASSERT_TRUE(service.WaitEntered(1, 0));
+
+  (*server)->Stop();
+  std::atomic<bool> waited{false};
+  std::thread waiter([&] {
+    EXPECT_TRUE((*server)->Wait().ok());
+    waited = true;
+  });
+  // Well past the quiet time: Wait must still be waiting for the held call.
+  std::this_thread::sleep_for(std::chrono::milliseconds(5 * kStopQuietMs));
+  EXPECT_FALSE(waited.load()) << "Wait returned while a call was in flight";
+  EXPECT_EQ((*server)->calls_in_flight(), 1);
+
+  service.Release();
+  held.join();
+  waiter.join();
+  EXPECT_TRUE(held_status.ok()) << held_status.error_message();
+  EXPECT_TRUE(response.free()) << "not the handler's answer";
+  EXPECT_EQ((*server)->calls_in_flight(), 0);
+}
+
+// A handler that ignores its cancellation: Wait gives up kStopMarginMs after the grace deadline
+// and says so through calls_in_flight(); the server's destruction then waits for the handler.
+TEST(ServerTest, WaitGivesUpOnAHandlerThatOutlivesTheGracePeriod) {
+  HeldCalls service;
+  ServerOptions options = TestOptions();
+  options.flags.shutdown_grace_s = 0.2;
+  options.services.push_back({&service, v1::CollisionService::service_full_name()});
+  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
+  ASSERT_TRUE(server.ok()) << server.status();
+  auto stub = v1::CollisionService::NewStub(
+      grpc::CreateChannel((*server)->address(), grpc::InsecureChannelCredentials()));
+  grpc::Status held_status;
+  std::thread held([&] {
+    v1::CheckResponse response;
+    held_status = stub->CheckAngles(Context().get(), {}, &response);
+  });
+  ASSERT_TRUE(service.WaitEntered(1, 0));
+
+  (*server)->Stop();
+  ASSERT_TRUE((*server)->Wait().ok());
+  EXPECT_EQ((*server)->calls_in_flight(), 1) << "the stuck handler is still counted";
+  EXPECT_FALSE((*server)->drained());
+  held.join();  // gRPC cancelled the call at the grace deadline: the client is told
+  EXPECT_EQ(held_status.error_code(), grpc::StatusCode::UNAVAILABLE) << held_status.error_message();
+  EXPECT_THAT(held_status.error_message(), HasSubstr("Cancelling all calls"));
+
+  service.Release();  // the handler returns; the destruction joins gRPC's drain
+  server->reset();
 }
 
 TEST(ServerTest, PollStrategyIsCheckedByName) {
