@@ -126,19 +126,14 @@ MachineBoxServiceImpl::MachineBoxServiceImpl(machine::MotionController& controll
                                              MachineBoxServiceOptions options)
     : controller_(controller), clock_(clock), options_(options) {}
 
-// Counts a handler from its entry to its return (WaitForCallsToEnd waits for the count to drop).
+// A handler's entry: refused once the box is shutting down (rpc::Server counts the calls that
+// its SIGTERM drain waits for).
 class MachineBoxServiceImpl::CallScope {
  public:
-  explicit CallScope(MachineBoxServiceImpl* service) : service_(service) {
-    status_ = service_->Enter();
-  }
-  ~CallScope() {
-    if (status_.ok()) service_->Leave();
-  }
+  explicit CallScope(MachineBoxServiceImpl* service) : status_(service->Enter()) {}
   const grpc::Status& status() const { return status_; }
 
  private:
-  MachineBoxServiceImpl* service_;
   grpc::Status status_;
 };
 
@@ -147,14 +142,7 @@ grpc::Status MachineBoxServiceImpl::Enter() {
   if (shutting_down_) {
     return ToGrpcStatus(absl::UnavailableError("machine box is shutting down"));
   }
-  ++active_calls_;
   return grpc::Status::OK;
-}
-
-void MachineBoxServiceImpl::Leave() {
-  std::lock_guard<std::mutex> lock(calls_mu_);
-  --active_calls_;
-  calls_cv_.notify_all();
 }
 
 grpc::Status MachineBoxServiceImpl::RegisterWaiting(grpc::ServerContext* context) {
@@ -183,12 +171,6 @@ void MachineBoxServiceImpl::Shutdown() {
   // nothing of it reached the controller, so cancelling it loses nothing. (Under calls_mu_: the
   // handler unregisters before it returns, so the context is alive here.)
   for (grpc::ServerContext* context : waiting_) context->TryCancel();
-}
-
-bool MachineBoxServiceImpl::WaitForCallsToEnd(absl::Duration timeout) {
-  std::unique_lock<std::mutex> lock(calls_mu_);
-  return calls_cv_.wait_for(lock, absl::ToChronoNanoseconds(timeout),
-                            [&] { return active_calls_ == 0; });
 }
 
 absl::StatusOr<machine::LeaseToken> MachineBoxServiceImpl::TakeControl(const std::string& client) {

@@ -25,7 +25,6 @@
 // safe for that. The controller must outlive the service.
 #pragma once
 
-#include <condition_variable>
 #include <map>
 #include <mutex>
 #include <set>
@@ -89,14 +88,11 @@ class MachineBoxServiceImpl final : public v1::MachineBoxService::Service {
   // the box ended waits `shutdown_close_wait` (not stream_close_wait) for its client to close.
   // Thread-safe, idempotent.
   void Shutdown();
-  // Waits until no call of this service is running, at most `timeout`; true when none is.
-  bool WaitForCallsToEnd(absl::Duration timeout);
 
  private:
   class CallScope;
-  // A handler's entry: counted until its CallScope ends; UNAVAILABLE once shutting down.
+  // A handler's entry: UNAVAILABLE once shutting down.
   grpc::Status Enter();
-  void Leave();
   // StreamSetpoints while it waits for the client's first message: `context` is cancelled by
   // Shutdown meanwhile. Registering fails (UNAVAILABLE) when the shutdown already began.
   grpc::Status RegisterWaiting(grpc::ServerContext* context);
@@ -118,8 +114,6 @@ class MachineBoxServiceImpl final : public v1::MachineBoxService::Service {
   std::mutex mu_;  // guards leases_
   std::map<std::string, Held> leases_;
   mutable std::mutex calls_mu_;  // guards the fields below
-  std::condition_variable calls_cv_;
-  int active_calls_ = 0;
   bool shutting_down_ = false;
   std::set<grpc::ServerContext*> waiting_;
 };
