@@ -183,17 +183,32 @@ ServerOptions TestOptions() {
   return options;
 }
 
+// A server of `service` (a CollisionService and an AsyncMethod): its sync methods on the sync
+// pool, its async ones on the server's queues when `with_async`. Null (and a test failure) when
+// it does not start.
+template <typename Service>
+std::unique_ptr<Server> StartServer(Service* service, double grace_s, bool with_async) {
+  ServerOptions options = TestOptions();
+  options.flags.shutdown_grace_s = grace_s;
+  options.services.push_back({service, v1::CollisionService::service_full_name()});
+  if (with_async) options.async_methods.push_back(service);
+  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
+  EXPECT_TRUE(server.ok()) << server.status();
+  return server.ok() ? *std::move(server) : nullptr;
+}
+
+std::unique_ptr<v1::CollisionService::Stub> StubOf(const Server& server) {
+  return v1::CollisionService::NewStub(
+      grpc::CreateChannel(server.address(), grpc::InsecureChannelCredentials()));
+}
+
 TEST(ServerTest, AsyncMethodIsServedOnOneQueuePerThreadAndItsRequestsEndAtShutdown) {
   AsyncModelInfo service;
-  ServerOptions options = TestOptions();
-  options.services.push_back({&service, v1::CollisionService::service_full_name()});
-  options.async_methods.push_back(&service);
-  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
-  ASSERT_TRUE(server.ok()) << server.status();
+  std::unique_ptr<Server> server = StartServer(&service, /*grace_s=*/1, /*with_async=*/true);
+  ASSERT_NE(server, nullptr);
   EXPECT_EQ(service.listens(), 2);  // one queue per --threads
 
-  auto stub = v1::CollisionService::NewStub(
-      grpc::CreateChannel((*server)->address(), grpc::InsecureChannelCredentials()));
+  auto stub = StubOf(*server);
   for (int i = 0; i < 5; ++i) {
     grpc::ClientContext context;
     context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
@@ -205,14 +220,10 @@ TEST(ServerTest, AsyncMethodIsServedOnOneQueuePerThreadAndItsRequestsEndAtShutdo
   EXPECT_EQ(service.answered(), 5);
   // One pending request per queue; the answered calls are gone (each once its Finish completed,
   // which may be just after the client got the answer).
-  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
-  while (service.live_calls() != 2 && std::chrono::steady_clock::now() < until) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
-  EXPECT_EQ(service.live_calls(), 2);
+  EXPECT_TRUE(Eventually([&] { return service.live_calls() == 2; })) << service.live_calls();
 
-  (*server)->Stop();
-  ASSERT_TRUE((*server)->Wait().ok());
+  server->Stop();
+  ASSERT_TRUE(server->Wait().ok());
   EXPECT_EQ(service.live_calls(), 0) << "a pending request outlived the server's queues";
 }
 
@@ -220,13 +231,9 @@ TEST(ServerTest, TheServicesOtherMethodsStayOnTheSyncPool) {
   // CheckAngles is not overridden: the sync pool answers it UNIMPLEMENTED while GetModelInfo is
   // on the async API. Both on one server.
   AsyncModelInfo service;
-  ServerOptions options = TestOptions();
-  options.services.push_back({&service, v1::CollisionService::service_full_name()});
-  options.async_methods.push_back(&service);
-  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
-  ASSERT_TRUE(server.ok()) << server.status();
-  auto stub = v1::CollisionService::NewStub(
-      grpc::CreateChannel((*server)->address(), grpc::InsecureChannelCredentials()));
+  std::unique_ptr<Server> server = StartServer(&service, /*grace_s=*/1, /*with_async=*/true);
+  ASSERT_NE(server, nullptr);
+  auto stub = StubOf(*server);
   grpc::ClientContext context;
   v1::CheckResponse response;
   EXPECT_EQ(stub->CheckAngles(&context, {}, &response).error_code(),
@@ -235,15 +242,11 @@ TEST(ServerTest, TheServicesOtherMethodsStayOnTheSyncPool) {
 
 TEST(ServerTest, CallsInFlightCountsSyncAndAsyncCallsUntilTheyEnd) {
   HeldCalls service;
-  ServerOptions options = TestOptions();
-  options.services.push_back({&service, v1::CollisionService::service_full_name()});
-  options.async_methods.push_back(&service);
-  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
-  ASSERT_TRUE(server.ok()) << server.status();
-  EXPECT_EQ((*server)->calls_in_flight(), 0);
+  std::unique_ptr<Server> server = StartServer(&service, /*grace_s=*/1, /*with_async=*/true);
+  ASSERT_NE(server, nullptr);
+  EXPECT_EQ(server->calls_in_flight(), 0);
 
-  auto stub = v1::CollisionService::NewStub(
-      grpc::CreateChannel((*server)->address(), grpc::InsecureChannelCredentials()));
+  auto stub = StubOf(*server);
   grpc::Status sync_status, async_status;
   std::thread sync_call([&] {
     v1::CheckResponse response;
@@ -254,7 +257,7 @@ TEST(ServerTest, CallsInFlightCountsSyncAndAsyncCallsUntilTheyEnd) {
     async_status = stub->GetModelInfo(Context().get(), {}, &info);
   });
   ASSERT_TRUE(service.WaitEntered(1, 1));
-  EXPECT_EQ((*server)->calls_in_flight(), 2);  // one sync, one async: both held
+  EXPECT_EQ(server->calls_in_flight(), 2);  // one sync, one async: both held
 
   service.Release();
   sync_call.join();
@@ -262,8 +265,8 @@ TEST(ServerTest, CallsInFlightCountsSyncAndAsyncCallsUntilTheyEnd) {
   EXPECT_TRUE(sync_status.ok()) << sync_status.error_message();
   EXPECT_TRUE(async_status.ok()) << async_status.error_message();
   // A call stops counting when its ServerContext goes, just after its status went out.
-  EXPECT_TRUE(Eventually([&] { return (*server)->calls_in_flight() == 0; }))
-      << (*server)->calls_in_flight() << " call(s) still counted";
+  EXPECT_TRUE(Eventually([&] { return server->calls_in_flight() == 0; }))
+      << server->calls_in_flight() << " call(s) still counted";
 }
 
 // A client connection that speaks just enough HTTP/2 for the server to take it as a channel (the
@@ -313,15 +316,10 @@ class IdleConnection {
 TEST(ServerTest, WaitEndsWithTheCallsWhileAnIdleConnectionStaysOpen) {
   HeldCalls service;
   service.Release();  // answered at once
-  ServerOptions options = TestOptions();
-  options.flags.shutdown_grace_s = 30;
-  options.services.push_back({&service, v1::CollisionService::service_full_name()});
-  options.async_methods.push_back(&service);
-  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
-  ASSERT_TRUE(server.ok()) << server.status();
+  std::unique_ptr<Server> server = StartServer(&service, /*grace_s=*/30, /*with_async=*/true);
+  ASSERT_NE(server, nullptr);
   {
-    auto stub = v1::CollisionService::NewStub(
-        grpc::CreateChannel((*server)->address(), grpc::InsecureChannelCredentials()));
+    auto stub = StubOf(*server);
     v1::CheckResponse response;
     const grpc::Status sync = stub->CheckAngles(Context().get(), {}, &response);
     ASSERT_TRUE(sync.ok()) << sync.error_message();
@@ -329,65 +327,57 @@ TEST(ServerTest, WaitEndsWithTheCallsWhileAnIdleConnectionStaysOpen) {
     const grpc::Status async = stub->GetModelInfo(Context().get(), {}, &info);
     ASSERT_TRUE(async.ok()) << async.error_message();
   }
-  IdleConnection idle((*server)->port());
-  ASSERT_TRUE(idle.up()) << "no HTTP/2 connection to " << (*server)->address();
+  IdleConnection idle(server->port());
+  ASSERT_TRUE(idle.up()) << "no HTTP/2 connection to " << server->address();
 
-  (*server)->Stop();
-  ASSERT_TRUE((*server)->Wait().ok());
-  EXPECT_EQ((*server)->calls_in_flight(), 0);
-  EXPECT_FALSE((*server)->drained()) << "gRPC's drain ended: the idle connection did not hold it";
-  EXPECT_TRUE((*server)->Wait().ok());  // a second Wait returns at once
+  server->Stop();
+  ASSERT_TRUE(server->Wait().ok());
+  EXPECT_EQ(server->calls_in_flight(), 0);
+  EXPECT_FALSE(server->drained()) << "gRPC's drain ended: the idle connection did not hold it";
+  EXPECT_TRUE(server->Wait().ok());  // a second Wait returns at once
 
   idle.Close();
-  EXPECT_TRUE(Eventually([&] { return (*server)->drained(); }))
+  EXPECT_TRUE(Eventually([&] { return server->drained(); }))
       << "gRPC's drain did not end when the idle connection closed";
 }
 
 // A call in flight keeps Wait waiting; it is answered (not cancelled) and Wait returns after it.
 TEST(ServerTest, WaitWaitsForTheCallInFlight) {
   HeldCalls service;
-  ServerOptions options = TestOptions();
-  options.flags.shutdown_grace_s = 30;
-  options.services.push_back({&service, v1::CollisionService::service_full_name()});
-  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
-  ASSERT_TRUE(server.ok()) << server.status();
-  auto stub = v1::CollisionService::NewStub(
-      grpc::CreateChannel((*server)->address(), grpc::InsecureChannelCredentials()));
+  std::unique_ptr<Server> server = StartServer(&service, /*grace_s=*/30, /*with_async=*/false);
+  ASSERT_NE(server, nullptr);
+  auto stub = StubOf(*server);
   grpc::Status held_status;
   v1::CheckResponse response;
   std::thread held([&] { held_status = stub->CheckAngles(Context().get(), {}, &response); });
   ASSERT_TRUE(service.WaitEntered(1, 0));
 
-  (*server)->Stop();
+  server->Stop();
   std::atomic<bool> waited{false};
   std::thread waiter([&] {
-    EXPECT_TRUE((*server)->Wait().ok());
+    EXPECT_TRUE(server->Wait().ok());
     waited = true;
   });
   // Well past the quiet time: Wait must still be waiting for the held call.
   std::this_thread::sleep_for(std::chrono::milliseconds(5 * kStopQuietMs));
   EXPECT_FALSE(waited.load()) << "Wait returned while a call was in flight";
-  EXPECT_EQ((*server)->calls_in_flight(), 1);
+  EXPECT_EQ(server->calls_in_flight(), 1);
 
   service.Release();
   held.join();
   waiter.join();
   EXPECT_TRUE(held_status.ok()) << held_status.error_message();
   EXPECT_TRUE(response.free()) << "not the handler's answer";
-  EXPECT_EQ((*server)->calls_in_flight(), 0);
+  EXPECT_EQ(server->calls_in_flight(), 0);
 }
 
 // A handler that ignores its cancellation: Wait gives up kStopMarginMs after the grace deadline
 // and says so through calls_in_flight(); the server's destruction then waits for the handler.
 TEST(ServerTest, WaitGivesUpOnAHandlerThatOutlivesTheGracePeriod) {
   HeldCalls service;
-  ServerOptions options = TestOptions();
-  options.flags.shutdown_grace_s = 0.2;
-  options.services.push_back({&service, v1::CollisionService::service_full_name()});
-  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
-  ASSERT_TRUE(server.ok()) << server.status();
-  auto stub = v1::CollisionService::NewStub(
-      grpc::CreateChannel((*server)->address(), grpc::InsecureChannelCredentials()));
+  std::unique_ptr<Server> server = StartServer(&service, /*grace_s=*/0.2, /*with_async=*/false);
+  ASSERT_NE(server, nullptr);
+  auto stub = StubOf(*server);
   grpc::Status held_status;
   std::thread held([&] {
     v1::CheckResponse response;
@@ -395,16 +385,16 @@ TEST(ServerTest, WaitGivesUpOnAHandlerThatOutlivesTheGracePeriod) {
   });
   ASSERT_TRUE(service.WaitEntered(1, 0));
 
-  (*server)->Stop();
-  ASSERT_TRUE((*server)->Wait().ok());
-  EXPECT_EQ((*server)->calls_in_flight(), 1) << "the stuck handler is still counted";
-  EXPECT_FALSE((*server)->drained());
+  server->Stop();
+  ASSERT_TRUE(server->Wait().ok());
+  EXPECT_EQ(server->calls_in_flight(), 1) << "the stuck handler is still counted";
+  EXPECT_FALSE(server->drained());
   held.join();  // gRPC cancelled the call at the grace deadline: the client is told
   EXPECT_EQ(held_status.error_code(), grpc::StatusCode::UNAVAILABLE) << held_status.error_message();
   EXPECT_THAT(held_status.error_message(), HasSubstr("Cancelling all calls"));
 
   service.Release();  // the handler returns; the destruction joins gRPC's drain
-  server->reset();
+  server.reset();
 }
 
 TEST(ServerTest, PollStrategyIsCheckedByName) {
