@@ -220,17 +220,24 @@ struct Server::Impl {
   std::vector<std::unique_ptr<grpc::ServerCompletionQueue>> queues;
   std::vector<std::thread> queue_threads;
 
+  // Hands every tag of `queue` to its AsyncTag until the queue is shut down and empty: the body
+  // of a queue's thread, and the drain of a queue that never got one.
+  static void ServeQueue(grpc::ServerCompletionQueue* queue) {
+    void* tag;
+    bool ok;
+    while (queue->Next(&tag, &ok)) static_cast<AsyncTag*>(tag)->Proceed(ok);
+  }
+
   // After the gRPC server stopped (or failed to start): every queue shut down and drained.
   void StopQueues() {
     for (auto& queue : queues) queue->Shutdown();
     for (std::thread& thread : queue_threads) thread.join();
-    queue_threads.clear();
-    if (queues.empty()) return;
-    for (auto& queue : queues) {  // the queues of a server that never started have no thread
-      void* tag;
-      bool ok;
-      while (queue->Next(&tag, &ok)) static_cast<AsyncTag*>(tag)->Proceed(ok);
+    // A server that failed to start has queues without threads: drained here. (Next on a queue a
+    // thread drained returns false at once.)
+    if (queue_threads.empty()) {
+      for (auto& queue : queues) ServeQueue(queue.get());
     }
+    queue_threads.clear();
     queues.clear();
   }
 };
@@ -316,11 +323,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
     for (auto& queue : impl.queues) method->Listen(queue.get());
   }
   for (auto& queue : impl.queues) {
-    impl.queue_threads.emplace_back([cq = queue.get()] {
-      void* tag;
-      bool ok;
-      while (cq->Next(&tag, &ok)) static_cast<AsyncTag*>(tag)->Proceed(ok);
-    });
+    impl.queue_threads.emplace_back(&Impl::ServeQueue, queue.get());
   }
   server->port_ = bound_port;
   server->address_ = absl::StrCat(host, ":", bound_port);

@@ -64,10 +64,10 @@ struct ServerFlags {
   int threads = 0;
   double shutdown_grace_s = 5.0;  // time in-flight calls get after SIGTERM
   // gRPC's polling engine for the process (its GRPC_POLL_STRATEGY): "poll", "epoll1", or "" for
-  // gRPC's default (epoll1 on Linux) or what the environment says. collisiond defaults to "poll":
-  // epoll1 runs one poller for the whole process, so every stream message woke a second thread
-  // (futex and eventfd hand-offs, 9 syscalls per message on the pod), where with poll the thread
-  // that waits on a call's queue reads, answers and writes it itself (3 syscalls).
+  // gRPC's default (epoll1 on Linux) or what the environment says. collisiond and the planner
+  // default to "poll": epoll1 runs one poller for the whole process, so every stream message woke
+  // a second thread (futex and eventfd hand-offs, 9 syscalls per message on the pod), where with
+  // poll the thread that waits on a call's queue reads, answers and writes it itself (3 syscalls).
   std::string poll_strategy = "";
 
   // Registers --listen, --metrics-listen, --threads, --shutdown-grace-s and --poll-strategy, with
