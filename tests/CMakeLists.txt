@@ -3,7 +3,7 @@ vrc_test(hmi_plan_test SRCS hmi_plan_test.cc
 add_dependencies(hmi_plan_test hmi vrc_robot_data vrc_data)
 
 vrc_test(remote_checker_test SRCS remote_checker_test.cc
-  DEPS vrc::rpc vrc::cli vrc::planning vrc::testing)
+  DEPS vrc::remote_collision vrc::cli vrc::planning vrc::testing)
 add_dependencies(remote_checker_test collisiond vrc_robot_data vrc_data)
 
 # The real planner driven by the real hmi (--planner against --local).

@@ -22,7 +22,7 @@
 
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "internal/canbus/candump.h"
-#include "internal/rpc/machinebox_client.h"
+#include "internal/machinebox_service/machinebox_client.h"
 #include "internal/testing/service_process.h"
 #include "vrc/v1/machinebox.grpc.pb.h"
 

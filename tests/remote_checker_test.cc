@@ -2,7 +2,7 @@
 // (links, arm, angles, batch) gives the in-process checker's verdicts and counts on the bundled
 // Pick & Place problem, the RRT grows the identical tree through any of them and any number of
 // pods, a pod killed mid-plan does not change the plan, and a pod with another model is refused.
-#include "internal/rpc/remote_checker.h"
+#include "internal/collision_service/remote_checker.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

@@ -30,11 +30,13 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "internal/cli/flags.h"
 #include "internal/cli/plan_command.h"
+#include "internal/cli/plan_json.h"
 #include "internal/cli/problem.h"
 #include "internal/collision/allowed_collision_matrix.h"
 #include "internal/collision/fcl_checker.h"
+#include "internal/planner_service/plan_convert.h"
 #include "internal/planning/planner.h"
-#include "internal/rpc/plan_convert.h"
+#include "internal/rpc/channel.h"
 #include "internal/rpc/status.h"
 #include "internal/scene/scene.h"
 #include "vrc/v1/collision.grpc.pb.h"
@@ -52,19 +54,9 @@ constexpr char kUsage[] =
     "--help)\n"
     "  execute --machinebox ADDR traj.json   play a saved plan on a machine box\n";
 
-// Largest response accepted from a service (a long trajectory at a 1 ms cycle is a few MiB).
-constexpr int kMaxMessageBytes = 64 << 20;
-
 int Fail(int code, const absl::Status& status) {
   std::fprintf(stderr, "hmi: %s\n", std::string(status.message()).c_str());
   return code;
-}
-
-std::shared_ptr<grpc::Channel> Connect(const std::string& target) {
-  grpc::ChannelArguments args;
-  args.SetMaxReceiveMessageSize(kMaxMessageBytes);
-  args.SetMaxSendMessageSize(kMaxMessageBytes);
-  return grpc::CreateCustomChannel(target, grpc::InsecureChannelCredentials(), args);
 }
 
 void SetTimeout(grpc::ClientContext* context, double seconds) {
@@ -106,7 +98,7 @@ absl::StatusOr<planning::PlanResult> PlanRemotely(const std::string& address,
   v1::PlanRequest wire;
   rpc::PlanRequestToProto(request, &problem.scene, model_hash, problem.robot->content_hash(),
                           &wire);
-  auto stub = v1::PlannerService::NewStub(Connect(address));
+  auto stub = v1::PlannerService::NewStub(rpc::MakeChannel(address));
   grpc::ClientContext context;
   SetTimeout(&context, deadline_s);
   std::unique_ptr<grpc::ClientReader<v1::PlanEvent>> reader = stub->PlanStream(&context, wire);
@@ -267,7 +259,7 @@ ServiceStatus PlannerStatus(const std::string& target, double timeout_s) {
   ServiceStatus st;
   st.kind = "planner";
   st.target = target;
-  auto channel = Connect(target);
+  auto channel = rpc::MakeChannel(target);
   st.health = HealthOf(channel, timeout_s, &st.error);
   if (st.health == "UNREACHABLE") return st;
   auto stub = v1::PlannerService::NewStub(channel);
@@ -295,7 +287,7 @@ ServiceStatus CollisiondStatus(const std::string& target, double timeout_s) {
   ServiceStatus st;
   st.kind = "collisiond";
   st.target = target;
-  auto channel = Connect(target);
+  auto channel = rpc::MakeChannel(target);
   st.health = HealthOf(channel, timeout_s, &st.error);
   if (st.health == "UNREACHABLE") return st;
   auto stub = v1::CollisionService::NewStub(channel);
@@ -452,7 +444,7 @@ int Move(const std::vector<std::string>& args) {
   wire.set_execute(stream ? v1::EXECUTE_MODE_STREAM : v1::EXECUTE_MODE_AFTER_PLANNING);
   wire.set_client_id(client_id.empty() ? absl::StrCat("hmi-move-", getpid()) : client_id);
 
-  auto stub = v1::PlannerService::NewStub(Connect(planner));
+  auto stub = v1::PlannerService::NewStub(rpc::MakeChannel(planner));
   grpc::ClientContext context;
   SetTimeout(&context, deadline_s);
   std::unique_ptr<grpc::ClientReader<v1::PlanEvent>> reader = stub->PlanStream(&context, wire);

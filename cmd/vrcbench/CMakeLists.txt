@@ -1,5 +1,5 @@
 add_executable(vrcbench main.cc setpoints.cc http_get.cc elasticity.cc)
 target_link_libraries(vrcbench PRIVATE vrc::cli vrc::collision vrc::planning vrc::peers vrc::rpc
-                      vrc::testing vrc::proto gRPC::grpc++ absl::time)
+                      vrc::remote_collision vrc::testing vrc::proto gRPC::grpc++ absl::time)
 # vrcbench setpoints starts the machine box beside it, elasticity the collision pods.
 add_dependencies(vrcbench machinebox collisiond)

@@ -43,9 +43,9 @@
 #include "internal/cli/plan_command.h"
 #include "internal/cli/problem.h"
 #include "internal/collision/fcl_checker.h"
+#include "internal/collision_service/remote_checker.h"
 #include "internal/common/rng.h"
 #include "internal/planning/rrt.h"
-#include "internal/rpc/remote_checker.h"
 #include "internal/testing/service_process.h"
 
 namespace vrc::bench {

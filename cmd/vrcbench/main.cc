@@ -47,12 +47,12 @@
 #include "internal/cli/plan_command.h"
 #include "internal/cli/problem.h"
 #include "internal/collision/fcl_checker.h"
+#include "internal/collision_service/remote_checker.h"
 #include "internal/common/cpu_clock.h"
 #include "internal/common/rng.h"
 #include "internal/common/status_macros.h"
 #include "internal/peers/ompl_planner.h"
 #include "internal/planning/rrt.h"
-#include "internal/rpc/remote_checker.h"
 #include "internal/testing/service_process.h"
 
 namespace vrc {

@@ -6,12 +6,6 @@
 #include "internal/common/status_macros.h"
 
 namespace vrc::cli {
-namespace {
-
-std::vector<double> ToVector(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
-
-}  // namespace
-
 void PlannerFlags::Register(FlagSet* flags) {
   flags->Add("type", &type, "planning type: ptp | lin | circ | rrt");
   flags->Add("seed", &seed, "random seed (same seed, same plan)");
@@ -64,65 +58,6 @@ absl::StatusOr<planning::PlanRequest> BuildRequest(const Problem& problem,
   request.timing.velocity_scaling = flags.velocity_scaling;
   request.timing.acceleration_scaling = flags.acceleration_scaling;
   return request;
-}
-
-nlohmann::json PlanToJson(const planning::PlanRequest& request,
-                          const absl::StatusOr<planning::PlanResult>& result,
-                          const std::string& model_hash) {
-  nlohmann::json j;
-  j["success"] = result.ok();
-  nlohmann::json provenance;
-  provenance["seed"] = request.seed;
-  provenance["model_hash"] = model_hash;
-  provenance["planner"] = {
-      {"type", planning::PlanningTypeName(request.type)},
-      {"constraint", request.constraint.has_value() ? "horizontal" : "none"},
-      {"constraint_tolerance_deg",
-       request.constraint.has_value() ? request.constraint->tolerance_rad * 180 / M_PI : 0.0},
-      {"e", request.rrt.step},
-      {"d_goal", request.rrt.goal_distance_m},
-      {"Kmax", request.rrt.max_iterations},
-      {"max_candidates", request.rrt.max_candidates},
-      {"expansion",
-       request.rrt.expansion == planning::ExpansionSet::kAllCombinations ? "all" : "single"},
-      {"shortcut_iterations", request.shortcut_iterations},
-      {"verdict_memo", request.rrt.memoize_verdicts},
-      {"check_resolution", request.check_resolution},
-      {"cycle_s", request.timing.cycle_s},
-      {"velocity_scaling", request.timing.velocity_scaling},
-      {"acceleration_scaling", request.timing.acceleration_scaling}};
-  j["provenance"] = provenance;
-  if (!result.ok()) {
-    j["error"] = absl::StrCat(absl::StatusCodeToString(result.status().code()), ": ",
-                              result.status().message());
-    return j;
-  }
-  const planning::PlanStats& s = result->stats;
-  j["planning_time_s"] = s.planning_time_s;
-  j["process_time_s"] = s.process_time_s;
-  j["rrt_time_s"] = s.rrt_time_s;
-  j["tree_size"] = s.tree_size;
-  j["iterations"] = s.iterations;
-  j["collision_queries"] = s.cd_queries;
-  j["rrt_collision_queries"] = s.rrt_cd_queries;
-  j["raw_path_waypoints"] = s.raw_path_waypoints;
-  j["waypoints"] = s.waypoints;
-  if (s.remote_calls > 0) {  // a planner checking on collisiond pods
-    j["remote_calls"] = s.remote_calls;
-    j["speculative_checks"] = s.speculative_checks;
-    j["bytes_sent"] = s.bytes_sent;
-    j["bytes_received"] = s.bytes_received;
-  }
-  nlohmann::json points = nlohmann::json::array();
-  for (const auto& p : result->trajectory.points) {
-    points.push_back({{"time_from_start_s", p.time_from_start_s},
-                      {"positions", ToVector(p.positions)},
-                      {"velocities", ToVector(p.velocities)}});
-  }
-  j["trajectory"] = {{"joint_names", result->trajectory.joint_names},
-                     {"cycle_s", request.timing.cycle_s},
-                     {"points", points}};
-  return j;
 }
 
 std::string PlanSummary(const Problem& problem, const planning::PlanRequest& request,

@@ -1,18 +1,11 @@
 // The planning part of the command line, shared by `hmi plan --local` and `hmi plan --planner`:
-// flags for the planner's parameters, the request built from them, and the one JSON object a plan
-// is reported as.
-//
-// JSON: {"success", "planning_time_s", "process_time_s", "tree_size", "collision_queries",
-//        "iterations", "trajectory": {"joint_names", "cycle_s", "points": [{"time_from_start_s",
-//        "positions", "velocities"}]}, "provenance": {"seed", "model_hash", "planner": {...}},
-//        "error" (only when success is false)}
-// A plan whose checker made remote calls (a planner on collisiond pods) also has
-// "remote_calls", "speculative_checks", "bytes_sent" and "bytes_received". `hmi plan --local`
-// and `hmi plan --planner` print the same object: the remote client converts the planner's
-// response back to a PlanResult (rpc/plan_convert.h) and calls the same functions.
+// flags for the planner's parameters, the request built from them, and a short summary of a run.
+// The JSON object a plan is reported as is plan_json.h's. `hmi plan --local` and
+// `hmi plan --planner` print the same summary and object: the remote client converts the
+// planner's response back to a PlanResult (planner_service/plan_convert.h) and calls the same
+// functions.
 #pragma once
 
-#include <nlohmann/json.hpp>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -45,11 +38,6 @@ struct PlannerFlags {
 // The request for a problem and planner flags. INVALID_ARGUMENT naming the flag for bad values.
 absl::StatusOr<planning::PlanRequest> BuildRequest(const Problem& problem,
                                                    const PlannerFlags& flags);
-
-// The JSON object of one planning run (see the top of this file).
-nlohmann::json PlanToJson(const planning::PlanRequest& request,
-                          const absl::StatusOr<planning::PlanResult>& result,
-                          const std::string& model_hash);
 
 // A short human-readable summary of a run.
 std::string PlanSummary(const Problem& problem, const planning::PlanRequest& request,

@@ -37,13 +37,11 @@
 #include "absl/status/statusor.h"
 #include "internal/cli/flags.h"
 #include "internal/rpc/async_method.h"
+#include "internal/rpc/channel.h"
 #include "prometheus/registry.h"
 
 namespace vrc::rpc {
 
-// Largest request or response message a server accepts or sends (a batch of 65536 six-joint
-// configurations is 3 MiB; a scene with meshes inline can be tens of MiB).
-inline constexpr int kMaxMessageBytes = 64 << 20;
 // Connections are closed (GOAWAY) after this age so that clients re-resolve DNS and new pods get
 // traffic; calls running at that moment get the grace period to finish.
 inline constexpr int kMaxConnectionAgeMs = 30'000;

@@ -76,10 +76,12 @@ class MachineBoxClient {
                                                   absl::Duration poll = absl::Milliseconds(25));
 
   // Plays `trajectory` (joint_names set, first point at the measured position) under
-  // `client_id` and waits for its end. `observer` (may be empty) sees every cycle.
+  // `client_id` and waits for its end, at most `timeout` (then DEADLINE_EXCEEDED, and the box
+  // halts the arm). `observer` (may be empty) sees every cycle.
   absl::StatusOr<ExecutionSummary> Execute(const v1::Trajectory& trajectory,
                                            const std::string& client_id,
-                                           const ExecutionObserver& observer);
+                                           const ExecutionObserver& observer,
+                                           absl::Duration timeout = absl::InfiniteDuration());
 
   // Sends the trajectory's points as setpoints 0, 1, 2, ... (one per box cycle: the points must
   // be sampled at the box's cycle), at most `lead_cycles` (>= 1) ahead of the one the box plays,

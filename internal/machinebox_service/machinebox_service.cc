@@ -1,4 +1,4 @@
-#include "internal/rpc/machinebox_service.h"
+#include "internal/machinebox_service/machinebox_service.h"
 
 #include <algorithm>
 #include <atomic>

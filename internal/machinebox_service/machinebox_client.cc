@@ -1,4 +1,4 @@
-#include "internal/rpc/machinebox_client.h"
+#include "internal/machinebox_service/machinebox_client.h"
 
 #include <algorithm>
 #include <chrono>
@@ -10,13 +10,13 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "internal/rpc/channel.h"
 #include "internal/rpc/status.h"
 
 namespace vrc::rpc {
 namespace {
 
 // A long trajectory at a 1 ms cycle is a few MiB.
-constexpr int kMaxMessageBytes = 64 << 20;
 
 double MaxAbs(const v1::JointVector& v) {
   double m = 0;
@@ -51,11 +51,7 @@ MachineBoxClient::MachineBoxClient(std::string address, Clock* clock)
     : address_(std::move(address)),
       own_clock_(clock == nullptr ? std::make_unique<SteadyClock>() : nullptr),
       clock_(clock == nullptr ? own_clock_.get() : clock) {
-  grpc::ChannelArguments args;
-  args.SetMaxReceiveMessageSize(kMaxMessageBytes);
-  args.SetMaxSendMessageSize(kMaxMessageBytes);
-  stub_ = v1::MachineBoxService::NewStub(
-      grpc::CreateCustomChannel(address_, grpc::InsecureChannelCredentials(), args));
+  stub_ = v1::MachineBoxService::NewStub(MakeChannel(address_));
 }
 
 absl::Status MachineBoxClient::BoxError(const grpc::Status& status) const {
@@ -110,8 +106,12 @@ absl::StatusOr<v1::MachineBoxState> MachineBoxClient::WaitForRest(absl::Duration
 
 absl::StatusOr<ExecutionSummary> MachineBoxClient::Execute(const v1::Trajectory& trajectory,
                                                            const std::string& client_id,
-                                                           const ExecutionObserver& observer) {
+                                                           const ExecutionObserver& observer,
+                                                           absl::Duration timeout) {
   grpc::ClientContext context;
+  if (timeout != absl::InfiniteDuration()) {
+    context.set_deadline(std::chrono::system_clock::now() + absl::ToChronoNanoseconds(timeout));
+  }
   v1::ExecuteTrajectoryRequest request;
   request.set_client_id(client_id);
   *request.mutable_trajectory() = trajectory;

@@ -1,4 +1,4 @@
-#include "internal/rpc/plan_convert.h"
+#include "internal/planner_service/plan_convert.h"
 
 #include <cmath>
 

@@ -1,6 +1,6 @@
 // CheckStartMatches: the planner's refusal of a start that is not where the arm is. (The client's
 // calls to a real box are covered end to end by tests/chain_e2e_test.cc.)
-#include "internal/rpc/machinebox_client.h"
+#include "internal/machinebox_service/machinebox_client.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

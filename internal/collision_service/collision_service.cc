@@ -1,4 +1,4 @@
-#include "internal/rpc/collision_service.h"
+#include "internal/collision_service/collision_service.h"
 
 #include <algorithm>
 #include <array>

@@ -1,4 +1,4 @@
-#include "internal/rpc/planner_service.h"
+#include "internal/planner_service/planner_service.h"
 
 #include <algorithm>
 #include <atomic>

@@ -1,4 +1,4 @@
-#include "internal/rpc/remote_checker.h"
+#include "internal/collision_service/remote_checker.h"
 
 #include <grpcpp/grpcpp.h>
 
@@ -15,6 +15,7 @@
 #include "absl/strings/str_split.h"
 #include "absl/synchronization/mutex.h"
 #include "internal/common/check.h"
+#include "internal/rpc/channel.h"
 #include "internal/rpc/convert.h"
 #include "internal/rpc/status.h"
 #include "vrc/v1/collision.grpc.pb.h"
@@ -24,7 +25,6 @@ namespace {
 
 using Stub = v1::CollisionService::Stub;
 
-constexpr int kMaxMessageBytes = 64 << 20;
 // A stream outliving this is reopened before its next message, so that its deadline (which
 // bounds a message on a hung pod) never cuts one off.
 constexpr std::chrono::seconds kStreamLifetime(120);
@@ -346,14 +346,9 @@ absl::StatusOr<std::shared_ptr<CollisionPods>> CollisionPods::Connect(
   pods->target_ = target;
   pods->model_hash_ = expected_model_hash;
   pods->listed_addresses_ = ListedAddresses(target);
-  grpc::ChannelArguments args;
-  args.SetLoadBalancingPolicyName("round_robin");
-  args.SetMaxReceiveMessageSize(kMaxMessageBytes);
-  args.SetMaxSendMessageSize(kMaxMessageBytes);
-  // Find a dead pod within seconds on an idle connection, not at the next TCP timeout.
-  args.SetInt(GRPC_ARG_KEEPALIVE_TIME_MS, 10000);
-  args.SetInt(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 5000);
-  pods->channel_ = grpc::CreateCustomChannel(target, grpc::InsecureChannelCredentials(), args);
+  // Keepalive: a dead pod is found within seconds on an idle connection.
+  const ChannelOptions channel_options{.round_robin = true, .keepalive = true};
+  pods->channel_ = MakeChannel(target, channel_options);
 
   // Each listed address is asked on a channel of its own: round robin alone may send every probe
   // to the pod that connected first. Other targets (DNS) are asked `probes` times through the
@@ -364,8 +359,7 @@ absl::StatusOr<std::shared_ptr<CollisionPods>> CollisionPods::Connect(
     const absl::string_view scheme = absl::string_view(target).substr(0, 5);
     for (absl::string_view address :
          absl::StrSplit(absl::string_view(target).substr(5), ',', absl::SkipEmpty())) {
-      probe_channels.push_back(grpc::CreateCustomChannel(absl::StrCat(scheme, address),
-                                                         grpc::InsecureChannelCredentials(), args));
+      probe_channels.push_back(MakeChannel(absl::StrCat(scheme, address), channel_options));
     }
   } else {
     probe_channels.assign(std::max(1, probes), pods->channel_);

@@ -1,6 +1,6 @@
 // The planner service over a real in-process gRPC server (loopback, port 0), compared bit for bit
 // with planning::Plan in-process, plus the PlanRequest / PlanResponse conversion.
-#include "internal/rpc/planner_service.h"
+#include "internal/planner_service/planner_service.h"
 
 #include <gmock/gmock.h>
 #include <grpcpp/grpcpp.h>
@@ -16,8 +16,8 @@
 #include "internal/collision/allowed_collision_matrix.h"
 #include "internal/collision/fcl_checker.h"
 #include "internal/common/check.h"
+#include "internal/planner_service/plan_convert.h"
 #include "internal/rpc/convert.h"
-#include "internal/rpc/plan_convert.h"
 #include "internal/scene/scenario.h"
 #include "internal/testing/test_robots.h"
 #include "prometheus/registry.h"

@@ -1,0 +1,12 @@
+# The machine box service and its client.
+# vrc::machinebox_service: MachineBoxServiceImpl (the machine box's service) over a
+# machine::MotionController.
+vrc_library(machinebox_service SRCS machinebox_service.cc
+  DEPS vrc::rpc vrc::machine gRPC::grpc++)
+
+# vrc::machinebox_client: the planner's client of a machine box (state, ExecuteTrajectory,
+# paced StreamSetpoints).
+vrc_library(machinebox_client SRCS machinebox_client.cc
+  DEPS vrc::rpc vrc::common vrc::proto gRPC::grpc++ absl::status absl::statusor absl::strings
+       absl::time)
+vrc_test(machinebox_client_test SRCS machinebox_client_test.cc DEPS vrc::machinebox_client)
