@@ -58,15 +58,13 @@ int Main(const std::vector<std::string>& args) {
   }
   if (absl::Status s = flags.ExpectNoPositional(); !s.ok()) return Fail(2, s);
 
-  model::LoadOptions load;
-  load.package_paths = package_paths;
-  load.tip_link = tip_link;
-  if (robot_urdf.empty()) {
-    if (absl::Status s = cli::BundledRobot(&robot_urdf, &load); !s.ok()) return Fail(2, s);
-  }
-  absl::StatusOr<model::RobotModel> robot = model::RobotModel::LoadUrdfFile(robot_urdf, load);
+  cli::RobotFlags robot_flags;
+  robot_flags.urdf = robot_urdf;
+  robot_flags.tip_link = tip_link;
+  robot_flags.package_paths = package_paths;
+  absl::StatusOr<cli::LoadedRobot> robot = cli::LoadRobot(robot_flags);
   if (!robot.ok()) return Fail(2, robot.status());
-  const int num_joints = robot->num_positions();
+  const int num_joints = robot->robot->num_positions();
 
   auto registry = std::make_shared<prometheus::Registry>();
   rpc::CollisionServiceOptions options;
@@ -75,11 +73,10 @@ int Main(const std::vector<std::string>& args) {
   options.max_batch_configurations = max_batch;
   options.max_concurrent_checks = server_flags.ResolvedThreads();
   absl::StatusOr<std::unique_ptr<rpc::CollisionServiceImpl>> service =
-      rpc::CollisionServiceImpl::Create(
-          std::make_shared<const model::RobotModel>(*std::move(robot)), options, registry.get());
+      rpc::CollisionServiceImpl::Create(robot->robot, options, registry.get());
   if (!service.ok()) return Fail(2, service.status());
   std::fprintf(stderr, "collisiond: robot %s, %d joints, model hash %s, %d threads\n",
-               robot_urdf.c_str(), num_joints, (*service)->model_hash().c_str(),
+               robot->urdf.c_str(), num_joints, (*service)->model_hash().c_str(),
                options.max_concurrent_checks);
 
   rpc::ServerOptions server_options{

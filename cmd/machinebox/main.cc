@@ -264,13 +264,11 @@ int Main(const std::vector<std::string>& args) {
                        absl::StrCat("--can '", can, "' is neither virtual nor socketcan:IFNAME")));
   }
 
-  model::LoadOptions load;
-  if (robot_urdf.empty()) {
-    if (absl::Status s = cli::BundledRobot(&robot_urdf, &load); !s.ok()) return Fail(2, s);
-  }
-  absl::StatusOr<model::RobotModel> robot = model::RobotModel::LoadUrdfFile(robot_urdf, load);
+  cli::RobotFlags robot_flags;
+  robot_flags.urdf = robot_urdf;
+  absl::StatusOr<cli::LoadedRobot> robot = cli::LoadRobot(robot_flags);
   if (!robot.ok()) return Fail(2, robot.status());
-  std::vector<machine::JointConfig> joints = machine::JointsFromModel(*robot);
+  std::vector<machine::JointConfig> joints = machine::JointsFromModel(*robot->robot);
   absl::StatusOr<std::vector<ModuleMap>> modules =
       ParseModules(modules_spec, static_cast<int>(joints.size()));
   if (!modules.ok()) return Fail(2, modules.status());
@@ -423,7 +421,7 @@ int Main(const std::vector<std::string>& args) {
   if (absl::Status s = (*controller)->Start(); !s.ok()) return Fail(1, s);
   const machine::CycleThreadStats cycle_thread = (*controller)->cycle_thread_stats();
   std::fprintf(stderr, "machinebox: robot %s, %d joints, modules on %s, cycle %d ms, %s\n",
-               robot_urdf.c_str(), n, can.c_str(), cycle_ms, cycle_thread.scheduling.c_str());
+               robot->urdf.c_str(), n, can.c_str(), cycle_ms, cycle_thread.scheduling.c_str());
   // 0 when the cycle thread was refused real-time scheduling (a container without
   // CAP_SYS_NICE): its cycles then compete with every other process on the node.
   prometheus::BuildGauge()

@@ -47,64 +47,6 @@ int Fail(int code, const absl::Status& status) {
   return code;
 }
 
-struct RobotSetup {
-  std::shared_ptr<const model::RobotModel> robot;
-  scene::Scene default_scene;
-};
-
-struct RobotFlags {
-  std::string scenario;
-  std::string robot;
-  std::string tip_link;
-  std::string tcp;
-  std::string scene;
-  std::vector<std::string> package_paths;
-};
-
-absl::StatusOr<RobotSetup> LoadRobot(const RobotFlags& flags) {
-  if (!flags.scenario.empty() && !flags.robot.empty()) {
-    return absl::InvalidArgumentError("give at most one of --scenario and --robot");
-  }
-  model::LoadOptions load;
-  load.package_paths = flags.package_paths;
-  std::string urdf = flags.robot;
-  RobotSetup setup;
-  if (flags.robot.empty()) {
-    // A scenario gives the robot, its tip and TCP; with neither flag, the bundled pick-place
-    // scenario does (without its workspace: the default scene stays empty).
-    std::string path = flags.scenario.empty() ? "pick-place" : flags.scenario;
-    if (path.find('/') == std::string::npos && path.find(".yaml") == std::string::npos) {
-      path = absl::StrCat(cli::DataDir(), "/scenarios/", path, ".yaml");
-    }
-    absl::StatusOr<scene::Scenario> scenario = scene::LoadScenarioFile(path);
-    if (!scenario.ok()) return scenario.status();
-    urdf = scenario->robot_urdf;
-    load.tip_link = scenario->tip_link;
-    load.X_TipE = scenario->X_TipE;
-    if (!flags.scenario.empty()) setup.default_scene = scenario->scene;
-  }
-  if (!flags.tip_link.empty()) load.tip_link = flags.tip_link;
-  if (!flags.tcp.empty()) {
-    absl::StatusOr<std::vector<double>> v = cli::ParseNumberList(flags.tcp, "--tcp");
-    if (!v.ok()) return v.status();
-    if (v->size() != 6) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("--tcp needs 6 values x,y,z,rx,ry,rz (m, rad), got ", v->size()));
-    }
-    load.X_TipE =
-        geometry::PoseFromXyzRpy({(*v)[0], (*v)[1], (*v)[2]}, {(*v)[3], (*v)[4], (*v)[5]});
-  }
-  if (!flags.scene.empty()) {
-    absl::StatusOr<scene::Scene> scene = scene::LoadSceneFile(flags.scene);
-    if (!scene.ok()) return scene.status();
-    setup.default_scene = *std::move(scene);
-  }
-  absl::StatusOr<model::RobotModel> robot = model::RobotModel::LoadUrdfFile(urdf, load);
-  if (!robot.ok()) return robot.status();
-  setup.robot = std::make_shared<const model::RobotModel>(*std::move(robot));
-  return setup;
-}
-
 int Main(const std::vector<std::string>& args) {
   cli::FlagSet flags(kUsage);
   rpc::ServerFlags server_flags;
@@ -113,8 +55,8 @@ int Main(const std::vector<std::string>& args) {
   server_flags.listen = "127.0.0.1:50052";
   server_flags.metrics_listen = "127.0.0.1:9152";
   server_flags.Register(&flags);
-  RobotFlags robot_flags;
-  std::string collision = "none", collision_target;
+  cli::RobotFlags robot_flags;
+  std::string scene_file, collision = "none", collision_target;
   double padding_m = 0;
   int progress_every = 1000;
   std::string machinebox;
@@ -122,13 +64,13 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("scenario", &robot_flags.scenario,
             "take the robot, tip link, TCP and default scene from a scenario (name or YAML); "
             "empty, without --robot: the bundled pick-place robot and no default scene");
-  flags.Add("robot", &robot_flags.robot, "URDF file of the robot (instead of --scenario)");
+  flags.Add("robot", &robot_flags.urdf, "URDF file of the robot (instead of --scenario)");
   flags.Add("tip-link", &robot_flags.tip_link,
             "end-effector link (empty: the end of the chain, or the scenario's)");
   flags.Add("tcp", &robot_flags.tcp,
             "tool centre point x,y,z,rx,ry,rz in the tip link's frame (m, rad, URDF rpy)");
   flags.Add("package-path", &robot_flags.package_paths, "directory searched for package:// URIs");
-  flags.Add("scene", &robot_flags.scene,
+  flags.Add("scene", &scene_file,
             "workspace YAML used when a request carries no scene (empty: no obstacles)");
   flags.Add("collision", &collision,
             "collision checking: none (in-process FCL) | links | arm | angles | batch (pods)");
@@ -176,21 +118,30 @@ int Main(const std::vector<std::string>& args) {
     return Fail(2, absl::InvalidArgumentError(
                        "--collision-target needs --collision links, arm, angles or batch"));
   }
-  absl::StatusOr<RobotSetup> setup = LoadRobot(robot_flags);
-  if (!setup.ok()) return Fail(2, setup.status());
+  absl::StatusOr<cli::LoadedRobot> loaded = cli::LoadRobot(robot_flags);
+  if (!loaded.ok()) return Fail(2, loaded.status());
+  // The default scene: --scene, else the --scenario's workspace; the bundled robot that neither
+  // flag names comes without one.
+  scene::Scene default_scene;
+  if (!robot_flags.scenario.empty()) default_scene = loaded->scenario->scene;
+  if (!scene_file.empty()) {
+    absl::StatusOr<scene::Scene> scene = scene::LoadSceneFile(scene_file);
+    if (!scene.ok()) return Fail(2, scene.status());
+    default_scene = *std::move(scene);
+  }
+  const std::shared_ptr<const model::RobotModel>& robot = loaded->robot;
 
   collision::FclOptions fcl;
   fcl.padding_m = padding_m;
-  fcl.acm = collision::ComputeAllowedCollisionMatrix(*setup->robot);
-  const std::string model_hash =
-      collision::CollisionModelHash(*setup->robot, fcl.padding_m, *fcl.acm);
+  fcl.acm = collision::ComputeAllowedCollisionMatrix(*robot);
+  const std::string model_hash = collision::CollisionModelHash(*robot, fcl.padding_m, *fcl.acm);
 
   auto registry = std::make_shared<prometheus::Registry>();
   auto metrics = std::make_shared<rpc::PlannerMetrics>(*registry);
   rpc::PlannerServiceOptions options;
-  options.robot = setup->robot;
+  options.robot = robot;
   options.collision_model_hash = model_hash;
-  options.default_scene = setup->default_scene;
+  options.default_scene = default_scene;
   options.collision = collision;
   options.progress_every = progress_every;
   options.metrics = metrics;
@@ -201,9 +152,9 @@ int Main(const std::vector<std::string>& args) {
   }
   if (!remote_mode.has_value()) {
     // Built now, so that the first plan in the default scene does not pay for the BVHs.
-    options.checker_factory = rpc::MakeInProcessCheckerFactory(setup->robot, fcl, 16, metrics);
-    const std::string default_hash = scene::SceneHash(setup->default_scene);
-    if (auto warm = options.checker_factory(setup->default_scene, default_hash); !warm.ok()) {
+    options.checker_factory = rpc::MakeInProcessCheckerFactory(robot, fcl, 16, metrics);
+    const std::string default_hash = scene::SceneHash(default_scene);
+    if (auto warm = options.checker_factory(default_scene, default_hash); !warm.ok()) {
       return Fail(2, warm.status());
     }
   } else {
@@ -219,7 +170,7 @@ int Main(const std::vector<std::string>& args) {
     options.collision_target = collision_target;
     options.pod_model_hashes = (*pods)->pod_model_hashes();
     std::shared_ptr<const rpc::CollisionPods> shared_pods = *pods;
-    options.checker_factory = [shared_pods, robot = setup->robot, fcl, remote](
+    options.checker_factory = [shared_pods, robot = robot, fcl, remote](
                                   const scene::Scene& scene, const std::string& /*scene_hash*/)
         -> absl::StatusOr<std::unique_ptr<collision::CollisionChecker>> {
       absl::StatusOr<std::unique_ptr<rpc::RemoteCollisionChecker>> checker =
@@ -229,8 +180,7 @@ int Main(const std::vector<std::string>& args) {
     };
   }
   std::fprintf(stderr, "planner: robot %s (%d joints), model %s, collision %s%s%s\n",
-               setup->robot->name().c_str(), setup->robot->num_positions(), model_hash.c_str(),
-               collision.c_str(),
+               robot->name().c_str(), robot->num_positions(), model_hash.c_str(), collision.c_str(),
                collision_target.empty() ? "" : absl::StrCat(" via ", collision_target).c_str(),
                machinebox.empty() ? "" : absl::StrCat(", machine box ", machinebox).c_str());
 

@@ -63,47 +63,64 @@ std::string DataDir() {
   return (std::filesystem::path(ExecutableDir()).parent_path() / "share" / "vrc").string();
 }
 
-absl::Status BundledRobot(std::string* urdf, model::LoadOptions* load) {
-  absl::StatusOr<scene::Scenario> scenario =
-      scene::LoadScenarioFile(absl::StrCat(DataDir(), "/scenarios/pick-place.yaml"));
-  if (!scenario.ok()) return scenario.status();
-  *urdf = scenario->robot_urdf;
-  if (load->tip_link.empty()) load->tip_link = scenario->tip_link;
-  return absl::OkStatus();
+std::string ScenarioPath(const std::string& name_or_path) {
+  if (name_or_path.find('/') == std::string::npos &&
+      name_or_path.find(".yaml") == std::string::npos) {
+    return absl::StrCat(DataDir(), "/scenarios/", name_or_path, ".yaml");
+  }
+  return name_or_path;
+}
+
+absl::StatusOr<LoadedRobot> LoadRobot(const RobotFlags& flags) {
+  if (!flags.scenario.empty() && !flags.urdf.empty()) {
+    return absl::InvalidArgumentError("give at most one of --scenario and --robot");
+  }
+  LoadedRobot out;
+  model::LoadOptions load;
+  load.package_paths = flags.package_paths;
+  out.urdf = flags.urdf;
+  if (flags.urdf.empty()) {
+    VRC_ASSIGN_OR_RETURN(out.scenario,
+                         scene::LoadScenarioFile(
+                             ScenarioPath(flags.scenario.empty() ? "pick-place" : flags.scenario)));
+    out.urdf = out.scenario->robot_urdf;
+    load.tip_link = out.scenario->tip_link;
+    load.X_TipE = out.scenario->X_TipE;
+  }
+  if (!flags.tip_link.empty()) load.tip_link = flags.tip_link;
+  if (!flags.tcp.empty()) {
+    VRC_ASSIGN_OR_RETURN(load.X_TipE, ParsePose(flags.tcp, "--tcp"));
+  }
+  VRC_ASSIGN_OR_RETURN(model::RobotModel robot, model::RobotModel::LoadUrdfFile(out.urdf, load));
+  out.tip_link = load.tip_link;
+  out.robot = std::make_shared<const model::RobotModel>(std::move(robot));
+  return out;
 }
 
 absl::StatusOr<Problem> LoadProblem(const ProblemFlags& flags) {
   if (flags.scenario.empty() == flags.robot.empty()) {
     return absl::InvalidArgumentError("give exactly one of --scenario and --robot");
   }
+  VRC_ASSIGN_OR_RETURN(LoadedRobot loaded, LoadRobot({.scenario = flags.scenario,
+                                                      .urdf = flags.robot,
+                                                      .tip_link = flags.tip_link,
+                                                      .tcp = "",
+                                                      .package_paths = flags.package_paths}));
   Problem problem;
-  model::LoadOptions load;
-  load.package_paths = flags.package_paths;
-  load.tip_link = flags.tip_link;
-  std::optional<scene::Scenario> scenario;
-  std::string urdf = flags.robot;
-  if (!flags.scenario.empty()) {
-    std::string path = flags.scenario;
-    if (path.find('/') == std::string::npos && path.find(".yaml") == std::string::npos) {
-      path = absl::StrCat(DataDir(), "/scenarios/", path, ".yaml");
-    }
-    VRC_ASSIGN_OR_RETURN(scenario, scene::LoadScenarioFile(path));
-    urdf = scenario->robot_urdf;
-    if (load.tip_link.empty()) load.tip_link = scenario->tip_link;
-    load.X_TipE = scenario->X_TipE;
+  const std::optional<scene::Scenario>& scenario = loaded.scenario;
+  if (scenario.has_value()) {
     problem.name = scenario->name;
     problem.scene = scenario->scene;
   } else {
-    problem.name = std::filesystem::path(urdf).stem().string();
+    problem.name = std::filesystem::path(loaded.urdf).stem().string();
   }
   if (!flags.scene.empty()) {
     VRC_ASSIGN_OR_RETURN(problem.scene, scene::LoadSceneFile(flags.scene));
   }
   if (flags.no_attached) problem.scene.attached.clear();
-  VRC_ASSIGN_OR_RETURN(model::RobotModel robot, model::RobotModel::LoadUrdfFile(urdf, load));
-  problem.robot_urdf = urdf;
-  problem.tip_link = load.tip_link;
-  problem.robot = std::make_shared<const model::RobotModel>(std::move(robot));
+  problem.robot_urdf = loaded.urdf;
+  problem.tip_link = loaded.tip_link;
+  problem.robot = loaded.robot;
   const int dof = problem.robot->num_positions();
 
   if (!flags.start_joints.empty()) {

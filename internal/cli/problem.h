@@ -1,5 +1,6 @@
-// Turns command-line flags into a planning problem: robot, workspace, start, goal, constraint.
-// Shared by `hmi plan --local` and `vrcbench`, so both read a problem the same way.
+// Turns command-line flags into a robot (LoadRobot: every program that loads one) and a planning
+// problem: robot, workspace, start, goal, constraint (LoadProblem: `hmi plan --local` and
+// `vrcbench`, so both read a problem the same way).
 #pragma once
 
 #include <Eigen/Core>
@@ -13,6 +14,7 @@
 #include "internal/cli/flags.h"
 #include "internal/model/robot_model.h"
 #include "internal/planning/constraint.h"
+#include "internal/scene/scenario.h"
 #include "internal/scene/scene.h"
 
 namespace vrc::cli {
@@ -58,11 +60,36 @@ std::string DataDir();
 // The directory of the running executable (where the other vrc binaries are).
 std::string ExecutableDir();
 
-// The bundled robot as the services load it: *urdf is the URDF of the bundled pick-place
-// scenario's robot, and load->tip_link (when empty) its tip link, so that a service's model hash
-// equals that of `hmi`/`planner --scenario pick-place` (the TCP is not part of the collision model
-// hash: it moves no link). Errors: those of loading the scenario file.
-absl::Status BundledRobot(std::string* urdf, model::LoadOptions* load);
+// Where a program's robot comes from (its --scenario, --robot, --tip-link, --tcp and
+// --package-path flags; each program registers those it has, with its own help).
+struct RobotFlags {
+  std::string scenario;  // a bundled name ("pick-place") or a scenario YAML path
+  std::string urdf;      // URDF path (instead of a scenario)
+  std::string tip_link;  // "": the scenario's, else the end of the chain
+  std::string tcp;       // "x,y,z,rx,ry,rz" in the tip link (m, rad, URDF rpy); "": the scenario's
+  std::vector<std::string> package_paths;
+};
+
+struct LoadedRobot {
+  std::shared_ptr<const model::RobotModel> robot;
+  std::string urdf;      // the URDF file it was loaded from (for services that load it too)
+  std::string tip_link;  // the tip link it was loaded with ("" = detected)
+  // The scenario it came from: flags.scenario's, or the bundled pick-place scenario when neither
+  // a scenario nor a URDF was given; unset for a URDF.
+  std::optional<scene::Scenario> scenario;
+};
+
+// The scenario file a --scenario value names: a bare name ("pick-place") is DataDir()'s
+// scenarios/NAME.yaml, anything with a '/' or ".yaml" a path.
+std::string ScenarioPath(const std::string& name_or_path);
+
+// The one way every program loads its robot. A URDF is loaded with the flags' tip link and TCP;
+// otherwise the scenario (flags.scenario, or the bundled pick-place scenario when empty) gives the
+// URDF, the tip link and the TCP, which the flags override when set. With no flags at all, every
+// program loads the same bundled robot, so that the services' model hashes agree.
+// Errors: INVALID_ARGUMENT "give at most one of --scenario and --robot", a malformed --tcp
+// (named); those of the scenario and URDF loaders (naming the file and element).
+absl::StatusOr<LoadedRobot> LoadRobot(const RobotFlags& flags);
 
 // Errors as the loaders report them (naming the file and element), plus INVALID_ARGUMENT for
 // conflicting or missing flags ("--robot needs --start-joints"), a wrong joint count, and
