@@ -1,7 +1,12 @@
 # The collision service and its clients.
-# vrc::collision_service: CollisionServiceImpl (collisiond's service) over the FCL checker.
+# vrc::scene_cache: a pod's scenes by hash and the checkers its calls lease (gRPC-free).
+vrc_library(scene_cache SRCS scene_cache.cc DEPS vrc::collision vrc::scene vrc::model absl::status
+  absl::statusor absl::strings)
+vrc_test(scene_cache_test SRCS scene_cache_test.cc DEPS vrc::scene_cache vrc::testing)
+
+# vrc::collision_service: CollisionServiceImpl (collisiond's service) over the scene cache.
 vrc_library(collision_service SRCS collision_service.cc
-  DEPS vrc::rpc vrc::collision vrc::metrics prometheus-cpp::core gRPC::grpc++)
+  DEPS vrc::rpc vrc::scene_cache vrc::collision vrc::metrics prometheus-cpp::core gRPC::grpc++)
 
 # vrc::remote_collision: the remote collision checkers (one per paper variant) and the pods they
 # ask (CollisionPods, StreamBalancer), behind collision::CollisionChecker.

@@ -4,17 +4,14 @@
 #include <array>
 #include <chrono>
 #include <cmath>
-#include <future>
-#include <list>
-#include <mutex>
 #include <semaphore>
-#include <unordered_map>
 #include <utility>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "internal/collision/allowed_collision_matrix.h"
 #include "internal/collision/fcl_checker.h"
+#include "internal/collision_service/scene_cache.h"
 #include "internal/common/status_macros.h"
 #include "internal/metrics/metrics.h"
 #include "internal/rpc/convert.h"
@@ -46,46 +43,10 @@ constexpr std::array<const char*, kNumMethods> kMethodNames = {
     "GetModelInfo", "RegisterScene", "CheckLinkPose", "CheckLinkPoses", "CheckAngles",
     "CheckBatch",   "CheckMotion",   "FindContact",   "CheckStream"};
 
-// Clones kept per scene for reuse; more concurrent calls than this clone afresh (cheap).
-constexpr size_t kMaxPooledCheckers = 64;
 // Motions with more samples than this are checked sample by sample with cancellation checks in
 // between (same configurations as IsMotionFree, via the shared MotionConfiguration).
 constexpr int kLongMotionSteps = 4 * CollisionServiceImpl::kCancelCheckEvery;
 constexpr int kMaxConcurrentChecks = 4096;
-
-struct SceneEntry {
-  std::string hash;
-  std::unique_ptr<const FclCollisionChecker> prototype;  // never checks; only Clone()d
-  std::mutex mu;
-  std::vector<std::unique_ptr<FclCollisionChecker>> pool;
-};
-
-// A checker of one scene for the duration of a call.
-class Lease {
- public:
-  explicit Lease(std::shared_ptr<SceneEntry> entry) : entry_(std::move(entry)) {
-    {
-      std::lock_guard<std::mutex> lock(entry_->mu);
-      if (!entry_->pool.empty()) {
-        checker_ = std::move(entry_->pool.back());
-        entry_->pool.pop_back();
-      }
-    }
-    if (checker_ == nullptr) checker_ = entry_->prototype->Clone();
-  }
-  ~Lease() {
-    std::lock_guard<std::mutex> lock(entry_->mu);
-    if (entry_->pool.size() < kMaxPooledCheckers) entry_->pool.push_back(std::move(checker_));
-  }
-  Lease(const Lease&) = delete;
-  Lease& operator=(const Lease&) = delete;
-  FclCollisionChecker& checker() { return *checker_; }
-  const SceneEntry* entry() const { return entry_.get(); }
-
- private:
-  std::shared_ptr<SceneEntry> entry_;
-  std::unique_ptr<FclCollisionChecker> checker_;
-};
 
 // Sets *out to the configurations `checker` examined while this is alive, however the call ends.
 class CountConfigurations {
@@ -124,19 +85,6 @@ std::string Prefixed(absl::string_view prefix, const absl::Status& s) {
   return absl::StrCat(prefix, s.message());
 }
 
-// The checker of `entry` for one call: the stream's lease (*kept) when it holds this scene, else a
-// new lease, which a stream (kept != null) keeps for its next messages and a unary call (*own)
-// returns to the pool when it ends.
-FclCollisionChecker& LeaseFor(std::shared_ptr<SceneEntry> entry, std::unique_ptr<Lease>* kept,
-                              std::unique_ptr<Lease>* own) {
-  std::unique_ptr<Lease>& lease = kept != nullptr ? *kept : *own;
-  if (lease == nullptr || lease->entry() != entry.get()) {
-    lease.reset();  // back to its pool first: the new lease may take it again
-    lease = std::make_unique<Lease>(std::move(entry));
-  }
-  return lease->checker();
-}
-
 }  // namespace
 
 struct CollisionServiceImpl::Impl {
@@ -146,12 +94,7 @@ struct CollisionServiceImpl::Impl {
   std::string model_hash;
   uint64_t triangles = 0;
 
-  std::mutex cache_mu;
-  std::list<std::shared_ptr<SceneEntry>> lru;  // most recently used first
-  std::unordered_map<std::string, std::list<std::shared_ptr<SceneEntry>>::iterator> index;
-  // Scenes being built, by hash: later calls for the same scene wait for the first build.
-  std::unordered_map<std::string, std::shared_future<absl::StatusOr<std::shared_ptr<SceneEntry>>>>
-      building;
+  std::unique_ptr<SceneCache> scenes;
 
   std::counting_semaphore<kMaxConcurrentChecks> slots{1};
 
@@ -268,67 +211,7 @@ struct CollisionServiceImpl::Impl {
     return absl::DeadlineExceededError("deadline exceeded while waiting for a free worker");
   }
 
-  std::shared_ptr<SceneEntry> Lookup(const std::string& hash) {
-    std::lock_guard<std::mutex> lock(cache_mu);
-    auto it = index.find(hash);
-    if (it == index.end()) return nullptr;
-    lru.splice(lru.begin(), lru, it->second);
-    return *it->second;
-  }
-
-  // Builds the scene's checker and caches it, or returns the entry another call cached first.
-  // Building takes a while (the robot's BVHs are built per checker: ~0.4 s for the bundled arm),
-  // so concurrent calls for the same new scene wait for one build instead of each running one.
-  absl::StatusOr<std::shared_ptr<SceneEntry>> Insert(const std::string& hash,
-                                                     const scene::Scene& scene) {
-    std::promise<absl::StatusOr<std::shared_ptr<SceneEntry>>> promise;
-    {
-      std::unique_lock<std::mutex> lock(cache_mu);
-      if (auto it = index.find(hash); it != index.end()) {
-        lru.splice(lru.begin(), lru, it->second);
-        return *it->second;
-      }
-      if (auto it = building.find(hash); it != building.end()) {
-        auto pending = it->second;
-        lock.unlock();
-        return pending.get();
-      }
-      building.emplace(hash, promise.get_future().share());
-    }
-    absl::StatusOr<std::shared_ptr<SceneEntry>> result = Build(hash, scene);
-    {
-      std::lock_guard<std::mutex> lock(cache_mu);
-      building.erase(hash);
-      if (result.ok()) {
-        lru.push_front(*result);
-        index[hash] = lru.begin();
-        while (static_cast<int>(lru.size()) > options.scene_cache_size) {
-          index.erase(lru.back()->hash);
-          lru.pop_back();
-        }
-        scenes_cached->Set(static_cast<double>(lru.size()));
-      }
-    }
-    promise.set_value(result);
-    return result;
-  }
-
-  absl::StatusOr<std::shared_ptr<SceneEntry>> Build(const std::string& hash,
-                                                    const scene::Scene& scene) const {
-    scene_builds->Increment();
-    collision::FclOptions fcl;
-    fcl.padding_m = options.padding_m;
-    fcl.acm = acm;
-    absl::StatusOr<std::unique_ptr<FclCollisionChecker>> checker =
-        FclCollisionChecker::Create(*robot, scene, fcl);
-    if (!checker.ok()) return checker.status();
-    auto entry = std::make_shared<SceneEntry>();
-    entry->hash = hash;
-    entry->prototype = *std::move(checker);
-    return entry;
-  }
-
-  absl::StatusOr<std::shared_ptr<SceneEntry>> Resolve(const v1::CheckContext& c) {
+  absl::StatusOr<std::shared_ptr<SceneCache::Entry>> Resolve(const v1::CheckContext& c) {
     if (c.model_hash() != model_hash) {
       return absl::FailedPreconditionError(
           absl::StrCat("context.model_hash ", c.model_hash().empty() ? "(empty)" : c.model_hash(),
@@ -338,7 +221,7 @@ struct CollisionServiceImpl::Impl {
       return absl::InvalidArgumentError(
           "context.scene_hash is empty (RegisterScene returns it; the empty scene has one too)");
     }
-    if (std::shared_ptr<SceneEntry> entry = Lookup(c.scene_hash())) {
+    if (std::shared_ptr<SceneCache::Entry> entry = scenes->Lookup(c.scene_hash())) {
       cache_hits->Increment();
       return entry;
     }
@@ -355,7 +238,7 @@ struct CollisionServiceImpl::Impl {
       return absl::InvalidArgumentError(absl::StrCat("context.scene hashes to ", hash,
                                                      ", not context.scene_hash ", c.scene_hash()));
     }
-    return Insert(hash, *scene);
+    return scenes->Insert(hash, *scene);
   }
 
   absl::Status CheckMotionSteps(const Eigen::VectorXd& from, const Eigen::VectorXd& to,
@@ -388,14 +271,14 @@ struct CollisionServiceImpl::Impl {
 
   absl::Status DoCheckLinkPose(const v1::CheckLinkPoseRequest& r, v1::CheckResponse* out,
                                uint64_t* configurations) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneEntry> entry, Resolve(r.context()));
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(r.context()));
     if (r.link_index() >= static_cast<uint32_t>(robot->num_links())) {
       return absl::InvalidArgumentError(absl::StrCat("link_index ", r.link_index(),
                                                      " out of range: robot ", robot->name(),
                                                      " has ", robot->num_links(), " links"));
     }
     VRC_ASSIGN_OR_RETURN(Eigen::Isometry3d X_WL, PoseFromProto(r.pose(), "pose"));
-    Lease lease(std::move(entry));
+    SceneCache::Lease lease(std::move(entry));
     const uint64_t before = lease.checker().stats().configurations;
     CountConfigurations count(lease.checker(), configurations);
     VRC_ASSIGN_OR_RETURN(bool free,
@@ -407,7 +290,7 @@ struct CollisionServiceImpl::Impl {
 
   absl::Status DoCheckLinkPoses(const v1::CheckLinkPosesRequest& r, v1::CheckResponse* out,
                                 uint64_t* configurations) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneEntry> entry, Resolve(r.context()));
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(r.context()));
     if (r.poses_size() != robot->num_links()) {
       return absl::InvalidArgumentError(absl::StrCat("poses has ", r.poses_size(), " poses, robot ",
                                                      robot->name(), " has ", robot->num_links(),
@@ -417,7 +300,7 @@ struct CollisionServiceImpl::Impl {
     for (int i = 0; i < r.poses_size(); ++i) {
       VRC_ASSIGN_OR_RETURN(X_WL[i], PoseFromProto(r.poses(i), absl::StrCat("poses[", i, "]")));
     }
-    Lease lease(std::move(entry));
+    SceneCache::Lease lease(std::move(entry));
     const uint64_t before = lease.checker().stats().configurations;
     CountConfigurations count(lease.checker(), configurations);
     VRC_ASSIGN_OR_RETURN(bool free, lease.checker().AreLinkPosesFree(X_WL));
@@ -427,12 +310,13 @@ struct CollisionServiceImpl::Impl {
   }
 
   absl::Status DoCheckAngles(const v1::CheckAnglesRequest& r, v1::CheckResponse* out,
-                             uint64_t* configurations, std::unique_ptr<Lease>* kept = nullptr) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneEntry> entry, Resolve(r.context()));
+                             uint64_t* configurations,
+                             std::unique_ptr<SceneCache::Lease>* kept = nullptr) {
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(r.context()));
     VRC_ASSIGN_OR_RETURN(Eigen::VectorXd q,
                          JointsFromProto(r.positions(), robot->num_positions(), "positions"));
-    std::unique_ptr<Lease> own;
-    FclCollisionChecker& checker = LeaseFor(std::move(entry), kept, &own);
+    std::unique_ptr<SceneCache::Lease> own;
+    FclCollisionChecker& checker = SceneCache::LeaseFor(std::move(entry), kept, &own);
     const uint64_t before = checker.stats().configurations;
     CountConfigurations count(checker, configurations);
     VRC_ASSIGN_OR_RETURN(bool free, checker.IsConfigurationFree(q));
@@ -443,15 +327,15 @@ struct CollisionServiceImpl::Impl {
 
   absl::Status DoCheckMotion(grpc::ServerContextBase* context, const v1::CheckMotionRequest& r,
                              v1::CheckResponse* out, uint64_t* configurations,
-                             std::unique_ptr<Lease>* kept = nullptr) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneEntry> entry, Resolve(r.context()));
+                             std::unique_ptr<SceneCache::Lease>* kept = nullptr) {
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(r.context()));
     const int n = robot->num_positions();
     VRC_ASSIGN_OR_RETURN(Eigen::VectorXd from, JointsFromProto(r.from(), n, "from"));
     VRC_ASSIGN_OR_RETURN(Eigen::VectorXd to, JointsFromProto(r.to(), n, "to"));
     VRC_ASSIGN_OR_RETURN(double max_step, PositiveStep(r.max_step(), "max_step"));
     VRC_RETURN_IF_ERROR(CheckMotionSteps(from, to, max_step, "max_step"));
-    std::unique_ptr<Lease> own;
-    FclCollisionChecker& checker = LeaseFor(std::move(entry), kept, &own);
+    std::unique_ptr<SceneCache::Lease> own;
+    FclCollisionChecker& checker = SceneCache::LeaseFor(std::move(entry), kept, &own);
     const uint64_t before = checker.stats().configurations;
     CountConfigurations count(checker, configurations);
     VRC_ASSIGN_OR_RETURN(bool free, MotionFree(context, checker, from, to, max_step));
@@ -464,7 +348,8 @@ struct CollisionServiceImpl::Impl {
   // when the stream must end (cancelled, past its deadline); any other error is the check's alone.
   absl::Status StreamMessage(grpc::ServerContextBase* context,
                              const v1::StreamCheckRequest& request,
-                             v1::StreamCheckResponse* response, std::unique_ptr<Lease>* lease) {
+                             v1::StreamCheckResponse* response,
+                             std::unique_ptr<SceneCache::Lease>* lease) {
     response->Clear();
     response->set_id(request.id());
     const absl::Status status =
@@ -495,8 +380,8 @@ struct CollisionServiceImpl::Impl {
 
   absl::Status DoCheckBatch(grpc::ServerContextBase* context, const v1::CheckBatchRequest& r,
                             v1::CheckBatchResponse* out, uint64_t* configurations,
-                            std::unique_ptr<Lease>* kept = nullptr) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneEntry> entry, Resolve(r.context()));
+                            std::unique_ptr<SceneCache::Lease>* kept = nullptr) {
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(r.context()));
     const int n = robot->num_positions();
     if (r.mode() != v1::CheckBatchRequest::MODE_ALL &&
         r.mode() != v1::CheckBatchRequest::MODE_FIRST_FREE) {
@@ -524,8 +409,8 @@ struct CollisionServiceImpl::Impl {
     }
     batch_size->Observe(static_cast<double>(q_batch.cols()));
 
-    std::unique_ptr<Lease> own;
-    FclCollisionChecker& checker = LeaseFor(std::move(entry), kept, &own);
+    std::unique_ptr<SceneCache::Lease> own;
+    FclCollisionChecker& checker = SceneCache::LeaseFor(std::move(entry), kept, &own);
     const uint64_t before = checker.stats().configurations;
     CountConfigurations count(checker, configurations);
     const Eigen::Index columns = q_batch.cols();
@@ -578,10 +463,10 @@ struct CollisionServiceImpl::Impl {
   }
 
   absl::Status DoFindContact(const v1::CheckAnglesRequest& r, v1::FindContactResponse* out) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneEntry> entry, Resolve(r.context()));
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(r.context()));
     VRC_ASSIGN_OR_RETURN(Eigen::VectorXd q,
                          JointsFromProto(r.positions(), robot->num_positions(), "positions"));
-    Lease lease(std::move(entry));
+    SceneCache::Lease lease(std::move(entry));
     VRC_ASSIGN_OR_RETURN(collision::Contact contact, lease.checker().FindContact(q));
     out->set_in_contact(!contact.a.empty());
     out->set_a(contact.a);
@@ -593,12 +478,12 @@ struct CollisionServiceImpl::Impl {
     VRC_ASSIGN_OR_RETURN(scene::Scene scene, SceneFromProto(r.scene()));
     const std::string hash = scene::SceneHash(scene);
     out->set_scene_hash(hash);
-    if (Lookup(hash) != nullptr) {
+    if (scenes->Lookup(hash) != nullptr) {
       out->set_already_cached(true);
       return absl::OkStatus();
     }
     out->set_already_cached(false);
-    return Insert(hash, scene).status();
+    return scenes->Insert(hash, scene).status();
   }
 };
 
@@ -640,10 +525,24 @@ absl::StatusOr<std::unique_ptr<CollisionServiceImpl>> CollisionServiceImpl::Crea
     registry = impl->own_registry.get();
   }
   impl->RegisterMetrics(*registry);
+  collision::FclOptions fcl;
+  fcl.padding_m = options.padding_m;
+  fcl.acm = impl->acm;
+  SceneCacheOptions cache_options;
+  cache_options.capacity = options.scene_cache_size;
+  cache_options.on_build = [builds = impl->scene_builds] { builds->Increment(); };
+  cache_options.on_size = [cached = impl->scenes_cached](int scenes) {
+    cached->Set(static_cast<double>(scenes));
+  };
+  absl::StatusOr<std::unique_ptr<SceneCache>> cache =
+      SceneCache::Create(impl->robot, std::move(fcl), std::move(cache_options));
+  if (!cache.ok()) return cache.status();
+  impl->scenes = *std::move(cache);
   // The empty scene (self-collision only) is always there; building it also validates the
   // robot's geometry and the padding before the pod reports SERVING.
   const scene::Scene empty;
-  absl::StatusOr<std::shared_ptr<SceneEntry>> entry = impl->Insert(scene::SceneHash(empty), empty);
+  absl::StatusOr<std::shared_ptr<SceneCache::Entry>> entry =
+      impl->scenes->Insert(scene::SceneHash(empty), empty);
   if (!entry.ok()) return entry.status();
   return std::unique_ptr<CollisionServiceImpl>(new CollisionServiceImpl(std::move(impl)));
 }
@@ -818,7 +717,7 @@ class CollisionServiceImpl::StreamCall {
   bool done_ = false;
   v1::StreamCheckRequest request_;
   v1::StreamCheckResponse response_;
-  std::unique_ptr<Lease> lease_;
+  std::unique_ptr<SceneCache::Lease> lease_;
 };
 
 void CollisionServiceImpl::Listen(grpc::ServerCompletionQueue* cq) { new StreamCall(this, cq); }

@@ -1,10 +1,8 @@
 // CollisionServiceImpl: vrc.v1.CollisionService over the core's FCL checker (collisiond).
 //
 // Stateless as the proto says: the pod holds its robot model, the allowed-collision matrix
-// (computed once at start), the padding and their collision-model hash, plus a bounded LRU cache
-// of scenes by content hash. Each cached scene is one immutable FclCollisionChecker prototype and
-// a pool of its Clone()s; a call leases a clone for its duration (a checker is not thread-safe,
-// a clone is cheap and shares the BVHs).
+// (computed once at start), the padding and their collision-model hash, plus a bounded cache of
+// scenes by content hash (scene_cache.h), whose checkers each call leases for its duration.
 //
 // Every check: the context's model hash must be the pod's (FAILED_PRECONDITION naming both hashes
 // and the robot); the scene hash must be cached (NOT_FOUND "scene HASH not registered") unless
