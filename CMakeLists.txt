@@ -14,6 +14,10 @@ option(VRC_WERROR "Treat warnings as errors" OFF)
 set(VRC_SANITIZE "" CACHE STRING "Sanitizer build: '', 'address' (ASan+UBSan) or 'thread' (TSan)")
 
 add_compile_options(-Wall -Wextra -Wshadow -Wnon-virtual-dtor)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  # Checks the ABSL_GUARDED_BY / ABSL_LOCKS_EXCLUDED annotations on absl::Mutex members.
+  add_compile_options(-Wthread-safety)
+endif()
 if(VRC_WERROR)
   add_compile_options(-Werror)
 endif()

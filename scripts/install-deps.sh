@@ -6,6 +6,9 @@ set -euo pipefail
 PACKAGES=(
   build-essential cmake ninja-build pkg-config git ca-certificates
   clang-format
+  # the clang build (scripts/build.sh --compiler clang): -Wthread-safety checks the lock
+  # annotations
+  clang
   # RPC layer
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler grpc-proto
   libabsl-dev
