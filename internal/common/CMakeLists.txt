@@ -1,2 +1,2 @@
-vrc_library(common SRCS check.cc clock.cc cpu_clock.cc file.cc sha256.cc DEPS absl::status absl::statusor OpenSSL::Crypto)
-vrc_test(common_test SRCS sha256_test.cc DEPS vrc::common)
+vrc_library(common SRCS check.cc clock.cc cpu_clock.cc file.cc sha256.cc DEPS absl::status absl::statusor absl::base OpenSSL::Crypto)
+vrc_test(common_test SRCS sha256_test.cc mutex_test.cc DEPS vrc::common absl::base)
