@@ -2,12 +2,12 @@
 
 #include <future>
 #include <list>
-#include <mutex>
 #include <unordered_map>
 #include <utility>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "internal/common/mutex.h"
 
 namespace vrc::rpc {
 
@@ -21,7 +21,7 @@ class SceneCache::Entry {
 
   std::unique_ptr<FclCollisionChecker> Take() {
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       if (!pool_.empty()) {
         std::unique_ptr<FclCollisionChecker> checker = std::move(pool_.back());
         pool_.pop_back();
@@ -31,7 +31,7 @@ class SceneCache::Entry {
     return prototype_->Clone();
   }
   void Give(std::unique_ptr<FclCollisionChecker> checker) {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     if (pool_.size() < max_pooled_) pool_.push_back(std::move(checker));
   }
 
@@ -39,8 +39,8 @@ class SceneCache::Entry {
   const std::string hash_;
   const std::unique_ptr<const FclCollisionChecker> prototype_;  // never checks; only Clone()d
   const size_t max_pooled_;
-  std::mutex mu_;
-  std::vector<std::unique_ptr<FclCollisionChecker>> pool_;
+  Mutex mu_;
+  std::vector<std::unique_ptr<FclCollisionChecker>> pool_ ABSL_GUARDED_BY(mu_);
 };
 
 SceneCache::Lease::Lease(std::shared_ptr<Entry> entry)
@@ -52,12 +52,13 @@ struct SceneCache::State {
   collision::FclOptions fcl;
   SceneCacheOptions options;
 
-  mutable std::mutex mu;
-  std::list<std::shared_ptr<Entry>> lru;  // most recently used first
-  std::unordered_map<std::string, std::list<std::shared_ptr<Entry>>::iterator> index;
+  mutable Mutex mu;
+  std::list<std::shared_ptr<Entry>> lru ABSL_GUARDED_BY(mu);  // most recently used first
+  std::unordered_map<std::string, std::list<std::shared_ptr<Entry>>::iterator> index
+      ABSL_GUARDED_BY(mu);
   // Scenes being built, by hash: later Inserts of the same scene wait for the first build.
   std::unordered_map<std::string, std::shared_future<absl::StatusOr<std::shared_ptr<Entry>>>>
-      building;
+      building ABSL_GUARDED_BY(mu);
 
   absl::StatusOr<std::shared_ptr<Entry>> Build(const std::string& hash,
                                                const scene::Scene& scene) const {
@@ -87,7 +88,7 @@ SceneCache::SceneCache(std::unique_ptr<State> state) : state_(std::move(state)) 
 SceneCache::~SceneCache() = default;
 
 std::shared_ptr<SceneCache::Entry> SceneCache::Lookup(const std::string& hash) {
-  std::lock_guard<std::mutex> lock(state_->mu);
+  MutexLock lock(&state_->mu);
   auto it = state_->index.find(hash);
   if (it == state_->index.end()) return nullptr;
   state_->lru.splice(state_->lru.begin(), state_->lru, it->second);
@@ -98,23 +99,24 @@ absl::StatusOr<std::shared_ptr<SceneCache::Entry>> SceneCache::Insert(const std:
                                                                       const scene::Scene& scene) {
   State& s = *state_;
   std::promise<absl::StatusOr<std::shared_ptr<Entry>>> promise;
+  std::shared_future<absl::StatusOr<std::shared_ptr<Entry>>> pending;
   {
-    std::unique_lock<std::mutex> lock(s.mu);
+    MutexLock lock(&s.mu);
     if (auto it = s.index.find(hash); it != s.index.end()) {
       s.lru.splice(s.lru.begin(), s.lru, it->second);
       return *it->second;
     }
     if (auto it = s.building.find(hash); it != s.building.end()) {
-      auto pending = it->second;
-      lock.unlock();
-      return pending.get();
+      pending = it->second;
+    } else {
+      s.building.emplace(hash, promise.get_future().share());
     }
-    s.building.emplace(hash, promise.get_future().share());
   }
+  if (pending.valid()) return pending.get();  // another call builds this scene
   absl::StatusOr<std::shared_ptr<Entry>> result = s.Build(hash, scene);
   int scenes = -1;
   {
-    std::lock_guard<std::mutex> lock(s.mu);
+    MutexLock lock(&s.mu);
     s.building.erase(hash);
     if (result.ok()) {
       s.lru.push_front(*result);
@@ -132,7 +134,7 @@ absl::StatusOr<std::shared_ptr<SceneCache::Entry>> SceneCache::Insert(const std:
 }
 
 int SceneCache::size() const {
-  std::lock_guard<std::mutex> lock(state_->mu);
+  MutexLock lock(&state_->mu);
   return static_cast<int>(state_->lru.size());
 }
 

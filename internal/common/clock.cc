@@ -19,17 +19,17 @@ void SteadyClock::SleepUntil(MonoTime t) {
 }
 
 MonoTime FakeClock::Now() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   return now_;
 }
 
 void FakeClock::SleepUntil(MonoTime t) {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   if (t > now_) now_ = t;
 }
 
 void FakeClock::Advance(Nanos d) {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   now_ += d;
 }
 

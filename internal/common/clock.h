@@ -7,7 +7,8 @@
 #pragma once
 
 #include <chrono>
-#include <mutex>
+
+#include "internal/common/mutex.h"
 
 namespace vrc {
 
@@ -39,8 +40,8 @@ class FakeClock final : public Clock {
   void Advance(Nanos d);
 
  private:
-  mutable std::mutex mu_;
-  MonoTime now_;
+  mutable Mutex mu_;
+  MonoTime now_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace vrc

@@ -53,8 +53,11 @@ class EventQueue final : public machine::MachineObserver {
   // The next event, waiting at most `timeout` (real time: the handler waits for the cycle
   // thread, whatever clock that runs on).
   std::optional<Event> Pop(std::chrono::milliseconds timeout) {
-    std::unique_lock<std::mutex> lock(mu_);
-    if (!cv_.wait_for(lock, timeout, [&] { return !events_.empty(); })) return std::nullopt;
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    MutexLock lock(&mu_);
+    while (events_.empty()) {
+      if (!cv_.WaitUntil(&mu_, deadline) && events_.empty()) return std::nullopt;
+    }
     Event e = std::move(events_.front());
     events_.pop_front();
     return e;
@@ -63,7 +66,7 @@ class EventQueue final : public machine::MachineObserver {
  private:
   void Push(Event e) {
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       events_.push_back(std::move(e));
       // Over the bound, the oldest cycle feedback goes; state changes are kept (the handler
       // ends its call on them).
@@ -74,14 +77,14 @@ class EventQueue final : public machine::MachineObserver {
         events_.erase(oldest_cycle);
       }
     }
-    cv_.notify_one();
+    cv_.NotifyOne();
   }
 
   machine::MotionController& controller_;
   const int max_events_;
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::deque<Event> events_;
+  Mutex mu_;
+  CondVar cv_;
+  std::deque<Event> events_ ABSL_GUARDED_BY(mu_);
 };
 
 void ToJoints(const std::vector<double>& v, v1::JointVector* out) {
@@ -138,7 +141,7 @@ class MachineBoxServiceImpl::CallScope {
 };
 
 grpc::Status MachineBoxServiceImpl::Enter() {
-  std::lock_guard<std::mutex> lock(calls_mu_);
+  MutexLock lock(&calls_mu_);
   if (shutting_down_) {
     return ToGrpcStatus(absl::UnavailableError("machine box is shutting down"));
   }
@@ -146,7 +149,7 @@ grpc::Status MachineBoxServiceImpl::Enter() {
 }
 
 grpc::Status MachineBoxServiceImpl::RegisterWaiting(grpc::ServerContext* context) {
-  std::lock_guard<std::mutex> lock(calls_mu_);
+  MutexLock lock(&calls_mu_);
   if (shutting_down_) {
     return ToGrpcStatus(absl::UnavailableError("machine box is shutting down"));
   }
@@ -155,17 +158,17 @@ grpc::Status MachineBoxServiceImpl::RegisterWaiting(grpc::ServerContext* context
 }
 
 void MachineBoxServiceImpl::UnregisterWaiting(grpc::ServerContext* context) {
-  std::lock_guard<std::mutex> lock(calls_mu_);
+  MutexLock lock(&calls_mu_);
   waiting_.erase(context);
 }
 
 bool MachineBoxServiceImpl::shutting_down() const {
-  std::lock_guard<std::mutex> lock(calls_mu_);
+  MutexLock lock(&calls_mu_);
   return shutting_down_;
 }
 
 void MachineBoxServiceImpl::Shutdown() {
-  std::lock_guard<std::mutex> lock(calls_mu_);
+  MutexLock lock(&calls_mu_);
   shutting_down_ = true;
   // A stream blocked in its first Read would hold the server's drain for the whole grace period:
   // nothing of it reached the controller, so cancelling it loses nothing. (Under calls_mu_: the
@@ -174,7 +177,7 @@ void MachineBoxServiceImpl::Shutdown() {
 }
 
 absl::StatusOr<machine::LeaseToken> MachineBoxServiceImpl::TakeControl(const std::string& client) {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   auto it = leases_.find(client);
   if (it != leases_.end()) {
     ++it->second.users;
@@ -187,7 +190,7 @@ absl::StatusOr<machine::LeaseToken> MachineBoxServiceImpl::TakeControl(const std
 }
 
 void MachineBoxServiceImpl::GiveBack(const std::string& client) {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   auto it = leases_.find(client);
   if (it == leases_.end()) return;
   if (--it->second.users > 0) return;

@@ -26,13 +26,13 @@
 #pragma once
 
 #include <map>
-#include <mutex>
 #include <set>
 #include <string>
 
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
 #include "internal/common/clock.h"
+#include "internal/common/mutex.h"
 #include "internal/machine/motion_controller.h"
 #include "vrc/v1/machinebox.grpc.pb.h"
 
@@ -111,11 +111,11 @@ class MachineBoxServiceImpl final : public v1::MachineBoxService::Service {
     machine::LeaseToken token;
     int users = 0;
   };
-  std::mutex mu_;  // guards leases_
-  std::map<std::string, Held> leases_;
-  mutable std::mutex calls_mu_;  // guards the fields below
-  bool shutting_down_ = false;
-  std::set<grpc::ServerContext*> waiting_;
+  Mutex mu_;
+  std::map<std::string, Held> leases_ ABSL_GUARDED_BY(mu_);
+  mutable Mutex calls_mu_;
+  bool shutting_down_ ABSL_GUARDED_BY(calls_mu_) = false;
+  std::set<grpc::ServerContext*> waiting_ ABSL_GUARDED_BY(calls_mu_);
 };
 
 }  // namespace vrc::rpc
