@@ -1,4 +1,7 @@
 add_subdirectory(common)
+add_subdirectory(statistics)
+add_subdirectory(process)
+add_subdirectory(plot)
 add_subdirectory(testing)
 add_subdirectory(geometry)
 add_subdirectory(model)

@@ -12,7 +12,7 @@ vrc_test(planner_e2e_test SRCS planner_e2e_test.cc
 add_dependencies(planner_e2e_test planner hmi vrc_robot_data vrc_data)
 
 vrc_test(collisiond_test SRCS collisiond_test.cc
-  DEPS vrc::rpc vrc::collision vrc::scene vrc::model vrc::reflection_client_proto)
+  DEPS vrc::rpc vrc::collision vrc::scene vrc::model vrc::reflection_client_proto vrc::testing)
 add_dependencies(collisiond_test collisiond vrc_robot_data vrc_data)
 if(TARGET collisiond)
   target_compile_definitions(planner_e2e_test PRIVATE VRC_HAVE_COLLISIOND=1)

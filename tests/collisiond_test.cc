@@ -37,6 +37,7 @@
 #include "internal/rpc/convert.h"
 #include "internal/scene/scenario.h"
 #include "internal/scene/scene.h"
+#include "internal/testing/service_process.h"
 #include "vrc/v1/collision.grpc.pb.h"
 
 namespace vrc {
@@ -54,90 +55,30 @@ std::string ScenarioPath() {
   return std::string(VRC_BINARY_DIR) + "/share/vrc/scenarios/pick-place.yaml";
 }
 
-// A collisiond child process; its stdout is read for the address lines, its stderr is the test's.
-class Pod {
- public:
-  static std::unique_ptr<Pod> Start(std::vector<std::string> args) {
-    int out[2];
-    if (pipe2(out, O_CLOEXEC) != 0) return nullptr;
-    auto pod = std::make_unique<Pod>();
-    pod->pid_ = fork();
-    if (pod->pid_ == 0) {
-      prctl(PR_SET_PDEATHSIG, SIGKILL);  // no orphaned pods when the test itself is killed
-      dup2(out[1], STDOUT_FILENO);
-      std::vector<char*> argv;
-      std::string binary = Collisiond();
-      argv.push_back(binary.data());
-      for (std::string& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      execv(binary.c_str(), argv.data());
-      _exit(127);
-    }
-    close(out[1]);
-    pod->stdout_fd_ = out[0];
-    // Both lines within 60 s (the robot's meshes and the allowed-collision matrix load first).
-    std::string text;
-    const auto deadline = Clock::now() + std::chrono::seconds(60);
-    while (Clock::now() < deadline && text.find("metrics on ") == std::string::npos) {
-      pollfd p{pod->stdout_fd_, POLLIN, 0};
-      if (poll(&p, 1, 100) <= 0) continue;
-      char buffer[512];
-      const ssize_t n = read(pod->stdout_fd_, buffer, sizeof(buffer));
-      if (n <= 0) break;
-      text.append(buffer, n);
-    }
-    pod->address_ = Field(text, "collisiond listening on ");
-    pod->metrics_address_ = Field(text, "collisiond metrics on ");
-    if (pod->address_.empty() || pod->metrics_address_.empty()) {
-      ADD_FAILURE() << "collisiond printed: " << text;
-      return nullptr;
-    }
-    return pod;
+// A collisiond child process (its "listening on" and "metrics on" lines awaited); nullptr, with
+// the failure recorded, when it does not start.
+std::unique_ptr<testing::ServiceProcess> StartPod(std::vector<std::string> args) {
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> pod =
+      testing::ServiceProcess::Start(Collisiond(), std::move(args));
+  if (!pod.ok()) {
+    ADD_FAILURE() << pod.status();
+    return nullptr;
   }
-  ~Pod() {
-    if (pid_ > 0 && !reaped_) {
-      kill(pid_, SIGKILL);
-      waitpid(pid_, nullptr, 0);
-    }
-    if (stdout_fd_ >= 0) close(stdout_fd_);
-  }
+  return *std::move(pod);
+}
 
-  // Exit code, or -1 when it did not exit within timeout_s (or a signal ended it).
-  int WaitExit(double timeout_s) {
-    const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
-    while (Clock::now() < deadline) {
-      int status = 0;
-      if (waitpid(pid_, &status, WNOHANG) == pid_) {
-        reaped_ = true;
-        return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
-    return -1;
-  }
+int MetricsPort(const testing::ServiceProcess& pod) {
+  const std::string& address = pod.metrics_address();
+  int port = 0;
+  EXPECT_TRUE(absl::SimpleAtoi(address.substr(address.rfind(':') + 1), &port)) << address;
+  return port;
+}
 
-  pid_t pid() const { return pid_; }
-  const std::string& address() const { return address_; }
-  int metrics_port() const {
-    int port = 0;
-    EXPECT_TRUE(absl::SimpleAtoi(metrics_address_.substr(metrics_address_.rfind(':') + 1), &port));
-    return port;
-  }
-
- private:
-  static std::string Field(const std::string& text, const std::string& prefix) {
-    const size_t at = text.find(prefix);
-    if (at == std::string::npos) return "";
-    const size_t start = at + prefix.size();
-    return text.substr(start, text.find('\n', start) - start);
-  }
-
-  pid_t pid_ = -1;
-  bool reaped_ = false;
-  int stdout_fd_ = -1;
-  std::string address_;
-  std::string metrics_address_;
-};
+// The pod's exit code, or -1 when it did not exit within timeout_s (or a signal ended it).
+int WaitExit(testing::ServiceProcess& pod, double timeout_s) {
+  const absl::StatusOr<int> code = pod.Wait(timeout_s);
+  return code.ok() && *code >= 0 ? *code : -1;
+}
 
 std::string HttpGet(int port, const std::string& path) {
   const int fd = socket(AF_INET, SOCK_STREAM, 0);
@@ -203,8 +144,8 @@ class CollisiondTest : public ::testing::Test {
     model_hash_ = new std::string(local_->collision_model_hash());
     scene_hash_ = new std::string(scene::SceneHash(scenario_->scene));
 
-    pod_ = Pod::Start({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
-                       "2", "--max-batch", std::to_string(kMaxBatch)})
+    pod_ = StartPod({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads", "2",
+                     "--max-batch", std::to_string(kMaxBatch)})
                .release();
     ASSERT_NE(pod_, nullptr);
     channel_ = new std::shared_ptr<grpc::Channel>(
@@ -256,14 +197,14 @@ class CollisiondTest : public ::testing::Test {
     return q;
   }
 
-  static std::string Metrics() { return HttpGet(pod_->metrics_port(), "/metrics"); }
+  static std::string Metrics() { return HttpGet(MetricsPort(*pod_), "/metrics"); }
 
   static inline scene::Scenario* scenario_ = nullptr;
   static inline model::RobotModel* robot_ = nullptr;
   static inline collision::FclCollisionChecker* local_ = nullptr;
   static inline std::string* model_hash_ = nullptr;
   static inline std::string* scene_hash_ = nullptr;
-  static inline Pod* pod_ = nullptr;
+  static inline testing::ServiceProcess* pod_ = nullptr;
   static inline std::shared_ptr<grpc::Channel>* channel_ = nullptr;
   static inline v1::CollisionService::Stub* stub_ = nullptr;
 };
@@ -899,14 +840,14 @@ v1::CheckBatchRequest LongBatch(const v1::ModelInfo& info) {
 // A second pod: SIGTERM while a long call runs. Health turns NOT_SERVING, the call still
 // finishes within the grace period, and the process exits 0.
 TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
-  auto pod = Pod::Start({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
-                         "1", "--shutdown-grace-s", "10", "--max-batch", "150000"});
+  auto pod = StartPod({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
+                       "1", "--shutdown-grace-s", "10", "--max-batch", "150000"});
   ASSERT_NE(pod, nullptr);
   auto channel = grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials());
   auto stub = v1::CollisionService::NewStub(channel);
   v1::ModelInfo info;
   ASSERT_TRUE(stub->GetModelInfo(Context().get(), {}, &info).ok());
-  ASSERT_THAT(HttpGet(pod->metrics_port(), "/metrics"), HasSubstr("vrc_collisiond_queries_total"));
+  ASSERT_THAT(HttpGet(MetricsPort(*pod), "/metrics"), HasSubstr("vrc_collisiond_queries_total"));
 
   const v1::CheckBatchRequest batch = LongBatch(info);
   grpc::Status in_flight;
@@ -937,7 +878,7 @@ TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
   // SIGTERM once the pod is computing the batch (the 7 MB request takes a while to arrive on a
   // loaded machine) and the watcher holds its first answer.
   const auto wait_until = Clock::now() + std::chrono::seconds(20);
-  while (Clock::now() < wait_until && (MetricValue(HttpGet(pod->metrics_port(), "/metrics"),
+  while (Clock::now() < wait_until && (MetricValue(HttpGet(MetricsPort(*pod), "/metrics"),
                                                    "vrc_collisiond_in_flight_requests") < 1 ||
                                        watched_first.load() == 0)) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
@@ -949,7 +890,7 @@ TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
   EXPECT_EQ(watched, (std::vector<int>{grpc::health::v1::HealthCheckResponse::SERVING,
                                        grpc::health::v1::HealthCheckResponse::NOT_SERVING}));
   EXPECT_TRUE(watch_status.ok()) << watch_status.error_message();
-  const int code = pod->WaitExit(10);
+  const int code = WaitExit(*pod, 10);
   const std::chrono::duration<double> exit_time = Clock::now() - signalled;
   EXPECT_EQ(code, 0);
   EXPECT_LT(exit_time.count(), 10.0);
@@ -965,8 +906,8 @@ TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
 // and the pod exits 0 soon after.
 TEST(CollisiondShutdownTest, SigtermAnswersTheStreamMessageInFlightAndEndsIdleStreams) {
   constexpr double kGraceS = 3;
-  auto pod = Pod::Start({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
-                         "1", "--shutdown-grace-s", "3", "--max-batch", "150000"});
+  auto pod = StartPod({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
+                       "1", "--shutdown-grace-s", "3", "--max-batch", "150000"});
   ASSERT_NE(pod, nullptr);
   auto stub = v1::CollisionService::NewStub(
       grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials()));
@@ -982,12 +923,11 @@ TEST(CollisiondShutdownTest, SigtermAnswersTheStreamMessageInFlightAndEndsIdleSt
   auto busy = stub->CheckStream(busy_context.get());
   ASSERT_TRUE(busy->Write(request));
   const auto wait_until = Clock::now() + std::chrono::seconds(20);
-  while (Clock::now() < wait_until && MetricValue(HttpGet(pod->metrics_port(), "/metrics"),
+  while (Clock::now() < wait_until && MetricValue(HttpGet(MetricsPort(*pod), "/metrics"),
                                                   "vrc_collisiond_in_flight_requests") < 1) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  ASSERT_EQ(MetricValue(HttpGet(pod->metrics_port(), "/metrics"), "vrc_collisiond_open_streams"),
-            2);
+  ASSERT_EQ(MetricValue(HttpGet(MetricsPort(*pod), "/metrics"), "vrc_collisiond_open_streams"), 2);
   const auto signalled = Clock::now();
   ASSERT_EQ(kill(pod->pid(), SIGTERM), 0);
 
@@ -999,7 +939,7 @@ TEST(CollisiondShutdownTest, SigtermAnswersTheStreamMessageInFlightAndEndsIdleSt
   EXPECT_FALSE(idle->Read(&response)) << "the idle stream got a message";
   const grpc::Status idle_status = idle->Finish();
   EXPECT_FALSE(idle_status.ok());
-  const int code = pod->WaitExit(15);
+  const int code = WaitExit(*pod, 15);
   const std::chrono::duration<double> exit_time = Clock::now() - signalled;
   EXPECT_EQ(code, 0);
   EXPECT_GE(exit_time.count(), kGraceS - 0.5) << "the idle stream did not get its grace period";
@@ -1014,8 +954,8 @@ TEST(CollisiondShutdownTest, SigtermAnswersTheStreamMessageInFlightAndEndsIdleSt
 // holds one to its pods): the pod no longer waits for that connection through its grace period
 // (gRPC's own drain would, 10 s here): it exits 0 as soon as no call is in flight.
 TEST(CollisiondShutdownTest, SigtermWithAnIdleChannelOpenExitsAtOnce) {
-  auto pod = Pod::Start({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
-                         "1", "--shutdown-grace-s", "10"});
+  auto pod = StartPod({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
+                       "1", "--shutdown-grace-s", "10"});
   ASSERT_NE(pod, nullptr);
   auto channel = grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials());
   auto stub = v1::CollisionService::NewStub(channel);
@@ -1034,7 +974,7 @@ TEST(CollisiondShutdownTest, SigtermWithAnIdleChannelOpenExitsAtOnce) {
 
   const auto signalled = Clock::now();
   ASSERT_EQ(kill(pod->pid(), SIGTERM), 0);
-  const int code = pod->WaitExit(15);
+  const int code = WaitExit(*pod, 15);
   const std::chrono::duration<double> exit_time = Clock::now() - signalled;
   EXPECT_EQ(code, 0);
   EXPECT_LT(exit_time.count(), 3.0) << "the pod waited for the idle channel";

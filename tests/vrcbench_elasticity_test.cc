@@ -25,16 +25,7 @@ using ::testing::HasSubstr;
 std::string Vrcbench() { return std::string(VRC_BINARY_DIR) + "/bin/vrcbench"; }
 
 // Prometheus on PATH, or "" (then the tests that need it skip).
-std::string PrometheusOnPath() {
-  const char* path = std::getenv("PATH");
-  std::stringstream dirs(path ? path : "");
-  std::string dir;
-  while (std::getline(dirs, dir, ':')) {
-    const std::string candidate = dir + "/prometheus";
-    if (!dir.empty() && access(candidate.c_str(), X_OK) == 0) return candidate;
-  }
-  return "";
-}
+std::string PrometheusOnPath() { return process::FindOnPath("prometheus").value_or(""); }
 
 TEST(VrcbenchElasticity, OneAndTwoPodsReadBackFromPrometheusAgreeWithTheBench) {
   if (PrometheusOnPath().empty()) {

@@ -1,5 +1,6 @@
-add_executable(vrcbench main.cc setpoints.cc http_get.cc elasticity.cc)
+add_executable(vrcbench main.cc setpoints.cc elasticity.cc)
 target_link_libraries(vrcbench PRIVATE vrc::cli vrc::collision vrc::planning vrc::peers vrc::rpc
-                      vrc::testing vrc::proto gRPC::grpc++ absl::time)
+                      vrc::metrics_client vrc::plot vrc::process vrc::statistics vrc::proto
+                      gRPC::grpc++ absl::time)
 # vrcbench setpoints starts the machine box beside it, elasticity the collision pods.
 add_dependencies(vrcbench machinebox collisiond)

@@ -1,14 +1,6 @@
 #include "cmd/vrcbench/elasticity.h"
 
-#include <fcntl.h>
-#include <netinet/in.h>
-#include <signal.h>
 #include <stdlib.h>
-#include <sys/prctl.h>
-#include <sys/resource.h>
-#include <sys/socket.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -24,8 +16,6 @@
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
-#include <optional>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -36,17 +26,20 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
-#include "absl/strings/strip.h"
 #include "absl/time/clock.h"
-#include "cmd/vrcbench/http_get.h"
 #include "internal/cli/flags.h"
 #include "internal/cli/plan_command.h"
 #include "internal/cli/problem.h"
 #include "internal/collision/fcl_checker.h"
+#include "internal/common/cpu_clock.h"
 #include "internal/common/rng.h"
+#include "internal/metrics/prometheus_server.h"
 #include "internal/planning/rrt.h"
+#include "internal/plot/svg_plot.h"
+#include "internal/process/child_process.h"
+#include "internal/process/cpu_usage.h"
 #include "internal/rpc/remote_checker.h"
-#include "internal/testing/service_process.h"
+#include "internal/statistics/statistics.h"
 
 namespace vrc::bench {
 namespace {
@@ -58,426 +51,16 @@ int Fail(int code, const absl::Status& s) {
   return code;
 }
 
-// The last `bytes` of a file (a child's log), for error messages.
-std::string FileTail(const std::string& path, size_t bytes = 1500) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  std::string text = ss.str();
-  if (text.size() > bytes) text = "..." + text.substr(text.size() - bytes);
-  return text;
-}
-
-// A free loopback TCP port (bound and released: another process may take it before the child
-// binds it, which Start then reports as an early exit and retries).
-absl::StatusOr<int> FreeLoopbackPort() {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  if (fd < 0) return absl::InternalError("socket() failed");
-  sockaddr_in sa{};
-  sa.sin_family = AF_INET;
-  sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  sa.sin_port = 0;
-  socklen_t len = sizeof(sa);
-  if (bind(fd, reinterpret_cast<sockaddr*>(&sa), sizeof(sa)) != 0 ||
-      getsockname(fd, reinterpret_cast<sockaddr*>(&sa), &len) != 0) {
-    close(fd);
-    return absl::InternalError("cannot bind a loopback port");
-  }
-  const int port = ntohs(sa.sin_port);
-  close(fd);
-  return port;
-}
-
-// CPU seconds (user + system) a process has used, from /proc/PID/stat; 0 when it is gone.
-double ProcessCpuS(pid_t pid) {
-  std::ifstream in(absl::StrCat("/proc/", pid, "/stat"));
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const size_t close_paren = text.rfind(')');
-  if (close_paren == std::string::npos) return 0;
-  // After "pid (comm) " come the fields from 3 (state) on; utime and stime are fields 14 and 15.
-  std::vector<std::string> fields =
-      absl::StrSplit(text.substr(close_paren + 2), ' ', absl::SkipEmpty());
-  double utime = 0, stime = 0;
-  if (fields.size() < 13 || !absl::SimpleAtod(fields[11], &utime) ||
-      !absl::SimpleAtod(fields[12], &stime)) {
-    return 0;
-  }
-  return (utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
-}
-
-double SelfCpuS() {
-  rusage u{};
-  getrusage(RUSAGE_SELF, &u);
-  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
-         1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
-}
-
-// Busy and total CPU seconds of the whole machine (all cores), from /proc/stat.
-struct MachineCpu {
-  double busy_s = 0, total_s = 0;
-};
-MachineCpu ReadMachineCpu() {
-  std::ifstream in("/proc/stat");
-  std::string line;
-  std::getline(in, line);
-  std::vector<std::string> f = absl::StrSplit(line, ' ', absl::SkipEmpty());
-  MachineCpu m;
-  const double tick = static_cast<double>(sysconf(_SC_CLK_TCK));
-  for (size_t i = 1; i < f.size() && i <= 8; ++i) {  // user nice system idle iowait irq softirq
-    double v = 0;                                    // steal
-    if (!absl::SimpleAtod(f[i], &v)) continue;
-    m.total_s += v / tick;
-    if (i != 4 && i != 5) m.busy_s += v / tick;  // idle and iowait are not busy
-  }
-  return m;
-}
-
-// Nearest-rank quantile of exact samples; 0 when empty.
-double ExactQuantile(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const double rank = std::ceil(q * static_cast<double>(v.size()));
-  const size_t k = static_cast<size_t>(std::max(1.0, rank)) - 1;
-  return v[std::min(k, v.size() - 1)];
-}
-
-std::string PromTime(absl::Time t) {
-  return absl::StrFormat("%.3f", absl::ToDoubleSeconds(t - absl::UnixEpoch()));
-}
+// CPU seconds process `pid` has used; 0 once it is gone (a difference then counts what it used
+// while it ran).
+double CpuSecondsOf(pid_t pid) { return process::ProcessCpuSeconds(pid).value_or(0); }
 
 std::string Json(const nlohmann::json& j) { return j.dump(); }
 
 }  // namespace
 
-// --- PrometheusServer -------------------------------------------------------------------------
-
-absl::StatusOr<std::unique_ptr<PrometheusServer>> PrometheusServer::Start(
-    const std::string& binary, const std::string& dir, const std::string& config_yaml,
-    double timeout_s) {
-  const std::string config_path = dir + "/prometheus.yml";
-  {
-    std::ofstream out(config_path);
-    out << config_yaml;
-    if (!out) {
-      return absl::InvalidArgumentError(absl::StrCat("cannot write ", config_path));
-    }
-  }
-  if (access(binary.c_str(), X_OK) != 0) {
-    return absl::InternalError(absl::StrCat("prometheus binary '", binary, "' is not executable"));
-  }
-  std::string last_error;
-  // A port taken between FreeLoopbackPort and the child's bind: try again on another.
-  for (int attempt = 1; attempt <= 3; ++attempt) {
-    absl::StatusOr<int> port = FreeLoopbackPort();
-    if (!port.ok()) return port.status();
-    auto server = std::unique_ptr<PrometheusServer>(new PrometheusServer());
-    server->address_ = absl::StrCat("127.0.0.1:", *port);
-    server->log_path_ = absl::StrCat(dir, "/prometheus.log");
-    // Everything the child needs is built before fork: after it only async-signal-safe calls.
-    std::vector<std::string> args = {
-        binary, "--config.file=" + config_path, "--storage.tsdb.path=" + dir + "/data",
-        "--web.listen-address=" + server->address_, "--log.level=info"};
-    std::vector<char*> argv;
-    for (std::string& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    const int log_fd = open(server->log_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (log_fd < 0) {
-      return absl::InvalidArgumentError(absl::StrCat("cannot write ", server->log_path_));
-    }
-    const pid_t parent = getpid();
-    const pid_t pid = fork();
-    if (pid < 0) {
-      close(log_fd);
-      return absl::InternalError("fork failed");
-    }
-    if (pid == 0) {
-      // The server must not outlive a bench that crashed or was killed.
-      prctl(PR_SET_PDEATHSIG, SIGTERM);
-      if (getppid() != parent) _exit(127);
-      const int null_fd = open("/dev/null", O_RDONLY);
-      if (null_fd >= 0) dup2(null_fd, 0);
-      dup2(log_fd, 1);
-      dup2(log_fd, 2);
-      execv(argv[0], argv.data());
-      _exit(127);
-    }
-    close(log_fd);
-    server->pid_ = pid;
-    const absl::Time deadline = absl::Now() + absl::Seconds(timeout_s);
-    bool exited = false;
-    while (absl::Now() < deadline) {
-      int wstatus = 0;
-      if (waitpid(pid, &wstatus, WNOHANG) == pid) {
-        exited = true;
-        server->pid_ = -1;
-        break;
-      }
-      if (HttpGet(server->address_, "/-/ready", 2).ok()) return server;
-      absl::SleepFor(absl::Milliseconds(100));
-    }
-    last_error = FileTail(server->log_path_);
-    if (!exited) {
-      return absl::UnavailableError(absl::StrCat("prometheus at ", server->address_,
-                                                 " not ready within ", timeout_s,
-                                                 " s; its log ends: ", last_error));
-    }
-  }
-  return absl::UnavailableError(
-      absl::StrCat("prometheus exited at start (3 attempts); its log ends: ", last_error));
-}
-
-PrometheusServer::~PrometheusServer() {
-  if (pid_ <= 0) return;
-  kill(pid_, SIGTERM);
-  const absl::Time deadline = absl::Now() + absl::Seconds(10);
-  int wstatus = 0;
-  while (absl::Now() < deadline) {
-    if (waitpid(pid_, &wstatus, WNOHANG) == pid_) return;
-    absl::SleepFor(absl::Milliseconds(50));
-  }
-  kill(pid_, SIGKILL);
-  waitpid(pid_, &wstatus, 0);
-}
-
-absl::StatusOr<std::vector<PrometheusServer::Sample>> PrometheusServer::Query(
-    const std::string& expr, absl::Time time) const {
-  std::string path = absl::StrCat("/api/v1/query?query=", UrlEncode(expr));
-  if (time != absl::InfinitePast()) absl::StrAppend(&path, "&time=", PromTime(time));
-  absl::StatusOr<std::string> body = HttpGet(address_, path, 10);
-  if (!body.ok()) return body.status();
-  const nlohmann::json j = nlohmann::json::parse(*body, nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded() || !j.is_object() || j.value("status", "") != "success" ||
-      !j.contains("data") || j["data"].value("resultType", "") != "vector" ||
-      !j["data"]["result"].is_array()) {
-    return absl::InternalError(
-        absl::StrCat("prometheus query '", expr, "' answered '", body->substr(0, 500), "'"));
-  }
-  std::vector<Sample> out;
-  for (const nlohmann::json& r : j["data"]["result"]) {
-    Sample s;
-    if (r.contains("metric") && r["metric"].is_object()) {
-      for (const auto& [k, v] : r["metric"].items()) {
-        if (v.is_string()) s.labels[k] = v.get<std::string>();
-      }
-    }
-    if (!r.contains("value") || !r["value"].is_array() || r["value"].size() != 2 ||
-        !r["value"][1].is_string()) {
-      return absl::InternalError(
-          absl::StrCat("prometheus query '", expr, "': a sample without a value: ", Json(r)));
-    }
-    // strtod reads Prometheus's "NaN", "+Inf" and "-Inf" as well as numbers.
-    const std::string text = r["value"][1].get<std::string>();
-    char* end = nullptr;
-    s.value = std::strtod(text.c_str(), &end);
-    if (end == text.c_str()) {
-      return absl::InternalError(
-          absl::StrCat("prometheus query '", expr, "': value '", text, "' is not a number"));
-    }
-    out.push_back(std::move(s));
-  }
-  return out;
-}
-
-absl::StatusOr<double> PrometheusServer::QueryValue(const std::string& expr,
-                                                    absl::Time time) const {
-  absl::StatusOr<std::vector<Sample>> v = Query(expr, time);
-  if (!v.ok()) return v.status();
-  if (v->empty()) {
-    return absl::NotFoundError(absl::StrCat("prometheus query '", expr, "' has no series"));
-  }
-  if (v->size() > 1) {
-    return absl::InternalError(
-        absl::StrCat("prometheus query '", expr, "' has ", v->size(), " series, expected one"));
-  }
-  return (*v)[0].value;
-}
-
-// --- the SVG plot -----------------------------------------------------------------------------
-
-namespace {
-
-std::string XmlEscape(absl::string_view text) {
-  std::string out;
-  for (const char c : text) {
-    switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      default:
-        out.push_back(c);
-    }
-  }
-  return out;
-}
-
-// A tick step of 1, 2 or 5 times a power of ten giving about `ticks` intervals up to max_value.
-double NiceStep(double max_value, int ticks) {
-  if (!(max_value > 0) || !std::isfinite(max_value)) return 1;
-  const double raw = max_value / ticks;
-  const double power = std::pow(10.0, std::floor(std::log10(raw)));
-  for (double m : {1.0, 2.0, 5.0, 10.0}) {
-    if (m * power >= raw) return m * power;
-  }
-  return 10 * power;
-}
-
-std::string TickLabel(double v, double step) {
-  if (step >= 1) return absl::StrFormat("%.0f", v);
-  const int decimals = static_cast<int>(std::ceil(-std::log10(step)));
-  return absl::StrFormat("%.*f", decimals, v);
-}
-
-struct Series {
-  std::string name;
-  std::string color;
-  bool dashed = false;
-  bool hollow = false;  // hollow markers (the bench's own figures)
-  bool markers = true;  // a marker at every point
-  double radius = 4.5;  // of the markers (px); larger for a series another may cover
-  std::vector<std::pair<double, double>> xy;
-};
-
-// One panel: axes from 0 to the data maxima, ticks, labels, polylines with markers, legend.
-void Panel(std::string* svg, double left, double top, double width, double height,
-           const std::string& title, const std::string& x_label, const std::string& y_label,
-           const std::vector<Series>& series, const std::vector<int>& x_ticks, bool log_y) {
-  double x_max = 1, y_max = 0, y_min_positive = std::numeric_limits<double>::infinity();
-  for (int x : x_ticks) x_max = std::max(x_max, static_cast<double>(x));
-  for (const Series& s : series) {
-    for (const auto& [x, y] : s.xy) {
-      if (!std::isfinite(y)) continue;
-      y_max = std::max(y_max, y);
-      if (y > 0) y_min_positive = std::min(y_min_positive, y);
-    }
-  }
-  if (!(y_max > 0)) y_max = 1;
-  if (!std::isfinite(y_min_positive)) y_min_positive = y_max;
-  // Linear: 0 to a 1-2-5 step above the maximum. Log: whole decades around the data, ticks at
-  // 1, 2 and 5 of each (a p50 of 1 ms stays readable beside a p99 of 100 ms).
-  std::vector<double> y_ticks;
-  double y_lo = 0, y_hi = 0, y_step = 1;
-  if (log_y) {
-    y_lo = std::pow(10.0, std::floor(std::log10(y_min_positive)));
-    y_hi = std::pow(10.0, std::ceil(std::log10(y_max)));
-    if (y_hi <= y_lo) y_hi = 10 * y_lo;
-    for (double decade = y_lo; decade < y_hi * 1.001; decade *= 10) {
-      for (double m : {1.0, 2.0, 5.0}) {
-        if (m * decade <= y_hi * 1.001) y_ticks.push_back(m * decade);
-      }
-    }
-  } else {
-    y_step = NiceStep(y_max * 1.1, 5);
-    y_hi = std::ceil(y_max * 1.1 / y_step) * y_step;
-    for (double y = 0; y <= y_hi * (1 + 1e-9); y += y_step) y_ticks.push_back(y);
-  }
-  auto px = [&](double x) { return left + width * x / (x_max * 1.1); };
-  auto py = [&](double y) {
-    if (log_y) {
-      const double f = (std::log10(std::max(y, y_lo)) - std::log10(y_lo)) /
-                       (std::log10(y_hi) - std::log10(y_lo));
-      return top + height - height * f;
-    }
-    return top + height - height * y / y_hi;
-  };
-  absl::StrAppendFormat(svg,
-                        "<text x=\"%.1f\" y=\"%.1f\" font-size=\"15\" font-weight=\"bold\" "
-                        "text-anchor=\"middle\">%s</text>\n",
-                        left + width / 2, top - 14, XmlEscape(title));
-  // Grid and y ticks.
-  for (double y : y_ticks) {
-    const std::string label = log_y ? absl::StrFormat("%g", y) : TickLabel(y, y_step);
-    absl::StrAppendFormat(
-        svg,
-        "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"#ddd\"/>\n"
-        "<text x=\"%.1f\" y=\"%.1f\" font-size=\"12\" text-anchor=\"end\">%s"
-        "</text>\n",
-        left, py(y), left + width, py(y), left - 6, py(y) + 4, label);
-  }
-  for (int x : x_ticks) {
-    absl::StrAppendFormat(
-        svg,
-        "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"#333\"/>\n"
-        "<text x=\"%.1f\" y=\"%.1f\" font-size=\"12\" text-anchor=\"middle\">%d"
-        "</text>\n",
-        px(x), top + height, px(x), top + height + 5, px(x), top + height + 19, x);
-  }
-  // Axes.
-  absl::StrAppendFormat(svg,
-                        "<polyline points=\"%.1f,%.1f %.1f,%.1f %.1f,%.1f\" fill=\"none\" "
-                        "stroke=\"#333\"/>\n",
-                        left, top, left, top + height, left + width, top + height);
-  absl::StrAppendFormat(svg,
-                        "<text x=\"%.1f\" y=\"%.1f\" font-size=\"13\" text-anchor=\"middle\">%s"
-                        "</text>\n",
-                        left + width / 2, top + height + 40, XmlEscape(x_label));
-  absl::StrAppendFormat(svg,
-                        "<text x=\"%.1f\" y=\"%.1f\" font-size=\"13\" text-anchor=\"middle\" "
-                        "transform=\"rotate(-90 %.1f %.1f)\">%s</text>\n",
-                        left - 58, top + height / 2, left - 58, top + height / 2,
-                        XmlEscape(y_label));
-  // Data.
-  int legend_row = 0;
-  for (const Series& s : series) {
-    std::vector<std::pair<double, double>> xy;
-    for (const auto& p : s.xy) {
-      if (std::isfinite(p.second)) xy.push_back(p);
-    }
-    std::sort(xy.begin(), xy.end());
-    std::string points;
-    for (const auto& [x, y] : xy) absl::StrAppendFormat(&points, "%.1f,%.1f ", px(x), py(y));
-    const std::string dash = s.dashed ? " stroke-dasharray=\"6,4\"" : "";
-    if (xy.size() > 1) {
-      absl::StrAppendFormat(
-          svg, "<polyline points=\"%s\" fill=\"none\" stroke=\"%s\" stroke-width=\"2\"%s/>\n",
-          points, s.color, dash);
-    }
-    if (s.markers) {
-      for (const auto& [x, y] : xy) {
-        absl::StrAppendFormat(
-            svg,
-            "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"%.1f\" fill=\"%s\" stroke=\"%s\" "
-            "stroke-width=\"2\"/>\n",
-            px(x), py(y), s.radius, s.hollow ? "white" : s.color, s.color);
-      }
-    }
-    // Legend under the panel, clear of the data.
-    const double lx = left, ly = top + height + 62 + 18 * legend_row++;
-    absl::StrAppendFormat(svg,
-                          "<line x1=\"%.1f\" y1=\"%.1f\" x2=\"%.1f\" y2=\"%.1f\" stroke=\"%s\" "
-                          "stroke-width=\"2\"%s/>\n"
-                          "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"4\" fill=\"%s\" stroke=\"%s\" "
-                          "stroke-width=\"2\" visibility=\"%s\"/>\n"
-                          "<text x=\"%.1f\" y=\"%.1f\" font-size=\"12\">%s</text>\n",
-                          lx, ly, lx + 26, ly, s.color, dash, lx + 13, ly,
-                          s.hollow ? "white" : s.color, s.color, s.markers ? "visible" : "hidden",
-                          lx + 32, ly + 4, XmlEscape(s.name));
-  }
-}
-
-}  // namespace
-
 std::string ElasticitySvg(const std::vector<ElasticityPoint>& points, const std::string& subtitle,
                           int machine_cores) {
-  const double width = 1000, height = 560;
-  std::string svg = absl::StrFormat(
-      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
-      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"%.0f\" height=\"%.0f\" "
-      "viewBox=\"0 0 %.0f %.0f\" font-family=\"DejaVu Sans, Helvetica, Arial, sans-serif\">\n"
-      "<rect width=\"100%%\" height=\"100%%\" fill=\"white\"/>\n"
-      "<text x=\"%.0f\" y=\"26\" font-size=\"18\" font-weight=\"bold\" text-anchor=\"middle\">"
-      "vrcbench elasticity: collision checking against collisiond pods</text>\n"
-      "<text x=\"%.0f\" y=\"46\" font-size=\"12\" text-anchor=\"middle\" fill=\"#444\">%s"
-      "</text>\n",
-      width, height, width, height, width / 2, width / 2, XmlEscape(subtitle));
   std::vector<int> x_ticks = {0};
   int min_pods = 0;
   double min_pods_rate = 0;
@@ -492,21 +75,22 @@ std::string ElasticitySvg(const std::vector<ElasticityPoint>& points, const std:
   }
   std::sort(x_ticks.begin(), x_ticks.end());
   // Drawn first and larger: the bench's figures usually fall on top of Prometheus's.
-  Series prom{"Prometheus: sum(rate(configurations_total))", "#1f77b4", false, false, true, 7, {}};
-  Series bench{"bench's own count / wall time", "#ff7f0e", false, true, true, 3.5, {}};
-  Series ideal{machine_cores > 0 ? absl::StrCat("linear scaling from the fewest pods, up to ",
-                                                machine_cores, " cores")
-                                 : std::string("linear scaling from the fewest pods"),
-               "#999999",
-               true,
-               false,
-               false,
-               4.5,
-               {}};
-  Series p50{"p50, pods' handler time (Prometheus)", "#2ca02c", false, false, true, 4.5, {}};
-  Series p99{"p99, pods' handler time (Prometheus)", "#d62728", false, false, true, 4.5, {}};
-  Series c50{"p50, client round trip (bench)", "#2ca02c", true, true, true, 4.5, {}};
-  Series c99{"p99, client round trip (bench)", "#d62728", true, true, true, 4.5, {}};
+  plot::Series prom{
+      "Prometheus: sum(rate(configurations_total))", "#1f77b4", false, false, true, 7, {}};
+  plot::Series bench{"bench's own count / wall time", "#ff7f0e", false, true, true, 3.5, {}};
+  plot::Series ideal{machine_cores > 0 ? absl::StrCat("linear scaling from the fewest pods, up to ",
+                                                      machine_cores, " cores")
+                                       : std::string("linear scaling from the fewest pods"),
+                     "#999999",
+                     true,
+                     false,
+                     false,
+                     4.5,
+                     {}};
+  plot::Series p50{"p50, pods' handler time (Prometheus)", "#2ca02c", false, false, true, 4.5, {}};
+  plot::Series p99{"p99, pods' handler time (Prometheus)", "#d62728", false, false, true, 4.5, {}};
+  plot::Series c50{"p50, client round trip (bench)", "#2ca02c", true, true, true, 4.5, {}};
+  plot::Series c99{"p99, client round trip (bench)", "#d62728", true, true, true, 4.5, {}};
   for (const ElasticityPoint& p : points) {
     const double x = p.pods;
     prom.xy.push_back({x, p.checks_per_s});
@@ -521,12 +105,28 @@ std::string ElasticitySvg(const std::vector<ElasticityPoint>& points, const std:
     c50.xy.push_back({x, p.client_p50_ms});
     c99.xy.push_back({x, p.client_p99_ms});
   }
-  Panel(&svg, 95, 100, 360, 290, "Throughput", "collisiond pods (processes)",
-        "checks per second (configurations/s)", {prom, bench, ideal}, x_ticks, false);
-  Panel(&svg, 600, 100, 360, 290, "Query latency", "collisiond pods (processes)",
-        "latency per CheckBatch message (ms, log scale)", {p50, p99, c50, c99}, x_ticks, true);
-  svg += "</svg>\n";
-  return svg;
+  return plot::SvgDocument(
+      1000, 560, "vrcbench elasticity: collision checking against collisiond pods", subtitle,
+      {{95,
+        100,
+        360,
+        290,
+        "Throughput",
+        "collisiond pods (processes)",
+        "checks per second (configurations/s)",
+        {prom, bench, ideal},
+        x_ticks,
+        false},
+       {600,
+        100,
+        360,
+        290,
+        "Query latency",
+        "collisiond pods (processes)",
+        "latency per CheckBatch message (ms, log scale)",
+        {p50, p99, c50, c99},
+        x_ticks,
+        true}});
 }
 
 // --- the experiment ---------------------------------------------------------------------------
@@ -562,32 +162,6 @@ struct ClientResult {
   absl::Status status;
 };
 
-// Polls until Prometheus holds, for `expected` series of `selector`, a sample scraped after
-// `after` (so the pods' counters as of `after` are in the TSDB). DEADLINE_EXCEEDED naming the
-// selector and what was seen.
-absl::Status WaitForScrapesAfter(const PrometheusServer& prom, const std::string& selector,
-                                 int expected, absl::Time after, double timeout_s) {
-  const absl::Time deadline = absl::Now() + absl::Seconds(timeout_s);
-  std::string seen = "nothing";
-  while (true) {
-    absl::StatusOr<std::vector<PrometheusServer::Sample>> ts =
-        prom.Query(absl::StrCat("timestamp(", selector, ")"));
-    if (!ts.ok()) return ts.status();
-    int fresh = 0;
-    for (const PrometheusServer::Sample& s : *ts) {
-      if (s.value > absl::ToDoubleSeconds(after - absl::UnixEpoch())) ++fresh;
-    }
-    seen = absl::StrCat(ts->size(), " series, ", fresh, " scraped after ", PromTime(after));
-    if (fresh >= expected && static_cast<int>(ts->size()) == expected) return absl::OkStatus();
-    if (absl::Now() > deadline) {
-      return absl::DeadlineExceededError(absl::StrCat("prometheus did not scrape ", expected,
-                                                      " pod(s) of ", selector, " within ",
-                                                      timeout_s, " s (saw ", seen, ")"));
-    }
-    absl::SleepFor(absl::Milliseconds(100));
-  }
-}
-
 // The pods' file_sd target list: the pods of row `row`, labelled with it.
 absl::Status WriteTargets(const std::string& path, const std::vector<std::string>& addresses,
                           int row, int pods) {
@@ -613,7 +187,7 @@ struct Shared {
   const collision::FclOptions& fcl;
   const planning::PlanRequest& request;
   const std::vector<Eigen::MatrixXd>& batches;
-  const PrometheusServer& prom;
+  const metrics::PrometheusServer& prom;
   std::string targets_path;
 };
 
@@ -621,13 +195,13 @@ struct Shared {
 // "cross_check_errors" listing any disagreement beyond the tolerances.
 absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_count) {
   const Config& config = s.config;
-  std::vector<std::unique_ptr<testing::ServiceProcess>> processes;
+  std::vector<std::unique_ptr<process::ChildProcess>> processes;
   std::string target = config.collision_target;
   std::vector<std::string> metrics = config.collision_metrics;
   if (target.empty()) {
     target = "ipv4:";
     for (int k = 0; k < pod_count; ++k) {
-      absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> pod = testing::ServiceProcess::Start(
+      absl::StatusOr<std::unique_ptr<process::ChildProcess>> pod = process::ChildProcess::Start(
           config.collisiond,
           {"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
            absl::StrCat(config.threads), "--robot", s.problem.robot_urdf, "--tip-link",
@@ -698,7 +272,7 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
 
   // Baseline: every pod scraped after the warm-up; nothing is checked until the load starts.
   const absl::Time warm_end = absl::Now();
-  if (absl::Status st = WaitForScrapesAfter(s.prom, selector, pod_count, warm_end, scrape_wait_s);
+  if (absl::Status st = s.prom.WaitForScrapesAfter(selector, pod_count, warm_end, scrape_wait_s);
       !st.ok()) {
     return st;
   }
@@ -707,11 +281,11 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
 
   // The timed load: C closed-loop clients for D seconds.
   std::vector<ClientResult> results(static_cast<size_t>(config.clients));
-  const double self_cpu0 = SelfCpuS();
+  const double self_cpu0 = vrc::ProcessCpuSeconds();
   std::vector<double> pod_cpu0;
-  for (const auto& p : processes) pod_cpu0.push_back(ProcessCpuS(p->pid()));
-  const double prom_cpu0 = ProcessCpuS(s.prom.pid());
-  const MachineCpu machine0 = ReadMachineCpu();
+  for (const auto& p : processes) pod_cpu0.push_back(CpuSecondsOf(p->pid()));
+  const double prom_cpu0 = CpuSecondsOf(s.prom.pid());
+  const process::MachineCpu machine0 = process::ReadMachineCpu().value_or(process::MachineCpu{});
   std::atomic<bool> go{false};
   std::vector<std::thread> threads;
   for (int c = 0; c < config.clients; ++c) {
@@ -751,13 +325,13 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
   const absl::Time t1 = absl::Now();
   const double wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - steady0).count();
-  const double self_cpu_s = SelfCpuS() - self_cpu0;
+  const double self_cpu_s = vrc::ProcessCpuSeconds() - self_cpu0;
   double pods_cpu_s = 0;
   for (size_t k = 0; k < processes.size(); ++k) {
-    pods_cpu_s += ProcessCpuS(processes[k]->pid()) - pod_cpu0[k];
+    pods_cpu_s += CpuSecondsOf(processes[k]->pid()) - pod_cpu0[k];
   }
-  const double prom_cpu_s = ProcessCpuS(s.prom.pid()) - prom_cpu0;
-  const MachineCpu machine1 = ReadMachineCpu();
+  const double prom_cpu_s = CpuSecondsOf(s.prom.pid()) - prom_cpu0;
+  const process::MachineCpu machine1 = process::ReadMachineCpu().value_or(process::MachineCpu{});
 
   int64_t bench_checks = 0, pod_reported = 0, messages = 0;
   std::vector<double> round_trips;
@@ -771,7 +345,7 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
 
   // Read back: the exact increase once every pod was scraped after the last answer, and rate()
   // and histogram_quantile() over the load's window, evaluated at its end.
-  if (absl::Status st = WaitForScrapesAfter(s.prom, selector, pod_count, t1, scrape_wait_s);
+  if (absl::Status st = s.prom.WaitForScrapesAfter(selector, pod_count, t1, scrape_wait_s);
       !st.ok()) {
     return st;
   }
@@ -782,7 +356,7 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
   absl::StatusOr<double> rate =
       s.prom.QueryValue(absl::StrCat("sum(rate(", selector, window, "))"), t1);
   if (!rate.ok()) return rate.status();
-  absl::StatusOr<std::vector<PrometheusServer::Sample>> per_pod =
+  absl::StatusOr<std::vector<metrics::PrometheusServer::Sample>> per_pod =
       s.prom.Query(absl::StrCat("sum by (instance) (rate(", selector, window, "))"), t1);
   if (!per_pod.ok()) return per_pod.status();
   double quantile_s[2] = {kNaN, kNaN};
@@ -815,7 +389,7 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
         pod_count, window, *rate, bench_rate, config.rate_tolerance * 100));
   }
   nlohmann::json pod_rates = nlohmann::json::object();
-  for (const PrometheusServer::Sample& p : *per_pod) {
+  for (const metrics::PrometheusServer::Sample& p : *per_pod) {
     pod_rates[p.labels.count("instance") ? p.labels.at("instance") : "?"] = p.value;
   }
   const double machine_total = machine1.total_s - machine0.total_s;
@@ -832,8 +406,8 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
       {"messages", messages},
       {"wall_s", wall_s},
       {"prometheus_window", window},
-      {"client_p50_ms", ExactQuantile(round_trips, 0.5) * 1e3},
-      {"client_p99_ms", ExactQuantile(round_trips, 0.99) * 1e3},
+      {"client_p50_ms", statistics::NearestRankQuantile(round_trips, 0.5) * 1e3},
+      {"client_p99_ms", statistics::NearestRankQuantile(round_trips, 0.99) * 1e3},
       {"pod_checks_per_s", pod_rates},
       {"streams_per_pod", streams_per_pod},
       // Unknown for pods given from outside (their addresses behind the target are not known).
@@ -871,9 +445,9 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
     std::vector<absl::StatusOr<planning::RrtResult>> plans(static_cast<size_t>(config.plans),
                                                            absl::UnknownError("not run"));
     std::vector<double> plan_s(static_cast<size_t>(config.plans));
-    const double plan_self_cpu0 = SelfCpuS();
+    const double plan_self_cpu0 = vrc::ProcessCpuSeconds();
     double plan_pods_cpu0 = 0;
-    for (const auto& p : processes) plan_pods_cpu0 += ProcessCpuS(p->pid());
+    for (const auto& p : processes) plan_pods_cpu0 += CpuSecondsOf(p->pid());
     const auto plans0 = std::chrono::steady_clock::now();
     std::vector<std::thread> plan_threads;
     for (int i = 0; i < config.plans; ++i) {
@@ -914,9 +488,9 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
     row["plans_wall_s"] = plans_wall_s;
     // The planners (RRT, forward kinematics of the tree, the streams) run in this process.
     double plan_pods_cpu = -plan_pods_cpu0;
-    for (const auto& p : processes) plan_pods_cpu += ProcessCpuS(p->pid());
+    for (const auto& p : processes) plan_pods_cpu += CpuSecondsOf(p->pid());
     row["plan_cpu_cores"] = {
-        {"bench", (SelfCpuS() - plan_self_cpu0) / plans_wall_s},
+        {"bench", (vrc::ProcessCpuSeconds() - plan_self_cpu0) / plans_wall_s},
         {"pods",
          processes.empty() ? nlohmann::json() : nlohmann::json(plan_pods_cpu / plans_wall_s)}};
   }
@@ -941,11 +515,8 @@ absl::StatusOr<std::vector<int>> ParsePodCounts(const std::string& text) {
 // The prometheus binary: the flag's, else the first on PATH. NOT_FOUND saying so.
 absl::StatusOr<std::string> FindPrometheus(const std::string& flag) {
   if (!flag.empty()) return flag;
-  const char* path = std::getenv("PATH");
-  for (absl::string_view dir : absl::StrSplit(path ? path : "", ':', absl::SkipEmpty())) {
-    const std::string candidate = absl::StrCat(dir, "/prometheus");
-    if (access(candidate.c_str(), X_OK) == 0) return candidate;
-  }
+  absl::StatusOr<std::string> found = process::FindOnPath("prometheus");
+  if (found.ok()) return found;
   return absl::NotFoundError(
       "no prometheus on PATH (Debian package prometheus, see scripts/install-deps.sh; or give "
       "--prometheus PATH)");
@@ -1125,8 +696,8 @@ int Elasticity(const std::vector<std::string>& args) {
       "      - files: ['%s']\n"
       "        refresh_interval: 1s\n",
       interval_ms, interval_ms, interval_ms, targets_path);
-  absl::StatusOr<std::unique_ptr<PrometheusServer>> prom =
-      PrometheusServer::Start(config.prometheus, tmp.path, config_yaml);
+  absl::StatusOr<std::unique_ptr<metrics::PrometheusServer>> prom =
+      metrics::PrometheusServer::Start(config.prometheus, tmp.path, config_yaml);
   if (!prom.ok()) return Fail(1, prom.status());
   std::fprintf(stderr, "vrcbench elasticity: prometheus %s at %s (dir %s)\n",
                config.prometheus.c_str(), (*prom)->address().c_str(), tmp.path.c_str());

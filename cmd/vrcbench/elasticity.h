@@ -27,62 +27,13 @@
 // machine they share the cores.
 //
 // Thread-safety: Elasticity runs on the calling thread (it starts its client threads itself);
-// PrometheusServer and ElasticitySvg are not thread-safe / share no state.
+// ElasticitySvg shares no state.
 #pragma once
 
-#include <sys/types.h>
-
-#include <map>
-#include <memory>
 #include <string>
 #include <vector>
 
-#include "absl/status/statusor.h"
-#include "absl/time/time.h"
-
 namespace vrc::bench {
-
-// A real Prometheus server as a child process: `binary` with the configuration `config_yaml`
-// (written to DIR/prometheus.yml), its TSDB in DIR/data, its log in DIR/prometheus.log, listening
-// on a free loopback port. Killed (SIGTERM, then SIGKILL after 10 s) when destroyed, and by the
-// kernel if this process dies first.
-class PrometheusServer {
- public:
-  // One series of an instant vector: its labels and value (NaN when Prometheus says so).
-  struct Sample {
-    std::map<std::string, std::string> labels;
-    double value = 0;
-  };
-
-  // Starts it and waits up to timeout_s for /-/ready. Errors: INVALID_ARGUMENT when `dir` is not
-  // writable (naming it); INTERNAL when `binary` cannot be run; UNAVAILABLE when it exits or
-  // does not become ready (the end of its log quoted).
-  static absl::StatusOr<std::unique_ptr<PrometheusServer>> Start(const std::string& binary,
-                                                                 const std::string& dir,
-                                                                 const std::string& config_yaml,
-                                                                 double timeout_s = 30);
-  ~PrometheusServer();
-
-  const std::string& address() const { return address_; }  // "127.0.0.1:PORT"
-  pid_t pid() const { return pid_; }
-
-  // GET /api/v1/query?query=EXPR[&time=T]: the instant vector at `time` (now when
-  // absl::InfinitePast()). Errors: UNAVAILABLE (cannot connect, an HTTP error: a bad expression
-  // gives 400), INTERNAL when the answer is not a success with a vector result (naming the
-  // expression and quoting the answer).
-  absl::StatusOr<std::vector<Sample>> Query(const std::string& expr,
-                                            absl::Time time = absl::InfinitePast()) const;
-  // The single value of an expression that aggregates to one series (sum(...), count(...)).
-  // NOT_FOUND naming the expression when the vector is empty; INTERNAL when it has several.
-  absl::StatusOr<double> QueryValue(const std::string& expr,
-                                    absl::Time time = absl::InfinitePast()) const;
-
- private:
-  PrometheusServer() = default;
-  pid_t pid_ = -1;
-  std::string address_;
-  std::string log_path_;
-};
 
 // One pod count's figures for the plot (latencies in ms, rates in configurations/s).
 struct ElasticityPoint {

@@ -52,8 +52,9 @@
 #include "internal/common/status_macros.h"
 #include "internal/peers/ompl_planner.h"
 #include "internal/planning/rrt.h"
+#include "internal/process/child_process.h"
 #include "internal/rpc/remote_checker.h"
-#include "internal/testing/service_process.h"
+#include "internal/statistics/statistics.h"
 
 namespace vrc {
 namespace {
@@ -66,27 +67,6 @@ constexpr char kUsage[] =
     "  roundtrip   one check: in-process, unary call, stream message (per-call overhead)\n"
     "  setpoints   machine box setpoint latency, cycle jitter, missed cycles at 25/4/1 ms\n"
     "  elasticity  checks/s and latency against 1..K pods, read back from a real Prometheus\n";
-
-struct MeanSd {
-  double mean = 0, sd = 0;
-};
-MeanSd Summarise(const std::vector<double>& v) {
-  MeanSd out;
-  if (v.empty()) return out;
-  for (double x : v) out.mean += x;
-  out.mean /= static_cast<double>(v.size());
-  if (v.size() > 1) {
-    for (double x : v) out.sd += (x - out.mean) * (x - out.mean);
-    out.sd = std::sqrt(out.sd / static_cast<double>(v.size() - 1));
-  }
-  return out;
-}
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const size_t m = v.size() / 2;
-  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
-}
 
 // Forwards to a checker and adds the wall-clock time spent inside it to *seconds: for the split of
 // a run's real time into the planner's own work and its collision checks (local or remote). Two
@@ -172,15 +152,15 @@ constexpr RemoteModeEntry kRemoteModes[] = {{rpc::RemoteMode::kLinks},
 // loopback with the problem's robot (kept alive in *processes).
 absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> ConnectPods(
     const cli::Problem& problem, const collision::FclOptions& fcl, std::string target, int pods,
-    std::string collisiond, std::vector<std::unique_ptr<testing::ServiceProcess>>* processes) {
+    std::string collisiond, std::vector<std::unique_ptr<process::ChildProcess>>* processes) {
   if (target.empty()) {
     if (pods < 1) return absl::InvalidArgumentError("--pods must be >= 1");
     if (collisiond.empty()) collisiond = absl::StrCat(cli::ExecutableDir(), "/collisiond");
     target = "ipv4:";
     for (int k = 0; k < pods; ++k) {
       VRC_ASSIGN_OR_RETURN(
-          std::unique_ptr<testing::ServiceProcess> pod,
-          testing::ServiceProcess::Start(
+          std::unique_ptr<process::ChildProcess> pod,
+          process::ChildProcess::Start(
               collisiond,
               {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--robot", problem.robot_urdf,
                "--tip-link", problem.tip_link, "--padding", absl::StrCat(fcl.padding_m)}));
@@ -343,7 +323,7 @@ int Paper(const std::vector<std::string>& args) {
   // Remote rows: the paper's service variants on collisiond pods, started here unless a target is
   // given. The pods load the problem's robot file, so their model hash must equal ours.
   std::vector<std::string> service_list = absl::StrSplit(services, ',', absl::SkipEmpty());
-  std::vector<std::unique_ptr<testing::ServiceProcess>> pod_processes;
+  std::vector<std::unique_ptr<process::ChildProcess>> pod_processes;
   std::shared_ptr<rpc::CollisionPods> collision_pods;
   bool any_remote = false;
   for (const std::string& s : service_list) any_remote |= rpc::ParseRemoteMode(s).ok();
@@ -429,7 +409,7 @@ int Paper(const std::vector<std::string>& args) {
         }
       }
       auto ms = [](const std::vector<double>& v) {
-        const MeanSd m = Summarise(v);
+        const statistics::MeanSd m = statistics::MeanAndSd(v);
         return nlohmann::json{{"mean", m.mean}, {"sd", m.sd}};
       };
       rows.push_back({{"service", service},
@@ -438,13 +418,13 @@ int Paper(const std::vector<std::string>& args) {
                       {"solved", solved},
                       {"process_s", ms(process)},
                       {"real_s", ms(real)},
-                      {"real_s_median", Median(real)},
+                      {"real_s_median", statistics::Median(real)},
                       {"tree_size", ms(tree)},
                       {"cd_queries", ms(cd)},
                       {"checker_calls", ms(calls)},
-                      {"remote_calls", Summarise(remote_calls).mean},
-                      {"bytes_per_query", Summarise(bytes_per_query).mean},
-                      {"speculative_checks", Summarise(speculative).mean},
+                      {"remote_calls", statistics::MeanAndSd(remote_calls).mean},
+                      {"bytes_per_query", statistics::MeanAndSd(bytes_per_query).mean},
+                      {"speculative_checks", statistics::MeanAndSd(speculative).mean},
                       {"check_s", ms(check)}});
     }
   }
@@ -550,7 +530,7 @@ int Concurrent(const std::vector<std::string>& args) {
     if (!absl::SimpleAtoi(k_text, &k) || k < 0) {
       return Fail(2, absl::InvalidArgumentError(absl::StrCat("--pods: bad count '", k_text, "'")));
     }
-    std::vector<std::unique_ptr<testing::ServiceProcess>> processes;
+    std::vector<std::unique_ptr<process::ChildProcess>> processes;
     std::vector<std::unique_ptr<collision::CollisionChecker>> checkers;
     if (k == 0) {
       for (int i = 0; i < plans; ++i) checkers.push_back((*local)->Clone());
@@ -601,7 +581,8 @@ int Concurrent(const std::vector<std::string>& args) {
         {"wall_s", wall_s},
         {"planner_process_s", process_s},
         {"plans_per_s", plans / wall_s},
-        {"plan_real_s", {{"mean", Summarise(real).mean}, {"sd", Summarise(real).sd}}},
+        {"plan_real_s",
+         {{"mean", statistics::MeanAndSd(real).mean}, {"sd", statistics::MeanAndSd(real).sd}}},
         {"cd_queries_per_s", cd / wall_s},
         {"tree_sizes", trees}};
     if (!json) {
@@ -662,7 +643,7 @@ int Roundtrip(const std::vector<std::string>& args) {
   fcl_options.acm = collision::ComputeAllowedCollisionMatrix(*problem->robot, {});
   auto local = collision::FclCollisionChecker::Create(*problem->robot, problem->scene, fcl_options);
   if (!local.ok()) return Fail(2, local.status());
-  std::vector<std::unique_ptr<testing::ServiceProcess>> processes;
+  std::vector<std::unique_ptr<process::ChildProcess>> processes;
   absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> pods =
       ConnectPods(*problem, fcl_options, collision_target, 1, collisiond, &processes);
   if (!pods.ok()) return Fail(1, pods.status());
@@ -689,10 +670,12 @@ int Roundtrip(const std::vector<std::string>& args) {
       while (std::chrono::steady_clock::now() < think_end) {
       }
     }
-    rows.push_back({{"variant", name}, {"median_us", Median(us)}, {"mean_us", Summarise(us).mean}});
+    rows.push_back({{"variant", name},
+                    {"median_us", statistics::Median(us)},
+                    {"mean_us", statistics::MeanAndSd(us).mean}});
     if (!json)
-      std::printf("  %-24s median %8.1f us, mean %8.1f us\n", name.c_str(), Median(us),
-                  Summarise(us).mean);
+      std::printf("  %-24s median %8.1f us, mean %8.1f us\n", name.c_str(), statistics::Median(us),
+                  statistics::MeanAndSd(us).mean);
     return absl::OkStatus();
   };
   if (!json)
@@ -764,12 +747,12 @@ int Query(const std::vector<std::string>& args) {
                            {"samples", samples},
                            {"free",
                             {{"count", free_us.size()},
-                             {"median_us", Median(free_us)},
-                             {"mean_us", Summarise(free_us).mean}}},
+                             {"median_us", statistics::Median(free_us)},
+                             {"mean_us", statistics::MeanAndSd(free_us).mean}}},
                            {"in_collision",
                             {{"count", hit_us.size()},
-                             {"median_us", Median(hit_us)},
-                             {"mean_us", Summarise(hit_us).mean}}},
+                             {"median_us", statistics::Median(hit_us)},
+                             {"mean_us", statistics::MeanAndSd(hit_us).mean}}},
                            {"forward_kinematics_us", fk_us}};
   if (json) {
     std::cout << report.dump(1) << "\n";
@@ -777,9 +760,9 @@ int Query(const std::vector<std::string>& args) {
     std::printf("whole-robot collision query (%s, %d uniform samples)\n", problem->name.c_str(),
                 samples);
     std::printf("  free          %6zu samples, median %.2f us, mean %.2f us\n", free_us.size(),
-                Median(free_us), Summarise(free_us).mean);
+                statistics::Median(free_us), statistics::MeanAndSd(free_us).mean);
     std::printf("  in collision  %6zu samples, median %.2f us, mean %.2f us\n", hit_us.size(),
-                Median(hit_us), Summarise(hit_us).mean);
+                statistics::Median(hit_us), statistics::MeanAndSd(hit_us).mean);
     std::printf("  forward kinematics of all links: %.3f us\n", fk_us);
   }
   return 0;

@@ -7,30 +7,28 @@
 #include <cmath>
 #include <cstdio>
 #include <iostream>
-#include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
-#include "absl/strings/ascii.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
-#include "absl/strings/strip.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
-#include "cmd/vrcbench/http_get.h"
 #include "internal/cli/flags.h"
 #include "internal/cli/problem.h"
-#include "internal/testing/service_process.h"
+#include "internal/metrics/http_get.h"
+#include "internal/metrics/prometheus_text.h"
+#include "internal/process/child_process.h"
+#include "internal/statistics/statistics.h"
 #include "vrc/v1/machinebox.grpc.pb.h"
 
 namespace vrc::bench {
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 // The paper's planner-to-robot message latency at its 25 ms cycle (s).
 constexpr double kPaperLatencyS = 0.004;
 
@@ -39,35 +37,14 @@ int Fail(int code, const absl::Status& s) {
   return code;
 }
 
-// "name{le=\"0.001\"} 12" -> le and value; false for other lines.
-bool ParseBucketLine(absl::string_view line, absl::string_view prefix, double* le, double* value) {
-  if (!absl::ConsumePrefix(&line, prefix)) return false;
-  const size_t close = line.find("\"}");
-  if (close == absl::string_view::npos) return false;
-  const absl::string_view bound = line.substr(0, close);
-  if (bound == "+Inf") {
-    *le = kInf;
-  } else if (!absl::SimpleAtod(bound, le)) {
-    return false;
-  }
-  return absl::SimpleAtod(absl::StripAsciiWhitespace(line.substr(close + 2)), value);
-}
-
-nlohmann::json Figures(const ScrapedHistogram& h) {
-  const double max_bound = BucketMaxBound(h);
+nlohmann::json Figures(const statistics::BucketHistogram& h) {
+  const double max_bound = statistics::BucketMaxBound(h);
   return {{"count", h.count},
           {"mean_s", h.count > 0 ? h.sum / h.count : 0.0},
-          {"p50_s", BucketQuantile(h, 0.5)},
-          {"p99_s", BucketQuantile(h, 0.99)},
+          {"p50_s", statistics::BucketQuantile(h, 0.5)},
+          {"p99_s", statistics::BucketQuantile(h, 0.99)},
           // null when an observation fell beyond the last finite bucket.
           {"max_le_s", std::isfinite(max_bound) ? nlohmann::json(max_bound) : nlohmann::json()}};
-}
-
-double Quantile(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const size_t k = std::min(v.size() - 1, static_cast<size_t>(std::ceil(q * v.size())) - 1);
-  return v[q <= 0 ? 0 : k];
 }
 
 struct RunConfig {
@@ -88,7 +65,7 @@ struct RunConfig {
 absl::StatusOr<nlohmann::json> RunOne(const RunConfig& config) {
   const int stall_cycles =
       std::max(4, static_cast<int>(std::ceil(config.stall_ms / config.cycle_ms)));
-  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> box = testing::ServiceProcess::Start(
+  absl::StatusOr<std::unique_ptr<process::ChildProcess>> box = process::ChildProcess::Start(
       config.machinebox,
       {"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--can", "virtual",
        "--cycle-ms", absl::StrCat(config.cycle_ms), "--stall-cycles", absl::StrCat(stall_cycles)});
@@ -132,20 +109,20 @@ absl::StatusOr<nlohmann::json> RunOne(const RunConfig& config) {
     }
   };
 
-  absl::StatusOr<std::string> text = HttpGet((*box)->metrics_address(), "/metrics");
+  absl::StatusOr<std::string> text = metrics::HttpGet((*box)->metrics_address(), "/metrics");
   if (!text.ok()) return text.status();
   const std::vector<std::string> names = {"vrc_machinebox_setpoint_transport_latency_seconds",
                                           "vrc_machinebox_setpoint_queueing_latency_seconds",
                                           "vrc_machinebox_cycle_jitter_seconds",
                                           "vrc_machinebox_cycle_period_seconds"};
   const std::string missed_name = "vrc_machinebox_missed_cycles_total";
-  std::vector<ScrapedHistogram> before;
+  std::vector<statistics::BucketHistogram> before;
   for (const std::string& name : names) {
-    absl::StatusOr<ScrapedHistogram> h = ParseHistogram(*text, name);
+    absl::StatusOr<statistics::BucketHistogram> h = metrics::ParseHistogram(*text, name);
     if (!h.ok()) return h.status();
     before.push_back(*h);
   }
-  absl::StatusOr<double> missed_before = ParseSample(*text, missed_name);
+  absl::StatusOr<double> missed_before = metrics::ParseSample(*text, missed_name);
   if (!missed_before.ok()) return missed_before.status();
 
   // The stream, paced by the feedback: the setpoints 0..lead-1 first; then on the feedback of
@@ -199,7 +176,7 @@ absl::StatusOr<nlohmann::json> RunOne(const RunConfig& config) {
   }
   const grpc::Status finished = stream->Finish();
 
-  text = HttpGet((*box)->metrics_address(), "/metrics");
+  text = metrics::HttpGet((*box)->metrics_address(), "/metrics");
   if (!text.ok()) return text.status();
   nlohmann::json row = {{"cycle_ms", config.cycle_ms},
                         {"seconds", config.seconds},
@@ -216,13 +193,13 @@ absl::StatusOr<nlohmann::json> RunOne(const RunConfig& config) {
                                                                        finished.error_message())}};
   const std::vector<std::string> keys = {"transport", "queueing", "jitter", "period"};
   for (size_t i = 0; i < names.size(); ++i) {
-    absl::StatusOr<ScrapedHistogram> after = ParseHistogram(*text, names[i]);
+    absl::StatusOr<statistics::BucketHistogram> after = metrics::ParseHistogram(*text, names[i]);
     if (!after.ok()) return after.status();
-    absl::StatusOr<ScrapedHistogram> window = Difference(*after, before[i]);
+    absl::StatusOr<statistics::BucketHistogram> window = statistics::Difference(*after, before[i]);
     if (!window.ok()) return window.status();
     row[keys[i]] = Figures(*window);
   }
-  absl::StatusOr<double> missed_after = ParseSample(*text, missed_name);
+  absl::StatusOr<double> missed_after = metrics::ParseSample(*text, missed_name);
   if (!missed_after.ok()) return missed_after.status();
   row["missed_cycles"] = *missed_after - *missed_before;
   double max_rt = 0, sum_rt = 0;
@@ -232,8 +209,8 @@ absl::StatusOr<nlohmann::json> RunOne(const RunConfig& config) {
   }
   row["send_to_feedback"] = {{"count", roundtrip_s.size()},
                              {"mean_s", roundtrip_s.empty() ? 0.0 : sum_rt / roundtrip_s.size()},
-                             {"p50_s", Quantile(roundtrip_s, 0.5)},
-                             {"p99_s", Quantile(roundtrip_s, 0.99)},
+                             {"p50_s", statistics::NearestRankQuantile(roundtrip_s, 0.5)},
+                             {"p99_s", statistics::NearestRankQuantile(roundtrip_s, 0.99)},
                              {"max_s", max_rt}};
   return row;
 }
@@ -244,75 +221,6 @@ std::string Ms(const nlohmann::json& v) {
 }
 
 }  // namespace
-
-absl::StatusOr<ScrapedHistogram> ParseHistogram(const std::string& text, const std::string& name) {
-  ScrapedHistogram h;
-  const std::string bucket = absl::StrCat(name, "_bucket{le=\"");
-  const std::string count = absl::StrCat(name, "_count ");
-  const std::string sum = absl::StrCat(name, "_sum ");
-  for (absl::string_view line : absl::StrSplit(text, '\n')) {
-    double le = 0, value = 0;
-    if (ParseBucketLine(line, bucket, &le, &value)) {
-      h.le.push_back(le);
-      h.cumulative.push_back(value);
-    } else if (absl::ConsumePrefix(&line, count)) {
-      (void)absl::SimpleAtod(absl::StripAsciiWhitespace(line), &h.count);
-    } else if (absl::ConsumePrefix(&line, sum)) {
-      (void)absl::SimpleAtod(absl::StripAsciiWhitespace(line), &h.sum);
-    }
-  }
-  if (h.le.empty())
-    return absl::NotFoundError(absl::StrCat("no histogram '", name, "' in /metrics"));
-  return h;
-}
-
-absl::StatusOr<double> ParseSample(const std::string& text, const std::string& name) {
-  const std::string prefix = absl::StrCat(name, " ");
-  for (absl::string_view line : absl::StrSplit(text, '\n')) {
-    double value = 0;
-    if (absl::ConsumePrefix(&line, prefix) &&
-        absl::SimpleAtod(absl::StripAsciiWhitespace(line), &value)) {
-      return value;
-    }
-  }
-  return absl::NotFoundError(absl::StrCat("no sample '", name, "' in /metrics"));
-}
-
-absl::StatusOr<ScrapedHistogram> Difference(const ScrapedHistogram& after,
-                                            const ScrapedHistogram& before) {
-  if (after.le != before.le) {
-    return absl::InvalidArgumentError(absl::StrCat("bucket layouts differ: ", after.le.size(),
-                                                   " and ", before.le.size(), " bounds"));
-  }
-  ScrapedHistogram d = after;
-  for (size_t i = 0; i < d.cumulative.size(); ++i) d.cumulative[i] -= before.cumulative[i];
-  d.count -= before.count;
-  d.sum -= before.sum;
-  return d;
-}
-
-double BucketQuantile(const ScrapedHistogram& h, double q) {
-  if (h.cumulative.empty() || h.cumulative.back() <= 0) return 0;
-  const double rank = q * h.cumulative.back();
-  for (size_t i = 0; i < h.le.size(); ++i) {
-    if (h.cumulative[i] < rank) continue;
-    const double lower = i == 0 ? 0.0 : h.le[i - 1];
-    if (std::isinf(h.le[i])) return lower;
-    const double below = i == 0 ? 0.0 : h.cumulative[i - 1];
-    const double in_bucket = h.cumulative[i] - below;
-    if (in_bucket <= 0) return h.le[i];
-    return lower + (h.le[i] - lower) * (rank - below) / in_bucket;
-  }
-  return h.le.back();
-}
-
-double BucketMaxBound(const ScrapedHistogram& h) {
-  if (h.cumulative.empty() || h.cumulative.back() <= 0) return 0;
-  for (size_t i = 0; i < h.le.size(); ++i) {
-    if (h.cumulative[i] >= h.cumulative.back()) return h.le[i];
-  }
-  return kInf;
-}
 
 int Setpoints(const std::vector<std::string>& args) {
   cli::FlagSet flags("vrcbench setpoints [flags]");

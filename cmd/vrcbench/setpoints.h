@@ -18,32 +18,6 @@
 
 namespace vrc::bench {
 
-// One Prometheus histogram as scraped: cumulative counts per upper bound `le` (s), the last
-// bound +infinity.
-struct ScrapedHistogram {
-  std::vector<double> le;
-  std::vector<double> cumulative;
-  double count = 0, sum = 0;
-};
-
-// The histogram `name` (without the _bucket suffix) in Prometheus text exposition `text`.
-// NOT_FOUND naming it when the text has no bucket of it.
-absl::StatusOr<ScrapedHistogram> ParseHistogram(const std::string& text, const std::string& name);
-// The value of the sample `name` (a counter or gauge without labels). NOT_FOUND naming it.
-absl::StatusOr<double> ParseSample(const std::string& text, const std::string& name);
-// after - before, bucket by bucket (the observations between two scrapes). INVALID_ARGUMENT when
-// the bucket layouts differ.
-absl::StatusOr<ScrapedHistogram> Difference(const ScrapedHistogram& after,
-                                            const ScrapedHistogram& before);
-
-// Quantile q (0..1) estimated from the buckets as Prometheus' histogram_quantile does (linear
-// within the bucket holding the rank; the lower bound when it falls in the +Inf bucket). 0 for an
-// empty histogram.
-double BucketQuantile(const ScrapedHistogram& h, double q);
-// The smallest bucket bound at or above every observation (+infinity when some fell in the
-// +Inf bucket; 0 when empty): an upper bound of the maximum, not the maximum itself.
-double BucketMaxBound(const ScrapedHistogram& h);
-
 // `vrcbench setpoints [flags]`; the process exit code (0 ok, 1 a run failed, 2 bad usage).
 int Setpoints(const std::vector<std::string>& args);
 

@@ -1,3 +1,3 @@
-vrc_library(testing SRCS test_robots.cc service_process.cc DEPS absl::strings absl::status absl::statusor Threads::Threads)
+vrc_library(testing SRCS test_robots.cc service_process.cc DEPS vrc::process absl::strings)
 # Bin(): the programs of this build tree.
 target_compile_definitions(vrc_testing PRIVATE VRC_BINARY_DIR="${CMAKE_BINARY_DIR}")

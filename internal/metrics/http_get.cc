@@ -1,4 +1,4 @@
-#include "cmd/vrcbench/http_get.h"
+#include "internal/metrics/http_get.h"
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -12,7 +12,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 
-namespace vrc::bench {
+namespace vrc::metrics {
 
 absl::StatusOr<std::string> HttpGet(const std::string& address, const std::string& path,
                                     double timeout_s) {
@@ -77,4 +77,4 @@ std::string UrlEncode(absl::string_view text) {
   return out;
 }
 
-}  // namespace vrc::bench
+}  // namespace vrc::metrics

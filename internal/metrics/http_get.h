@@ -1,4 +1,4 @@
-// A minimal HTTP/1.0 client for the benches: scraping a service's /metrics and asking
+// A minimal HTTP/1.0 client for the benches and tests: scraping a service's /metrics and asking
 // Prometheus's HTTP API on loopback. Not a general HTTP client: IPv4 literal hosts, GET only, no
 // redirects, no chunked bodies (HTTP/1.0 servers close after an unchunked body).
 //
@@ -10,7 +10,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 
-namespace vrc::bench {
+namespace vrc::metrics {
 
 // GET http://HOST:PORT/PATH over HTTP/1.0 (address "HOST:PORT", an IPv4 host; path starting with
 // "/", its query already encoded); the body. Socket reads and writes time out after timeout_s.
@@ -23,4 +23,4 @@ absl::StatusOr<std::string> HttpGet(const std::string& address, const std::strin
 // unreserved A-Z a-z 0-9 - . _ ~ becomes %XX, so a space is %20 and '+' is %2B).
 std::string UrlEncode(absl::string_view text);
 
-}  // namespace vrc::bench
+}  // namespace vrc::metrics
