@@ -4,6 +4,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -45,8 +46,27 @@ TEST(VrcbenchSetpoints, OneShortRunPrintsTheBoxFiguresAsJson) {
     }
     EXPECT_LE(row[key]["p50_s"].get<double>(), row[key]["p99_s"].get<double>());
   }
-  EXPECT_GT(row["jitter"]["count"].get<double>(), 0);
-  EXPECT_GE(row["missed_cycles"].get<double>(), 0);
+  // Every cycle the box ran in the window observed its jitter once, and its period once (but the
+  // box's very first cycle, which has no period, if it fell in the window): at least one cycle
+  // per played setpoint.
+  ASSERT_TRUE(row["jitter"].is_object()) << row.dump();
+  const double cycles = row["jitter"]["count"].get<double>();
+  EXPECT_GE(cycles, played);
+  const double periods = row["period"]["count"].get<double>();
+  EXPECT_GE(periods, cycles - 1);
+  EXPECT_LE(periods, cycles);
+  for (const char* figure : {"mean_s", "p50_s", "p99_s", "max_le_s"}) {
+    SCOPED_TRACE(figure);
+    ASSERT_TRUE(row["jitter"][figure].is_number()) << row["jitter"].dump();
+    EXPECT_GE(row["jitter"][figure].get<double>(), 0);  // a wake-up is never before its slot
+  }
+  EXPECT_LE(row["jitter"]["p50_s"].get<double>(), row["jitter"]["p99_s"].get<double>());
+  // Missed cycles: slots the box skipped during the stream, a whole count, fewer than the
+  // stream's 41 slots (the stream completed, so the box kept its schedule for most of them).
+  const double missed = row["missed_cycles"].get<double>();
+  EXPECT_EQ(missed, std::floor(missed));
+  EXPECT_GE(missed, 0);
+  EXPECT_LT(missed, 41);
   EXPECT_EQ(row["send_to_feedback"]["count"].get<int>(), played);
 }
 
