@@ -40,6 +40,17 @@ std::vector<double> ToStd(const Eigen::VectorXd& v) {
   return std::vector<double>(v.data(), v.data() + v.size());
 }
 
+std::vector<std::string> ModuleLabels(const MachineConfig& config,
+                                      const std::vector<int>& module_ids) {
+  std::vector<std::string> labels(config.joints.size());
+  for (const JointConfig& joint : config.joints) {
+    const auto m = static_cast<size_t>(joint.module_index);
+    const int id = m < module_ids.size() ? module_ids[m] : joint.module_index;
+    labels[m] = absl::StrCat("module ", id, " (joint '", joint.name, "')");
+  }
+  return labels;
+}
+
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<MotionController>> MotionController::Create(
@@ -73,7 +84,7 @@ absl::StatusOr<std::unique_ptr<MotionController>> MotionController::Create(
     return absl::UnavailableError(
         absl::StrCat("no initial state from ", absl::StrJoin(silent, ", ")));
   }
-  std::lock_guard<std::mutex> lock(c->mu_);
+  AnnotatedMutexLock lock(c->mu_);
   c->ProcessStatesLocked(*states);
   c->history_.q = c->measured_;
   c->previous_setpoint_ = c->measured_;
@@ -91,10 +102,13 @@ MotionController::MotionController(MachineConfig config, drives::DriveGroup& dri
       clock_(clock),
       limits_(std::move(limits)),
       module_ids_(drives.module_ids()),
+      module_labels_(ModuleLabels(config_, module_ids_)),
       cycle_s_(absl::ToDoubleSeconds(config_.cycle_period)),
       state_timeout_(config_.cycle_period * config_.state_timeout_fraction),
       step_options_{cycle_s_, config_.safety_tolerance},
-      lease_(config_.lease_timeout) {
+      lease_(config_.lease_timeout),
+      stream_(config_, limits_),
+      supervisor_(module_labels_, config_.silent_cycles, config_.bus_error_cycles) {
   const size_t n = config_.joints.size();
   joint_of_module_.assign(n, -1);
   for (size_t j = 0; j < n; ++j) {
@@ -108,17 +122,12 @@ MotionController::MotionController(MachineConfig config, drives::DriveGroup& dri
   measured_ = Eigen::VectorXd::Zero(dof);
   following_error_ = Eigen::VectorXd::Zero(dof);
   answered_.assign(n, false);
-  silent_.assign(n, 0);
 }
 
 MotionController::~MotionController() { Shutdown(); }
 
-std::string MotionController::ModuleLabel(int module_index) const {
-  const int joint = joint_of_module_[static_cast<size_t>(module_index)];
-  const int id = static_cast<size_t>(module_index) < module_ids_.size()
-                     ? module_ids_[static_cast<size_t>(module_index)]
-                     : module_index;
-  return absl::StrCat("module ", id, " (joint '", joint_names_[static_cast<size_t>(joint)], "')");
+const std::string& MotionController::ModuleLabel(int module_index) const {
+  return module_labels_[static_cast<size_t>(module_index)];
 }
 
 std::vector<double> MotionController::ToModule(const Eigen::VectorXd& q) const {
@@ -144,7 +153,7 @@ void MotionController::EnterFaultLocked(const std::string& reason) {
   if (state_ == MachineState::kFault || state_ == MachineState::kShutdown) return;
   ++stats_.faults;
   player_.reset();
-  stream_ = Stream{};
+  stream_.End();
   pause_requested_ = false;
   reset_requested_ = false;
   halt_pending_ = true;
@@ -157,8 +166,8 @@ void MotionController::BeginStopLocked() {
     stop_started_ = clock_.Now();
     SetStateLocked(MachineState::kStopping, "stop");
   } else if (state_ == MachineState::kStream) {
-    const bool started = stream_.started;
-    stream_ = Stream{};
+    const bool started = stream_.started();
+    stream_.End();
     if (started) {
       stop_started_ = clock_.Now();
       SetStateLocked(MachineState::kStopping, "stop");
@@ -193,29 +202,16 @@ absl::Status MotionController::CheckIdleLocked() const {
   return absl::OkStatus();
 }
 
-absl::Status MotionController::CheckStartLocked(const Eigen::VectorXd& first,
-                                                absl::string_view what) const {
-  for (Eigen::Index j = 0; j < first.size(); ++j) {
-    if (std::abs(first[j] - measured_[j]) > config_.start_tolerance) {
-      return absl::FailedPreconditionError(absl::StrFormat(
-          "joint '%s': %s starts at %.9g but the measured position is %.9g (start tolerance %.9g)",
-          joint_names_[static_cast<size_t>(j)], what, first[j], measured_[j],
-          config_.start_tolerance));
-    }
-  }
-  return absl::OkStatus();
-}
-
 // --- Commands ---------------------------------------------------------------------------------
 
 absl::StatusOr<LeaseToken> MotionController::AcquireControl(absl::string_view client) {
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   if (absl::Status s = CheckCommandsAcceptedLocked(); !s.ok()) return s;
   return lease_.Acquire(client, clock_.Now());
 }
 
 absl::Status MotionController::ReleaseControl(const LeaseToken& token) {
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   return lease_.Release(token, clock_.Now());
 }
 
@@ -237,12 +233,15 @@ absl::Status MotionController::ExecuteTrajectory(const LeaseToken& token,
       valid = absl::InvalidArgumentError(absl::StrCat("trajectory refused: ", valid.message()));
     }
   }
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   if (absl::Status s = CheckLeaseLocked(token); !s.ok()) return s;
   if (absl::Status s = CheckCommandsAcceptedLocked(); !s.ok()) return s;
   absl::Status s = valid;
   if (s.ok()) s = CheckIdleLocked();
-  if (s.ok()) s = CheckStartLocked(trajectory.points.front().positions, "trajectory");
+  if (s.ok()) {
+    s = CheckStartPosition(trajectory.points.front().positions, measured_, joint_names_,
+                           config_.start_tolerance, "trajectory");
+  }
   if (!s.ok()) {
     ++stats_.trajectories_refused;
     return s;
@@ -255,13 +254,11 @@ absl::Status MotionController::ExecuteTrajectory(const LeaseToken& token,
 }
 
 absl::Status MotionController::OpenStream(const LeaseToken& token) {
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   if (absl::Status s = CheckLeaseLocked(token); !s.ok()) return s;
   if (absl::Status s = CheckCommandsAcceptedLocked(); !s.ok()) return s;
   if (absl::Status s = CheckIdleLocked(); !s.ok()) return s;
-  stream_ = Stream{};
-  stream_.open = true;
-  stream_.generation = ++stream_generation_;
+  stream_.Open();
   ++stats_.streams_opened;
   SetStateLocked(MachineState::kStream, "stream opened");
   return absl::OkStatus();
@@ -272,106 +269,37 @@ absl::StatusOr<PushOutcome> MotionController::PushSetpoint(const LeaseToken& tok
                                                            absl::Span<const double> positions,
                                                            MonoTime client_send_time) {
   const MonoTime now = clock_.Now();
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   if (absl::Status s = CheckLeaseLocked(token); !s.ok()) return s;
   if (absl::Status s = CheckCommandsAcceptedLocked(); !s.ok()) return s;
-  if (!stream_.open) {
+  if (!stream_.open()) {
     return absl::FailedPreconditionError(
         absl::StrCat("no setpoint stream is open (machine box is ", MachineStateName(state_),
                      state_ == MachineState::kFault ? absl::StrCat(": ", fault_reason_) : "", ")"));
   }
-  if (stream_.closing) {
-    return absl::FailedPreconditionError(
-        absl::StrCat("setpoint ", sequence, ": the stream is closed"));
-  }
-  if (positions.size() != joint_names_.size()) {
-    return absl::InvalidArgumentError(absl::StrCat("setpoint ", sequence, " has ", positions.size(),
-                                                   " joints, expected ", joint_names_.size()));
-  }
-  if (stream_.any_received) {
-    if (sequence == stream_.last_received) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("setpoint sequence ", sequence, " is a duplicate"));
-    }
-    if (sequence < stream_.last_received) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("setpoint sequence ", sequence, " is not after ", stream_.last_received));
-    }
-  }
-  Eigen::VectorXd q(static_cast<Eigen::Index>(positions.size()));
-  for (size_t j = 0; j < positions.size(); ++j) q[static_cast<Eigen::Index>(j)] = positions[j];
-  if (absl::Status s = CheckStep(q, nullptr, limits_, joint_names_, step_options_); !s.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat("setpoint ", sequence, ": ", s.message()));
-  }
-  if (stream_.started && sequence < stream_.next_slot) {
-    // Its cycle is over; playing it now would put it in the wrong cycle.
-    stream_.any_received = true;
-    stream_.last_received = sequence;
-    ++stats_.stream_setpoints_received;
-    ++stats_.late_setpoints;
-    return PushOutcome::kLate;
-  }
-  if (!stream_.started && stream_.queue.empty()) {
-    if (absl::Status s = CheckStartLocked(q, "stream"); !s.ok()) return s;
-  }
-  if (static_cast<int>(stream_.queue.size()) >= config_.max_stream_queue) {
-    return absl::ResourceExhaustedError(absl::StrCat("setpoint ", sequence,
-                                                     ": the stream queue is full (",
-                                                     config_.max_stream_queue, " setpoints)"));
-  }
-  // The step from the setpoint of the previous slot, when that is known: the same check the
-  // cycle makes, so that a bad setpoint is refused to the client instead of faulting the box.
-  std::optional<CommandHistory> before;
-  const std::deque<QueuedSetpoint>& queue = stream_.queue;
-  if (!queue.empty() && queue.back().sequence == sequence - 1) {
-    const size_t k = queue.size();
-    if (k >= 2 && queue[k - 2].sequence == sequence - 2) {
-      before = CommandHistory{queue[k - 1].positions,
-                              (queue[k - 1].positions - queue[k - 2].positions) / cycle_s_};
-    } else if (k == 1 && !stream_.started) {
-      // The stream's first setpoint: it is commanded from rest.
-      before = CommandHistory{queue[0].positions, Eigen::VectorXd::Zero(q.size())};
-    } else if (k == 1 && stream_.settled && stream_.settled_slot == sequence - 2) {
-      before = CommandHistory{queue[0].positions, (queue[0].positions - history_.q) / cycle_s_};
-    }
-  } else if (queue.empty() && stream_.settled && stream_.settled_slot == sequence - 1) {
-    // Also after a gap: the arm was braked through the missing slots, and this setpoint is
-    // checked against that braked state, exactly as its cycle will check it.
-    before = history_;
-  }
-  if (before) {
-    if (absl::Status s = CheckStep(q, &*before, limits_, joint_names_, step_options_); !s.ok()) {
-      if (queue.empty() && stream_.stalled > 0) {
-        return absl::InvalidArgumentError(absl::StrCat(
-            "setpoint ", sequence, ": ", s.message(), " (after ", stream_.stalled,
-            " missing setpoints the arm was braked: re-plan from the braked state, the original "
-            "path would need more than the acceleration limit)"));
-      }
-      return absl::InvalidArgumentError(absl::StrCat("setpoint ", sequence, ": ", s.message()));
-    }
-  }
-  stream_.queue.push_back(QueuedSetpoint{sequence, std::move(q), client_send_time, now});
-  stream_.any_received = true;
-  stream_.last_received = sequence;
+  absl::StatusOr<PushOutcome> outcome =
+      stream_.Push(sequence, positions, client_send_time, now, history_, measured_);
+  if (!outcome.ok()) return outcome;
   ++stats_.stream_setpoints_received;
-  return PushOutcome::kQueued;
+  if (*outcome == PushOutcome::kLate) ++stats_.late_setpoints;
+  return outcome;
 }
 
 absl::Status MotionController::CloseStream(const LeaseToken& token) {
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   if (absl::Status s = CheckLeaseLocked(token); !s.ok()) return s;
-  if (!stream_.open) return absl::FailedPreconditionError("no setpoint stream is open");
-  stream_.closing = true;
+  if (!stream_.open()) return absl::FailedPreconditionError("no setpoint stream is open");
+  stream_.Close();
   return absl::OkStatus();
 }
 
 absl::Status MotionController::CancelStream(const LeaseToken& token) {
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   if (absl::Status s = CheckLeaseLocked(token); !s.ok()) return s;
-  if (!stream_.open) return absl::FailedPreconditionError("no setpoint stream is open");
-  if (stream_.closing) return absl::OkStatus();  // finished by its client; let it play out
-  if (!stream_.started) {
-    stream_ = Stream{};
+  if (!stream_.open()) return absl::FailedPreconditionError("no setpoint stream is open");
+  if (stream_.closing()) return absl::OkStatus();  // finished by its client; let it play out
+  if (!stream_.started()) {
+    stream_.End();
     SetStateLocked(MachineState::kIdle, "stream cancelled before it started");
     return absl::OkStatus();
   }
@@ -382,13 +310,13 @@ absl::Status MotionController::CancelStream(const LeaseToken& token) {
 }
 
 absl::Status MotionController::Stop() {
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   BeginStopLocked();
   return absl::OkStatus();
 }
 
 absl::Status MotionController::Pause(const LeaseToken& token) {
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   if (absl::Status s = CheckLeaseLocked(token); !s.ok()) return s;
   if (absl::Status s = CheckCommandsAcceptedLocked(); !s.ok()) return s;
   if (state_ != MachineState::kTrajectory) {
@@ -401,7 +329,7 @@ absl::Status MotionController::Pause(const LeaseToken& token) {
 }
 
 absl::Status MotionController::Resume(const LeaseToken& token) {
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   if (absl::Status s = CheckLeaseLocked(token); !s.ok()) return s;
   if (absl::Status s = CheckCommandsAcceptedLocked(); !s.ok()) return s;
   if (state_ != MachineState::kTrajectory) {
@@ -413,7 +341,7 @@ absl::Status MotionController::Resume(const LeaseToken& token) {
 }
 
 absl::Status MotionController::SetSpeedOverride(const LeaseToken& token, double percent) {
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   if (absl::Status s = CheckLeaseLocked(token); !s.ok()) return s;
   if (absl::Status s = CheckCommandsAcceptedLocked(); !s.ok()) return s;
   if (!(percent >= 0 && percent <= 100)) {
@@ -425,7 +353,7 @@ absl::Status MotionController::SetSpeedOverride(const LeaseToken& token, double 
 }
 
 absl::Status MotionController::Reset(const LeaseToken& token) {
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   if (absl::Status s = CheckLeaseLocked(token); !s.ok()) return s;
   if (absl::Status s = CheckCommandsAcceptedLocked(); !s.ok()) return s;
   if (state_ != MachineState::kFault) {
@@ -465,7 +393,7 @@ void MotionController::PlanSetpointLocked(MonoTime now, CyclePlan* plan) {
         return;
       }
       // Braking a stream along its last direction.
-      if ((history_.v.array() == 0).all()) {
+      if (AtRest(history_)) {
         SetStateLocked(MachineState::kIdle, "stopped");
         return;
       }
@@ -480,67 +408,29 @@ void MotionController::PlanSetpointLocked(MonoTime now, CyclePlan* plan) {
 }
 
 void MotionController::PlanStreamLocked(MonoTime now, CyclePlan* plan) {
-  Stream& s = stream_;
-  if (!s.started) {
-    if (s.queue.empty()) {
-      if (s.closing) {
-        stream_ = Stream{};
-        SetStateLocked(MachineState::kIdle, "stream closed");
-      }
-      return;
-    }
-    s.started = true;
-    s.next_slot = s.queue.front().sequence;
-    plan->first = true;
-  }
-  if (!s.queue.empty() && s.queue.front().sequence == s.next_slot) {
-    plan->stream_setpoint = std::move(s.queue.front());
-    s.queue.pop_front();
-    plan->setpoint = plan->stream_setpoint->positions;
-    plan->what = absl::StrCat("stream setpoint ", plan->stream_setpoint->sequence);
-    if (s.stalled > 0) {
-      // The usual cause of a refusal here: the client kept to its original path across the gap,
-      // which from the braked state needs about twice the acceleration limit.
-      absl::StrAppend(&plan->what, " (after ", s.stalled,
-                      " missing setpoints the arm was braked: the client must re-plan from the "
-                      "braked state, its original path needs more than the limits)");
-    }
-    s.stalled = 0;
-  } else if (s.closing && s.queue.empty()) {
-    // Finished. A client that ended while still moving is braked to rest along its direction.
-    stream_ = Stream{};
-    if ((history_.v.array() == 0).all()) {
-      SetStateLocked(MachineState::kIdle, "stream finished");
-    } else {
+  StreamCycle cycle = stream_.PlanCycle(history_);
+  if (cycle.stall) ++stats_.stream_stall_cycles;
+  switch (cycle.transition) {
+    case StreamCycle::Transition::kNone:
+      break;
+    case StreamCycle::Transition::kIdle:
+      SetStateLocked(MachineState::kIdle, cycle.reason);
+      break;
+    case StreamCycle::Transition::kStopping:
       stop_started_ = now;
-      SetStateLocked(MachineState::kStopping, "stream finished while moving: braking");
-      plan->setpoint = BrakeStep(history_, limits_, cycle_s_);
-      plan->what = "stream braking";
-    }
-    return;
-  } else {
-    ++s.stalled;
-    ++stats_.stream_stall_cycles;
-    if (!s.closing && s.stalled > config_.stall_cycles) {
+      SetStateLocked(MachineState::kStopping, cycle.reason);
+      break;
+    case StreamCycle::Transition::kFault:
       ++stats_.watchdog_trips;
-      EnterFaultLocked(absl::StrCat("setpoint stream stalled for ", s.stalled,
-                                    " cycles: no setpoint for more than the stall limit of ",
-                                    config_.stall_cycles, " cycles, the watchdog halted the arm"));
-      return;
-    }
-    // Bridging the missing slot. Standing still while moving would be an instantaneous stop,
-    // itself over the acceleration limits, and would leave the next setpoint to be checked from
-    // rest; braking along the current direction keeps the commanded motion within the limits
-    // and gives the next setpoint a well-defined state to be checked against. At rest nothing
-    // needs sending (the drives hold the last setpoint).
-    if (!(history_.v.array() == 0).all()) {
-      plan->setpoint = BrakeStep(history_, limits_, cycle_s_);
-      plan->what = absl::StrCat("braking through the missing stream setpoint ", s.next_slot);
-    }
+      EnterFaultLocked(cycle.reason);
+      break;
   }
-  plan->stream_slot = s.next_slot;
-  plan->stream_generation = s.generation;
-  ++s.next_slot;
+  plan->setpoint = std::move(cycle.setpoint);
+  plan->first = cycle.first;
+  plan->what = std::move(cycle.what);
+  plan->stream_setpoint = std::move(cycle.played);
+  plan->stream_slot = cycle.slot;
+  plan->stream_generation = cycle.generation;
 }
 
 void MotionController::SafetyCheckLocked(CyclePlan* plan) {
@@ -565,31 +455,14 @@ bool MotionController::ProcessStatesLocked(const std::vector<drives::ModuleState
     answered_[j] = st.answered;
     if (st.answered) {
       measured_[static_cast<Eigen::Index>(j)] = JointFromModule(config_.joints[j], st.position);
-      silent_[m] = 0;
-    } else {
-      ++silent_[m];
-      ++stats_.silent_answers;
     }
   }
+  stats_.silent_answers += supervisor_.CountAnswers(states);
   following_error_ = previous_setpoint_ - measured_;
   if (state_ == MachineState::kFault || state_ == MachineState::kShutdown) return true;
-  for (size_t m = 0; m < states.size(); ++m) {
-    const drives::ModuleState& st = states[m];
-    const int module = static_cast<int>(m);
-    if (st.answered && st.fault) {
-      EnterFaultLocked(absl::StrCat(ModuleLabel(module), " reports a fault: ",
-                                    st.fault_reason.empty() ? "(no reason)" : st.fault_reason));
-      return true;
-    }
-    if (st.answered && st.halted) {
-      EnterFaultLocked(absl::StrCat(ModuleLabel(module), " is halted"));
-      return true;
-    }
-    if (silent_[m] >= config_.silent_cycles) {
-      EnterFaultLocked(
-          absl::StrCat(ModuleLabel(module), " gave no state answer for ", silent_[m], " cycles"));
-      return true;
-    }
+  if (std::optional<std::string> fault = supervisor_.ModuleFault(states)) {
+    EnterFaultLocked(*fault);
+    return true;
   }
   if (config_.max_following_error > 0) {
     for (Eigen::Index j = 0; j < following_error_.size(); ++j) {
@@ -626,13 +499,13 @@ CycleFeedback MotionController::FeedbackLocked(MonoTime now, bool sent,
     f.trajectory_end_s = player_->end_time_s();
   }
   f.stream_sequence = stream_sequence;
-  f.stream_queue = static_cast<int>(stream_.queue.size());
+  f.stream_queue = stream_.queued();
   return f;
 }
 
 void MotionController::Halt() {
   const absl::Status s = drives_.Halt();
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   ++stats_.halts;
   if (!s.ok()) ++stats_.halt_errors;
 }
@@ -642,184 +515,181 @@ CycleFeedback MotionController::RunCycle() {
   const MonoTime now = clock_.Now();
   CyclePlan plan;
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    AnnotatedMutexLock lock(mu_);
     if (state_ == MachineState::kShutdown) {
       in_cycle_.store(false);
       return last_feedback_;
     }
-    plan.reset = reset_requested_ && state_ == MachineState::kFault;
-    reset_requested_ = false;
-    previous_setpoint_ = history_.q;
-    PlanSetpointLocked(now, &plan);
-    SafetyCheckLocked(&plan);
-    plan.halt = halt_pending_;
-    halt_pending_ = false;
+    plan = PlanCycleLocked(now);
   }
+  const DriveIo io = RunDrives(plan);
+  CycleOutcome outcome;
+  {
+    AnnotatedMutexLock lock(mu_);
+    outcome = ApplyOutcomeLocked(now, plan, io);
+  }
+  if (outcome.halt) Halt();
+  Dispatch(outcome.events, &outcome.feedback, outcome.latencies);
+  in_cycle_.store(false);
+  return outcome.feedback;
+}
 
-  // The drives, without the lock: commands go on while the bus is busy.
+MotionController::CyclePlan MotionController::PlanCycleLocked(MonoTime now) {
+  CyclePlan plan;
+  plan.reset = reset_requested_ && state_ == MachineState::kFault;
+  reset_requested_ = false;
+  previous_setpoint_ = history_.q;
+  PlanSetpointLocked(now, &plan);
+  SafetyCheckLocked(&plan);
+  plan.halt = halt_pending_;
+  halt_pending_ = false;
+  return plan;
+}
+
+MotionController::DriveIo MotionController::RunDrives(const CyclePlan& plan) {
+  DriveIo io;
   // HALT before RESET: a fault found at start-up halts, and a Reset in the same cycle must come
   // after it to clear it.
   if (plan.halt) Halt();
-  absl::Status reset_status;
-  if (plan.reset) reset_status = drives_.Reset(config_.reset_timeout);
-  absl::Status send_status;
-  MonoTime sent_at{};
+  if (plan.reset) io.reset = drives_.Reset(config_.reset_timeout);
   if (plan.setpoint) {
-    send_status = drives_.SendSetpoints(ToModule(*plan.setpoint), config_.cycle_period);
-    sent_at = clock_.Now();
+    io.send = drives_.SendSetpoints(ToModule(*plan.setpoint), config_.cycle_period);
+    io.sent_at = clock_.Now();
   }
-  const absl::Status watchdog_status = drives_.RefreshWatchdog();
-  absl::StatusOr<std::vector<drives::ModuleState>> states;
+  io.watchdog = drives_.RefreshWatchdog();
   if (absl::Status request = drives_.RequestState(); request.ok()) {
-    states = drives_.CollectState(state_timeout_);
+    io.states = drives_.CollectState(state_timeout_);
   } else {
-    states = request;
+    io.states = request;
   }
+  return io;
+}
 
-  std::vector<PendingEvent> events;
-  std::vector<SetpointLatency> latencies;
-  CycleFeedback feedback;
-  bool halt_now = false;
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    ++stats_.cycles;
-    bool bus_error = false;
-    std::string bus_error_text;
-    const bool sent = plan.setpoint.has_value() && send_status.ok();
-    if (plan.setpoint) {
-      if (send_status.ok()) {
-        ++stats_.setpoints_sent;
-        history_ = Advance(plan.first ? nullptr : &history_, *plan.setpoint, cycle_s_);
-        if (plan.stream_setpoint) {
-          ++stats_.stream_setpoints_played;
-          latencies.push_back(SetpointLatency{
-              plan.stream_setpoint->sequence,
-              plan.stream_setpoint->received - plan.stream_setpoint->client_send_time,
-              sent_at - plan.stream_setpoint->received});
-        }
-      } else {
-        // The drives missed a step of the motion: continuing would ask them to catch up.
-        ++stats_.send_errors;
-        bus_error = true;
-        bus_error_text = absl::StrCat("SendSetpoints: ", send_status.message());
-        EnterFaultLocked(absl::StrCat("SendSetpoints failed: ", send_status.message()));
-      }
-    } else {
-      history_.v.setZero();  // nothing sent: the drives stand at the last setpoint
-    }
-    if (plan.stream_slot && state_ == MachineState::kStream && stream_.open &&
-        stream_.generation == plan.stream_generation) {
-      // history_ is now the state at the end of this slot (played or braked through), which
-      // PushSetpoint checks the next slot's setpoint against.
-      stream_.settled = true;
-      stream_.settled_slot = *plan.stream_slot;
-    }
-    if (!watchdog_status.ok()) {
-      ++stats_.watchdog_errors;
-      bus_error = true;
-      bus_error_text = absl::StrCat("RefreshWatchdog: ", watchdog_status.message());
-    }
-    bool states_ok = states.ok();
-    if (!states_ok) {
-      ++stats_.state_errors;
-      bus_error = true;
-      bus_error_text = absl::StrCat("state: ", states.status().message());
-    } else if (!ProcessStatesLocked(*states)) {
-      states_ok = false;
-      bus_error = true;
-      bus_error_text = absl::StrCat("CollectState returned ", states->size(), " states for ",
-                                    config_.joints.size(), " modules");
-    }
-    if (plan.reset) {
-      ++stats_.resets;
-      if (!reset_status.ok()) {
-        ++stats_.reset_errors;
-        fault_reason_ = absl::StrCat("reset failed: ", reset_status.message());
-      } else if (!states_ok) {
-        fault_reason_ = "reset: no module state after it";
-      } else {
-        std::string still;
-        for (size_t m = 0; m < states->size() && still.empty(); ++m) {
-          const drives::ModuleState& st = (*states)[m];
-          if (!st.answered) {
-            still = absl::StrCat(ModuleLabel(static_cast<int>(m)), " gave no state answer");
-          } else if (st.fault) {
-            still = absl::StrCat(ModuleLabel(static_cast<int>(m)),
-                                 " still reports a fault: ", st.fault_reason);
-          } else if (st.halted) {
-            still = absl::StrCat(ModuleLabel(static_cast<int>(m)), " is still halted");
-          }
-        }
-        if (still.empty() && state_ == MachineState::kFault) {
-          fault_reason_.clear();
-          std::fill(silent_.begin(), silent_.end(), 0);
-          bus_error_streak_ = 0;
-          SetStateLocked(MachineState::kIdle, "reset");
-        } else if (!still.empty()) {
-          fault_reason_ = absl::StrCat("reset: ", still);
-        }
-      }
-    }
-    if (bus_error) {
-      ++bus_error_streak_;
-      if (bus_error_streak_ >= config_.bus_error_cycles) {
-        EnterFaultLocked(absl::StrCat("bus errors in ", bus_error_streak_,
-                                      " consecutive cycles, the last: ", bus_error_text));
-      }
-    } else {
-      bus_error_streak_ = 0;
-    }
-    // Completion of a trajectory or of a stop ramp, now that its setpoint went out.
-    if (player_ && sent) {
-      if (state_ == MachineState::kTrajectory && player_->at_end()) {
-        ++stats_.trajectories_completed;
-        player_.reset();
-        SetStateLocked(MachineState::kIdle, "trajectory completed");
-      } else if (state_ == MachineState::kStopping && (player_->at_rest() || player_->at_end())) {
-        player_.reset();
-        SetStateLocked(MachineState::kIdle, "stopped");
-      }
-    }
-    if (state_ == MachineState::kFault) {
-      // Halted: the arm stands where it stopped; the next motion starts from there.
-      history_.q = measured_;
-      history_.v.setZero();
-    }
-    if (shutdown_requested_ && Moving(state_) && state_ != MachineState::kStopping) {
-      BeginStopLocked();
-    }
-    if (shutdown_requested_ && (state_ == MachineState::kIdle || state_ == MachineState::kFault)) {
-      halt_pending_ = true;
-      SetStateLocked(MachineState::kShutdown, "shutdown");
-    }
-    halt_now = halt_pending_;
-    halt_pending_ = false;
-    feedback = FeedbackLocked(now, sent,
-                              sent && plan.stream_setpoint ? plan.stream_setpoint->sequence : -1);
-    last_feedback_ = feedback;
-    ++cycle_;
-    events.swap(events_);
+MotionController::CycleOutcome MotionController::ApplyOutcomeLocked(MonoTime now,
+                                                                    const CyclePlan& plan,
+                                                                    const DriveIo& io) {
+  CycleOutcome outcome;
+  ++stats_.cycles;
+  std::optional<std::string> bus_error;  // the cycle's last one
+  const bool sent = ApplySendLocked(plan, io, &bus_error, &outcome.latencies);
+  if (plan.stream_slot && state_ == MachineState::kStream) {
+    // history_ is now the state at the end of this slot (played or braked through), which
+    // PushSetpoint checks the next slot's setpoint against.
+    stream_.SlotDone(*plan.stream_slot, plan.stream_generation);
   }
-  if (halt_now) Halt();
-  Dispatch(events, &feedback, latencies);
-  in_cycle_.store(false);
-  return feedback;
+  if (!io.watchdog.ok()) {
+    ++stats_.watchdog_errors;
+    bus_error = absl::StrCat("RefreshWatchdog: ", io.watchdog.message());
+  }
+  const bool states_ok = ApplyStatesLocked(io.states, &bus_error);
+  if (plan.reset) ApplyResetLocked(io.reset, states_ok ? &*io.states : nullptr);
+  if (std::optional<std::string> fault = supervisor_.EndCycle(bus_error)) EnterFaultLocked(*fault);
+  FinishMotionLocked(sent);
+  outcome.halt = halt_pending_;
+  halt_pending_ = false;
+  outcome.feedback =
+      FeedbackLocked(now, sent, sent && plan.stream_setpoint ? plan.stream_setpoint->sequence : -1);
+  last_feedback_ = outcome.feedback;
+  ++cycle_;
+  outcome.events.swap(events_);
+  return outcome;
+}
+
+bool MotionController::ApplySendLocked(const CyclePlan& plan, const DriveIo& io,
+                                       std::optional<std::string>* bus_error,
+                                       std::vector<SetpointLatency>* latencies) {
+  if (!plan.setpoint) {
+    history_.v.setZero();  // nothing sent: the drives stand at the last setpoint
+    return false;
+  }
+  if (!io.send.ok()) {
+    // The drives missed a step of the motion: continuing would ask them to catch up.
+    ++stats_.send_errors;
+    *bus_error = absl::StrCat("SendSetpoints: ", io.send.message());
+    EnterFaultLocked(absl::StrCat("SendSetpoints failed: ", io.send.message()));
+    return false;
+  }
+  ++stats_.setpoints_sent;
+  history_ = Advance(plan.first ? nullptr : &history_, *plan.setpoint, cycle_s_);
+  if (plan.stream_setpoint) {
+    ++stats_.stream_setpoints_played;
+    latencies->push_back(
+        SetpointLatency{plan.stream_setpoint->sequence,
+                        plan.stream_setpoint->received - plan.stream_setpoint->client_send_time,
+                        io.sent_at - plan.stream_setpoint->received});
+  }
+  return true;
+}
+
+bool MotionController::ApplyStatesLocked(
+    const absl::StatusOr<std::vector<drives::ModuleState>>& states,
+    std::optional<std::string>* bus_error) {
+  if (!states.ok()) {
+    ++stats_.state_errors;
+    *bus_error = absl::StrCat("state: ", states.status().message());
+    return false;
+  }
+  if (!ProcessStatesLocked(*states)) {
+    *bus_error = absl::StrCat("CollectState returned ", states->size(), " states for ",
+                              config_.joints.size(), " modules");
+    return false;
+  }
+  return true;
+}
+
+void MotionController::ApplyResetLocked(const absl::Status& reset,
+                                        const std::vector<drives::ModuleState>* states) {
+  ++stats_.resets;
+  if (!reset.ok()) ++stats_.reset_errors;
+  if (std::optional<std::string> failed = supervisor_.JudgeReset(reset, states)) {
+    fault_reason_ = *std::move(failed);
+  } else if (state_ == MachineState::kFault) {
+    fault_reason_.clear();
+    supervisor_.Clear();
+    SetStateLocked(MachineState::kIdle, "reset");
+  }
+}
+
+void MotionController::FinishMotionLocked(bool sent) {
+  // Completion of a trajectory or of a stop ramp, now that its setpoint went out.
+  if (player_ && sent) {
+    if (state_ == MachineState::kTrajectory && player_->at_end()) {
+      ++stats_.trajectories_completed;
+      player_.reset();
+      SetStateLocked(MachineState::kIdle, "trajectory completed");
+    } else if (state_ == MachineState::kStopping && (player_->at_rest() || player_->at_end())) {
+      player_.reset();
+      SetStateLocked(MachineState::kIdle, "stopped");
+    }
+  }
+  if (state_ == MachineState::kFault) {
+    // Halted: the arm stands where it stopped; the next motion starts from there.
+    history_.q = measured_;
+    history_.v.setZero();
+  }
+  if (shutdown_requested_ && Moving(state_) && state_ != MachineState::kStopping) {
+    BeginStopLocked();
+  }
+  if (shutdown_requested_ && (state_ == MachineState::kIdle || state_ == MachineState::kFault)) {
+    halt_pending_ = true;
+    SetStateLocked(MachineState::kShutdown, "shutdown");
+  }
 }
 
 void MotionController::RecordCycleTiming(const CycleTiming& timing) {
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    AnnotatedMutexLock lock(mu_);
     stats_.missed_cycles += timing.missed;
     stats_.max_jitter = std::max(stats_.max_jitter, timing.jitter);
   }
-  std::lock_guard<std::mutex> lock(observers_mu_);
+  AnnotatedMutexLock lock(observers_mu_);
   for (MachineObserver* o : observers_) o->OnCycleTiming(timing);
 }
 
 void MotionController::Dispatch(const std::vector<PendingEvent>& events,
                                 const CycleFeedback* feedback,
                                 const std::vector<SetpointLatency>& latencies) {
-  std::lock_guard<std::mutex> lock(observers_mu_);
+  AnnotatedMutexLock lock(observers_mu_);
   for (MachineObserver* o : observers_) {
     for (const PendingEvent& e : events) o->OnStateChange(e.from, e.to, e.reason);
     for (const SetpointLatency& l : latencies) o->OnSetpointLatency(l);
@@ -828,10 +698,10 @@ void MotionController::Dispatch(const std::vector<PendingEvent>& events,
 }
 
 absl::Status MotionController::Start() {
-  std::lock_guard<std::mutex> thread_lock(thread_mu_);
+  AnnotatedMutexLock thread_lock(thread_mu_);
   if (thread_ != nullptr) return absl::FailedPreconditionError("the cycle thread already runs");
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    AnnotatedMutexLock lock(mu_);
     if (shutdown_requested_ || state_ == MachineState::kShutdown) {
       return absl::FailedPreconditionError("machine box is shut down");
     }
@@ -846,14 +716,14 @@ absl::Status MotionController::Start() {
 }
 
 CycleThreadStats MotionController::cycle_thread_stats() const {
-  std::lock_guard<std::mutex> thread_lock(thread_mu_);
+  AnnotatedMutexLock thread_lock(thread_mu_);
   return thread_ == nullptr ? CycleThreadStats{} : thread_->stats();
 }
 
 void MotionController::Shutdown() {
-  std::lock_guard<std::mutex> thread_lock(thread_mu_);
+  AnnotatedMutexLock thread_lock(thread_mu_);
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    AnnotatedMutexLock lock(mu_);
     shutdown_requested_ = true;
     if (state_ == MachineState::kTrajectory || state_ == MachineState::kStream) BeginStopLocked();
   }
@@ -862,7 +732,7 @@ void MotionController::Shutdown() {
 }
 
 MachineStatus MotionController::status() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   MachineStatus s;
   s.state = state_;
   if (state_ == MachineState::kFault) s.fault_reason = fault_reason_;
@@ -875,24 +745,24 @@ MachineStatus MotionController::status() const {
     s.paused = pause_requested_ && player_->scale() == 0;
     s.time_scale = player_->scale();
   }
-  s.stream_open = stream_.open;
-  s.stream_queue = static_cast<int>(stream_.queue.size());
+  s.stream_open = stream_.open();
+  s.stream_queue = stream_.queued();
   return s;
 }
 
 MachineStats MotionController::stats() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  AnnotatedMutexLock lock(mu_);
   return stats_;
 }
 
 void MotionController::AddObserver(MachineObserver* observer) {
   VRC_CHECK(observer != nullptr) << "null observer";
-  std::lock_guard<std::mutex> lock(observers_mu_);
+  AnnotatedMutexLock lock(observers_mu_);
   observers_.push_back(observer);
 }
 
 void MotionController::RemoveObserver(MachineObserver* observer) {
-  std::lock_guard<std::mutex> lock(observers_mu_);
+  AnnotatedMutexLock lock(observers_mu_);
   observers_.erase(std::remove(observers_.begin(), observers_.end(), observer), observers_.end());
 }
 

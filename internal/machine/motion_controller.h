@@ -76,13 +76,12 @@
 #include <Eigen/Core>
 #include <atomic>
 #include <cstdint>
-#include <deque>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "absl/base/thread_annotations.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
@@ -90,10 +89,13 @@
 #include "internal/common/clock.h"
 #include "internal/drives/drive_group.h"
 #include "internal/interpolation/trajectory.h"
+#include "internal/machine/annotated_mutex.h"
 #include "internal/machine/control_lease.h"
 #include "internal/machine/cycle_thread.h"
+#include "internal/machine/drive_supervisor.h"
 #include "internal/machine/machine_config.h"
 #include "internal/machine/setpoint_check.h"
+#include "internal/machine/setpoint_stream.h"
 #include "internal/machine/trajectory_player.h"
 
 namespace vrc::machine {
@@ -194,11 +196,6 @@ class MachineObserver {
   virtual void OnSetpointLatency(const SetpointLatency& /*latency*/) {}
 };
 
-enum class PushOutcome {
-  kQueued,  // will be played in its cycle
-  kLate,    // its cycle is over: counted, not played
-};
-
 class MotionController {
  public:
   // Validates the config (ValidateMachineConfig, CheckConfigMatchesDrives), reads the modules'
@@ -221,30 +218,30 @@ class MotionController {
 
   // One cycle at clock.Now() (see the top of this file); returns its feedback (also given to
   // the observers). In kShutdown it does nothing and returns the last state.
-  CycleFeedback RunCycle();
+  CycleFeedback RunCycle() ABSL_LOCKS_EXCLUDED(mu_, observers_mu_);
 
   // Records the schedule's timing of a cycle (missed slots, jitter) in the stats and passes it to
   // the observers; Start()'s cycle thread calls it before each RunCycle.
-  void RecordCycleTiming(const CycleTiming& timing);
+  void RecordCycleTiming(const CycleTiming& timing) ABSL_LOCKS_EXCLUDED(mu_, observers_mu_);
 
   // Runs RunCycle on a CycleThread at config.cycle_period. FAILED_PRECONDITION when already
   // started or shut down.
-  absl::Status Start();
+  absl::Status Start() ABSL_LOCKS_EXCLUDED(thread_mu_, mu_);
   // The cycle thread's stats (cycles, misses, how Start() scheduled it); all empty before Start().
-  CycleThreadStats cycle_thread_stats() const;
+  CycleThreadStats cycle_thread_stats() const ABSL_LOCKS_EXCLUDED(thread_mu_);
 
   // Controlled shutdown: refuses new commands ("machine box is shutting down"), stops any motion
   // as Stop() does, halts the drives, and ends in kShutdown; with the cycle thread running, waits
   // for it to finish that and exit. Without it, the caller keeps calling RunCycle until the state
   // is kShutdown. Idempotent. Not from an observer callback (it waits for the cycle thread).
-  void Shutdown();
+  void Shutdown() ABSL_LOCKS_EXCLUDED(thread_mu_, mu_);
 
   // --- Control lease -------------------------------------------------------------------------
 
   // See ControlLease: FAILED_PRECONDITION "machine box is controlled by '<client>'" while another
   // client holds control; INVALID_ARGUMENT for an empty name.
-  absl::StatusOr<LeaseToken> AcquireControl(absl::string_view client);
-  absl::Status ReleaseControl(const LeaseToken& token);
+  absl::StatusOr<LeaseToken> AcquireControl(absl::string_view client) ABSL_LOCKS_EXCLUDED(mu_);
+  absl::Status ReleaseControl(const LeaseToken& token) ABSL_LOCKS_EXCLUDED(mu_);
 
   // --- Commands (thread-safe; their effect starts with the next cycle) -----------------------
 
@@ -255,11 +252,12 @@ class MotionController {
   // reason), or a first point further than start_tolerance from the measured position ("joint
   // 'a2': trajectory starts at 0.3 but the measured position is 0.1 (start tolerance 0.005)").
   // Nothing moves when refused. The playback speed is the current speed override.
-  absl::Status ExecuteTrajectory(const LeaseToken& token, interpolation::Trajectory trajectory);
+  absl::Status ExecuteTrajectory(const LeaseToken& token, interpolation::Trajectory trajectory)
+      ABSL_LOCKS_EXCLUDED(mu_);
 
   // Opens a setpoint stream (state kStream). FAILED_PRECONDITION for the lease or a box that is
   // not idle.
-  absl::Status OpenStream(const LeaseToken& token);
+  absl::Status OpenStream(const LeaseToken& token) ABSL_LOCKS_EXCLUDED(mu_);
 
   // Queues the setpoint for slot `sequence` (see the top of this file). `client_send_time` is on
   // this controller's clock (the RPC layer maps the client's clock onto it) and only feeds the
@@ -273,47 +271,47 @@ class MotionController {
   // RESOURCE_EXHAUSTED when max_stream_queue setpoints wait. kLate when its slot is over.
   absl::StatusOr<PushOutcome> PushSetpoint(const LeaseToken& token, int64_t sequence,
                                            absl::Span<const double> positions,
-                                           MonoTime client_send_time);
+                                           MonoTime client_send_time) ABSL_LOCKS_EXCLUDED(mu_);
 
   // No more setpoints will come: the queued ones play, then the stream ends (braking to rest if
   // it was still moving). FAILED_PRECONDITION for the lease or no open stream.
-  absl::Status CloseStream(const LeaseToken& token);
+  absl::Status CloseStream(const LeaseToken& token) ABSL_LOCKS_EXCLUDED(mu_);
 
   // The client went away (the RPC stream broke). Before the stream started moving it just ends;
   // mid-stream the drives are halted and the box enters FAULT "setpoint stream of '<client>'
   // cancelled mid-stream". FAILED_PRECONDITION for the lease or no open stream.
-  absl::Status CancelStream(const LeaseToken& token);
+  absl::Status CancelStream(const LeaseToken& token) ABSL_LOCKS_EXCLUDED(mu_);
 
   // Controlled halt, from any client (no lease needed): a trajectory slows along its path to
   // rest (time-scale ramp within the acceleration limits), a stream is closed and the arm brakes
   // along its last direction (BrakeStep); then kIdle. Not at rest after max_stop_duration: HALT
   // and FAULT. A no-op when idle or faulted.
-  absl::Status Stop();
+  absl::Status Stop() ABSL_LOCKS_EXCLUDED(mu_);
 
   // Ramp the trajectory's time scale to 0 and hold there / back to the speed override.
   // FAILED_PRECONDITION for the lease or when no trajectory plays (streams are paced by their
   // client). Both are idempotent.
-  absl::Status Pause(const LeaseToken& token);
-  absl::Status Resume(const LeaseToken& token);
+  absl::Status Pause(const LeaseToken& token) ABSL_LOCKS_EXCLUDED(mu_);
+  absl::Status Resume(const LeaseToken& token) ABSL_LOCKS_EXCLUDED(mu_);
 
   // Trajectory playback speed in percent of the planned speed, [0, 100] (INVALID_ARGUMENT naming
   // the value otherwise); a playing trajectory ramps to it within the acceleration limits.
   // FAILED_PRECONDITION for the lease.
-  absl::Status SetSpeedOverride(const LeaseToken& token, double percent);
+  absl::Status SetSpeedOverride(const LeaseToken& token, double percent) ABSL_LOCKS_EXCLUDED(mu_);
 
   // Clears a fault: the next cycle runs DriveGroup::Reset and, when every module then reports
   // neither fault nor halt, the box is idle; otherwise it stays in FAULT with the reason ("reset
   // failed: ..."). The result shows in the feedback / status. FAILED_PRECONDITION for the lease or
   // when not in FAULT.
-  absl::Status Reset(const LeaseToken& token);
+  absl::Status Reset(const LeaseToken& token) ABSL_LOCKS_EXCLUDED(mu_);
 
   // --- Observation ---------------------------------------------------------------------------
 
-  MachineStatus status() const;
-  MachineStats stats() const;
+  MachineStatus status() const ABSL_LOCKS_EXCLUDED(mu_);
+  MachineStats stats() const ABSL_LOCKS_EXCLUDED(mu_);
   // `observer` must stay valid until RemoveObserver returns; after that it is not called again.
-  void AddObserver(MachineObserver* observer);
-  void RemoveObserver(MachineObserver* observer);
+  void AddObserver(MachineObserver* observer) ABSL_LOCKS_EXCLUDED(observers_mu_);
+  void RemoveObserver(MachineObserver* observer) ABSL_LOCKS_EXCLUDED(observers_mu_);
 
   const MachineConfig& config() const { return config_; }
   // The limits enforced (configured intersected with the modules'), joint frame.
@@ -321,33 +319,12 @@ class MotionController {
   const std::vector<std::string>& joint_names() const { return joint_names_; }
 
  private:
-  struct QueuedSetpoint {
-    int64_t sequence = 0;
-    Eigen::VectorXd positions;
-    MonoTime client_send_time{};
-    MonoTime received{};
-  };
-  struct Stream {
-    bool open = false;
-    bool closing = false;
-    bool started = false;   // its first setpoint was played
-    int64_t next_slot = 0;  // sequence of the next cycle's setpoint, once started
-    bool any_received = false;
-    int64_t last_received = 0;  // highest sequence received
-    std::deque<QueuedSetpoint> queue;
-    int stalled = 0;         // consecutive stall cycles
-    int64_t generation = 0;  // which stream (stream_generation_ when opened)
-    // history_ is the commanded state at the end of slot settled_slot (played or braked through;
-    // set once that slot's cycle finished).
-    bool settled = false;
-    int64_t settled_slot = 0;
-  };
   struct PendingEvent {
     MachineState from;
     MachineState to;
     std::string reason;
   };
-  // What the first half of a cycle decided for the drives.
+  // What the first part of a cycle decided for the drives.
   struct CyclePlan {
     bool reset = false;
     std::optional<Eigen::VectorXd> setpoint;  // joint frame
@@ -358,79 +335,114 @@ class MotionController {
     int64_t stream_generation = 0;       // of the stream that slot belongs to
     bool halt = false;
   };
+  // What the drives answered to a plan.
+  struct DriveIo {
+    absl::Status reset;  // OK when no reset was planned
+    absl::Status send;   // OK when no setpoint was planned
+    MonoTime sent_at{};  // when SendSetpoints returned
+    absl::Status watchdog;
+    absl::StatusOr<std::vector<drives::ModuleState>> states;
+  };
+  // What a cycle leaves to do after the lock is released.
+  struct CycleOutcome {
+    CycleFeedback feedback;
+    std::vector<PendingEvent> events;
+    std::vector<SetpointLatency> latencies;
+    bool halt = false;
+  };
 
   MotionController(MachineConfig config, drives::DriveGroup& drives, Clock& clock,
                    std::vector<model::JointLimits> limits);
 
-  absl::Status CheckLeaseLocked(const LeaseToken& token);
-  absl::Status CheckCommandsAcceptedLocked() const;
-  absl::Status CheckIdleLocked() const;
-  absl::Status CheckStartLocked(const Eigen::VectorXd& first, absl::string_view what) const;
-  void SetStateLocked(MachineState to, const std::string& reason);
-  void EnterFaultLocked(const std::string& reason);
-  void BeginStopLocked();
-  void PlanSetpointLocked(MonoTime now, CyclePlan* plan);
-  void PlanStreamLocked(MonoTime now, CyclePlan* plan);
+  absl::Status CheckLeaseLocked(const LeaseToken& token) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  absl::Status CheckCommandsAcceptedLocked() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  absl::Status CheckIdleLocked() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void SetStateLocked(MachineState to, const std::string& reason)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void EnterFaultLocked(const std::string& reason) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void BeginStopLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+
+  // The cycle's three parts: plan (under the lock), drive I/O (without it: commands go on while
+  // the bus is busy), apply the outcome (under the lock).
+  CyclePlan PlanCycleLocked(MonoTime now) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  DriveIo RunDrives(const CyclePlan& plan) ABSL_LOCKS_EXCLUDED(mu_);
+  CycleOutcome ApplyOutcomeLocked(MonoTime now, const CyclePlan& plan, const DriveIo& io)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+
+  void PlanSetpointLocked(MonoTime now, CyclePlan* plan) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void PlanStreamLocked(MonoTime now, CyclePlan* plan) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // Applies the safety check to plan->setpoint; on failure clears it and faults.
-  void SafetyCheckLocked(CyclePlan* plan);
+  void SafetyCheckLocked(CyclePlan* plan) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // The setpoint's send: the commanded motion advances, or a send error faults (and is the
+  // cycle's bus error). True when a setpoint went out.
+  bool ApplySendLocked(const CyclePlan& plan, const DriveIo& io,
+                       std::optional<std::string>* bus_error,
+                       std::vector<SetpointLatency>* latencies) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // The state answers (ProcessStatesLocked); false, setting the bus error, when there are none.
+  bool ApplyStatesLocked(const absl::StatusOr<std::vector<drives::ModuleState>>& states,
+                         std::optional<std::string>* bus_error) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // A reset's verdict: back to kIdle, or FAULT with the reason it failed.
+  void ApplyResetLocked(const absl::Status& reset, const std::vector<drives::ModuleState>* states)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Completion of a trajectory or stop ramp, the held position in FAULT, a pending shutdown.
+  void FinishMotionLocked(bool sent) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // Updates measured positions, following error and silence counts, and faults on a module
   // fault, halt or silence or a following error. False when `states` has the wrong size.
-  bool ProcessStatesLocked(const std::vector<drives::ModuleState>& states);
-  void Halt();
-  std::string ModuleLabel(int module_index) const;
+  bool ProcessStatesLocked(const std::vector<drives::ModuleState>& states)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void Halt() ABSL_LOCKS_EXCLUDED(mu_);
+  const std::string& ModuleLabel(int module_index) const;
   std::vector<double> ToModule(const Eigen::VectorXd& q) const;
-  CycleFeedback FeedbackLocked(MonoTime now, bool sent, int64_t stream_sequence) const;
+  CycleFeedback FeedbackLocked(MonoTime now, bool sent, int64_t stream_sequence) const
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void Dispatch(const std::vector<PendingEvent>& events, const CycleFeedback* feedback,
-                const std::vector<SetpointLatency>& latencies);
+                const std::vector<SetpointLatency>& latencies) ABSL_LOCKS_EXCLUDED(observers_mu_);
 
   const MachineConfig config_;
   drives::DriveGroup& drives_;
   Clock& clock_;
   const std::vector<model::JointLimits> limits_;
   const std::vector<int> module_ids_;  // copied at start: the drives are the cycle's alone
+  const std::vector<std::string> module_labels_;  // per module index: "module 3 (joint 'a3')"
   std::vector<std::string> joint_names_;
   std::vector<int> joint_of_module_;  // module index -> joint index
   const double cycle_s_;
   const absl::Duration state_timeout_;
   const StepCheckOptions step_options_;
 
-  // std::mutex, not absl::Mutex: Debian's Abseil is built without ThreadSanitizer annotations,
-  // so TSan would see no ordering through an absl::Mutex.
   std::atomic<bool> in_cycle_{false};
-  std::unique_ptr<CycleThread> thread_;  // set by Start (commands never touch it)
-  mutable std::mutex thread_mu_;         // serialises Start and Shutdown
+  mutable AnnotatedMutex thread_mu_;  // serialises Start and Shutdown
+  std::unique_ptr<CycleThread> thread_ ABSL_GUARDED_BY(thread_mu_);
 
-  // mu_ guards everything below up to observers_mu_ (the commands' inputs and the state the
-  // cycle shares with them). Names ending in Locked need it held.
-  mutable std::mutex mu_;
-  ControlLease lease_;
-  MachineState state_ = MachineState::kIdle;
-  std::string fault_reason_;
-  bool shutdown_requested_ = false;
-  bool reset_requested_ = false;
-  bool halt_pending_ = false;  // the next drive access sends HALT
-  bool pause_requested_ = false;
-  double speed_override_percent_ = 100;
-  MonoTime stop_started_{};
-  std::optional<TrajectoryPlayer> player_;
-  Stream stream_;
+  // The commands' inputs and the state the cycle shares with them. Names ending in Locked need
+  // it held.
+  mutable AnnotatedMutex mu_;
+  ControlLease lease_ ABSL_GUARDED_BY(mu_);
+  MachineState state_ ABSL_GUARDED_BY(mu_) = MachineState::kIdle;
+  std::string fault_reason_ ABSL_GUARDED_BY(mu_);
+  bool shutdown_requested_ ABSL_GUARDED_BY(mu_) = false;
+  bool reset_requested_ ABSL_GUARDED_BY(mu_) = false;
+  bool halt_pending_ ABSL_GUARDED_BY(mu_) = false;  // the next drive access sends HALT
+  bool pause_requested_ ABSL_GUARDED_BY(mu_) = false;
+  double speed_override_percent_ ABSL_GUARDED_BY(mu_) = 100;
+  MonoTime stop_started_ ABSL_GUARDED_BY(mu_){};
+  std::optional<TrajectoryPlayer> player_ ABSL_GUARDED_BY(mu_);
+  SetpointStream stream_ ABSL_GUARDED_BY(mu_);
+  DriveSupervisor supervisor_ ABSL_GUARDED_BY(mu_);
   // The commanded motion (joint frame): the last setpoint sent and its velocity (zero after a
   // cycle without a setpoint). Before the first motion, and in FAULT, the measured position.
-  CommandHistory history_;
-  Eigen::VectorXd previous_setpoint_;  // before this cycle's, for FE
-  Eigen::VectorXd measured_;
-  Eigen::VectorXd following_error_;
-  std::vector<bool> answered_;
-  std::vector<int> silent_;  // per module: consecutive silent cycles
-  int bus_error_streak_ = 0;
-  int64_t cycle_ = 0;
-  int64_t stream_generation_ = 0;  // streams opened, numbering them
-  MachineStats stats_;
-  std::vector<PendingEvent> events_;
-  CycleFeedback last_feedback_;
+  CommandHistory history_ ABSL_GUARDED_BY(mu_);
+  Eigen::VectorXd previous_setpoint_ ABSL_GUARDED_BY(mu_);  // before this cycle's, for FE
+  Eigen::VectorXd measured_ ABSL_GUARDED_BY(mu_);
+  Eigen::VectorXd following_error_ ABSL_GUARDED_BY(mu_);
+  std::vector<bool> answered_ ABSL_GUARDED_BY(mu_);
+  int64_t cycle_ ABSL_GUARDED_BY(mu_) = 0;
+  MachineStats stats_ ABSL_GUARDED_BY(mu_);
+  std::vector<PendingEvent> events_ ABSL_GUARDED_BY(mu_);
+  CycleFeedback last_feedback_ ABSL_GUARDED_BY(mu_);
 
-  std::mutex observers_mu_;  // guards observers_; held while calling them
-  std::vector<MachineObserver*> observers_;
+  AnnotatedMutex observers_mu_;  // held while calling the observers
+  std::vector<MachineObserver*> observers_ ABSL_GUARDED_BY(observers_mu_);
 };
 
 }  // namespace vrc::machine

@@ -84,4 +84,19 @@ Eigen::VectorXd BrakeStep(const CommandHistory& history,
   return history.q + history.v * (keep * cycle_s);
 }
 
+bool AtRest(const CommandHistory& history) { return (history.v.array() == 0).all(); }
+
+absl::Status CheckStartPosition(const Eigen::VectorXd& first, const Eigen::VectorXd& measured,
+                                absl::Span<const std::string> joint_names, double start_tolerance,
+                                absl::string_view what) {
+  for (Eigen::Index j = 0; j < first.size(); ++j) {
+    if (std::abs(first[j] - measured[j]) > start_tolerance) {
+      return absl::FailedPreconditionError(absl::StrFormat(
+          "joint '%s': %s starts at %.9g but the measured position is %.9g (start tolerance %.9g)",
+          joint_names[static_cast<size_t>(j)], what, first[j], measured[j], start_tolerance));
+    }
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace vrc::machine

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "absl/strings/string_view.h"
 #include "absl/types/span.h"
 #include "internal/model/robot_model.h"
 
@@ -52,5 +53,16 @@ CommandHistory Advance(const CommandHistory* history, const Eigen::VectorXd& q, 
 // equals history.q once the history is at rest.
 Eigen::VectorXd BrakeStep(const CommandHistory& history,
                           absl::Span<const model::JointLimits> limits, double cycle_s);
+
+// True when the history's velocity is zero in every joint (nothing to brake).
+bool AtRest(const CommandHistory& history);
+
+// OK when every joint of `first` (the first setpoint of a motion: a trajectory's first point, a
+// stream's first setpoint) is within `start_tolerance` of `measured`. FAILED_PRECONDITION naming
+// the joint otherwise: "joint 'a2': trajectory starts at 0.3 but the measured position is 0.1
+// (start tolerance 0.005)", `what` being "trajectory" there.
+absl::Status CheckStartPosition(const Eigen::VectorXd& first, const Eigen::VectorXd& measured,
+                                absl::Span<const std::string> joint_names, double start_tolerance,
+                                absl::string_view what);
 
 }  // namespace vrc::machine

@@ -64,5 +64,19 @@ TEST(BrakeStepTest, StopsAlongTheDirectionWithinTheAccelerationLimits) {
   EXPECT_NEAR(h.q[0], 0.25 - 0.5 * 2 * 0.025 * 0.025 * 20, 1e-9);  // v^2/(2a) - discretisation
 }
 
+TEST(AtRestTest, AnyNonZeroVelocityMoves) {
+  EXPECT_TRUE(AtRest(CommandHistory{V(1, 2), V(0, 0)}));
+  EXPECT_FALSE(AtRest(CommandHistory{V(1, 2), V(0, -1e-12)}));
+}
+
+TEST(CheckStartPositionTest, NamesTheFirstJointOutsideTheTolerance) {
+  EXPECT_TRUE(CheckStartPosition(V(0.3, 0.1), V(0.304, 0.096), kNames, 0.005, "stream").ok());
+  const absl::Status s = CheckStartPosition(V(0.3, 0.3), V(0.3, 0.1), kNames, 0.005, "trajectory");
+  EXPECT_EQ(s.code(), absl::StatusCode::kFailedPrecondition) << s;
+  EXPECT_EQ(s.message(),
+            "joint 'a2': trajectory starts at 0.3 but the measured position is 0.1 (start "
+            "tolerance 0.005)");
+}
+
 }  // namespace
 }  // namespace vrc::machine
