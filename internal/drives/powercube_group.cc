@@ -370,4 +370,18 @@ absl::StatusOr<std::vector<ModuleState>> PowerCubeGroup::CollectState(absl::Dura
   return state_;
 }
 
+int PowerCubeCycleFrames(int num_modules) { return 6 * num_modules + 2; }
+
+absl::Status CheckCycleFitsOnBus(int num_modules, absl::Duration cycle) {
+  canbus::CanFrame worst;
+  worst.dlc = 8;
+  const int frames = PowerCubeCycleFrames(num_modules);
+  const absl::Duration needed = frames * canbus::FrameTime(worst, 1e6);
+  if (needed <= cycle) return absl::OkStatus();
+  return absl::InvalidArgumentError(
+      absl::StrFormat("%d modules need %d frames per cycle, %s of a 1 Mbit/s bus; choose a "
+                      "longer cycle",
+                      num_modules, frames, absl::FormatDuration(needed)));
+}
+
 }  // namespace vrc::drives

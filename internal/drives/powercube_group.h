@@ -131,4 +131,14 @@ class PowerCubeGroup final : public DriveGroup {
   uint64_t frames_skipped_ = 0;
 };
 
+// The frames one cycle of the machine box puts on the bus for `num_modules` modules
+// (SendSetpoints, RefreshWatchdog, RequestState, CollectState; see the top of this file): 3N+2
+// out and 3N in.
+int PowerCubeCycleFrames(int num_modules);
+
+// OK when a cycle's frames (PowerCubeCycleFrames, each counted as an 8-byte frame with worst-case
+// stuffing, canbus::FrameTime) fit in `cycle` on a 1 Mbit/s bus. INVALID_ARGUMENT otherwise: "6
+// modules need 38 frames per cycle, 5.13ms of a 1 Mbit/s bus; choose a longer cycle".
+absl::Status CheckCycleFitsOnBus(int num_modules, absl::Duration cycle);
+
 }  // namespace vrc::drives

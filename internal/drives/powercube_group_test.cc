@@ -235,6 +235,7 @@ TEST_F(PowerCubeGroupTest, ACycleIsThreeNPlusTwoFramesOutAndThreeNIn) {
   }
   EXPECT_EQ(out, 3 * 6 + 2);
   EXPECT_EQ(in, 3 * 6);
+  EXPECT_EQ(out + in, PowerCubeCycleFrames(6));  // what the box's bus budget counts
   std::cout << "one cycle of 6 modules: " << out << " frames out, " << in << " in, " << bus_ms
             << " ms of a 1 Mbit/s bus\n";
   // The group skipped the six step acks.
@@ -391,6 +392,18 @@ TEST_F(PowerCubeGroupTest, BusErrorsAreReturnedWithTheirCode) {
   absl::StatusOr<std::vector<ModuleState>> c = group_->CollectState(kShortTimeout);
   EXPECT_EQ(c.status().code(), absl::StatusCode::kCancelled);
   EXPECT_THAT(c.status().message(), HasSubstr("reading PowerCube answers on bus 'virtual'"));
+}
+
+TEST(CheckCycleFitsOnBusTest, SixModulesFitInFiveMillisecondsButNotInTwo) {
+  EXPECT_EQ(PowerCubeCycleFrames(1), 8);
+  EXPECT_TRUE(CheckCycleFitsOnBus(6, absl::Milliseconds(10)).ok());
+  const absl::Status s = CheckCycleFitsOnBus(6, absl::Milliseconds(2));
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(s.message(), HasSubstr("6 modules need 38 frames per cycle, "));
+  EXPECT_THAT(s.message(), HasSubstr(" of a 1 Mbit/s bus; choose a longer cycle"));
+  // 38 frames of 135 bits at 1 Mbit/s: 5.13 ms.
+  EXPECT_TRUE(CheckCycleFitsOnBus(6, absl::Microseconds(5130)).ok());
+  EXPECT_FALSE(CheckCycleFitsOnBus(6, absl::Microseconds(5129)).ok());
 }
 
 }  // namespace

@@ -592,4 +592,29 @@ std::vector<double> SimulatedArm::positions() {
   return p;
 }
 
+std::vector<SimulatedPowerCubeConfig> SimulatedArmModules(absl::Span<const SimulatedJoint> joints) {
+  std::vector<SimulatedPowerCubeConfig> configs;
+  for (const SimulatedJoint& joint : joints) {
+    const ModuleLimits& l = joint.joint_limits;
+    SimulatedPowerCubeConfig c;
+    c.id = joint.module_id;
+    const double a = joint.sign * l.min_position + joint.offset;
+    const double b = joint.sign * l.max_position + joint.offset;
+    // The drives' own velocity and acceleration limits have headroom over the robot's (which
+    // the box enforces, EffectiveLimits taking the lower): a plan may use 100 % of the robot's
+    // limits, and a module that fell behind by the cycle's jitter (a step that started late ends
+    // late) needs some velocity beyond the plan's to catch up.
+    c.limits = {std::min(a, b), std::max(a, b), l.max_velocity * kSimulatedDriveHeadroom,
+                l.max_acceleration * kSimulatedDriveHeadroom};
+    const double q0 = joint.initial_position ? *joint.initial_position
+                      : (l.min_position <= 0 && 0 <= l.max_position)
+                          ? 0.0
+                          : 0.5 * (l.min_position + l.max_position);
+    c.initial_position = joint.sign * q0 + joint.offset;
+    c.homed = true;
+    configs.push_back(c);
+  }
+  return configs;
+}
+
 }  // namespace vrc::drives

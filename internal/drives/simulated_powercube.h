@@ -47,6 +47,7 @@
 
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
+#include "absl/types/span.h"
 #include "internal/canbus/virtual_bus.h"
 #include "internal/common/clock.h"
 #include "internal/drives/drive_group.h"
@@ -182,5 +183,25 @@ class SimulatedArm {
   SimulatedArm() = default;
   std::vector<std::unique_ptr<SimulatedPowerCube>> modules_;
 };
+
+// The simulated arm behind `machinebox --can virtual`: one joint of the robot as the box maps it
+// to its module (module position = sign * joint position + offset, machine_config.h).
+struct SimulatedJoint {
+  int module_id = 1;  // 1..31
+  double offset = 0;  // module units
+  double sign = 1;    // 1 or -1
+  // The robot's limits of the joint, in the joint frame (the same fields as a module's).
+  ModuleLimits joint_limits;
+  // Where the joint stands at start (joint frame); none: 0 when that is within the limits,
+  // otherwise the middle of the range.
+  std::optional<double> initial_position;
+};
+
+// The simulated modules' velocity and acceleration limits as a factor of the robot's.
+inline constexpr double kSimulatedDriveHeadroom = 1.2;
+
+// One homed module config per joint: the joint's position limits mapped to the module frame,
+// its velocity and acceleration limits times kSimulatedDriveHeadroom, its initial position.
+std::vector<SimulatedPowerCubeConfig> SimulatedArmModules(absl::Span<const SimulatedJoint> joints);
 
 }  // namespace vrc::drives

@@ -465,5 +465,36 @@ TEST(SimulatedArmTest, CreatesModulesOneToN) {
   EXPECT_THAT(twice.status().message(), HasSubstr("module id 7 appears twice"));
 }
 
+TEST(SimulatedArmModulesTest, MapsEachJointToItsModuleWithHeadroom) {
+  std::vector<SimulatedJoint> joints(3);
+  joints[0] = {.module_id = 4,
+               .offset = 0.5,
+               .sign = -1,
+               .joint_limits = {-1, 2, 1, 3},
+               .initial_position = std::nullopt};
+  joints[1] = {.module_id = 2,
+               .offset = 0,
+               .sign = 1,
+               .joint_limits = {0.2, 0.6, 0.1, 0.5},
+               .initial_position = std::nullopt};
+  joints[2] = {.module_id = 7,
+               .offset = 0.1,
+               .sign = 1,
+               .joint_limits = {-1, 1, 1, 1},
+               .initial_position = 0.25};
+  const std::vector<SimulatedPowerCubeConfig> c = SimulatedArmModules(joints);
+  ASSERT_EQ(c.size(), 3u);
+  EXPECT_EQ(c[0].id, 4);
+  // -q + 0.5 over [-1, 2]: [-1.5, 1.5].
+  EXPECT_DOUBLE_EQ(c[0].limits.min_position, -1.5);
+  EXPECT_DOUBLE_EQ(c[0].limits.max_position, 1.5);
+  EXPECT_DOUBLE_EQ(c[0].limits.max_velocity, 1 * kSimulatedDriveHeadroom);
+  EXPECT_DOUBLE_EQ(c[0].limits.max_acceleration, 3 * kSimulatedDriveHeadroom);
+  EXPECT_DOUBLE_EQ(c[0].initial_position, 0.5);  // joint at 0
+  EXPECT_DOUBLE_EQ(c[1].initial_position, 0.4);  // 0 is outside [0.2, 0.6]: the middle
+  EXPECT_DOUBLE_EQ(c[2].initial_position, 0.35);
+  for (const SimulatedPowerCubeConfig& m : c) EXPECT_TRUE(m.homed);
+}
+
 }  // namespace
 }  // namespace vrc::drives

@@ -50,12 +50,15 @@ absl::Status ValidateMachineConfig(const MachineConfig& config) {
   if (absl::Status s = interpolation::ValidateJointLimits(limits, joint_names); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("joint limits: ", s.message()));
   }
-  if (config.cycle_period < absl::Milliseconds(1) || config.cycle_period > absl::Milliseconds(50)) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "cycle_period = ", absl::FormatDuration(config.cycle_period), " outside [1ms, 50ms]"));
+  if (config.cycle_period < absl::Milliseconds(kMinCycleMs) ||
+      config.cycle_period > absl::Milliseconds(kMaxCycleMs)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("cycle_period = ", absl::FormatDuration(config.cycle_period), " outside [",
+                     kMinCycleMs, "ms, ", kMaxCycleMs, "ms]"));
   }
-  if (config.realtime_priority < 0 || config.realtime_priority > 99) {
-    return OutOfRange("realtime_priority", config.realtime_priority, "0..99");
+  if (config.realtime_priority < 0 || config.realtime_priority > kMaxRealtimePriority) {
+    return OutOfRange("realtime_priority", config.realtime_priority,
+                      absl::StrCat("0..", kMaxRealtimePriority));
   }
   if (!(std::isfinite(config.start_tolerance) && config.start_tolerance > 0)) {
     return OutOfRange("start_tolerance", config.start_tolerance, "finite and > 0");
@@ -190,6 +193,39 @@ std::vector<JointConfig> JointsFromModel(const model::RobotModel& model) {
     joints.push_back(j);
   }
   return joints;
+}
+
+absl::Status ValidateCycleFlags(int cycle_ms, int stall_cycles, int rt_priority) {
+  if (cycle_ms < kMinCycleMs || cycle_ms > kMaxCycleMs) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--cycle-ms ", cycle_ms, " outside ", kMinCycleMs, "..", kMaxCycleMs));
+  }
+  if (stall_cycles < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--stall-cycles ", stall_cycles, " must be >= 1"));
+  }
+  if (rt_priority < 0 || rt_priority > kMaxRealtimePriority) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--rt-priority ", rt_priority, " outside 0..", kMaxRealtimePriority));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status CheckJointPositions(absl::Span<const double> q, absl::Span<const JointConfig> joints,
+                                 absl::string_view what) {
+  if (q.size() != joints.size()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, " has ", q.size(), " values, the robot has ", joints.size(), " joints"));
+  }
+  for (size_t j = 0; j < joints.size(); ++j) {
+    const model::JointLimits& l = joints[j].limits;
+    if (!(l.lower <= q[j] && q[j] <= l.upper)) {
+      return absl::InvalidArgumentError(absl::StrCat(what, ": joint '", joints[j].name,
+                                                     "' = ", q[j], " outside [", l.lower, ", ",
+                                                     l.upper, "]"));
+    }
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace vrc::machine

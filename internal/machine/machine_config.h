@@ -14,12 +14,19 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
 #include "absl/time/time.h"
 #include "absl/types/span.h"
 #include "internal/drives/drive_group.h"
 #include "internal/model/robot_model.h"
 
 namespace vrc::machine {
+
+// The range of MachineConfig::cycle_period, in ms.
+inline constexpr int kMinCycleMs = 1;
+inline constexpr int kMaxCycleMs = 50;
+// The range of MachineConfig::realtime_priority (SCHED_FIFO's; 0: normal scheduling).
+inline constexpr int kMaxRealtimePriority = 99;
 
 struct JointConfig {
   std::string name;      // the robot model's joint name; unique, non-empty
@@ -35,7 +42,7 @@ struct JointConfig {
 struct MachineConfig {
   std::vector<JointConfig> joints;  // one per module of the DriveGroup, in any module order
 
-  // Interpolation cycle: one setpoint per joint per cycle. 1 ms .. 50 ms.
+  // Interpolation cycle: one setpoint per joint per cycle. kMinCycleMs .. kMaxCycleMs.
   absl::Duration cycle_period = absl::Milliseconds(25);
   // SCHED_FIFO priority of the cycle thread, 1..99, used when the process may (see
   // CycleThread::Start); 0: normal scheduling. 0..99.
@@ -104,5 +111,18 @@ absl::StatusOr<std::vector<model::JointLimits>> EffectiveLimits(
 // reads joint_limits.yaml), mapped to module i with offset 0 and sign +1: the usual wiring, edited
 // by the caller where the arm differs.
 std::vector<JointConfig> JointsFromModel(const model::RobotModel& model);
+
+// The machine box daemon's command-line settings of the cycle (cmd/machinebox), checked against
+// the ranges of MachineConfig before anything is built: --cycle-ms (cycle_period in ms),
+// --stall-cycles, --rt-priority (realtime_priority). INVALID_ARGUMENT naming the flag and its
+// value: "--cycle-ms 60 outside 1..50", "--stall-cycles 0 must be >= 1", "--rt-priority 100
+// outside 0..99".
+absl::Status ValidateCycleFlags(int cycle_ms, int stall_cycles, int rt_priority);
+
+// OK when `q` has one position per joint, each within its joint's position limits (joint
+// frame). INVALID_ARGUMENT starting with `what` (the flag or field that gave q): "--initial-joints
+// has 5 values, the robot has 6 joints", "--initial-joints: joint 'a2' = 3 outside [-2, 2]".
+absl::Status CheckJointPositions(absl::Span<const double> q, absl::Span<const JointConfig> joints,
+                                 absl::string_view what);
 
 }  // namespace vrc::machine

@@ -228,5 +228,30 @@ TEST(MachineConfigTest, JointsFromModel) {
   EXPECT_TRUE(ValidateMachineConfig(c).ok());
 }
 
+TEST(ValidateCycleFlagsTest, NamesTheFlagAndItsRange) {
+  EXPECT_TRUE(ValidateCycleFlags(25, 4, 50).ok());
+  EXPECT_TRUE(ValidateCycleFlags(1, 1, 0).ok());
+  EXPECT_TRUE(ValidateCycleFlags(50, 1, 99).ok());
+  EXPECT_EQ(ValidateCycleFlags(60, 4, 50).message(), "--cycle-ms 60 outside 1..50");
+  EXPECT_EQ(ValidateCycleFlags(0, 4, 50).message(), "--cycle-ms 0 outside 1..50");
+  EXPECT_EQ(ValidateCycleFlags(25, 0, 50).message(), "--stall-cycles 0 must be >= 1");
+  EXPECT_EQ(ValidateCycleFlags(25, 4, 100).message(), "--rt-priority 100 outside 0..99");
+  EXPECT_EQ(ValidateCycleFlags(25, 4, -1).code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(CheckJointPositionsTest, OnePositionPerJointWithinItsLimits) {
+  std::vector<JointConfig> joints(2);
+  joints[0].name = "a1";
+  joints[0].limits = {-2, 2, 1, 2};
+  joints[1].name = "a2";
+  joints[1].limits = {-1.5, 1.5, 1, 2};
+  EXPECT_TRUE(CheckJointPositions(std::vector<double>{2, -1.5}, joints, "--initial-joints").ok());
+  EXPECT_EQ(CheckJointPositions(std::vector<double>{0}, joints, "--initial-joints").message(),
+            "--initial-joints has 1 values, the robot has 2 joints");
+  const absl::Status s = CheckJointPositions(std::vector<double>{0, 1.6}, joints, "q");
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(s.message(), "q: joint 'a2' = 1.6 outside [-1.5, 1.5]");
+}
+
 }  // namespace
 }  // namespace vrc::machine
