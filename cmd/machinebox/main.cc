@@ -8,9 +8,7 @@
 #include <pthread.h>
 #include <signal.h>
 
-#include <chrono>
 #include <cstdio>
-#include <cstdlib>
 #include <iostream>
 #include <memory>
 #include <string>
@@ -18,7 +16,6 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
-#include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "internal/canbus/can_bus.h"
 #include "internal/canbus/candump.h"
@@ -65,16 +62,10 @@ int Fail(int code, const absl::Status& status) {
   return code;
 }
 
-// The server after a drained signal-initiated stop, left to the process exit as rpc::RunServer
-// leaves its metrics exposer (destroying one that served a scrape takes ~2 s). Volatile so that
-// the store is kept (and LeakSanitizer sees it reachable).
-rpc::Server* volatile g_server_left_to_exit = nullptr;
-
 int Main(const std::vector<std::string>& args) {
-  // SIGTERM/SIGINT are taken by sigwait in this thread (below), not by rpc::Server's handler:
-  // the arm must come to a controlled halt BEFORE the server drains its calls (a trajectory
-  // stream would otherwise keep the arm moving through the whole grace period). Blocked here,
-  // before any thread starts, so that every thread inherits the mask.
+  // SIGTERM/SIGINT are blocked here, before any thread starts, so that every thread inherits the
+  // mask: a signal during the start-up waits for rpc::Server's signal thread (the one that
+  // unblocks them), which halts the arm (before_drain below) before the server drains.
   sigset_t termination;
   sigemptyset(&termination);
   sigaddset(&termination, SIGTERM);
@@ -251,52 +242,29 @@ int Main(const std::vector<std::string>& args) {
   rpc::MachineBoxServiceImpl service(**controller, clock);
   rpc::ServerOptions server_options{
       .name = "machinebox", .flags = server_flags, .services = {}, .registry = registry};
-  server_options.handle_signals = false;
   server_options.services.push_back({&service, v1::MachineBoxService::service_full_name()});
-  absl::StatusOr<std::unique_ptr<rpc::Server>> server = rpc::Server::Start(server_options);
-  if (!server.ok()) {
+  server_options.before_drain = [&](int signal_number) {
+    std::fprintf(stderr, "machinebox: signal %d: halting the arm\n", signal_number);
+    // Controlled halt first (motion ramps to rest, drives halted; the streams see SHUTDOWN and
+    // end), then the calls that wait for a client end (a stream that never sent its first
+    // setpoint, one the box ended whose client does not close); then the server drains.
     (*controller)->Shutdown();
-    return Fail(1, server.status());
-  }
-  int signal_number = 0;
-  sigwait(&termination, &signal_number);
-  std::fprintf(stderr, "machinebox: signal %d: halting the arm\n", signal_number);
-  // Controlled halt first (motion ramps to rest, drives halted; the streams see SHUTDOWN and end),
-  // then the calls that wait for a client end (a stream that never sent its first setpoint, one
-  // the box ended whose client does not close), then the server drains.
-  (*controller)->Shutdown();
-  service.Shutdown();
-  (*server)->Stop();
-  // rpc::Server::Wait returns once no call is in flight (or at the grace period's end plus a
-  // margin), not when gRPC's drain ended: that one also waits for idle client connections to
-  // close, and an idle connection is no reason for the halted box to stay.
-  const absl::Status served = (*server)->Wait();
-  const bool calls_ended = (*server)->calls_in_flight() == 0;
-  const bool drained = (*server)->drained();
-  (*controller)->RemoveObserver(&observer);
-  absl::Status log_status = log != nullptr ? log->Close() : absl::OkStatus();
-  int code = 0;
-  if (!calls_ended) {
-    // A handler stuck past the grace period (gRPC cancelled it at the grace's end): the drives
-    // are halted all the same, so the exit is still the signal's 0; said for the operator.
-    std::fprintf(stderr, "machinebox: calls still running after the grace period\n");
-  }
-  if (!served.ok()) {
-    code = Fail(1, served);
-  } else if (!log_status.ok()) {
-    code = Fail(1, log_status);
-  } else {
+    service.Shutdown();
+  };
+  server_options.after_stop = [&](bool drained) -> absl::Status {
+    (*controller)->RemoveObserver(&observer);
+    if (log != nullptr) {
+      if (absl::Status s = log->Close(); !s.ok()) return s;
+    }
     std::fprintf(stderr, "machinebox: stopped, drives halted%s\n",
                  drained ? "" : " (idle client connections left open)");
+    return absl::OkStatus();
+  };
+  if (absl::Status s = rpc::RunServer(server_options); !s.ok()) {
+    (*controller)->Shutdown();
+    return Fail(1, s);
   }
-  if (!drained) {
-    // gRPC still waits for idle connections in its drain thread: leave without the destructors
-    // (they would race with that thread); everything of ours is closed and flushed.
-    std::fflush(nullptr);
-    std::_Exit(code);
-  }
-  g_server_left_to_exit = server->release();
-  return code;
+  return 0;
 }
 
 }  // namespace

@@ -43,9 +43,9 @@ int g_signal_pipe[2] = {-1, -1};
 // optimiser drops the store (and LeakSanitizer then reports the exposer).
 metrics::MetricsExposer* volatile g_exposer_left_to_exit = nullptr;
 
-extern "C" void OnTerminationSignal(int) {
+extern "C" void OnTerminationSignal(int signal_number) {
   const int saved_errno = errno;
-  const char byte = 1;
+  const char byte = static_cast<char>(signal_number);
   [[maybe_unused]] ssize_t n = write(g_signal_pipe[1], &byte, 1);
   errno = saved_errno;
 }
@@ -207,6 +207,7 @@ struct Server::Impl {
   std::mutex mu;
   std::condition_variable cv;
   bool stop_requested = false;
+  int stop_signal = 0;          // the signal that asked for the stop, 0 for Stop()
   bool stopping = false;        // Wait started the drain thread
   bool shutdown_began = false;  // the drain thread is calling gRPC's Shutdown
   bool drained = false;         // gRPC's Shutdown and Wait returned, queues stopped
@@ -343,11 +344,22 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
     impl.signals_installed = true;
     Server* self = server.get();
     impl.signal_watcher = std::thread([self] {
+      // The signals may be blocked in every other thread (the machine box blocks them at start):
+      // this thread takes them.
+      sigset_t termination;
+      sigemptyset(&termination);
+      sigaddset(&termination, SIGTERM);
+      sigaddset(&termination, SIGINT);
+      pthread_sigmask(SIG_UNBLOCK, &termination, nullptr);
       char byte = 0;
       ssize_t n;
       do {
         n = read(g_signal_pipe[0], &byte, 1);
       } while (n < 0 && errno == EINTR);
+      {
+        std::lock_guard<std::mutex> lock(self->impl_->mu);
+        if (!self->impl_->stop_requested) self->impl_->stop_signal = n == 1 ? byte : 0;
+      }
       self->Stop();
     });
   }
@@ -390,6 +402,14 @@ absl::Status Server::Wait() {
       std::chrono::microseconds(static_cast<int64_t>(options_.flags.shutdown_grace_s * 1e6));
   if (!impl.stopping) {
     impl.stopping = true;
+    if (options_.before_drain) {
+      // Without the lock: the hook may take a while (the box brings its arm to rest), and
+      // Stop(), drained() and the calls go on meanwhile.
+      const int signal_number = impl.stop_signal;
+      lock.unlock();
+      options_.before_drain(signal_number);
+      lock.lock();
+    }
     // Report NOT_SERVING first (probes and health-checking clients move away), then stop
     // accepting calls and give those in flight the grace period; Shutdown cancels what is left
     // after it. gRPC's Shutdown and Wait return only once every client connection closed too, so
@@ -461,15 +481,23 @@ absl::Status RunServer(ServerOptions options) {
   absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(std::move(options));
   if (!server.ok()) return server.status();
   absl::Status status = (*server)->Wait();
-  if (!(*server)->drained()) {
+  const ServerOptions& o = (*server)->options_;
+  const bool drained = (*server)->drained();
+  if (!drained) {
     // Nothing of ours is left to finish: only idle client connections (or handlers that ignored
     // their cancellation) hold gRPC's drain thread, and the destructors would race with it.
     if (const int64_t left = (*server)->calls_in_flight(); left > 0) {
       std::fprintf(stderr, "%s: %lld call(s) still running after the grace period\n",
-                   (*server)->options_.name.c_str(), static_cast<long long>(left));
+                   o.name.c_str(), static_cast<long long>(left));
+    }
+  }
+  if (status.ok() && o.after_stop) status = o.after_stop(drained);
+  if (!drained) {
+    if (!status.ok()) {
+      std::fprintf(stderr, "%s: %s\n", o.name.c_str(), std::string(status.message()).c_str());
     }
     std::fflush(nullptr);
-    std::_Exit(0);
+    std::_Exit(status.ok() ? 0 : 1);
   }
   g_exposer_left_to_exit = (*server)->impl_->exposer.release();
   return status;

@@ -29,6 +29,7 @@
 #include <grpcpp/grpcpp.h>
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -95,8 +96,20 @@ struct ServerOptions {
   int max_message_bytes = kMaxMessageBytes;
   int max_connection_age_ms = kMaxConnectionAgeMs;
   int max_connection_age_grace_ms = kMaxConnectionAgeGraceMs;
-  // Stop on SIGTERM/SIGINT (a self-pipe watcher thread). Off for servers embedded in tests.
+  // Stop on SIGTERM/SIGINT (a self-pipe watcher thread). Off for servers embedded in tests. The
+  // watcher thread unblocks both signals for itself, so a main that blocks them before starting
+  // any thread (a signal during its start-up then waits for the server) still gets them.
   bool handle_signals = true;
+  // Run once as the stop begins (after SIGTERM/SIGINT or Stop(); `signal` is the signal's
+  // number, 0 for Stop()), in Wait, before health turns NOT_SERVING and gRPC stops taking calls;
+  // the calls go on meanwhile. The machine box halts its arm here: the arm must be at rest before
+  // the server drains its calls (a trajectory stream would keep it moving through the grace).
+  std::function<void(int signal)> before_drain = nullptr;
+  // RunServer only: run once the stop is over, right before RunServer returns or ends the
+  // process (`drained`: gRPC's drain finished; see RunServer), for what the main must still
+  // close or flush. An error is RunServer's result (said on stderr, exit code 1, when RunServer
+  // ends the process).
+  std::function<absl::Status(bool drained)> after_stop = nullptr;
   // Print the "NAME listening on" / "NAME metrics on" lines to stdout.
   bool print_addresses = true;
   // Methods of `services` on gRPC's async API (not owned; they outlive the server). When there
@@ -171,8 +184,8 @@ class Server {
 // served a scrape takes ~2 s), so SIGTERM ends the process as soon as the gRPC calls drained.
 // When gRPC's drain has not finished as Wait returns (idle client connections left, or calls
 // that ignored their cancellation, said on stderr), it flushes stdio and ends the process with
-// std::_Exit(0) (no destructor races gRPC's drain thread): the main's code after RunServer then
-// does not run.
+// std::_Exit(0) (no destructor races gRPC's drain thread; std::_Exit(1) when options.after_stop
+// failed): the main's code after RunServer then does not run.
 absl::Status RunServer(ServerOptions options);
 
 }  // namespace vrc::rpc

@@ -4,6 +4,7 @@
 #include <grpc/grpc.h>
 #include <gtest/gtest.h>
 #include <netinet/in.h>
+#include <signal.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -395,6 +396,76 @@ TEST(ServerTest, WaitGivesUpOnAHandlerThatOutlivesTheGracePeriod) {
 
   service.Release();  // the handler returns; the destruction joins gRPC's drain
   server.reset();
+}
+
+// before_drain runs once as the stop begins, while the server still answers calls, and before
+// health turns NOT_SERVING.
+TEST(ServerTest, BeforeDrainRunsOnceAtTheStopWhileCallsAreStillServed) {
+  HeldCalls service;
+  service.Release();
+  ServerOptions options = TestOptions();
+  options.services.push_back({&service, v1::CollisionService::service_full_name()});
+  options.async_methods.push_back(&service);
+  std::atomic<int> runs{0};
+  int signal_seen = -1;
+  bool call_ok = false;
+  std::string address;
+  options.before_drain = [&](int signal_number) {
+    ++runs;
+    signal_seen = signal_number;
+    auto stub = v1::CollisionService::NewStub(
+        grpc::CreateChannel(address, grpc::InsecureChannelCredentials()));
+    v1::CheckResponse response;
+    call_ok = stub->CheckAngles(Context().get(), {}, &response).ok();
+  };
+  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
+  ASSERT_TRUE(server.ok()) << server.status();
+  address = (*server)->address();
+  (*server)->Stop();
+  (*server)->Stop();
+  ASSERT_TRUE((*server)->Wait().ok());
+  ASSERT_TRUE((*server)->Wait().ok());
+  EXPECT_EQ(runs.load(), 1);
+  EXPECT_EQ(signal_seen, 0);  // Stop(), not a signal
+  EXPECT_TRUE(call_ok) << "the server no longer answered in before_drain";
+}
+
+// Waits until SIGTERM has a handler other than the default (a Server's, once it started).
+bool SigtermHandled() {
+  return Eventually([] {
+    struct sigaction current {};
+    sigaction(SIGTERM, nullptr, &current);
+    return current.sa_handler != SIG_DFL;
+  });
+}
+
+// RunServer with its signal handling: SIGTERM reaches before_drain with its number, then
+// after_stop runs and its error is RunServer's result. (With no connection ever made, gRPC's
+// drain ends at once; were it still running, RunServer would end this process with code 1.)
+TEST(RunServerTest, ASignalRunsBeforeDrainThenAfterStopWhoseErrorIsTheResult) {
+  ServerOptions options = TestOptions();
+  options.handle_signals = true;
+  int signal_seen = -1;
+  bool after_ran = false, drained_seen = false;
+  options.before_drain = [&](int signal_number) { signal_seen = signal_number; };
+  options.after_stop = [&](bool drained) {
+    after_ran = true;
+    drained_seen = drained;
+    return absl::DataLossError("log file: disk full");
+  };
+  std::thread signaller([] {
+    if (SigtermHandled()) kill(getpid(), SIGTERM);
+  });
+  const absl::Status s = RunServer(options);
+  signaller.join();
+  EXPECT_EQ(signal_seen, SIGTERM);
+  EXPECT_TRUE(after_ran);
+  EXPECT_TRUE(drained_seen);
+  EXPECT_EQ(s.code(), absl::StatusCode::kDataLoss);
+  EXPECT_EQ(s.message(), "log file: disk full");
+  struct sigaction current {};
+  sigaction(SIGTERM, nullptr, &current);
+  EXPECT_EQ(current.sa_handler, SIG_DFL) << "the server's handler outlived it";
 }
 
 TEST(ServerTest, PollStrategyIsCheckedByName) {
