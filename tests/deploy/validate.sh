@@ -252,6 +252,8 @@ fi
 # The metric names the services register (tests and the benchmark client excluded).
 grep -rhoE --include='*.cc' --exclude='*_test.cc' '"vrc_[a-z0-9_]+"' \
   "$ROOT/cmd/collisiond" "$ROOT/cmd/planner" "$ROOT/cmd/machinebox" "$ROOT/internal/rpc" "$ROOT/internal/metrics" \
+  "$ROOT/internal/collision_service" "$ROOT/internal/planner_service" "$ROOT/internal/machinebox_service" \
+  "$ROOT/internal/machine" \
   | tr -d '"' | sort -u >"$TMP/metrics.txt"
 if [ "$(wc -l <"$TMP/metrics.txt")" -lt 20 ]; then
   fail "found only $(wc -l <"$TMP/metrics.txt") metric names in the code"
