@@ -14,10 +14,7 @@ add_dependencies(planner_e2e_test planner hmi vrc_robot_data vrc_data)
 vrc_test(collisiond_test SRCS collisiond_test.cc
   DEPS vrc::rpc vrc::collision vrc::scene vrc::model vrc::reflection_client_proto vrc::testing)
 add_dependencies(collisiond_test collisiond vrc_robot_data vrc_data)
-if(TARGET collisiond)
-  target_compile_definitions(planner_e2e_test PRIVATE VRC_HAVE_COLLISIOND=1)
-  add_dependencies(planner_e2e_test collisiond)
-endif()
+add_dependencies(planner_e2e_test collisiond)
 
 # The real machinebox on the virtual bus, driven over gRPC and by `hmi execute`.
 vrc_test(machinebox_test SRCS machinebox_test.cc

@@ -41,9 +41,8 @@ constexpr int kJoints = 6;
 // (libm5api's moveStep: at the position when the step time is over) with headroom over the
 // plan's 100 % limits, so what is left is the box's cycle timing: a step that starts late by d
 // leaves the joint short by its velocity times d. Measured on the Pick & Place moves: 0.0016 to
-// 0.021 rad at load 5 (cycle gaps up to 41 ms at the 25 ms cycle); the model before this gave
-// 0.24 to 0.35 rad. The bound: the fastest joint of these moves (1 rad/s) short by two cycles
-// of lateness (50 ms).
+// 0.021 rad at load 5 (cycle gaps up to 41 ms at the 25 ms cycle). The bound: the fastest joint of
+// these moves (1 rad/s) short by two cycles of lateness (50 ms).
 constexpr double kMaxFollowingError = 0.05;
 
 // The box's setpoints as joint vectors, one per cycle that sent steps: every SETMOVE FSTEP frame

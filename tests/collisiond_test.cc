@@ -478,8 +478,7 @@ TEST_F(CollisiondTest, ConcurrentRetriesWithANewSceneShareOneBuild) {
       "crate", geometry::Geometry{geometry::Box{Eigen::Vector3d(0.3, 0.2, 0.1)},
                                   geometry::PoseFromXyzRpy({-0.4, 0.3, 0.05}, {0, 0, 0.3})}});
   // A 120,000-triangle terrain far below the cell: its BVH takes long enough to build that the
-  // concurrent calls below all arrive while the first one is still building (the robot's own
-  // geometry is built once per pod and no longer costs a scene build any time).
+  // concurrent calls below all arrive while the first one is still building.
   auto terrain = std::make_shared<geometry::TriangleMesh>();
   constexpr int kGrid = 245;
   for (int i = 0; i <= kGrid; ++i) {
@@ -951,7 +950,7 @@ TEST(CollisiondShutdownTest, SigtermAnswersTheStreamMessageInFlightAndEndsIdleSt
 }
 
 // SIGTERM while a client keeps its channel open and idle after its calls ended (every planner
-// holds one to its pods): the pod no longer waits for that connection through its grace period
+// holds one to its pods): the pod does not wait for that connection through its grace period
 // (gRPC's own drain would, 10 s here): it exits 0 as soon as no call is in flight.
 TEST(CollisiondShutdownTest, SigtermWithAnIdleChannelOpenExitsAtOnce) {
   auto pod = StartPod({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",

@@ -351,8 +351,8 @@ TEST_F(MachineBoxTest, AStalledStreamTripsTheWatchdog) {
 
 // The planner's client (rpc::MachineBoxClient) whose stream stalls: its observer blocks for 20
 // cycles, so the writer, paced by the feedback, sends nothing. The box's watchdog trips; the
-// client must see ABORTED naming the stall, not CANCELLED (it used to keep its side open until
-// the box gave up waiting and cancelled the call).
+// client must see ABORTED naming the stall, not CANCELLED (which it would get if it kept its side
+// open until the box gave up waiting and cancelled the call).
 TEST_F(MachineBoxTest, AClientWhoseStreamStallsIsToldAbortedWithTheStall) {
   rpc::MachineBoxClient client(box_->address());
   int seen = 0;

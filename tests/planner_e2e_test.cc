@@ -184,7 +184,6 @@ TEST_F(PlannerEndToEnd, StatusShowsHealthAndModelHash) {
   EXPECT_THAT(down.out, HasSubstr("UNREACHABLE"));
 }
 
-#ifdef VRC_HAVE_COLLISIOND
 // The whole chain: two collisiond pods, a planner checking on them (batch, round-robin), the hmi.
 TEST(PlannerOnPodsTest, PlansAreTheLocalPlansAndStatusShowsEveryService) {
   std::vector<std::unique_ptr<testing::ServiceProcess>> pods;
@@ -236,7 +235,6 @@ TEST(PlannerOnPodsTest, PlansAreTheLocalPlansAndStatusShowsEveryService) {
     EXPECT_EQ(r["provenance"], l["provenance"]);
   }
 }
-#endif  // VRC_HAVE_COLLISIOND
 
 TEST(PlannerProcessTest, SigtermStopsItWithExitCode0) {
   absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> planner = testing::ServiceProcess::Start(

@@ -20,8 +20,8 @@
 // the stream's deadline within one), since the thread checking a message is the one that would
 // deliver the cancellation. A message that takes long (a scene sent inline the first time, a batch
 // of thousands) holds its queue's thread, and the streams on that queue wait for it; the unary
-// methods stay on the sync pool for that reason (on the async API CheckAngles was 4-15 us faster,
-// and a scene build on one queue's thread held back the calls bound to that queue).
+// methods stay on the sync pool for that reason (a scene build on one queue's thread would hold
+// back the calls bound to that queue).
 //
 // At most `max_concurrent_checks` checks compute at once; further calls (and stream messages)
 // wait for a slot until their deadline. Open streams hold no slot while they wait for a message.
@@ -61,8 +61,8 @@ class CollisionServiceImpl final
     : public v1::CollisionService::WithAsyncMethod_CheckStream<v1::CollisionService::Service>,
       public AsyncMethod {
  public:
-  // Configurations between two cancellation/deadline checks in a batch or motion (a check costs
-  // 5-20 us, so a cancelled call stops within about a millisecond).
+  // Configurations between two cancellation/deadline checks in a batch or motion: a cancelled
+  // call stops within that many checks.
   static constexpr int kCancelCheckEvery = 32;
 
   // Computes the allowed-collision matrix and the model hash, builds the empty scene's checker

@@ -1,5 +1,3 @@
 vrc_library(peers SRCS ompl_planner.cc
   DEPS vrc::planning vrc::collision vrc::model ${OMPL_LIBRARIES} absl::status absl::statusor absl::strings)
-if(TARGET vrc_peers)
-  target_include_directories(vrc_peers SYSTEM PUBLIC ${OMPL_INCLUDE_DIRS})
-endif()
+target_include_directories(vrc_peers SYSTEM PUBLIC ${OMPL_INCLUDE_DIRS})

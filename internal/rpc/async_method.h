@@ -1,11 +1,9 @@
 // Methods on gRPC's async API, served by rpc::Server's completion-queue threads.
 //
 // Why: on a sync server a stream message is read by a poller thread and handed to the handler
-// thread blocked in Read() (futex and eventfd wake-ups, about 12 syscalls per message on the pod
-// here, each costly in this VM). A method on the async API is read, answered and written by the
-// one thread that polls its completion queue. collisiond's CheckStream, measured with a bidi echo
-// on loopback with 60 us of work per message: 140-147 us per message on a sync server, 103-115 us
-// on the async API, with the server's other services still sync.
+// thread blocked in Read() (futex and eventfd wake-ups per message). A method on the async API is
+// read, answered and written by the one thread that polls its completion queue, so a stream
+// message costs fewer system calls and no thread hand-off (the README has the measurements).
 //
 // Contract: rpc::Server (ServerOptions::async_methods) adds one grpc::ServerCompletionQueue per
 // worker thread (--threads) and runs one thread per queue; each queue's tags are processed by

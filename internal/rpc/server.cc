@@ -374,10 +374,6 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   return server;
 }
 
-void Server::SetServing(const std::string& service, bool serving) {
-  impl_->health.Set(service, serving);
-}
-
 int Server::metrics_port() const { return impl_->exposer != nullptr ? impl_->exposer->port() : 0; }
 
 int64_t Server::calls_in_flight() const { return impl_->calls.in_flight.load(); }

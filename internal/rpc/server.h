@@ -130,10 +130,6 @@ class Server {
   int port() const { return port_; }
   // The metrics port; 0 with --metrics-listen none.
   int metrics_port() const;
-  grpc::Server* grpc_server() { return server_.get(); }
-  // Health of one service ("" is the whole server), e.g. NOT_SERVING while a dependency is
-  // down. Ignored once stopping (everything is NOT_SERVING then).
-  void SetServing(const std::string& service, bool serving);
   const std::shared_ptr<prometheus::Registry>& registry() const { return options_.registry; }
 
   // Calls in flight across every service of the server (sync and async methods, health and
