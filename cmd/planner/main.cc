@@ -28,6 +28,7 @@
 #include "internal/collision_service/remote_checker.h"
 #include "internal/geometry/geometry.h"
 #include "internal/model/robot_model.h"
+#include "internal/planner_service/machinebox_adapter.h"
 #include "internal/planner_service/planner_service.h"
 #include "internal/rpc/server.h"
 #include "internal/scene/scenario.h"
@@ -137,7 +138,7 @@ int Main(const std::vector<std::string>& args) {
   const std::string model_hash = collision::CollisionModelHash(*robot, fcl.padding_m, *fcl.acm);
 
   auto registry = std::make_shared<prometheus::Registry>();
-  auto metrics = std::make_shared<rpc::PlannerMetrics>(*registry);
+  auto metrics = std::make_shared<planner::PlannerMetrics>(*registry);
   rpc::PlannerServiceOptions options;
   options.robot = robot;
   options.collision_model_hash = model_hash;
@@ -148,11 +149,11 @@ int Main(const std::vector<std::string>& args) {
   options.stream_lead_cycles = stream_lead_cycles;
   if (!machinebox.empty()) {
     // Not contacted now: the box may start after the planner; each executing request asks it.
-    options.machinebox = std::make_shared<rpc::MachineBoxClient>(machinebox);
+    options.machinebox = std::make_shared<rpc::MachineBoxAdapter>(machinebox);
   }
   if (!remote_mode.has_value()) {
     // Built now, so that the first plan in the default scene does not pay for the BVHs.
-    options.checker_factory = rpc::MakeInProcessCheckerFactory(robot, fcl, 16, metrics);
+    options.checker_factory = planner::MakeInProcessCheckerFactory(robot, fcl, 16, metrics);
     const std::string default_hash = scene::SceneHash(default_scene);
     if (auto warm = options.checker_factory(default_scene, default_hash); !warm.ok()) {
       return Fail(2, warm.status());
