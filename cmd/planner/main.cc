@@ -58,10 +58,9 @@ int Main(const std::vector<std::string>& args) {
   server_flags.Register(&flags);
   cli::RobotFlags robot_flags;
   std::string scene_file, collision = "none", collision_target;
-  double padding_m = 0;
-  int progress_every = 1000;
   std::string machinebox;
-  int stream_lead_cycles = 10;
+  // The flags that configure the service write straight into its options, which validate them.
+  rpc::PlannerServiceOptions options;
   flags.Add("scenario", &robot_flags.scenario,
             "take the robot, tip link, TCP and default scene from a scenario (name or YAML); "
             "empty, without --robot: the bundled pick-place robot and no default scene");
@@ -78,12 +77,12 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("collision-target", &collision_target,
             "gRPC target of the collisiond pods (dns:///collisiond:50051, "
             "ipv4:127.0.0.1:50061,127.0.0.1:50062), balanced round-robin");
-  flags.Add("padding", &padding_m, "robot link padding for collision checks (m)");
-  flags.Add("progress-every", &progress_every,
+  flags.Add("padding", &options.padding_m, "robot link padding for collision checks (m)");
+  flags.Add("progress-every", &options.progress_every,
             "PlanStream: one progress event every this many RRT iterations");
   flags.Add("machinebox", &machinebox,
             "machine box (HOST:PORT) that executes plans whose request asks for it; empty: none");
-  flags.Add("stream-lead-cycles", &stream_lead_cycles,
+  flags.Add("stream-lead-cycles", &options.stream_lead_cycles,
             "streamed execution: setpoints sent ahead of the one the box plays");
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
   if (absl::Status s = server_flags.ApplyPollStrategy(); !s.ok()) return Fail(2, s);
@@ -92,17 +91,7 @@ int Main(const std::vector<std::string>& args) {
     return 0;
   }
   if (absl::Status s = flags.ExpectNoPositional(); !s.ok()) return Fail(2, s);
-  if (progress_every < 1) {
-    return Fail(2, absl::InvalidArgumentError("--progress-every must be >= 1"));
-  }
-  if (stream_lead_cycles < 1) {
-    return Fail(2, absl::InvalidArgumentError(
-                       absl::StrCat("--stream-lead-cycles ", stream_lead_cycles, " must be >= 1")));
-  }
-  if (!(padding_m >= 0)) {
-    return Fail(
-        2, absl::InvalidArgumentError(absl::StrCat("--padding must be >= 0, got ", padding_m)));
-  }
+  if (absl::Status s = rpc::ValidatePlannerServiceOptions(options); !s.ok()) return Fail(2, s);
   std::optional<rpc::RemoteMode> remote_mode;
   if (collision != "none") {
     absl::StatusOr<rpc::RemoteMode> mode = rpc::ParseRemoteMode(collision);
@@ -133,20 +122,17 @@ int Main(const std::vector<std::string>& args) {
   const std::shared_ptr<const model::RobotModel>& robot = loaded->robot;
 
   collision::FclOptions fcl;
-  fcl.padding_m = padding_m;
+  fcl.padding_m = options.padding_m;
   fcl.acm = collision::ComputeAllowedCollisionMatrix(*robot);
   const std::string model_hash = collision::CollisionModelHash(*robot, fcl.padding_m, *fcl.acm);
 
   auto registry = std::make_shared<prometheus::Registry>();
   auto metrics = std::make_shared<planner::PlannerMetrics>(*registry);
-  rpc::PlannerServiceOptions options;
   options.robot = robot;
   options.collision_model_hash = model_hash;
   options.default_scene = default_scene;
   options.collision = collision;
-  options.progress_every = progress_every;
   options.metrics = metrics;
-  options.stream_lead_cycles = stream_lead_cycles;
   if (!machinebox.empty()) {
     // Not contacted now: the box may start after the planner; each executing request asks it.
     options.machinebox = std::make_shared<rpc::MachineBoxAdapter>(machinebox);

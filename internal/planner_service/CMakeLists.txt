@@ -21,3 +21,5 @@ vrc_test(planner_service_test SRCS planner_service_test.cc
   DEPS vrc::planner_service vrc::cli vrc::testing vrc::scene)
 add_dependencies(planner_service_test vrc_robot_data vrc_data)
 vrc_test(machinebox_adapter_test SRCS machinebox_adapter_test.cc DEPS vrc::planner_service)
+vrc_test(planner_service_options_test SRCS planner_service_options_test.cc
+  DEPS vrc::planner_service)
