@@ -15,6 +15,7 @@
 #include "internal/cli/problem.h"
 #include "internal/collision_service/collision_service.h"
 #include "internal/model/robot_model.h"
+#include "internal/rpc/process.h"
 #include "internal/rpc/server.h"
 #include "internal/scene/scenario.h"
 #include "prometheus/registry.h"
@@ -51,7 +52,9 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("max-batch", &max_batch,
             "largest CheckBatch (configurations) and longest motion (samples) accepted");
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
-  if (absl::Status s = server_flags.ApplyPollStrategy(); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureProcess(server_flags.poll_strategy); !s.ok()) {
+    return Fail(2, s);
+  }
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;

@@ -37,6 +37,7 @@
 #include "internal/planner_service/plan_convert.h"
 #include "internal/planning/planner.h"
 #include "internal/rpc/channel.h"
+#include "internal/rpc/process.h"
 #include "internal/rpc/status.h"
 #include "internal/scene/scene.h"
 #include "vrc/v1/collision.grpc.pb.h"
@@ -539,6 +540,7 @@ int Move(const std::vector<std::string>& args) {
 }  // namespace vrc
 
 int main(int argc, char** argv) {
+  (void)vrc::rpc::ConfigureProcess();  // with no poll strategy it cannot fail
   std::vector<std::string> args(argv + 1, argv + argc);
   if (args.empty() || args[0] == "--help" || args[0] == "-h" || args[0] == "help") {
     std::cout << vrc::kUsage;

@@ -32,6 +32,7 @@
 #include "internal/machine/motion_controller.h"
 #include "internal/machinebox_service/machinebox_service.h"
 #include "internal/model/robot_model.h"
+#include "internal/rpc/process.h"
 #include "internal/rpc/server.h"
 #include "internal/scene/scenario.h"
 #include "prometheus/registry.h"
@@ -97,7 +98,9 @@ int Main(const std::vector<std::string>& args) {
             "--can virtual only: joint positions q1,...,qn (rad or m) the simulated arm stands at "
             "when the box starts; empty: 0 (the middle of a range without 0)");
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
-  if (absl::Status s = server_flags.ApplyPollStrategy(); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureProcess(server_flags.poll_strategy); !s.ok()) {
+    return Fail(2, s);
+  }
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;

@@ -30,6 +30,7 @@
 #include "internal/model/robot_model.h"
 #include "internal/planner_service/machinebox_adapter.h"
 #include "internal/planner_service/planner_service.h"
+#include "internal/rpc/process.h"
 #include "internal/rpc/server.h"
 #include "internal/scene/scenario.h"
 #include "internal/scene/scene.h"
@@ -85,7 +86,9 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("stream-lead-cycles", &options.stream_lead_cycles,
             "streamed execution: setpoints sent ahead of the one the box plays");
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
-  if (absl::Status s = server_flags.ApplyPollStrategy(); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureProcess(server_flags.poll_strategy); !s.ok()) {
+    return Fail(2, s);
+  }
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;

@@ -54,6 +54,7 @@
 #include "internal/peers/ompl_planner.h"
 #include "internal/planning/rrt.h"
 #include "internal/process/child_process.h"
+#include "internal/rpc/process.h"
 #include "internal/statistics/statistics.h"
 
 namespace vrc {
@@ -772,6 +773,7 @@ int Query(const std::vector<std::string>& args) {
 }  // namespace vrc
 
 int main(int argc, char** argv) {
+  (void)vrc::rpc::ConfigureProcess();  // with no poll strategy it cannot fail
   std::vector<std::string> args(argv + 1, argv + argc);
   if (args.empty() || args[0] == "--help" || args[0] == "-h") {
     std::cout << vrc::kUsage;

@@ -28,6 +28,9 @@ template <class... Ts>
 struct Overloaded : Ts... {
   using Ts::operator()...;
 };
+// Clang 14 does not deduce an aggregate's template arguments (C++20's P1816) without it.
+template <class... Ts>
+Overloaded(Ts...) -> Overloaded<Ts...>;
 
 absl::StatusOr<std::shared_ptr<const TriangleMesh>> LoadMeshUnguarded(
     const std::string& path, const Eigen::Vector3d& scale) {

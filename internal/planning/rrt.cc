@@ -7,10 +7,14 @@
 #include <utility>
 // nanoflann 1.4's dynamic index leaves a bounding box unset until its first build; GCC 12 sees
 // that through inlining. It is written before it is read.
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 #include <nanoflann.hpp>
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop
+#endif
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/container/flat_hash_set.h"

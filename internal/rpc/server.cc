@@ -21,7 +21,6 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
-#include "absl/synchronization/mutex.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "internal/common/check.h"
 #include "internal/metrics/metrics.h"
@@ -178,23 +177,6 @@ void ServerFlags::Register(cli::FlagSet* flags) {
              "gRPC polling engine: poll, epoll1, or empty for gRPC's default (GRPC_POLL_STRATEGY)");
 }
 
-absl::Status ServerFlags::ApplyPollStrategy() const {
-  if (poll_strategy.empty()) return absl::OkStatus();
-  if (poll_strategy != "poll" && poll_strategy != "epoll1") {
-    return absl::InvalidArgumentError(
-        absl::StrCat("--poll-strategy must be poll, epoll1 or empty, got '", poll_strategy, "'"));
-  }
-  if (grpc_is_initialized()) {
-    return absl::FailedPreconditionError(
-        absl::StrCat("--poll-strategy ", poll_strategy, ": gRPC is already initialized"));
-  }
-  // gRPC reads its configuration from the environment when it initializes.
-  if (setenv("GRPC_POLL_STRATEGY", poll_strategy.c_str(), /*overwrite=*/1) != 0) {
-    return absl::InternalError("setenv GRPC_POLL_STRATEGY failed");
-  }
-  return absl::OkStatus();
-}
-
 int ServerFlags::ResolvedThreads() const {
   if (threads > 0) return threads;
   return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
@@ -247,10 +229,6 @@ Server::Server(ServerOptions options)
     : options_(std::move(options)), impl_(std::make_unique<Impl>()) {}
 
 absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
-  // Debian builds Abseil without NDEBUG, so absl::Mutex deadlock detection is on, and gRPC 1.51's
-  // locks are absl::Mutex: each lock then updates a global lock graph, several times per message.
-  // The project's own locks are std::mutex. A process-wide atomic store; idempotent.
-  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
   const ServerFlags& f = options.flags;
   std::string host;
   int requested_port = 0;

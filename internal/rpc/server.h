@@ -62,11 +62,9 @@ struct ServerFlags {
   // concurrent CPU work by it (collisiond: at most `threads` checks compute at once).
   int threads = 0;
   double shutdown_grace_s = 5.0;  // time in-flight calls get after SIGTERM
-  // gRPC's polling engine for the process (its GRPC_POLL_STRATEGY): "poll", "epoll1", or "" for
-  // gRPC's default (epoll1 on Linux) or what the environment says. collisiond and the planner
-  // default to "poll": epoll1 runs one poller for the whole process, so every stream message woke
-  // a second thread (futex and eventfd hand-offs, 9 syscalls per message on the pod), where with
-  // poll the thread that waits on a call's queue reads, answers and writes it itself (3 syscalls).
+  // gRPC's polling engine for the process, applied by rpc::ConfigureProcess (process.h): "poll",
+  // "epoll1", or "" for gRPC's default. collisiond and the planner default to "poll", so that the
+  // thread waiting on a stream's completion queue reads and answers its messages itself.
   std::string poll_strategy = "";
 
   // Registers --listen, --metrics-listen, --threads, --shutdown-grace-s and --poll-strategy, with
@@ -74,10 +72,6 @@ struct ServerFlags {
   void Register(cli::FlagSet* flags);
   // threads, or the number of cores when 0 (at least 1).
   int ResolvedThreads() const;
-  // Sets the polling engine (a no-op for ""). Must run before the process's first gRPC object:
-  // the mains call it right after parsing flags. INVALID_ARGUMENT for another value than "",
-  // "poll" and "epoll1"; FAILED_PRECONDITION once gRPC is initialized.
-  absl::Status ApplyPollStrategy() const;
 };
 
 struct ServiceEntry {

@@ -1,4 +1,5 @@
 #include "internal/rpc/server.h"
+#include "internal/rpc/process.h"
 
 #include <arpa/inet.h>
 #include <grpc/grpc.h>
@@ -469,20 +470,15 @@ TEST(RunServerTest, ASignalRunsBeforeDrainThenAfterStopWhoseErrorIsTheResult) {
 }
 
 TEST(ServerTest, PollStrategyIsCheckedByName) {
-  ServerFlags flags;
-  flags.poll_strategy = "epoll";
-  const absl::Status s = flags.ApplyPollStrategy();
+  const absl::Status s = ConfigureProcess("epoll");
   EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(s.message(), "--poll-strategy must be poll, epoll1 or empty, got 'epoll'");
-  flags.poll_strategy = "";
-  EXPECT_TRUE(flags.ApplyPollStrategy().ok());  // gRPC's default: nothing to set
+  EXPECT_TRUE(ConfigureProcess("").ok());  // gRPC's default: nothing to set
 }
 
 TEST(ServerTest, PollStrategyAfterGrpcStartedIsFailedPrecondition) {
   grpc_init();
-  ServerFlags flags;
-  flags.poll_strategy = "poll";
-  const absl::Status s = flags.ApplyPollStrategy();
+  const absl::Status s = ConfigureProcess("poll");
   grpc_shutdown();
   EXPECT_EQ(s.code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_THAT(s.message(), HasSubstr("gRPC is already initialized"));
