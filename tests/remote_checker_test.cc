@@ -143,8 +143,8 @@ TEST_F(RemoteCheckerTest, EveryVariantGivesTheInProcessVerdictsAndCounts) {
       EXPECT_EQ(remote_blocked, blocked);
       EXPECT_EQ(remote->stats().configurations - r0 - first_count, motion_count);
       EXPECT_EQ(*remote->IsMotionFree(problem_->q_start, *problem_->q_goal, 0.01), motion);
-      EXPECT_GT(remote->stats().remote_calls, 0u);
-      EXPECT_GT(remote->stats().bytes_sent, 0u);
+      EXPECT_GT(remote->transport_stats().remote_calls, 0u);
+      EXPECT_GT(remote->transport_stats().bytes_sent, 0u);
     }
   }
 }
@@ -171,10 +171,11 @@ TEST_F(RemoteCheckerTest, BadInputIsRefusedBeforeAnyCall) {
   Eigen::VectorXd nan = problem_->q_start;
   nan[3] = std::nan("");
   absl::StatusOr<bool> bad = remote->IsConfigurationFree(nan);
-  EXPECT_THAT(bad.status().message(), HasSubstr("joint 3 is NaN"));
+  EXPECT_THAT(bad.status().message(),
+              HasSubstr("joint '" + problem_->robot->joint_names()[3] + "' is NaN"));
   absl::StatusOr<int> empty = remote->FirstFreeConfiguration(Eigen::MatrixXd(6, 0));
   EXPECT_THAT(empty.status().message(), HasSubstr("empty batch"));
-  EXPECT_EQ(remote->stats().remote_calls, 0u);
+  EXPECT_EQ(remote->transport_stats().remote_calls, 0u);
 }
 
 // The RRT through every variant and pod count grows the same tree as in-process: the first
@@ -320,7 +321,7 @@ TEST_F(RemoteCheckerTest, HungPodIsLeftAfterTheCallTimeout) {
   absl::StatusOr<std::vector<bool>> got = on_hung->AreConfigurationsFree(q);
   ASSERT_TRUE(got.ok()) << got.status();
   EXPECT_EQ(*got, expected);
-  EXPECT_GE(on_hung->stats().retries, 1u);
+  EXPECT_GE(on_hung->transport_stats().retries, 1u);
   const std::vector<std::string> peers = on_hung->stream_peers();
   ASSERT_EQ(peers.size(), 1u);
   EXPECT_TRUE(absl::EndsWith(peers[0], pods_[0]->address())) << peers[0];

@@ -899,7 +899,8 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
       solved += plans[static_cast<size_t>(i)]->solved ? 1 : 0;
       sum += plan_s[static_cast<size_t>(i)];
       cd_queries += plans[static_cast<size_t>(i)]->cd_queries;
-      const collision::QueryStats stats = plan_checkers[static_cast<size_t>(i)]->stats();
+      const collision::TransportStats stats =
+          plan_checkers[static_cast<size_t>(i)]->transport_stats();
       speculative += stats.speculative_configurations;
       remote_calls += stats.remote_calls;
     }

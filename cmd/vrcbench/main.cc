@@ -94,42 +94,58 @@ double Median(std::vector<double> v) {
 class TimedChecker final : public collision::CollisionChecker {
  public:
   TimedChecker(collision::CollisionChecker& inner, double* seconds)
-      : inner_(inner), seconds_(seconds) {}
-  int num_positions() const override { return inner_.num_positions(); }
-  int num_links() const override { return inner_.num_links(); }
-  absl::StatusOr<bool> IsLinkPoseFree(int link, const Eigen::Isometry3d& X_WL) override {
+      : CollisionChecker(&inner.robot()), inner_(inner), seconds_(seconds) {}
+  std::string model_hash() const override { return inner_.model_hash(); }
+  collision::TransportStats transport_stats() const override { return inner_.transport_stats(); }
+  int preferred_batch_size() const override { return inner_.preferred_batch_size(); }
+  bool answers_expansion_step_whole() const override {
+    return inner_.answers_expansion_step_whole();
+  }
+
+ protected:
+  // Every hook is the inner checker's own entry point, so that this checker's counts (the base
+  // class's) equal the inner one's.
+  absl::StatusOr<bool> DoIsLinkPoseFree(int link, const Eigen::Isometry3d& X_WL) override {
     return Timed([&] { return inner_.IsLinkPoseFree(link, X_WL); });
   }
-  absl::StatusOr<bool> AreLinkPosesFree(absl::Span<const Eigen::Isometry3d> X_WL) override {
+  absl::StatusOr<bool> DoAreLinkPosesFree(absl::Span<const Eigen::Isometry3d> X_WL) override {
     return Timed([&] { return inner_.AreLinkPosesFree(X_WL); });
   }
-  absl::StatusOr<bool> IsConfigurationFree(const Eigen::VectorXd& q) override {
+  absl::StatusOr<bool> DoIsConfigurationFree(const ConfigurationRef& q) override {
     return Timed([&] { return inner_.IsConfigurationFree(q); });
   }
-  absl::StatusOr<std::vector<bool>> AreConfigurationsFree(const Eigen::MatrixXd& q) override {
-    return Timed([&] { return inner_.AreConfigurationsFree(q); });
+  absl::Status DoAreConfigurationsFree(const BatchRef& q, std::vector<bool>* free) override {
+    absl::StatusOr<std::vector<bool>> verdicts =
+        Timed([&] { return inner_.AreConfigurationsFree(q); });
+    if (!verdicts.ok()) return verdicts.status();
+    *free = *std::move(verdicts);
+    return absl::OkStatus();
   }
-  absl::StatusOr<int> FirstFreeConfiguration(const Eigen::MatrixXd& q) override {
+  absl::StatusOr<int> DoFirstFreeConfiguration(const BatchRef& q) override {
     return Timed([&] { return inner_.FirstFreeConfiguration(q); });
   }
-  absl::StatusOr<int> FirstFreeConfigurationWithMotion(const Eigen::VectorXd& q_from,
-                                                       const Eigen::MatrixXd& q_batch,
-                                                       double max_step,
-                                                       std::vector<int>* blocked) override {
-    return Timed([&] {
+  absl::StatusOr<int> DoFirstCollidingMotionSample(const Eigen::VectorXd& q0,
+                                                   const Eigen::VectorXd& q1, double max_step,
+                                                   int /*steps*/) override {
+    const uint64_t before = inner_.stats().configurations;
+    absl::StatusOr<bool> free = Timed([&] { return inner_.IsMotionFree(q0, q1, max_step); });
+    if (!free.ok()) return free.status();
+    return *free ? 0 : static_cast<int>(inner_.stats().configurations - before);
+  }
+  absl::StatusOr<int> DoFirstFreeConfigurationWithMotion(const Eigen::VectorXd& q_from,
+                                                         const BatchRef& q_batch, double max_step,
+                                                         std::vector<int>* blocked,
+                                                         uint64_t* configurations) override {
+    const uint64_t before = inner_.stats().configurations;
+    absl::StatusOr<int> first = Timed([&] {
       return inner_.FirstFreeConfigurationWithMotion(q_from, q_batch, max_step, blocked);
     });
+    *configurations = inner_.stats().configurations - before;
+    return first;
   }
-  absl::StatusOr<bool> IsMotionFree(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,
-                                    double max_step) override {
-    return Timed([&] { return inner_.IsMotionFree(q0, q1, max_step); });
-  }
-  absl::StatusOr<collision::Contact> FindContact(const Eigen::VectorXd& q) override {
+  absl::StatusOr<collision::Contact> DoFindContact(const ConfigurationRef& q) override {
     return Timed([&] { return inner_.FindContact(q); });
   }
-  std::string model_hash() const override { return inner_.model_hash(); }
-  collision::QueryStats stats() const override { return inner_.stats(); }
-  int preferred_batch_size() const override { return inner_.preferred_batch_size(); }
 
  private:
   template <typename F>
@@ -279,8 +295,8 @@ int Paper(const std::vector<std::string>& args) {
     std::vector<Eigen::VectorXd> path;
     int tree_size = 0;
     uint64_t cd_queries = 0, checker_calls = 0;
-    collision::QueryStats remote;  // transport counters of a remote checker during the run
-    double check_s = 0;            // time inside the checker (RRT rows)
+    collision::TransportStats remote;  // transport counters of a remote checker during the run
+    double check_s = 0;                // time inside the checker (RRT rows)
   };
   // Times one run (process and wall clock around the planner alone, as the paper does) and
   // validates its path.
@@ -368,13 +384,13 @@ int Paper(const std::vector<std::string>& args) {
           return measure(p, con, [&]() -> absl::StatusOr<Outcome> {
             planning::RrtOptions options = base_request->rrt;
             options.seed = seed;
-            const collision::QueryStats before = (*remote)->stats();
+            const collision::TransportStats before = (*remote)->transport_stats();
             double check_s = 0;
             TimedChecker timed(**remote, &check_s);
             VRC_ASSIGN_OR_RETURN(
                 planning::RrtResult r,
                 planning::PlanRrt(*p.robot, timed, p.q_start, *p.q_goal, con, options));
-            collision::QueryStats transport = (*remote)->stats();
+            collision::TransportStats transport = (*remote)->transport_stats();
             transport.remote_calls -= before.remote_calls;
             transport.bytes_sent -= before.bytes_sent;
             transport.bytes_received -= before.bytes_received;

@@ -468,7 +468,9 @@ absl::StatusOr<std::unique_ptr<FclCollisionChecker>> FclCollisionChecker::Create
 }
 
 FclCollisionChecker::FclCollisionChecker(std::shared_ptr<const Shared> shared)
-    : shared_(std::move(shared)), state_(std::make_unique<State>(*shared_)) {}
+    : CollisionChecker(&shared->robot),
+      shared_(std::move(shared)),
+      state_(std::make_unique<State>(*shared_)) {}
 
 FclCollisionChecker::~FclCollisionChecker() = default;
 
@@ -476,8 +478,6 @@ std::unique_ptr<FclCollisionChecker> FclCollisionChecker::Clone() const {
   return std::unique_ptr<FclCollisionChecker>(new FclCollisionChecker(shared_));
 }
 
-int FclCollisionChecker::num_positions() const { return shared_->robot.num_positions(); }
-int FclCollisionChecker::num_links() const { return shared_->robot.num_links(); }
 std::string CollisionModelHash(const model::RobotModel& robot, double padding_m,
                                const AllowedCollisionMatrix& acm) {
   const int n = acm.num_links();
@@ -639,136 +639,34 @@ bool FclCollisionChecker::PosesFree(bool self, int only_link, Contact* contact) 
   return true;
 }
 
-absl::Status FclCollisionChecker::LoadConfiguration(const double* q, absl::string_view what) {
+void FclCollisionChecker::LoadConfiguration(const double* q) {
   const int dof = shared_->robot.num_positions();
-  for (int j = 0; j < dof; ++j) {
-    if (!std::isfinite(q[j])) {
-      return absl::InvalidArgumentError(
-          absl::StrFormat("%s: joint '%s' is %f", what, shared_->robot.joint_names()[j], q[j]));
-    }
-    state_->q[j] = q[j];
-  }
+  for (int j = 0; j < dof; ++j) state_->q[j] = q[j];
   shared_->robot.CalcLinkPoses(state_->q, &state_->X_WL);
   state_->q_valid = true;
-  return absl::OkStatus();
 }
 
-absl::Status FclCollisionChecker::CheckSize(const Eigen::VectorXd& q) const {
-  if (q.size() != shared_->robot.num_positions()) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("configuration has %d joints, robot '%s' has %d", q.size(),
-                        shared_->robot.name(), shared_->robot.num_positions()));
-  }
-  return absl::OkStatus();
-}
-
-absl::Status FclCollisionChecker::CheckBatch(const Eigen::MatrixXd& q_batch) const {
-  if (q_batch.cols() == 0) return absl::InvalidArgumentError("batch is empty");
-  if (q_batch.rows() != shared_->robot.num_positions()) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("batch configurations have %d joints, robot '%s' has %d", q_batch.rows(),
-                        shared_->robot.name(), shared_->robot.num_positions()));
-  }
-  return absl::OkStatus();
-}
-
-absl::StatusOr<bool> FclCollisionChecker::IsLinkPoseFree(int link_index,
-                                                         const Eigen::Isometry3d& X_WL) {
-  ++stats_.calls;
-  if (link_index < 0 || link_index >= num_links()) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("link index %d out of range [0, %d)", link_index, num_links()));
-  }
-  if (!X_WL.matrix().allFinite()) {
-    return absl::InvalidArgumentError(absl::StrFormat("pose of link %d is not finite", link_index));
-  }
-  ++stats_.link_queries;
+absl::StatusOr<bool> FclCollisionChecker::DoIsLinkPoseFree(int link_index,
+                                                           const Eigen::Isometry3d& X_WL) {
   state_->X_WL[link_index] = X_WL;
   state_->q_valid = false;
   return PosesFree(/*self=*/false, link_index, nullptr);
 }
 
-absl::StatusOr<bool> FclCollisionChecker::AreLinkPosesFree(
+absl::StatusOr<bool> FclCollisionChecker::DoAreLinkPosesFree(
     absl::Span<const Eigen::Isometry3d> X_WL) {
-  ++stats_.calls;
-  if (static_cast<int>(X_WL.size()) != num_links()) {
-    return absl::InvalidArgumentError(
-        absl::StrFormat("got %d link poses, robot has %d links", X_WL.size(), num_links()));
-  }
-  for (size_t i = 0; i < X_WL.size(); ++i) {
-    if (!X_WL[i].matrix().allFinite()) {
-      return absl::InvalidArgumentError(absl::StrFormat("pose of link %d is not finite", i));
-    }
-    state_->X_WL[i] = X_WL[i];
-  }
+  for (size_t i = 0; i < X_WL.size(); ++i) state_->X_WL[i] = X_WL[i];
   state_->q_valid = false;
-  ++stats_.configurations;
   return PosesFree(/*self=*/true, -1, nullptr);
 }
 
-absl::StatusOr<bool> FclCollisionChecker::IsConfigurationFree(const Eigen::VectorXd& q) {
-  ++stats_.calls;
-  if (absl::Status s = CheckSize(q); !s.ok()) return s;
-  if (absl::Status s = LoadConfiguration(q.data(), "configuration"); !s.ok()) return s;
-  ++stats_.configurations;
+absl::StatusOr<bool> FclCollisionChecker::DoIsConfigurationFree(const ConfigurationRef& q) {
+  LoadConfiguration(q.data());
   return PosesFree(/*self=*/true, -1, nullptr);
 }
 
-absl::StatusOr<std::vector<bool>> FclCollisionChecker::AreConfigurationsFree(
-    const Eigen::MatrixXd& q_batch) {
-  ++stats_.calls;
-  if (absl::Status s = CheckBatch(q_batch); !s.ok()) return s;
-  std::vector<bool> free(q_batch.cols());
-  for (Eigen::Index i = 0; i < q_batch.cols(); ++i) {
-    if (absl::Status s = LoadConfiguration(q_batch.col(i).data(), absl::StrCat("batch[", i, "]"));
-        !s.ok()) {
-      return s;
-    }
-    ++stats_.configurations;
-    free[i] = PosesFree(/*self=*/true, -1, nullptr);
-  }
-  return free;
-}
-
-absl::StatusOr<int> FclCollisionChecker::FirstFreeConfiguration(const Eigen::MatrixXd& q_batch) {
-  ++stats_.calls;
-  if (absl::Status s = CheckBatch(q_batch); !s.ok()) return s;
-  for (Eigen::Index i = 0; i < q_batch.cols(); ++i) {
-    if (absl::Status s = LoadConfiguration(q_batch.col(i).data(), absl::StrCat("batch[", i, "]"));
-        !s.ok()) {
-      return s;
-    }
-    ++stats_.configurations;
-    if (PosesFree(/*self=*/true, -1, nullptr)) return static_cast<int>(i);
-  }
-  return -1;
-}
-
-absl::StatusOr<bool> FclCollisionChecker::IsMotionFree(const Eigen::VectorXd& q0,
-                                                       const Eigen::VectorXd& q1, double max_step) {
-  ++stats_.calls;
-  if (absl::Status s = CheckSize(q0); !s.ok()) return s;
-  if (absl::Status s = CheckSize(q1); !s.ok()) return s;
-  if (!(max_step > 0.0) || !std::isfinite(max_step)) {
-    return absl::InvalidArgumentError(absl::StrCat("motion max_step must be > 0, got ", max_step));
-  }
-  if (!q0.allFinite() || !q1.allFinite()) {
-    return absl::InvalidArgumentError("motion end points must be finite");
-  }
-  const int steps = MotionSteps(q0, q1, max_step);
-  Eigen::VectorXd q(q0.size());
-  for (int i = 1; i <= steps; ++i) {
-    MotionConfiguration(q0, q1, i, steps, &q);
-    if (absl::Status s = LoadConfiguration(q.data(), "motion"); !s.ok()) return s;
-    ++stats_.configurations;
-    if (!PosesFree(/*self=*/true, -1, nullptr)) return false;
-  }
-  return true;
-}
-
-absl::StatusOr<Contact> FclCollisionChecker::FindContact(const Eigen::VectorXd& q) {
-  if (absl::Status s = CheckSize(q); !s.ok()) return s;
-  if (absl::Status s = LoadConfiguration(q.data(), "configuration"); !s.ok()) return s;
+absl::StatusOr<Contact> FclCollisionChecker::DoFindContact(const ConfigurationRef& q) {
+  LoadConfiguration(q.data());
   Contact contact;
   PosesFree(/*self=*/true, -1, &contact);
   return contact;

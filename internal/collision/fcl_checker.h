@@ -8,7 +8,6 @@
 #include <string>
 #include <utility>
 #include <vector>
-#include "absl/strings/string_view.h"
 
 #include "absl/status/statusor.h"
 #include "internal/collision/allowed_collision_matrix.h"
@@ -50,22 +49,17 @@ class FclCollisionChecker final : public CollisionChecker {
   // A checker sharing this one's (immutable) geometry, for another thread. Cheap: no BVH rebuild.
   std::unique_ptr<FclCollisionChecker> Clone() const;
 
-  int num_positions() const override;
-  int num_links() const override;
-  absl::StatusOr<bool> IsLinkPoseFree(int link_index, const Eigen::Isometry3d& X_WL) override;
-  absl::StatusOr<bool> AreLinkPosesFree(absl::Span<const Eigen::Isometry3d> X_WL) override;
-  absl::StatusOr<bool> IsConfigurationFree(const Eigen::VectorXd& q) override;
-  absl::StatusOr<std::vector<bool>> AreConfigurationsFree(const Eigen::MatrixXd& q_batch) override;
-  absl::StatusOr<int> FirstFreeConfiguration(const Eigen::MatrixXd& q_batch) override;
-  absl::StatusOr<bool> IsMotionFree(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,
-                                    double max_step) override;
-  absl::StatusOr<Contact> FindContact(const Eigen::VectorXd& q) override;
   std::string model_hash() const override;
-  QueryStats stats() const override { return stats_; }
 
   const AllowedCollisionMatrix& acm() const;
   // The robot part of model_hash(): CollisionModelHash of this checker's robot, padding and ACM.
   const std::string& collision_model_hash() const;
+
+ protected:
+  absl::StatusOr<bool> DoIsConfigurationFree(const ConfigurationRef& q) override;
+  absl::StatusOr<bool> DoIsLinkPoseFree(int link_index, const Eigen::Isometry3d& X_WL) override;
+  absl::StatusOr<bool> DoAreLinkPosesFree(absl::Span<const Eigen::Isometry3d> X_WL) override;
+  absl::StatusOr<Contact> DoFindContact(const ConfigurationRef& q) override;
 
  private:
   struct Shared;
@@ -73,16 +67,14 @@ class FclCollisionChecker final : public CollisionChecker {
   friend AllowedCollisionMatrix ComputeAllowedCollisionMatrix(const model::RobotModel&,
                                                               const AcmOptions&);
   explicit FclCollisionChecker(std::shared_ptr<const Shared> shared);
-  absl::Status CheckSize(const Eigen::VectorXd& q) const;
-  absl::Status CheckBatch(const Eigen::MatrixXd& q_batch) const;
-  absl::Status LoadConfiguration(const double* q, absl::string_view what);
+  // Places the links at q (finite, num_positions() values) and remembers q for the self pairs.
+  void LoadConfiguration(const double* q);
   bool PosesFree(bool self, int only_link, Contact* contact);
   std::vector<std::pair<int, int>> LinkPairsInContact(const Eigen::VectorXd& q,
                                                       const std::vector<bool>& undecided);
 
   const std::shared_ptr<const Shared> shared_;
   std::unique_ptr<State> state_;
-  QueryStats stats_;
 };
 
 }  // namespace vrc::collision

@@ -151,10 +151,8 @@ TEST(FclCheckerTest, FirstFreeWithMotionSkipsAColumnWhoseMotionCollides) {
   const auto robot = Planar(2);
   auto checker = Make(robot, BoxAt({0.6, 0, 0}, 0.1));
   const Eigen::Vector2d a(-0.6, 0);
-  Eigen::MatrixXd batch(2, 3);
-  batch.col(0) = Eigen::Vector2d(0, 0);
-  batch.col(1) = Eigen::Vector2d(0.6, 0);
-  batch.col(2) = Eigen::Vector2d(-0.7, 0);
+  Eigen::MatrixXd batch(2, 3);  // columns (0, 0), (0.6, 0), (-0.7, 0)
+  batch << 0, 0.6, -0.7, 0, 0, 0;
   ASSERT_FALSE(*checker->IsConfigurationFree(batch.col(0)));
   const uint64_t before = checker->stats().configurations;
   std::vector<int> blocked = {7};
@@ -325,7 +323,7 @@ TEST(FclCheckerTest, BadInputIsInvalidArgumentNamingTheValue) {
   auto checker = Make(robot, scene::Scene{});
   auto wrong_size = checker->IsConfigurationFree(Eigen::Vector3d::Zero());
   EXPECT_EQ(wrong_size.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(wrong_size.status().message(), HasSubstr("3 joints"));
+  EXPECT_THAT(wrong_size.status().message(), HasSubstr("has 3 joint values"));
   auto nan = checker->IsConfigurationFree(Eigen::Vector2d(0, std::nan("")));
   EXPECT_EQ(nan.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(nan.status().message(), HasSubstr("'j2'"));

@@ -160,6 +160,7 @@ absl::StatusOr<PlanResult> Plan(const model::RobotModel& robot,
   const auto wall_start = std::chrono::steady_clock::now();
   const double cpu_start = ProcessCpuSeconds();
   const collision::QueryStats before = checker.stats();
+  const collision::TransportStats transport_before = checker.transport_stats();
 
   if (request.q_goal.has_value() == request.X_WE_goal.has_value()) {
     return absl::InvalidArgumentError("give exactly one goal: joints or a pose");
@@ -299,13 +300,14 @@ absl::StatusOr<PlanResult> Plan(const model::RobotModel& robot,
   }
   result.stats.waypoints = static_cast<int>(result.waypoints.size());
   const collision::QueryStats after = checker.stats();
+  const collision::TransportStats transport = checker.transport_stats();
   result.stats.cd_queries = after.configurations - before.configurations;
   result.stats.checker_calls = after.calls - before.calls;
-  result.stats.remote_calls = after.remote_calls - before.remote_calls;
+  result.stats.remote_calls = transport.remote_calls - transport_before.remote_calls;
   result.stats.speculative_checks =
-      after.speculative_configurations - before.speculative_configurations;
-  result.stats.bytes_sent = after.bytes_sent - before.bytes_sent;
-  result.stats.bytes_received = after.bytes_received - before.bytes_received;
+      transport.speculative_configurations - transport_before.speculative_configurations;
+  result.stats.bytes_sent = transport.bytes_sent - transport_before.bytes_sent;
+  result.stats.bytes_received = transport.bytes_received - transport_before.bytes_received;
   result.stats.planning_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   result.stats.process_time_s = ProcessCpuSeconds() - cpu_start;

@@ -59,7 +59,7 @@ struct PlanStats {
   uint64_t cd_queries = 0;      // configurations the checker examined, result checks included
   uint64_t rrt_cd_queries = 0;  // of which the RRT search
   uint64_t checker_calls = 0;
-  // The checker's transport counters during the call (collision::QueryStats; 0 in-process).
+  // The checker's transport counters during the call (collision::TransportStats; 0 in-process).
   uint64_t remote_calls = 0;
   uint64_t speculative_checks = 0;
   uint64_t bytes_sent = 0;

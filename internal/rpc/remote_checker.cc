@@ -412,7 +412,7 @@ struct RemoteCollisionChecker::Impl {
   std::unique_ptr<collision::FclCollisionChecker> self_checker;
   std::vector<bool> link_has_geometry;
   std::vector<std::unique_ptr<CheckStream>> streams;
-  collision::QueryStats stats;
+  collision::TransportStats transport;
   uint64_t next_id = 1;
   // Scratch.
   std::vector<Eigen::Isometry3d> X_WL;
@@ -425,31 +425,6 @@ struct RemoteCollisionChecker::Impl {
     return *streams[k];
   }
 
-  absl::Status CheckSize(const Eigen::VectorXd& q, absl::string_view what) const {
-    if (q.size() != robot->num_positions()) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          what, " has ", q.size(), " joint values, the robot has ", robot->num_positions()));
-    }
-    for (int j = 0; j < q.size(); ++j) {
-      if (!std::isfinite(q[j])) {
-        return absl::InvalidArgumentError(
-            absl::StrCat(what, " joint ", j, " is ", std::isnan(q[j]) ? "NaN" : "infinite"));
-      }
-    }
-    return absl::OkStatus();
-  }
-
-  absl::Status CheckBatch(const Eigen::MatrixXd& q_batch) const {
-    if (q_batch.cols() == 0) {
-      return absl::InvalidArgumentError("empty batch: at least one configuration is needed");
-    }
-    if (q_batch.rows() != robot->num_positions()) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "batch has ", q_batch.rows(), " joint rows, the robot has ", robot->num_positions()));
-    }
-    return absl::OkStatus();
-  }
-
   // A unary call with the pod-failure and missing-scene retries the header describes.
   template <class Request, class Response>
   absl::Status Unary(absl::string_view method,
@@ -459,8 +434,8 @@ struct RemoteCollisionChecker::Impl {
     for (int attempt = 1; attempt <= options.max_attempts; ++attempt) {
       grpc::ClientContext context;
       context.set_deadline(DeadlineIn(options.call_timeout_ms));
-      ++stats.remote_calls;
-      stats.bytes_sent += request->ByteSizeLong();
+      ++transport.remote_calls;
+      transport.bytes_sent += request->ByteSizeLong();
       const auto t0 = std::chrono::steady_clock::now();
       const grpc::Status status = ((*stub).*call)(&context, *request, response);
       if (options.observe_call) {
@@ -468,7 +443,7 @@ struct RemoteCollisionChecker::Impl {
             method, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       }
       if (status.ok()) {
-        stats.bytes_received += response->ByteSizeLong();
+        transport.bytes_received += response->ByteSizeLong();
         return absl::OkStatus();
       }
       last = FromGrpcStatus(status, absl::StrCat("collision pod ", context.peer(), " ", method));
@@ -479,7 +454,7 @@ struct RemoteCollisionChecker::Impl {
       } else {
         Backoff(attempt);
       }
-      ++stats.retries;
+      ++transport.retries;
     }
     return last;
   }
@@ -494,15 +469,15 @@ struct RemoteCollisionChecker::Impl {
     const auto t0 = std::chrono::steady_clock::now();
     for (int k = 0; k < count; ++k) {
       (*requests)[k].set_id(next_id++);
-      ++stats.remote_calls;
-      stats.bytes_sent += (*requests)[k].ByteSizeLong();
+      ++transport.remote_calls;
+      transport.bytes_sent += (*requests)[k].ByteSizeLong();
       sent[k] = stream(k).Send((*requests)[k]);
     }
     for (int k = 0; k < count; ++k) {
       absl::Status status = sent[k];
       if (status.ok()) status = stream(k).Receive(&(*responses)[k]);
       if (status.ok()) {
-        stats.bytes_received += (*responses)[k].ByteSizeLong();
+        transport.bytes_received += (*responses)[k].ByteSizeLong();
         status = ResponseStatus((*responses)[k], absl::StrCat("collision pod ", stream(k).peer()));
       }
       for (int attempt = 2; !status.ok() && attempt <= options.max_attempts; ++attempt) {
@@ -514,13 +489,13 @@ struct RemoteCollisionChecker::Impl {
         } else {
           break;
         }
-        ++stats.retries;
-        ++stats.remote_calls;
-        stats.bytes_sent += (*requests)[k].ByteSizeLong();
+        ++transport.retries;
+        ++transport.remote_calls;
+        transport.bytes_sent += (*requests)[k].ByteSizeLong();
         status = stream(k).Send((*requests)[k]);
         if (status.ok()) status = stream(k).Receive(&(*responses)[k]);
         if (status.ok()) {
-          stats.bytes_received += (*responses)[k].ByteSizeLong();
+          transport.bytes_received += (*responses)[k].ByteSizeLong();
           status =
               ResponseStatus((*responses)[k], absl::StrCat("collision pod ", stream(k).peer()));
         }
@@ -555,10 +530,9 @@ struct RemoteCollisionChecker::Impl {
     return std::max(1, pods->listed_addresses());
   }
 
-  // One configuration by the mode's own call; counts one CD query.
+  // One configuration by the mode's own call.
   absl::StatusOr<bool> CheckOne(const double* q_data) {
     const Eigen::Map<const Eigen::VectorXd> q(q_data, robot->num_positions());
-    ++stats.configurations;
     switch (options.mode) {
       case RemoteMode::kAngles: {
         v1::CheckAnglesRequest request;
@@ -594,7 +568,6 @@ struct RemoteCollisionChecker::Impl {
           request.set_link_index(i);
           PoseToProto(X_WL[i], request.mutable_pose());
           v1::CheckResponse response;
-          ++stats.link_queries;
           if (absl::Status s = Unary("CheckLinkPose", &Stub::CheckLinkPose, &request, &response);
               !s.ok()) {
             return s;
@@ -617,9 +590,9 @@ struct RemoteCollisionChecker::Impl {
 
   // The batch as CheckBatch messages of `mode`, one per stream it is split across: contiguous
   // parts, part k from column (*begin)[k] to (*begin)[k + 1]. Small batches stay whole.
-  std::vector<v1::StreamCheckRequest> SplitBatch(const Eigen::MatrixXd& q_batch,
-                                                 v1::CheckBatchRequest::Mode mode,
-                                                 std::vector<int>* begin) const {
+  std::vector<v1::StreamCheckRequest> SplitBatch(
+      const collision::CollisionChecker::BatchRef& q_batch, v1::CheckBatchRequest::Mode mode,
+      std::vector<int>* begin) const {
     const int n = robot->num_positions();
     const int cols = static_cast<int>(q_batch.cols());
     int chunks = cols >= options.min_split_configurations ? SplitStreams() : 1;
@@ -632,17 +605,20 @@ struct RemoteCollisionChecker::Impl {
       *batch->mutable_context() = check_context;
       batch->set_mode(mode);
       batch->set_num_joints(n);
-      const double* data = q_batch.data() + static_cast<Eigen::Index>((*begin)[k]) * n;
-      batch->mutable_positions()->Add(data, data + ((*begin)[k + 1] - (*begin)[k]) * n);
+      batch->mutable_positions()->Reserve(((*begin)[k + 1] - (*begin)[k]) * n);
+      for (int c = (*begin)[k]; c < (*begin)[k + 1]; ++c) {
+        batch->mutable_positions()->Add(q_batch.col(c).data(), q_batch.col(c).data() + n);
+      }
     }
     return requests;
   }
 
-  // batch mode: first free column of [begin, end) in order (with its motion from q_from when
-  // given), split across streams when large. Counts what a sequential check would have
-  // examined; what later chunks examined beyond the answer is speculative.
-  absl::StatusOr<int> BatchFirstFree(const Eigen::MatrixXd& q_batch, const Eigen::VectorXd* q_from,
-                                     double max_step, std::vector<int>* blocked_motion) {
+  // batch mode: first free column in order (with its motion from q_from when given), split
+  // across streams when large. *configurations: what a sequential check would have examined;
+  // what later chunks examined beyond the answer is speculative.
+  absl::StatusOr<int> BatchFirstFree(const collision::CollisionChecker::BatchRef& q_batch,
+                                     const Eigen::VectorXd* q_from, double max_step,
+                                     std::vector<int>* blocked_motion, uint64_t* configurations) {
     const int n = robot->num_positions();
     std::vector<int> begin;
     std::vector<v1::StreamCheckRequest> requests =
@@ -661,13 +637,13 @@ struct RemoteCollisionChecker::Impl {
     for (int k = 0; k < chunks; ++k) {
       const v1::CheckBatchResponse& r = responses[k].batch();
       if (answer < 0) {
-        stats.configurations += r.configurations_checked();
+        *configurations += r.configurations_checked();
         if (blocked_motion != nullptr) {
           for (int b : r.blocked_motion()) blocked_motion->push_back(begin[k] + b);
         }
         if (r.first_free() >= 0) answer = begin[k] + r.first_free();
       } else {
-        stats.speculative_configurations += r.configurations_checked();
+        transport.speculative_configurations += r.configurations_checked();
       }
     }
     return answer;
@@ -727,14 +703,14 @@ absl::StatusOr<std::unique_ptr<RemoteCollisionChecker>> MakeRemoteChecker(
 }
 
 RemoteCollisionChecker::RemoteCollisionChecker(std::unique_ptr<Impl> impl)
-    : impl_(std::move(impl)) {}
+    : CollisionChecker(impl->robot.get()), impl_(std::move(impl)) {}
 RemoteCollisionChecker::~RemoteCollisionChecker() = default;
 
-int RemoteCollisionChecker::num_positions() const { return impl_->robot->num_positions(); }
-int RemoteCollisionChecker::num_links() const { return impl_->robot->num_links(); }
 RemoteMode RemoteCollisionChecker::mode() const { return impl_->options.mode; }
 std::string RemoteCollisionChecker::model_hash() const { return impl_->checker_hash; }
-collision::QueryStats RemoteCollisionChecker::stats() const { return impl_->stats; }
+collision::TransportStats RemoteCollisionChecker::transport_stats() const {
+  return impl_->transport;
+}
 
 std::vector<std::string> RemoteCollisionChecker::stream_peers() const {
   std::vector<std::string> peers;
@@ -748,14 +724,12 @@ int RemoteCollisionChecker::preferred_batch_size() const {
   return impl_->options.mode == RemoteMode::kBatch ? impl_->options.chunk_configurations : 16;
 }
 
-absl::StatusOr<bool> RemoteCollisionChecker::IsLinkPoseFree(int link_index,
-                                                            const Eigen::Isometry3d& X_WL) {
-  ++impl_->stats.calls;
-  if (link_index < 0 || link_index >= num_links()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("link index ", link_index, " outside [0, ", num_links(), ")"));
-  }
-  ++impl_->stats.link_queries;
+bool RemoteCollisionChecker::answers_expansion_step_whole() const {
+  return impl_->options.mode == RemoteMode::kBatch;
+}
+
+absl::StatusOr<bool> RemoteCollisionChecker::DoIsLinkPoseFree(int link_index,
+                                                              const Eigen::Isometry3d& X_WL) {
   v1::CheckLinkPoseRequest request;
   *request.mutable_context() = impl_->check_context;
   request.set_link_index(link_index);
@@ -768,14 +742,8 @@ absl::StatusOr<bool> RemoteCollisionChecker::IsLinkPoseFree(int link_index,
   return response.free();
 }
 
-absl::StatusOr<bool> RemoteCollisionChecker::AreLinkPosesFree(
+absl::StatusOr<bool> RemoteCollisionChecker::DoAreLinkPosesFree(
     absl::Span<const Eigen::Isometry3d> X_WL) {
-  ++impl_->stats.calls;
-  if (static_cast<int>(X_WL.size()) != num_links()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("got ", X_WL.size(), " link poses, the robot has ", num_links(), " links"));
-  }
-  ++impl_->stats.configurations;
   v1::CheckLinkPosesRequest request;
   *request.mutable_context() = impl_->check_context;
   for (const Eigen::Isometry3d& X : X_WL) PoseToProto(X, request.add_poses());
@@ -787,25 +755,14 @@ absl::StatusOr<bool> RemoteCollisionChecker::AreLinkPosesFree(
   return response.free();
 }
 
-absl::StatusOr<bool> RemoteCollisionChecker::IsConfigurationFree(const Eigen::VectorXd& q) {
-  ++impl_->stats.calls;
-  if (absl::Status s = impl_->CheckSize(q, "configuration"); !s.ok()) return s;
+absl::StatusOr<bool> RemoteCollisionChecker::DoIsConfigurationFree(const ConfigurationRef& q) {
   return impl_->CheckOne(q.data());
 }
 
-absl::StatusOr<std::vector<bool>> RemoteCollisionChecker::AreConfigurationsFree(
-    const Eigen::MatrixXd& q_batch) {
-  ++impl_->stats.calls;
-  if (absl::Status s = impl_->CheckBatch(q_batch); !s.ok()) return s;
-  const int cols = static_cast<int>(q_batch.cols());
-  std::vector<bool> free(cols);
+absl::Status RemoteCollisionChecker::DoAreConfigurationsFree(const BatchRef& q_batch,
+                                                             std::vector<bool>* free) {
   if (impl_->options.mode != RemoteMode::kBatch) {
-    for (int c = 0; c < cols; ++c) {
-      absl::StatusOr<bool> one = impl_->CheckOne(q_batch.col(c).data());
-      if (!one.ok()) return one.status();
-      free[c] = *one;
-    }
-    return free;
+    return CollisionChecker::DoAreConfigurationsFree(q_batch, free);
   }
   // Every verdict is needed, so a split checks nothing speculatively.
   std::vector<int> begin;
@@ -821,79 +778,55 @@ absl::StatusOr<std::vector<bool>> RemoteCollisionChecker::AreConfigurationsFree(
                                               " verdicts for ", begin[k + 1] - begin[k],
                                               " configurations"));
     }
-    impl_->stats.configurations += r.configurations_checked();
-    for (int c = begin[k]; c < begin[k + 1]; ++c) free[c] = r.free(c - begin[k]);
+    for (int c = begin[k]; c < begin[k + 1]; ++c) (*free)[c] = r.free(c - begin[k]);
   }
-  return free;
+  return absl::OkStatus();
 }
 
-absl::StatusOr<int> RemoteCollisionChecker::FirstFreeConfiguration(const Eigen::MatrixXd& q_batch) {
-  ++impl_->stats.calls;
-  if (absl::Status s = impl_->CheckBatch(q_batch); !s.ok()) return s;
-  if (impl_->options.mode == RemoteMode::kBatch) {
-    return impl_->BatchFirstFree(q_batch, nullptr, 0, nullptr);
-  }
-  for (int c = 0; c < q_batch.cols(); ++c) {
-    absl::StatusOr<bool> one = impl_->CheckOne(q_batch.col(c).data());
-    if (!one.ok()) return one.status();
-    if (*one) return c;
-  }
-  return -1;
-}
-
-absl::StatusOr<int> RemoteCollisionChecker::FirstFreeConfigurationWithMotion(
-    const Eigen::VectorXd& q_from, const Eigen::MatrixXd& q_batch, double max_step,
-    std::vector<int>* blocked_motion) {
+absl::StatusOr<int> RemoteCollisionChecker::DoFirstFreeConfiguration(const BatchRef& q_batch) {
   if (impl_->options.mode != RemoteMode::kBatch) {
-    return CollisionChecker::FirstFreeConfigurationWithMotion(q_from, q_batch, max_step,
-                                                              blocked_motion);
+    return CollisionChecker::DoFirstFreeConfiguration(q_batch);
   }
-  if (blocked_motion != nullptr) blocked_motion->clear();
-  ++impl_->stats.calls;
-  if (absl::Status s = impl_->CheckBatch(q_batch); !s.ok()) return s;
-  if (absl::Status s = impl_->CheckSize(q_from, "motion start"); !s.ok()) return s;
-  if (!(max_step > 0) || !std::isfinite(max_step)) {
-    return absl::InvalidArgumentError(absl::StrCat("motion max_step must be > 0, got ", max_step));
-  }
-  return impl_->BatchFirstFree(q_batch, &q_from, max_step, blocked_motion);
+  uint64_t configurations = 0;  // the base counts the columns up to the answer
+  return impl_->BatchFirstFree(q_batch, nullptr, 0, nullptr, &configurations);
 }
 
-absl::StatusOr<bool> RemoteCollisionChecker::IsMotionFree(const Eigen::VectorXd& q0,
-                                                          const Eigen::VectorXd& q1,
-                                                          double max_step) {
-  ++impl_->stats.calls;
-  if (absl::Status s = impl_->CheckSize(q0, "motion start"); !s.ok()) return s;
-  if (absl::Status s = impl_->CheckSize(q1, "motion end"); !s.ok()) return s;
-  if (!(max_step > 0) || !std::isfinite(max_step)) {
-    return absl::InvalidArgumentError(absl::StrCat("motion max_step must be > 0, got ", max_step));
-  }
-  if (impl_->options.mode == RemoteMode::kBatch) {
-    v1::StreamCheckRequest request;
-    v1::CheckMotionRequest* motion = request.mutable_motion();
-    *motion->mutable_context() = impl_->check_context;
-    JointsToProto(q0, motion->mutable_from());
-    JointsToProto(q1, motion->mutable_to());
-    motion->set_max_step(max_step);
-    v1::StreamCheckResponse response;
-    if (absl::Status s = impl_->StreamCheck(&request, &response); !s.ok()) return s;
-    impl_->stats.configurations += response.check().configurations_checked();
-    return response.check().free();
-  }
-  const int steps = collision::MotionSteps(q0, q1, max_step);
-  Eigen::VectorXd q(q0.size());
-  for (int i = 1; i <= steps; ++i) {
-    collision::MotionConfiguration(q0, q1, i, steps, &q);
-    absl::StatusOr<bool> one = impl_->CheckOne(q.data());
-    if (!one.ok() || !*one) return one;
-  }
-  return true;
+absl::StatusOr<int> RemoteCollisionChecker::DoFirstFreeConfigurationWithMotion(
+    const Eigen::VectorXd& q_from, const BatchRef& q_batch, double max_step,
+    std::vector<int>* blocked_motion, uint64_t* configurations) {
+  return impl_->BatchFirstFree(q_batch, &q_from, max_step, blocked_motion, configurations);
 }
 
-absl::StatusOr<collision::Contact> RemoteCollisionChecker::FindContact(const Eigen::VectorXd& q) {
-  if (absl::Status s = impl_->CheckSize(q, "configuration"); !s.ok()) return s;
+absl::StatusOr<int> RemoteCollisionChecker::DoFirstCollidingMotionSample(const Eigen::VectorXd& q0,
+                                                                         const Eigen::VectorXd& q1,
+                                                                         double max_step,
+                                                                         int steps) {
+  if (impl_->options.mode != RemoteMode::kBatch) {
+    return CollisionChecker::DoFirstCollidingMotionSample(q0, q1, max_step, steps);
+  }
+  v1::StreamCheckRequest request;
+  v1::CheckMotionRequest* motion = request.mutable_motion();
+  *motion->mutable_context() = impl_->check_context;
+  JointsToProto(q0, motion->mutable_from());
+  JointsToProto(q1, motion->mutable_to());
+  motion->set_max_step(max_step);
+  v1::StreamCheckResponse response;
+  if (absl::Status s = impl_->StreamCheck(&request, &response); !s.ok()) return s;
+  if (response.check().free()) return 0;
+  // The pod stops at the sample in collision, so the samples it checked end there.
+  const uint64_t checked = response.check().configurations_checked();
+  if (checked < 1 || checked > static_cast<uint64_t>(steps)) {
+    return absl::InternalError(absl::StrCat("collision pod found a motion of ", steps,
+                                            " samples blocked after checking ", checked));
+  }
+  return static_cast<int>(checked);
+}
+
+absl::StatusOr<collision::Contact> RemoteCollisionChecker::DoFindContact(
+    const ConfigurationRef& q) {
   v1::CheckAnglesRequest request;
   *request.mutable_context() = impl_->check_context;
-  JointsToProto(q, request.mutable_positions());
+  request.mutable_positions()->Add(q.data(), q.data() + q.size());
   v1::FindContactResponse response;
   if (absl::Status s = impl_->Unary("FindContact", &Stub::FindContact, &request, &response);
       !s.ok()) {

@@ -164,29 +164,34 @@ class RemoteCollisionChecker final : public collision::CollisionChecker {
  public:
   ~RemoteCollisionChecker() override;
 
-  int num_positions() const override;
-  int num_links() const override;
-  absl::StatusOr<bool> IsLinkPoseFree(int link_index, const Eigen::Isometry3d& X_WL) override;
-  absl::StatusOr<bool> AreLinkPosesFree(absl::Span<const Eigen::Isometry3d> X_WL) override;
-  absl::StatusOr<bool> IsConfigurationFree(const Eigen::VectorXd& q) override;
-  absl::StatusOr<std::vector<bool>> AreConfigurationsFree(const Eigen::MatrixXd& q_batch) override;
-  absl::StatusOr<int> FirstFreeConfiguration(const Eigen::MatrixXd& q_batch) override;
-  absl::StatusOr<int> FirstFreeConfigurationWithMotion(const Eigen::VectorXd& q_from,
-                                                       const Eigen::MatrixXd& q_batch,
-                                                       double max_step,
-                                                       std::vector<int>* blocked_motion) override;
-  absl::StatusOr<bool> IsMotionFree(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,
-                                    double max_step) override;
-  absl::StatusOr<collision::Contact> FindContact(const Eigen::VectorXd& q) override;
   std::string model_hash() const override;
-  collision::QueryStats stats() const override;
+  collision::TransportStats transport_stats() const override;
   int preferred_batch_size() const override;
+  // batch mode: an expansion step is one CheckBatch message (per stream it is split across).
+  bool answers_expansion_step_whole() const override;
 
   RemoteMode mode() const;
   // The pod (gRPC peer, e.g. "ipv4:127.0.0.1:50061") each batch stream is open to; empty for a
   // stream not opened yet or closed after a failure. For logs and tests: a stream stays on its pod
   // until it fails or reaches its lifetime (then it is opened again through the StreamBalancer).
   std::vector<std::string> stream_peers() const;
+
+ protected:
+  // Each mode's own call (see the file comment). batch mode answers a batch, a first-free search
+  // and a motion in one message (per stream), the other modes loop over configurations.
+  absl::StatusOr<bool> DoIsConfigurationFree(const ConfigurationRef& q) override;
+  absl::StatusOr<bool> DoIsLinkPoseFree(int link_index, const Eigen::Isometry3d& X_WL) override;
+  absl::StatusOr<bool> DoAreLinkPosesFree(absl::Span<const Eigen::Isometry3d> X_WL) override;
+  absl::StatusOr<collision::Contact> DoFindContact(const ConfigurationRef& q) override;
+  absl::Status DoAreConfigurationsFree(const BatchRef& q_batch, std::vector<bool>* free) override;
+  absl::StatusOr<int> DoFirstFreeConfiguration(const BatchRef& q_batch) override;
+  absl::StatusOr<int> DoFirstCollidingMotionSample(const Eigen::VectorXd& q0,
+                                                   const Eigen::VectorXd& q1, double max_step,
+                                                   int steps) override;
+  absl::StatusOr<int> DoFirstFreeConfigurationWithMotion(const Eigen::VectorXd& q_from,
+                                                         const BatchRef& q_batch, double max_step,
+                                                         std::vector<int>* blocked_motion,
+                                                         uint64_t* configurations) override;
 
  private:
   struct Impl;
