@@ -6,6 +6,11 @@ vrc_test(remote_checker_test SRCS remote_checker_test.cc
   DEPS vrc::rpc vrc::cli vrc::planning vrc::testing)
 add_dependencies(remote_checker_test collisiond vrc_robot_data vrc_data)
 
+# Every CollisionChecker (in-process and each remote variant on 1 and 2 pods) against the contract.
+vrc_test(checker_conformance_test SRCS checker_conformance_test.cc
+  DEPS vrc::rpc vrc::cli vrc::collision vrc::testing)
+add_dependencies(checker_conformance_test collisiond vrc_robot_data vrc_data)
+
 # The real planner driven by the real hmi (--planner against --local).
 vrc_test(planner_e2e_test SRCS planner_e2e_test.cc
   DEPS vrc::testing vrc::cli vrc::collision vrc::scene vrc::model nlohmann_json::nlohmann_json)
