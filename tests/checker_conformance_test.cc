@@ -24,6 +24,7 @@
 #include "internal/common/rng.h"
 #include "internal/rpc/remote_checker.h"
 #include "internal/testing/service_process.h"
+#include "tests/pick_place_pods.h"
 
 namespace vrc {
 namespace {
@@ -45,44 +46,27 @@ void PrintTo(const Variant& v, std::ostream* os) { *os << Name(v); }
 class CheckerConformanceTest : public ::testing::TestWithParam<Variant> {
  protected:
   static void SetUpTestSuite() {
-    setenv("VRC_DATA_DIR", (std::string(VRC_BINARY_DIR) + "/share/vrc").c_str(), 1);
-    cli::ProblemFlags flags;
-    flags.scenario = "pick-place";
-    absl::StatusOr<cli::Problem> problem = cli::LoadProblem(flags);
-    ASSERT_TRUE(problem.ok()) << problem.status();
-    problem_ = new cli::Problem(*std::move(problem));
-    fcl_ = new collision::FclOptions();
-    fcl_->acm = collision::ComputeAllowedCollisionMatrix(*problem_->robot, {});
-    for (auto*& pod : pods_) {
-      absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> started =
-          testing::ServiceProcess::Start(
-              std::string(VRC_BINARY_DIR) + "/bin/collisiond",
-              {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--threads", "2", "--robot",
-               problem_->robot_urdf, "--tip-link", problem_->tip_link});
-      ASSERT_TRUE(started.ok()) << started.status();
-      pod = started->release();
-    }
+    absl::StatusOr<std::unique_ptr<testing::PickPlacePods>> env = testing::PickPlacePods::Start();
+    ASSERT_TRUE(env.ok()) << env.status();
+    env_ = env->release();
     SampleConfigurations();
   }
   static void TearDownTestSuite() {
-    for (auto*& pod : pods_) {
-      delete pod;
-      pod = nullptr;
-    }
-    delete problem_;
-    delete fcl_;
+    delete env_;
+    env_ = nullptr;
     delete samples_;
   }
 
   void SetUp() override {
-    ASSERT_NE(problem_, nullptr);
+    ASSERT_NE(env_, nullptr);
     reference_ = Fcl();
     checker_ = Make(GetParam());
     ASSERT_NE(checker_, nullptr);
   }
 
   static std::unique_ptr<CollisionChecker> Fcl() {
-    auto checker = collision::FclCollisionChecker::Create(*problem_->robot, problem_->scene, *fcl_);
+    auto checker = collision::FclCollisionChecker::Create(*env_->problem.robot, env_->problem.scene,
+                                                          env_->fcl);
     EXPECT_TRUE(checker.ok()) << checker.status();
     if (!checker.ok()) return nullptr;
     return *std::move(checker);
@@ -90,17 +74,16 @@ class CheckerConformanceTest : public ::testing::TestWithParam<Variant> {
 
   static std::unique_ptr<CollisionChecker> Make(const Variant& variant) {
     if (!variant.mode.has_value()) return Fcl();
-    std::string target = "ipv4:" + pods_[0]->address();
-    if (variant.pods > 1) absl::StrAppend(&target, ",", pods_[1]->address());
-    auto pods = rpc::CollisionPods::Connect(
-        target, collision::CollisionModelHash(*problem_->robot, fcl_->padding_m, *fcl_->acm));
+    auto pods =
+        rpc::CollisionPods::Connect(env_->Target(variant.pods), env_->collision_model_hash());
     EXPECT_TRUE(pods.ok()) << pods.status();
     if (!pods.ok()) return nullptr;
     rpc::RemoteOptions options;
     options.mode = *variant.mode;
     // Two pods: split even short batches, so that both pods answer parts of one call.
     if (variant.pods > 1) options.min_split_configurations = 2;
-    auto checker = rpc::MakeRemoteChecker(*pods, problem_->robot, problem_->scene, *fcl_, options);
+    auto checker =
+        rpc::MakeRemoteChecker(*pods, env_->problem.robot, env_->problem.scene, env_->fcl, options);
     EXPECT_TRUE(checker.ok()) << checker.status();
     if (!checker.ok()) return nullptr;
     return *std::move(checker);
@@ -117,14 +100,14 @@ class CheckerConformanceTest : public ::testing::TestWithParam<Variant> {
     ASSERT_NE(reference, nullptr);
     samples_ = new Samples();
     Rng rng(20261221);
-    const int n = problem_->robot->num_positions();
+    const int n = env_->problem.robot->num_positions();
     for (int c = 0; c < 200; ++c) {
-      const Eigen::VectorXd& base = (c % 2 == 0) ? problem_->q_start : *problem_->q_goal;
+      const Eigen::VectorXd& base = (c % 2 == 0) ? env_->problem.q_start : *env_->problem.q_goal;
       Eigen::VectorXd q(n);
       for (int j = 0; j < n; ++j) q[j] = base[j] + rng.Uniform(-0.6, 0.6);
       if (!*reference->IsConfigurationFree(q)) {
         samples_->colliding.push_back(q);
-      } else if (!*reference->IsMotionFree(problem_->q_start, q, kStep)) {
+      } else if (!*reference->IsMotionFree(env_->problem.q_start, q, kStep)) {
         samples_->motion_blocked.push_back(q);
       } else {
         samples_->motion_free.push_back(q);
@@ -136,7 +119,7 @@ class CheckerConformanceTest : public ::testing::TestWithParam<Variant> {
   }
 
   static Eigen::MatrixXd Batch(const std::vector<Eigen::VectorXd>& columns) {
-    Eigen::MatrixXd batch(problem_->robot->num_positions(),
+    Eigen::MatrixXd batch(env_->problem.robot->num_positions(),
                           static_cast<Eigen::Index>(columns.size()));
     for (size_t c = 0; c < columns.size(); ++c)
       batch.col(static_cast<Eigen::Index>(c)) = columns[c];
@@ -159,18 +142,16 @@ class CheckerConformanceTest : public ::testing::TestWithParam<Variant> {
   }
 
   static constexpr double kStep = 0.01;  // rad, the planners' check resolution
-  static inline cli::Problem* problem_ = nullptr;
-  static inline collision::FclOptions* fcl_ = nullptr;
+  static inline testing::PickPlacePods* env_ = nullptr;
   static inline Samples* samples_ = nullptr;
-  static inline testing::ServiceProcess* pods_[2] = {nullptr, nullptr};
   std::unique_ptr<CollisionChecker> reference_;
   std::unique_ptr<CollisionChecker> checker_;
 };
 
 TEST_P(CheckerConformanceTest, HashAndShapeAreTheReferences) {
   EXPECT_EQ(checker_->model_hash(), reference_->model_hash());
-  EXPECT_EQ(checker_->num_positions(), problem_->robot->num_positions());
-  EXPECT_EQ(checker_->num_links(), problem_->robot->num_links());
+  EXPECT_EQ(checker_->num_positions(), env_->problem.robot->num_positions());
+  EXPECT_EQ(checker_->num_links(), env_->problem.robot->num_links());
 }
 
 TEST_P(CheckerConformanceTest, VerdictsAndCountsOfSingleConfigurationsAndBatches) {
@@ -247,10 +228,10 @@ TEST_P(CheckerConformanceTest, FirstFreeWithMotionSkipsBlockedMotionsAndListsThe
     const collision::QueryStats reference_before = reference_->stats();
     std::vector<int> blocked = {99};  // cleared by the call
     absl::StatusOr<int> got =
-        checker_->FirstFreeConfigurationWithMotion(problem_->q_start, c.batch, kStep, &blocked);
+        checker_->FirstFreeConfigurationWithMotion(env_->problem.q_start, c.batch, kStep, &blocked);
     ASSERT_TRUE(got.ok()) << got.status();
     std::vector<int> reference_blocked;
-    EXPECT_EQ(*reference_->FirstFreeConfigurationWithMotion(problem_->q_start, c.batch, kStep,
+    EXPECT_EQ(*reference_->FirstFreeConfigurationWithMotion(env_->problem.q_start, c.batch, kStep,
                                                             &reference_blocked),
               c.index);
     EXPECT_EQ(reference_blocked, c.blocked);
@@ -268,7 +249,7 @@ TEST_P(CheckerConformanceTest, FirstFreeWithMotionSkipsBlockedMotionsAndListsThe
 }
 
 TEST_P(CheckerConformanceTest, MotionIsSampledAsMotionStepsSays) {
-  const Eigen::VectorXd& start = problem_->q_start;
+  const Eigen::VectorXd& start = env_->problem.q_start;
   const Eigen::VectorXd& blocked_end = samples_->motion_blocked[0];
   const Eigen::VectorXd& free_end = samples_->motion_free[0];
   const int steps = collision::MotionSteps(start, blocked_end, kStep);
@@ -318,16 +299,16 @@ TEST_P(CheckerConformanceTest, ContactsAreNamedAsInProcessAndNotCounted) {
 }
 
 TEST_P(CheckerConformanceTest, BadInputIsInvalidArgumentWithTheReferencesMessage) {
-  const int n = problem_->robot->num_positions();
+  const int n = env_->problem.robot->num_positions();
   const double nan = std::numeric_limits<double>::quiet_NaN();
-  const Eigen::VectorXd& q = problem_->q_start;
+  const Eigen::VectorXd& q = env_->problem.q_start;
   Eigen::VectorXd q_nan = q;
   q_nan[2] = nan;
   Eigen::MatrixXd batch_nan = Batch(Take(samples_->colliding, 3));
   batch_nan(4, 1) = nan;
   const Eigen::MatrixXd batch = Batch(Take(samples_->colliding, 2));
-  const std::string joint_2 = problem_->robot->joint_names()[2];
-  const std::string joint_4 = problem_->robot->joint_names()[4];
+  const std::string joint_2 = env_->problem.robot->joint_names()[2];
+  const std::string joint_4 = env_->problem.robot->joint_names()[4];
   Eigen::Isometry3d pose_nan = Eigen::Isometry3d::Identity();
   pose_nan(1, 3) = nan;
 
@@ -359,7 +340,7 @@ TEST_P(CheckerConformanceTest, BadInputIsInvalidArgumentWithTheReferencesMessage
        [&](CollisionChecker& c) {
          return c.IsLinkPoseFree(-1, Eigen::Isometry3d::Identity()).status();
        },
-       absl::StrCat("link index -1 outside [0, ", problem_->robot->num_links(), ")")},
+       absl::StrCat("link index -1 outside [0, ", env_->problem.robot->num_links(), ")")},
       {"link pose", [&](CollisionChecker& c) { return c.IsLinkPoseFree(2, pose_nan).status(); },
        "pose of link 2 is not finite"},
       {"max_step 0", [&](CollisionChecker& c) { return c.IsMotionFree(q, q, 0).status(); },

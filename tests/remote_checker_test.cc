@@ -21,50 +21,34 @@
 #include "internal/common/rng.h"
 #include "internal/planning/rrt.h"
 #include "internal/testing/service_process.h"
+#include "tests/pick_place_pods.h"
 
 namespace vrc {
 namespace {
 
 using ::testing::HasSubstr;
 
-std::string Collisiond() { return std::string(VRC_BINARY_DIR) + "/bin/collisiond"; }
-
 class RemoteCheckerTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    setenv("VRC_DATA_DIR", (std::string(VRC_BINARY_DIR) + "/share/vrc").c_str(), 1);
-    cli::ProblemFlags flags;
-    flags.scenario = "pick-place";
-    absl::StatusOr<cli::Problem> problem = cli::LoadProblem(flags);
-    ASSERT_TRUE(problem.ok()) << problem.status();
-    problem_ = new cli::Problem(*std::move(problem));
-    fcl_ = new collision::FclOptions();
-    fcl_->acm = collision::ComputeAllowedCollisionMatrix(*problem_->robot, {});
-    for (int i = 0; i < 2; ++i) {
-      absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> pod = testing::ServiceProcess::Start(
-          Collisiond(), {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--threads", "2",
-                         "--robot", problem_->robot_urdf, "--tip-link", problem_->tip_link});
-      ASSERT_TRUE(pod.ok()) << pod.status();
-      pods_[i] = pod->release();
-    }
-    model_hash_ = new std::string(
-        collision::CollisionModelHash(*problem_->robot, fcl_->padding_m, *fcl_->acm));
+    absl::StatusOr<std::unique_ptr<testing::PickPlacePods>> env = testing::PickPlacePods::Start();
+    ASSERT_TRUE(env.ok()) << env.status();
+    env_ = env->release();
+    problem_ = &env_->problem;
+    fcl_ = &env_->fcl;
+    for (int i = 0; i < 2; ++i) pods_[i] = env_->pods[i].get();
+    model_hash_ = new std::string(env_->collision_model_hash());
   }
   static void TearDownTestSuite() {
-    for (auto*& pod : pods_) {
-      delete pod;
-      pod = nullptr;
-    }
-    delete problem_;
-    delete fcl_;
+    delete env_;
+    env_ = nullptr;
+    problem_ = nullptr;
+    fcl_ = nullptr;
+    pods_[0] = pods_[1] = nullptr;
     delete model_hash_;
   }
 
-  static std::string Target(int pods) {
-    std::string target = "ipv4:" + pods_[0]->address();
-    if (pods > 1) absl::StrAppend(&target, ",", pods_[1]->address());
-    return target;
-  }
+  static std::string Target(int pods) { return env_->Target(pods); }
 
   static std::unique_ptr<collision::CollisionChecker> Remote(rpc::RemoteMode mode, int pods) {
     auto connected = rpc::CollisionPods::Connect(Target(pods), *model_hash_);
@@ -97,6 +81,7 @@ class RemoteCheckerTest : public ::testing::Test {
     return q;
   }
 
+  static inline testing::PickPlacePods* env_ = nullptr;
   static inline cli::Problem* problem_ = nullptr;
   static inline collision::FclOptions* fcl_ = nullptr;
   static inline std::string* model_hash_ = nullptr;
@@ -221,9 +206,7 @@ TEST_F(RemoteCheckerTest, PodKilledMidPlanDoesNotChangeThePlan) {
       *problem_->robot, *local, problem_->q_start, *problem_->q_goal, std::nullopt, options);
   ASSERT_TRUE(expected.ok()) << expected.status();
 
-  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> doomed = testing::ServiceProcess::Start(
-      Collisiond(), {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--threads", "1",
-                     "--robot", problem_->robot_urdf, "--tip-link", problem_->tip_link});
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> doomed = testing::StartPod(*problem_, 1);
   ASSERT_TRUE(doomed.ok()) << doomed.status();
   const std::string target = absl::StrCat("ipv4:", (*doomed)->address(), ",", pods_[0]->address(),
                                           ",", pods_[1]->address());
@@ -278,9 +261,7 @@ bool WaitUntilStopped(pid_t pid) {
 // A pod that stops answering (SIGSTOP: its connection stays up) costs one call timeout; the
 // message is then repeated on another pod and the answer is the in-process one.
 TEST_F(RemoteCheckerTest, HungPodIsLeftAfterTheCallTimeout) {
-  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> hung = testing::ServiceProcess::Start(
-      Collisiond(), {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--threads", "1",
-                     "--robot", problem_->robot_urdf, "--tip-link", problem_->tip_link});
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> hung = testing::StartPod(*problem_, 1);
   ASSERT_TRUE(hung.ok()) << hung.status();
   auto pods = rpc::CollisionPods::Connect(
       absl::StrCat("ipv4:", (*hung)->address(), ",", pods_[0]->address()), *model_hash_);
@@ -333,9 +314,7 @@ TEST_F(RemoteCheckerTest, HungPodIsLeftAfterTheCallTimeout) {
 // lands on the same pod. Three sequential plans on three pods: their first streams are not all on
 // one pod, and every stream closed and message sent is accounted for.
 TEST_F(RemoteCheckerTest, SequentialPlansDoNotAllPutTheirFirstStreamOnOnePod) {
-  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> third = testing::ServiceProcess::Start(
-      Collisiond(), {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--threads", "1",
-                     "--robot", problem_->robot_urdf, "--tip-link", problem_->tip_link});
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> third = testing::StartPod(*problem_, 1);
   ASSERT_TRUE(third.ok()) << third.status();
   auto pods =
       rpc::CollisionPods::Connect(absl::StrCat(Target(2), ",", (*third)->address()), *model_hash_);
@@ -369,10 +348,8 @@ TEST_F(RemoteCheckerTest, SequentialPlansDoNotAllPutTheirFirstStreamOnOnePod) {
 }
 
 TEST_F(RemoteCheckerTest, PodWithAnotherModelIsRefusedByNameAndHash) {
-  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> padded = testing::ServiceProcess::Start(
-      Collisiond(),
-      {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--threads", "1", "--robot",
-       problem_->robot_urdf, "--tip-link", problem_->tip_link, "--padding", "0.01"});
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> padded =
+      testing::StartPod(*problem_, 1, {"--padding", "0.01"});
   ASSERT_TRUE(padded.ok()) << padded.status();
   auto pods = rpc::CollisionPods::Connect(
       absl::StrCat("ipv4:", pods_[0]->address(), ",", (*padded)->address()), *model_hash_);
