@@ -51,7 +51,7 @@ class PlannerMetrics;
 // per request, from many threads at once. Its errors end the request (UNAVAILABLE when no pod
 // answers, FAILED_PRECONDITION for a pod with another model, ...).
 // A remote checker reports its transport counters (remote calls, bytes, speculative checks)
-// through QueryStats, which planning::Plan turns into PlanStats.
+// through TransportStats (transport_stats()), which planning::Plan turns into PlanStats.
 using CheckerFactory = std::function<absl::StatusOr<std::unique_ptr<collision::CollisionChecker>>(
     const scene::Scene& scene, const std::string& scene_hash)>;
 
