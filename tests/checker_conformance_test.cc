@@ -149,7 +149,7 @@ class CheckerConformanceTest : public ::testing::TestWithParam<Variant> {
 };
 
 TEST_P(CheckerConformanceTest, HashAndShapeAreTheReferences) {
-  EXPECT_EQ(checker_->model_hash(), reference_->model_hash());
+  EXPECT_EQ(checker_->checker_hash(), reference_->checker_hash());
   EXPECT_EQ(checker_->num_positions(), env_->problem.robot->num_positions());
   EXPECT_EQ(checker_->num_links(), env_->problem.robot->num_links());
 }

@@ -53,7 +53,7 @@ TEST_P(PickPlaceEndToEnd, RrtTrajectoryIsFreeWithinLimitsAndKeepsTheBoxLevel) {
   ASSERT_TRUE(robot.ok()) << robot.status();
   auto checker = collision::FclCollisionChecker::Create(*robot, scenario->scene);
   ASSERT_TRUE(checker.ok());
-  EXPECT_EQ(j["provenance"]["model_hash"].get<std::string>(), (*checker)->model_hash());
+  EXPECT_EQ(j["provenance"]["model_hash"].get<std::string>(), (*checker)->checker_hash());
 
   const auto& points = j["trajectory"]["points"];
   ASSERT_GE(points.size(), 2u);

@@ -113,7 +113,7 @@ TEST_F(RemoteCheckerTest, EveryVariantGivesTheInProcessVerdictsAndCounts) {
       SCOPED_TRACE(absl::StrCat(pods, " pods"));
       auto remote = Remote(mode, pods);
       ASSERT_NE(remote, nullptr);
-      EXPECT_EQ(remote->model_hash(), local->model_hash());
+      EXPECT_EQ(remote->checker_hash(), local->checker_hash());
       absl::StatusOr<std::vector<bool>> verdicts = remote->AreConfigurationsFree(q);
       ASSERT_TRUE(verdicts.ok()) << verdicts.status();
       EXPECT_EQ(*verdicts, expected);

@@ -198,7 +198,7 @@ int Plan(const std::vector<std::string>& args) {
       };
     }
     result = planning::Plan(*problem->robot, **checker, *request);
-    model_hash = (*checker)->model_hash();
+    model_hash = (*checker)->checker_hash();
   } else {
     if (absl::Status s = rpc::CheckRequestRepresentable(*request); !s.ok()) return Fail(2, s);
     if (!(planner_flags.padding_m >= 0)) {

@@ -95,7 +95,7 @@ class TimedChecker final : public collision::CollisionChecker {
  public:
   TimedChecker(collision::CollisionChecker& inner, double* seconds)
       : CollisionChecker(&inner.robot()), inner_(inner), seconds_(seconds) {}
-  std::string model_hash() const override { return inner_.model_hash(); }
+  std::string checker_hash() const override { return inner_.checker_hash(); }
   collision::TransportStats transport_stats() const override { return inner_.transport_stats(); }
   int preferred_batch_size() const override { return inner_.preferred_batch_size(); }
   bool answers_expansion_step_whole() const override {
@@ -466,7 +466,7 @@ int Paper(const std::vector<std::string>& args) {
   }
   nlohmann::json report = {{"experiment", "paper"},
                            {"scenario", problem->name},
-                           {"model_hash", (*checker)->model_hash()},
+                           {"model_hash", (*checker)->checker_hash()},
                            {"e", base_request->rrt.step},
                            {"d_goal", base_request->rrt.goal_distance_m},
                            {"Kmax", base_request->rrt.max_iterations},

@@ -78,9 +78,9 @@ int MotionSteps(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double max
 void MotionConfiguration(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, int i, int steps,
                          Eigen::VectorXd* q);
 
-// The hash CollisionChecker::model_hash() returns: a collision model hash (robot, allowed-collision
-// matrix, padding) and a scene hash (scene::SceneHash) combined, so that an in-process and a
-// remote checker of the same model and scene report the same value.
+// The hash CollisionChecker::checker_hash() returns: a collision model hash (robot,
+// allowed-collision matrix, padding) and a scene hash (scene::SceneHash) combined, so that an
+// in-process and a remote checker of the same model and scene report the same value.
 std::string CheckerHash(const std::string& collision_model_hash, const std::string& scene_hash);
 
 class CollisionChecker {
@@ -127,8 +127,9 @@ class CollisionChecker {
   // The first contact at q, or an empty Contact when q is free. For error messages; not counted.
   absl::StatusOr<Contact> FindContact(const ConfigurationRef& q);
 
-  // Hash of everything a verdict depends on (robot, allowed-collision matrix, padding, scene).
-  virtual std::string model_hash() const = 0;
+  // Hash of everything a verdict depends on: the collision model (robot, allowed-collision
+  // matrix, padding) and the scene; CheckerHash of the two.
+  virtual std::string checker_hash() const = 0;
 
   QueryStats stats() const { return stats_; }
   // The wire counters of a checker that asks collision services; all 0 by default.

@@ -21,7 +21,7 @@ using ::testing::HasSubstr;
 class BandChecker : public CollisionChecker {
  public:
   explicit BandChecker(const model::RobotModel* robot) : CollisionChecker(robot) {}
-  std::string model_hash() const override { return "band"; }
+  std::string checker_hash() const override { return "band"; }
   int hook_configurations = 0;
   int hook_calls = 0;
 

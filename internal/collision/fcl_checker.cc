@@ -493,7 +493,7 @@ std::string CollisionModelHash(const model::RobotModel& robot, double padding_m,
   return hash.HexDigest();
 }
 
-std::string FclCollisionChecker::model_hash() const { return shared_->hash; }
+std::string FclCollisionChecker::checker_hash() const { return shared_->hash; }
 const std::string& FclCollisionChecker::collision_model_hash() const {
   return shared_->collision_model_hash;
 }

@@ -49,10 +49,10 @@ class FclCollisionChecker final : public CollisionChecker {
   // A checker sharing this one's (immutable) geometry, for another thread. Cheap: no BVH rebuild.
   std::unique_ptr<FclCollisionChecker> Clone() const;
 
-  std::string model_hash() const override;
+  std::string checker_hash() const override;
 
   const AllowedCollisionMatrix& acm() const;
-  // The robot part of model_hash(): CollisionModelHash of this checker's robot, padding and ACM.
+  // The robot part of checker_hash(): CollisionModelHash of this checker's robot, padding and ACM.
   const std::string& collision_model_hash() const;
 
  protected:

@@ -56,7 +56,7 @@ TEST(FclCheckerTest, PaddingGrowsTheRobot) {
   auto padded = Make(robot, BoxAt({0.8 + 0.05 + 1e-3, 0, 0}, 0.1), options);
   EXPECT_FALSE(*padded->IsConfigurationFree(q));
   auto unpadded = Make(robot, BoxAt({0.8 + 0.05 + 1e-3, 0, 0}, 0.1));
-  EXPECT_NE(padded->model_hash(), unpadded->model_hash());
+  EXPECT_NE(padded->checker_hash(), unpadded->checker_hash());
 }
 
 // Checkers of one robot share its link geometry (built once per robot content and padding), so
@@ -203,7 +203,7 @@ TEST(FclCheckerTest, CloneSharesGeometryAndAnswersTheSame) {
   const auto robot = Planar(2);
   auto checker = Make(robot, BoxAt({0.6, 0, 0}, 0.1));
   auto clone = checker->Clone();
-  EXPECT_EQ(clone->model_hash(), checker->model_hash());
+  EXPECT_EQ(clone->checker_hash(), checker->checker_hash());
   for (double q1 = -1; q1 <= 1; q1 += 0.05) {
     const Eigen::Vector2d q(q1, 0.3);
     EXPECT_EQ(*clone->IsConfigurationFree(q), *checker->IsConfigurationFree(q));
@@ -315,7 +315,7 @@ TEST(FclCheckerTest, AttachedObjectCollidesWithSceneButNotItsLink) {
   ASSERT_TRUE(contact.ok());
   EXPECT_EQ(contact->a, "payload");
   EXPECT_EQ(contact->b, "shelf");
-  EXPECT_NE(carrying->model_hash(), bare->model_hash());
+  EXPECT_NE(carrying->checker_hash(), bare->checker_hash());
 }
 
 TEST(FclCheckerTest, BadInputIsInvalidArgumentNamingTheValue) {

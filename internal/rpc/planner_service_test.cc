@@ -651,7 +651,7 @@ TEST(PickPlacePlannerTest, PtpIsThePlanOfThisProcess) {
   ASSERT_TRUE(s.ok()) << s.error_message();
   ExpectSamePlan(*local, response);
   EXPECT_EQ(collision::CheckerHash(response.model_hash(), response.scene_hash()),
-            (*checker)->model_hash());
+            (*checker)->checker_hash());
 }
 
 }  // namespace

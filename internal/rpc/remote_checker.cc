@@ -707,7 +707,7 @@ RemoteCollisionChecker::RemoteCollisionChecker(std::unique_ptr<Impl> impl)
 RemoteCollisionChecker::~RemoteCollisionChecker() = default;
 
 RemoteMode RemoteCollisionChecker::mode() const { return impl_->options.mode; }
-std::string RemoteCollisionChecker::model_hash() const { return impl_->checker_hash; }
+std::string RemoteCollisionChecker::checker_hash() const { return impl_->checker_hash; }
 collision::TransportStats RemoteCollisionChecker::transport_stats() const {
   return impl_->transport;
 }

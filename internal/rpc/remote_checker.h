@@ -164,7 +164,7 @@ class RemoteCollisionChecker final : public collision::CollisionChecker {
  public:
   ~RemoteCollisionChecker() override;
 
-  std::string model_hash() const override;
+  std::string checker_hash() const override;
   collision::TransportStats transport_stats() const override;
   int preferred_batch_size() const override;
   // batch mode: an expansion step is one CheckBatch message (per stream it is split across).
