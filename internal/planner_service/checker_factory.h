@@ -19,8 +19,8 @@ namespace vrc::planner {
 // Makes the checker for one plan in `scene` (scene_hash == scene::SceneHash(scene)). Called once
 // per request, from many threads at once. Its errors end the request (UNAVAILABLE when no pod
 // answers, FAILED_PRECONDITION for a pod with another model, ...).
-// planning::Plan reports the checker's counts, a remote checker's transport counters included,
-// in PlanStats.
+// planning::Plan reports the checker's counts in PlanStats, a remote checker's transport counters
+// (TransportStats) included.
 using CheckerFactory = std::function<absl::StatusOr<std::unique_ptr<collision::CollisionChecker>>(
     const scene::Scene& scene, const std::string& scene_hash)>;
 
