@@ -8,7 +8,7 @@ add_dependencies(remote_checker_test collisiond vrc_robot_data vrc_data)
 
 # Every CollisionChecker (in-process and each remote variant on 1 and 2 pods) against the contract.
 vrc_test(checker_conformance_test SRCS checker_conformance_test.cc
-  DEPS vrc::rpc vrc::cli vrc::collision vrc::testing)
+  DEPS vrc::remote_collision vrc::cli vrc::collision vrc::testing)
 add_dependencies(checker_conformance_test collisiond vrc_robot_data vrc_data)
 
 # The real planner driven by the real hmi (--planner against --local).

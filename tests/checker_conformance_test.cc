@@ -21,8 +21,8 @@
 #include "internal/collision/allowed_collision_matrix.h"
 #include "internal/collision/collision_checker.h"
 #include "internal/collision/fcl_checker.h"
+#include "internal/collision_service/remote_checker.h"
 #include "internal/common/rng.h"
-#include "internal/rpc/remote_checker.h"
 #include "internal/testing/service_process.h"
 #include "tests/pick_place_pods.h"
 

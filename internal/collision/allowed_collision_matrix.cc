@@ -17,30 +17,4 @@ void AllowedCollisionMatrix::Allow(int a, int b, Reason why) {
   reasons_[static_cast<size_t>(b) * n_ + a] = why;
 }
 
-std::vector<std::pair<int, int>> AllowedCollisionMatrix::CheckedPairs() const {
-  std::vector<std::pair<int, int>> pairs;
-  for (int a = 0; a < n_; ++a) {
-    for (int b = a + 1; b < n_; ++b) {
-      if (!IsAllowed(a, b)) pairs.emplace_back(a, b);
-    }
-  }
-  return pairs;
-}
-
-const char* AllowedCollisionMatrix::ReasonName(Reason r) {
-  switch (r) {
-    case Reason::kNone:
-      return "checked";
-    case Reason::kAdjacent:
-      return "adjacent";
-    case Reason::kDefault:
-      return "default";
-    case Reason::kAlways:
-      return "always";
-    case Reason::kNever:
-      return "never";
-  }
-  return "unknown";
-}
-
 }  // namespace vrc::collision

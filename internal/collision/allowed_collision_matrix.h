@@ -21,9 +21,6 @@ class AllowedCollisionMatrix {
   void Allow(int a, int b, Reason why);
   bool IsAllowed(int a, int b) const { return reason(a, b) != Reason::kNone; }
   Reason reason(int a, int b) const { return reasons_[static_cast<size_t>(a) * n_ + b]; }
-  // Pairs (a < b) that are checked.
-  std::vector<std::pair<int, int>> CheckedPairs() const;
-  static const char* ReasonName(Reason r);
 
  private:
   int n_ = 0;

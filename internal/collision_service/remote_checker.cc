@@ -13,7 +13,6 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
-#include "absl/synchronization/mutex.h"
 #include "internal/common/check.h"
 #include "internal/rpc/channel.h"
 #include "internal/rpc/convert.h"
@@ -339,9 +338,6 @@ const char* RemoteModeName(RemoteMode mode) {
 absl::StatusOr<std::shared_ptr<CollisionPods>> CollisionPods::Connect(
     const std::string& target, const std::string& expected_model_hash, int probes, int timeout_ms) {
   if (target.empty()) return absl::InvalidArgumentError("collision target is empty");
-  // Off, as in collisiond (server.cc): Debian's Abseil has deadlock detection on, and gRPC 1.51's
-  // locks are absl::Mutex, taken several times per message.
-  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
   auto pods = std::shared_ptr<CollisionPods>(new CollisionPods());
   pods->target_ = target;
   pods->model_hash_ = expected_model_hash;
@@ -700,7 +696,6 @@ RemoteCollisionChecker::RemoteCollisionChecker(std::unique_ptr<Impl> impl)
     : CollisionChecker(impl->robot.get()), impl_(std::move(impl)) {}
 RemoteCollisionChecker::~RemoteCollisionChecker() = default;
 
-RemoteMode RemoteCollisionChecker::mode() const { return impl_->options.mode; }
 std::string RemoteCollisionChecker::checker_hash() const { return impl_->checker_hash; }
 collision::TransportStats RemoteCollisionChecker::transport_stats() const {
   return impl_->transport;

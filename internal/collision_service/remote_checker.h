@@ -68,9 +68,8 @@ struct RemoteOptions {
   int min_split_configurations = 64;
   // batch: the RRT hands over its candidates (nearest first) in chunks of this many per call
   // (preferred_batch_size): a first chunk that holds the answer costs one round trip with a
-  // small message; a chunk with no feasible candidate costs another call for the next one. On
-  // Pick & Place, 64 sent 5x fewer bytes per query than the whole expansion set (117 vs 567) and
-  // planned faster, though it made 30% more calls.
+  // small message; a chunk with no feasible candidate costs another call for the next one
+  // (smaller messages against more calls: the README has the measurements).
   int chunk_configurations = 64;
   // Called after every round trip with the method ("CheckAngles", "CheckStream", ...) and its
   // wall-clock duration (s), for a latency histogram. Empty: not timed.
@@ -170,7 +169,6 @@ class RemoteCollisionChecker final : public collision::CollisionChecker {
   // batch mode: an expansion step is one CheckBatch message (per stream it is split across).
   bool answers_expansion_step_whole() const override;
 
-  RemoteMode mode() const;
   // The pod (gRPC peer, e.g. "ipv4:127.0.0.1:50061") each batch stream is open to; empty for a
   // stream not opened yet or closed after a failure. For logs and tests: a stream stays on its pod
   // until it fails or reaches its lifetime (then it is opened again through the StreamBalancer).
