@@ -8,8 +8,12 @@ vrc_test(scene_cache_test SRCS scene_cache_test.cc DEPS vrc::scene_cache vrc::te
 vrc_library(collision_service SRCS collision_service.cc
   DEPS vrc::rpc vrc::scene_cache vrc::collision vrc::metrics prometheus-cpp::core gRPC::grpc++)
 
+# vrc::stream_balancer: where a process's CheckStreams go among the pods (gRPC-free).
+vrc_library(stream_balancer SRCS stream_balancer.cc DEPS vrc::common absl::base)
+vrc_test(stream_balancer_test SRCS stream_balancer_test.cc DEPS vrc::stream_balancer)
+
 # vrc::remote_collision: the remote collision checkers (one per paper variant) and the pods they
-# ask (CollisionPods, StreamBalancer), behind collision::CollisionChecker.
+# ask (CollisionPods), behind collision::CollisionChecker.
 vrc_library(remote_collision SRCS remote_checker.cc
-  DEPS vrc::rpc vrc::collision vrc::scene vrc::model gRPC::grpc++ absl::status absl::statusor
-       absl::strings absl::synchronization)
+  DEPS vrc::rpc vrc::stream_balancer vrc::collision vrc::scene vrc::model gRPC::grpc++
+       absl::status absl::statusor absl::strings)

@@ -39,6 +39,7 @@
 #include "absl/strings/string_view.h"
 #include "internal/collision/collision_checker.h"
 #include "internal/collision/fcl_checker.h"
+#include "internal/collision_service/stream_balancer.h"
 #include "internal/model/robot_model.h"
 #include "internal/scene/scene.h"
 
@@ -74,45 +75,6 @@ struct RemoteOptions {
   // Called after every round trip with the method ("CheckAngles", "CheckStream", ...) and its
   // wall-clock duration (s), for a latency histogram. Empty: not timed.
   std::function<void(absl::string_view method, double seconds)> observe_call;
-};
-
-// Spreads one process's CheckStreams over the pods of a channel. Round robin picks a stream's pod
-// when the stream opens, and every plan opens its streams in the same order with the same number
-// of picks, so without this the first stream of every plan (the one its unsplit messages ride)
-// would land on the same pod. A stream just opened stays on its pod when that pod has the fewest
-// open streams of this process and, among those, the fewest messages sent so far; otherwise it is
-// cancelled and opened again (round robin then picks the next pod), at most known_pods() times.
-// A pod first seen starts at the fewest messages of the others (it does not take every new stream
-// until it caught up); a pod whose stream failed is forgotten until it is seen again.
-// Thread-safe.
-class StreamBalancer {
- public:
-  struct Load {
-    std::string peer;  // gRPC peer, e.g. "ipv4:127.0.0.1:50061"
-    int open_streams = 0;
-    uint64_t messages = 0;
-  };
-
-  // `peers`: the pods known at start (CollisionPods::Connect: every pod it asked).
-  explicit StreamBalancer(const std::vector<std::string>& peers);
-  ~StreamBalancer();
-  StreamBalancer(const StreamBalancer&) = delete;
-  StreamBalancer& operator=(const StreamBalancer&) = delete;
-
-  int known_pods() const;
-  // Whether a stream just opened to `peer` should stay there (see the class comment).
-  bool ShouldStay(const std::string& peer);
-  void Opened(const std::string& peer);
-  void Closed(const std::string& peer);
-  void Sent(const std::string& peer);
-  // The pod failed: not considered until a stream reaches it again.
-  void Forget(const std::string& peer);
-  // Every known pod, in peer order.
-  std::vector<Load> loads() const;
-
- private:
-  struct State;
-  std::unique_ptr<State> state_;
 };
 
 // One gRPC channel to a set of pods (any target: "dns:///collisiond:50051",
