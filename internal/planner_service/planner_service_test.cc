@@ -323,14 +323,8 @@ grpc::Status CallPlan(v1::PlannerService::Stub& stub, const v1::PlanRequest& req
 class TwoJointPlanner : public ::testing::Test {
  protected:
   void SetUp() override {
-    model::LoadOptions load;
-    load.X_TipE = Eigen::Translation3d(0.4, 0, 0);
-    auto robot = model::RobotModel::LoadUrdfString(vrc::testing::PlanarArmUrdf(2), "/tmp", load);
-    ASSERT_TRUE(robot.ok()) << robot.status();
-    robot_ = std::make_shared<const model::RobotModel>(*std::move(robot));
-    scene_.objects.push_back(scene::Object{
-        "pillar", geometry::Geometry{geometry::Box{Eigen::Vector3d(0.1, 0.1, 0.3)},
-                                     Eigen::Isometry3d(Eigen::Translation3d(0.6, 0, 0))}});
+    robot_ = std::make_shared<const model::RobotModel>(vrc::testing::TwoLinkArm());
+    scene_ = vrc::testing::PillarInFront();
     server_ = std::make_unique<PlannerServer>(robot_, scene::Scene{}, /*progress_every=*/5);
   }
 

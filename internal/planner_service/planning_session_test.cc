@@ -100,14 +100,8 @@ struct FakeDecoder {
 class PlanningSessionTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    model::LoadOptions load;
-    load.X_TipE = Eigen::Translation3d(0.4, 0, 0);
-    auto robot = model::RobotModel::LoadUrdfString(vrc::testing::PlanarArmUrdf(2), "/tmp", load);
-    ASSERT_TRUE(robot.ok()) << robot.status();
-    robot_ = std::make_shared<const model::RobotModel>(*std::move(robot));
-    pillar_.objects.push_back(scene::Object{
-        "pillar", geometry::Geometry{geometry::Box{Eigen::Vector3d(0.1, 0.1, 0.3)},
-                                     Eigen::Isometry3d(Eigen::Translation3d(0.6, 0, 0))}});
+    robot_ = std::make_shared<const model::RobotModel>(vrc::testing::TwoLinkArm());
+    pillar_ = vrc::testing::PillarInFront();
     metrics_ = std::make_shared<PlannerMetrics>(registry_);
     box_ = std::make_shared<FakeBox>();
 

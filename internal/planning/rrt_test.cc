@@ -16,17 +16,8 @@ using ::testing::HasSubstr;
 class TwoJointWorld : public ::testing::Test {
  protected:
   void SetUp() override {
-    // The TCP at the tip of link_2 (its frame sits at the elbow), so that the end-effector metric
-    // sees both joints.
-    model::LoadOptions load;
-    load.X_TipE = Eigen::Translation3d(0.4, 0, 0);
-    auto robot = model::RobotModel::LoadUrdfString(vrc::testing::PlanarArmUrdf(2), "/tmp", load);
-    ASSERT_TRUE(robot.ok()) << robot.status();
-    robot_ = std::make_unique<model::RobotModel>(*std::move(robot));
-    // A pillar in front of the arm: the straight joint move from one side to the other hits it.
-    scene_.objects.push_back(scene::Object{
-        "pillar", geometry::Geometry{geometry::Box{Eigen::Vector3d(0.1, 0.1, 0.3)},
-                                     Eigen::Isometry3d(Eigen::Translation3d(0.6, 0, 0))}});
+    robot_ = std::make_unique<model::RobotModel>(vrc::testing::TwoLinkArm());
+    scene_ = vrc::testing::PillarInFront();
     checker_ = *collision::FclCollisionChecker::Create(*robot_, scene_);
     start_ = Eigen::Vector2d(-0.8, 0.3);
     goal_ = Eigen::Vector2d(0.8, -0.3);

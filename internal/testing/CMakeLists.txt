@@ -1,3 +1,3 @@
-vrc_library(testing SRCS test_robots.cc service_process.cc DEPS vrc::process absl::strings)
+vrc_library(testing SRCS test_robots.cc service_process.cc DEPS vrc::process vrc::model vrc::scene vrc::common absl::strings)
 # Bin(): the programs of this build tree.
 target_compile_definitions(vrc_testing PRIVATE VRC_BINARY_DIR="${CMAKE_BINARY_DIR}")

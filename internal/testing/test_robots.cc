@@ -1,6 +1,7 @@
 #include "internal/testing/test_robots.h"
 
 #include "absl/strings/str_cat.h"
+#include "internal/common/check.h"
 
 namespace vrc::testing {
 
@@ -21,6 +22,23 @@ std::string PlanarArmUrdf(int num_links) {
   }
   xml += "</robot>\n";
   return xml;
+}
+
+model::RobotModel TwoLinkArm() {
+  model::LoadOptions load;
+  load.X_TipE = Eigen::Translation3d(0.4, 0, 0);
+  absl::StatusOr<model::RobotModel> robot =
+      model::RobotModel::LoadUrdfString(PlanarArmUrdf(2), "/tmp", load);
+  VRC_CHECK(robot.ok()) << robot.status();
+  return *std::move(robot);
+}
+
+scene::Scene PillarInFront() {
+  scene::Scene scene;
+  scene.objects.push_back(scene::Object{
+      "pillar", geometry::Geometry{geometry::Box{Eigen::Vector3d(0.1, 0.1, 0.3)},
+                                   Eigen::Isometry3d(Eigen::Translation3d(0.6, 0, 0))}});
+  return scene;
 }
 
 }  // namespace vrc::testing

@@ -3,11 +3,21 @@
 
 #include <string>
 
+#include "internal/model/robot_model.h"
+#include "internal/scene/scene.h"
+
 namespace vrc::testing {
 
 // A planar arm of `num_links` box links (each 0.4 m long along x, 0.05 m square section) joined by
 // revolute joints about z; joint i sits at the end of link i-1; joint limits [-3, 3] rad.
 // Link names link_1..link_n, joints j1..jn; base_link has no geometry.
 std::string PlanarArmUrdf(int num_links);
+
+// PlanarArmUrdf(2) with the TCP at the tip of link_2 (whose frame sits at the elbow), so that an
+// end-effector metric sees both joints. Aborts if it does not load.
+model::RobotModel TwoLinkArm();
+// A 0.1 x 0.1 x 0.3 m pillar 0.6 m in front of TwoLinkArm: the straight joint move from
+// (-0.8, 0.3) to (0.8, -0.3) hits it.
+scene::Scene PillarInFront();
 
 }  // namespace vrc::testing
