@@ -184,7 +184,11 @@ absl::StatusOr<std::string> FormatCandumpLine(const TimedFrame& frame, absl::str
   std::string line =
       absl::StrFormat("(%010d.%06d) %s ", micros / 1000000, micros % 1000000, ifname);
   const CanFrame& f = frame.frame;
-  absl::StrAppendFormat(&line, f.extended ? "%08X#" : "%03X#", f.id);
+  if (f.extended) {
+    absl::StrAppendFormat(&line, "%08X#", f.id);
+  } else {
+    absl::StrAppendFormat(&line, "%03X#", f.id);
+  }
   for (int i = 0; i < f.dlc; ++i) absl::StrAppendFormat(&line, "%02X", f.data[i]);
   return line;
 }

@@ -12,7 +12,6 @@
 namespace vrc::interpolation {
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 // Rates above this are treated as this (a motion of a few ulp would otherwise overflow).
 constexpr double kMaxRate = 1e300;
 
