@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -15,7 +16,6 @@
 #include "internal/cli/problem.h"
 #include "internal/collision_service/collision_service.h"
 #include "internal/model/robot_model.h"
-#include "internal/rpc/process.h"
 #include "internal/rpc/server.h"
 #include "internal/scene/scenario.h"
 #include "prometheus/registry.h"
@@ -51,15 +51,10 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("scene-cache", &scene_cache, "scenes kept in the cache (least recently used evicted)");
   flags.Add("max-batch", &max_batch,
             "largest CheckBatch (configurations) and longest motion (samples) accepted");
-  if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
-  if (absl::Status s = rpc::ConfigureProcess(server_flags.poll_strategy); !s.ok()) {
-    return Fail(2, s);
+  if (std::optional<int> exit_code =
+          rpc::ParseServerArgs("collisiond", &flags, server_flags, args)) {
+    return *exit_code;
   }
-  if (flags.help_requested()) {
-    std::cout << flags.Help();
-    return 0;
-  }
-  if (absl::Status s = flags.ExpectNoPositional(); !s.ok()) return Fail(2, s);
 
   cli::RobotFlags robot_flags;
   robot_flags.urdf = robot_urdf;

@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -32,7 +33,6 @@
 #include "internal/machine/motion_controller.h"
 #include "internal/machinebox_service/machinebox_service.h"
 #include "internal/model/robot_model.h"
-#include "internal/rpc/process.h"
 #include "internal/rpc/server.h"
 #include "internal/scene/scenario.h"
 #include "prometheus/registry.h"
@@ -97,15 +97,10 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("initial-joints", &initial_joints,
             "--can virtual only: joint positions q1,...,qn (rad or m) the simulated arm stands at "
             "when the box starts; empty: 0 (the middle of a range without 0)");
-  if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
-  if (absl::Status s = rpc::ConfigureProcess(server_flags.poll_strategy); !s.ok()) {
-    return Fail(2, s);
+  if (std::optional<int> exit_code =
+          rpc::ParseServerArgs("machinebox", &flags, server_flags, args)) {
+    return *exit_code;
   }
-  if (flags.help_requested()) {
-    std::cout << flags.Help();
-    return 0;
-  }
-  if (absl::Status s = flags.ExpectNoPositional(); !s.ok()) return Fail(2, s);
   if (absl::Status s = machine::ValidateCycleFlags(cycle_ms, stall_cycles, rt_priority); !s.ok()) {
     return Fail(2, s);
   }

@@ -30,7 +30,6 @@
 #include "internal/model/robot_model.h"
 #include "internal/planner_service/machinebox_adapter.h"
 #include "internal/planner_service/planner_service.h"
-#include "internal/rpc/process.h"
 #include "internal/rpc/server.h"
 #include "internal/scene/scenario.h"
 #include "internal/scene/scene.h"
@@ -85,15 +84,9 @@ int Main(const std::vector<std::string>& args) {
             "machine box (HOST:PORT) that executes plans whose request asks for it; empty: none");
   flags.Add("stream-lead-cycles", &options.stream_lead_cycles,
             "streamed execution: setpoints sent ahead of the one the box plays");
-  if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
-  if (absl::Status s = rpc::ConfigureProcess(server_flags.poll_strategy); !s.ok()) {
-    return Fail(2, s);
+  if (std::optional<int> exit_code = rpc::ParseServerArgs("planner", &flags, server_flags, args)) {
+    return *exit_code;
   }
-  if (flags.help_requested()) {
-    std::cout << flags.Help();
-    return 0;
-  }
-  if (absl::Status s = flags.ExpectNoPositional(); !s.ok()) return Fail(2, s);
   if (absl::Status s = rpc::ValidatePlannerServiceOptions(options); !s.ok()) return Fail(2, s);
   std::optional<rpc::RemoteMode> remote_mode;
   if (collision != "none") {

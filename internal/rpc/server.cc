@@ -15,6 +15,7 @@
 #include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
+#include <iostream>
 #include <map>
 #include <mutex>
 #include <thread>
@@ -24,6 +25,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "internal/common/check.h"
 #include "internal/metrics/metrics.h"
+#include "internal/rpc/process.h"
 
 namespace vrc::rpc {
 namespace {
@@ -175,6 +177,24 @@ void ServerFlags::Register(cli::FlagSet* flags) {
              "on SIGTERM, seconds in-flight calls get before they are cancelled");
   flags->Add("poll-strategy", &poll_strategy,
              "gRPC polling engine: poll, epoll1, or empty for gRPC's default (GRPC_POLL_STRATEGY)");
+}
+
+std::optional<int> ParseServerArgs(absl::string_view program, cli::FlagSet* flags,
+                                   const ServerFlags& server_flags,
+                                   const std::vector<std::string>& args) {
+  absl::Status s = flags->Parse(args);
+  if (s.ok()) s = ConfigureProcess(server_flags.poll_strategy);
+  if (s.ok() && flags->help_requested()) {
+    std::cout << flags->Help();
+    return 0;
+  }
+  if (s.ok()) s = flags->ExpectNoPositional();
+  if (!s.ok()) {
+    std::fprintf(stderr, "%s: %s\n", std::string(program).c_str(),
+                 std::string(s.message()).c_str());
+    return 2;
+  }
+  return std::nullopt;
 }
 
 int ServerFlags::ResolvedThreads() const {

@@ -31,6 +31,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -73,6 +74,14 @@ struct ServerFlags {
   // threads, or the number of cores when 0 (at least 1).
   int ResolvedThreads() const;
 };
+
+// The start of every server's main: parses `args` into `flags` (where server_flags is
+// registered), applies the process-wide settings (ConfigureProcess with server_flags'
+// poll strategy) and answers --help. Returns the exit code when the program ends here (0 after
+// --help; 2 for bad usage, its message printed as "PROGRAM: MESSAGE"), else nullopt.
+std::optional<int> ParseServerArgs(absl::string_view program, cli::FlagSet* flags,
+                                   const ServerFlags& server_flags,
+                                   const std::vector<std::string>& args);
 
 struct ServiceEntry {
   grpc::Service* service = nullptr;  // not owned; outlives the server

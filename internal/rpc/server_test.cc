@@ -486,3 +486,23 @@ TEST(ServerTest, PollStrategyAfterGrpcStartedIsFailedPrecondition) {
 
 }  // namespace
 }  // namespace vrc::rpc
+
+namespace vrc::rpc {
+namespace {
+
+TEST(ParseServerArgsTest, EndsTheProgramOnHelpAndOnBadUsageOnly) {
+  auto parse = [](const std::vector<std::string>& args) {
+    cli::FlagSet flags("test");
+    ServerFlags server_flags;
+    server_flags.Register(&flags);
+    return ParseServerArgs("test", &flags, server_flags, args);
+  };
+  EXPECT_EQ(parse({"--listen", "127.0.0.1:0"}), std::nullopt);
+  EXPECT_EQ(parse({"--help"}), 0);
+  EXPECT_EQ(parse({"--no-such-flag"}), 2);
+  EXPECT_EQ(parse({"positional"}), 2);
+  EXPECT_EQ(parse({"--poll-strategy", "epoll"}), 2);
+}
+
+}  // namespace
+}  // namespace vrc::rpc
