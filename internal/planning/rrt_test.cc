@@ -233,14 +233,8 @@ TEST(ThreeJointWorld, VerdictMemoBuildsTheSameTreeWithFewerQueries) {
 // The bundled Pick & Place cell (6 joints, 104k-triangle meshes), free and with the box kept level
 // (whose edges are checked against the constraint too).
 TEST(PickPlace, VerdictMemoBuildsTheSameTreeWithFewerQueries) {
-  auto scenario =
-      scene::LoadScenarioFile(std::string(VRC_BINARY_DIR) + "/share/vrc/scenarios/pick-place.yaml");
-  ASSERT_TRUE(scenario.ok()) << scenario.status();
-  model::LoadOptions load;
-  load.tip_link = scenario->tip_link;
-  load.X_TipE = scenario->X_TipE;
-  auto robot = model::RobotModel::LoadUrdfFile(scenario->robot_urdf, load);
-  ASSERT_TRUE(robot.ok()) << robot.status();
+  const auto scenario = std::make_unique<scene::Scenario>(vrc::testing::PickPlaceScenario());
+  const std::unique_ptr<model::RobotModel> robot = vrc::testing::PickPlaceRobot(*scenario);
   auto checker = collision::FclCollisionChecker::Create(*robot, scenario->scene);
   ASSERT_TRUE(checker.ok()) << checker.status();
   const HorizontalConstraint level{scenario->horizontal.tool_axis_E,

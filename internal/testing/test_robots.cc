@@ -41,4 +41,21 @@ scene::Scene PillarInFront() {
   return scene;
 }
 
+scene::Scenario PickPlaceScenario() {
+  absl::StatusOr<scene::Scenario> scenario =
+      scene::LoadScenarioFile(std::string(VRC_BINARY_DIR) + "/share/vrc/scenarios/pick-place.yaml");
+  VRC_CHECK(scenario.ok()) << scenario.status();
+  return *std::move(scenario);
+}
+
+std::unique_ptr<model::RobotModel> PickPlaceRobot(const scene::Scenario& scenario) {
+  model::LoadOptions load;
+  load.tip_link = scenario.tip_link;
+  load.X_TipE = scenario.X_TipE;
+  absl::StatusOr<model::RobotModel> robot =
+      model::RobotModel::LoadUrdfFile(scenario.robot_urdf, load);
+  VRC_CHECK(robot.ok()) << robot.status();
+  return std::make_unique<model::RobotModel>(*std::move(robot));
+}
+
 }  // namespace vrc::testing

@@ -1,9 +1,11 @@
 // Small robots built from URDF text for unit tests across libraries.
 #pragma once
 
+#include <memory>
 #include <string>
 
 #include "internal/model/robot_model.h"
+#include "internal/scene/scenario.h"
 #include "internal/scene/scene.h"
 
 namespace vrc::testing {
@@ -16,6 +18,12 @@ std::string PlanarArmUrdf(int num_links);
 // PlanarArmUrdf(2) with the TCP at the tip of link_2 (whose frame sits at the elbow), so that an
 // end-effector metric sees both joints. Aborts if it does not load.
 model::RobotModel TwoLinkArm();
+// The bundled Pick & Place scenario as this build tree lays it out
+// (BUILD/share/vrc/scenarios/pick-place.yaml), and its robot with the scenario's tip link and TCP.
+// Abort if they do not load.
+scene::Scenario PickPlaceScenario();
+std::unique_ptr<model::RobotModel> PickPlaceRobot(const scene::Scenario& scenario);
+
 // A 0.1 x 0.1 x 0.3 m pillar 0.6 m in front of TwoLinkArm: the straight joint move from
 // (-0.8, 0.3) to (0.8, -0.3) hits it.
 scene::Scene PillarInFront();
