@@ -583,12 +583,11 @@ int Concurrent(const std::vector<std::string>& args) {
     const double wall_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const double process_s = ProcessCpuSeconds() - cpu0;
-    double cd = 0, tree = 0;
+    double cd = 0;
     nlohmann::json trees = nlohmann::json::array();
     for (int i = 0; i < plans; ++i) {
       if (!results[i].ok()) return Fail(1, results[i].status());
       cd += static_cast<double>(results[i]->cd_queries);
-      tree += results[i]->tree_size;
       trees.push_back(results[i]->tree_size);
     }
     nlohmann::json row = {
