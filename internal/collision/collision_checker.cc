@@ -12,6 +12,14 @@ namespace {
 
 std::string NonFinite(double value) { return std::isnan(value) ? "NaN" : absl::StrCat(value); }
 
+absl::Status ValidateMaxStep(double max_step) {
+  if (!(max_step > 0.0) || !std::isfinite(max_step)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("motion max_step must be finite and > 0 (rad or m), got ", max_step));
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 std::string CheckerHash(const std::string& collision_model_hash, const std::string& scene_hash) {
@@ -83,11 +91,7 @@ absl::Status CollisionChecker::ValidateMotion(const Eigen::VectorXd& q0, const E
                                               double max_step) const {
   if (absl::Status s = ValidateConfiguration(q0, "motion start"); !s.ok()) return s;
   if (absl::Status s = ValidateConfiguration(q1, "motion end"); !s.ok()) return s;
-  if (!(max_step > 0.0) || !std::isfinite(max_step)) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("motion max_step must be finite and > 0 (rad or m), got ", max_step));
-  }
-  return absl::OkStatus();
+  return ValidateMaxStep(max_step);
 }
 
 absl::StatusOr<bool> CollisionChecker::IsLinkPoseFree(int link_index,
@@ -154,10 +158,7 @@ absl::StatusOr<int> CollisionChecker::FirstFreeConfigurationWithMotion(
   if (blocked_motion != nullptr) blocked_motion->clear();
   absl::Status valid = ValidateBatch(q_batch);
   if (valid.ok()) valid = ValidateConfiguration(q_from, "motion start");
-  if (valid.ok() && (!(max_step > 0.0) || !std::isfinite(max_step))) {
-    valid = absl::InvalidArgumentError(
-        absl::StrCat("motion max_step must be finite and > 0 (rad or m), got ", max_step));
-  }
+  if (valid.ok()) valid = ValidateMaxStep(max_step);
   if (!valid.ok() || answers_expansion_step_whole()) {
     ++stats_.calls;
     if (!valid.ok()) return valid;

@@ -70,10 +70,6 @@ absl::Status ResponseStatus(const v1::StreamCheckResponse& response, absl::strin
                       absl::StrCat(what, ": ", response.status_message()));
 }
 
-}  // namespace
-
-namespace {
-
 // One CheckStream to whichever pod the channel picked when it was opened, on gRPC's async API
 // with a completion queue this thread polls itself: Send posts the read of the answer right after
 // the write, so the answer is taken in the moment it arrives, and no other thread is woken on the
@@ -447,6 +443,33 @@ struct RemoteCollisionChecker::Impl {
     return std::max(1, pods->listed_addresses());
   }
 
+  // Service_links: one link against the workspace (CheckLinkPose).
+  absl::StatusOr<bool> LinkPoseFree(int link_index, const Eigen::Isometry3d& X) {
+    v1::CheckLinkPoseRequest request;
+    *request.mutable_context() = check_context;
+    request.set_link_index(link_index);
+    PoseToProto(X, request.mutable_pose());
+    v1::CheckResponse response;
+    if (absl::Status s = Unary("CheckLinkPose", &Stub::CheckLinkPose, &request, &response);
+        !s.ok()) {
+      return s;
+    }
+    return response.free();
+  }
+
+  // Service_arm: every link at its pose (CheckLinkPoses).
+  absl::StatusOr<bool> LinkPosesFree(absl::Span<const Eigen::Isometry3d> poses) {
+    v1::CheckLinkPosesRequest request;
+    *request.mutable_context() = check_context;
+    for (const Eigen::Isometry3d& X : poses) PoseToProto(X, request.add_poses());
+    v1::CheckResponse response;
+    if (absl::Status s = Unary("CheckLinkPoses", &Stub::CheckLinkPoses, &request, &response);
+        !s.ok()) {
+      return s;
+    }
+    return response.free();
+  }
+
   // One configuration by the mode's own call.
   absl::StatusOr<bool> CheckOne(const double* q_data) {
     const Eigen::Map<const Eigen::VectorXd> q(q_data, robot->num_positions());
@@ -464,15 +487,7 @@ struct RemoteCollisionChecker::Impl {
       }
       case RemoteMode::kArm: {
         robot->CalcLinkPoses(q, &X_WL);
-        v1::CheckLinkPosesRequest request;
-        *request.mutable_context() = check_context;
-        for (const Eigen::Isometry3d& X : X_WL) PoseToProto(X, request.add_poses());
-        v1::CheckResponse response;
-        if (absl::Status s = Unary("CheckLinkPoses", &Stub::CheckLinkPoses, &request, &response);
-            !s.ok()) {
-          return s;
-        }
-        return response.free();
+        return LinkPosesFree(X_WL);
       }
       case RemoteMode::kLinks: {
         absl::StatusOr<bool> self_free = self_checker->IsConfigurationFree(q);
@@ -480,16 +495,8 @@ struct RemoteCollisionChecker::Impl {
         robot->CalcLinkPoses(q, &X_WL);
         for (int i = 0; i < robot->num_links(); ++i) {
           if (!link_has_geometry[i]) continue;
-          v1::CheckLinkPoseRequest request;
-          *request.mutable_context() = check_context;
-          request.set_link_index(i);
-          PoseToProto(X_WL[i], request.mutable_pose());
-          v1::CheckResponse response;
-          if (absl::Status s = Unary("CheckLinkPose", &Stub::CheckLinkPose, &request, &response);
-              !s.ok()) {
-            return s;
-          }
-          if (!response.free()) return false;
+          absl::StatusOr<bool> free = LinkPoseFree(i, X_WL[i]);
+          if (!free.ok() || !*free) return free;
         }
         return true;
       }
@@ -646,29 +653,12 @@ bool RemoteCollisionChecker::answers_expansion_step_whole() const {
 
 absl::StatusOr<bool> RemoteCollisionChecker::DoIsLinkPoseFree(int link_index,
                                                               const Eigen::Isometry3d& X_WL) {
-  v1::CheckLinkPoseRequest request;
-  *request.mutable_context() = impl_->check_context;
-  request.set_link_index(link_index);
-  PoseToProto(X_WL, request.mutable_pose());
-  v1::CheckResponse response;
-  if (absl::Status s = impl_->Unary("CheckLinkPose", &Stub::CheckLinkPose, &request, &response);
-      !s.ok()) {
-    return s;
-  }
-  return response.free();
+  return impl_->LinkPoseFree(link_index, X_WL);
 }
 
 absl::StatusOr<bool> RemoteCollisionChecker::DoAreLinkPosesFree(
     absl::Span<const Eigen::Isometry3d> X_WL) {
-  v1::CheckLinkPosesRequest request;
-  *request.mutable_context() = impl_->check_context;
-  for (const Eigen::Isometry3d& X : X_WL) PoseToProto(X, request.add_poses());
-  v1::CheckResponse response;
-  if (absl::Status s = impl_->Unary("CheckLinkPoses", &Stub::CheckLinkPoses, &request, &response);
-      !s.ok()) {
-    return s;
-  }
-  return response.free();
+  return impl_->LinkPosesFree(X_WL);
 }
 
 absl::StatusOr<bool> RemoteCollisionChecker::DoIsConfigurationFree(const ConfigurationRef& q) {
