@@ -47,6 +47,9 @@ find_package(Threads REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_package(prometheus-cpp CONFIG REQUIRED)
+find_package(PkgConfig REQUIRED)
+# The /metrics server (internal/metrics): Debian ships no CMake config for libmicrohttpd.
+pkg_check_modules(microhttpd REQUIRED IMPORTED_TARGET libmicrohttpd>=0.9.71)
 
 include(CTest)
 include(cmake/vrc.cmake)

@@ -74,13 +74,13 @@ FROM ${BASE}
 ENV DEBIAN_FRONTEND=noninteractive
 # The runtime packages of what the binaries link (ldd build/bin/* | dpkg -S: gRPC, protobuf,
 # Abseil, FCL and its ccd/octomap, urdfdom, assimp, yaml-cpp, OMPL (vrcbench), prometheus-cpp,
-# OpenSSL, re2, c-ares, Boost); apt pulls in their own dependencies. The check below fails the
+# libmicrohttpd, OpenSSL, re2, c-ares, Boost); apt pulls in their own dependencies. The check below fails the
 # build if a binary still misses a library.
 RUN apt-get update -q && apt-get install -y -q --no-install-recommends \
       libabsl20220623 libgrpc++1.51 libgrpc29 libprotobuf32 libc-ares2 libre2-9 libssl3 \
       libfcl0.7 libccd2 liboctomap1.9 liburdfdom-model3.0 libconsole-bridge1.0 libtinyxml2.6.2v5 \
       libassimp5 libyaml-cpp0.7 libompl16 libboost-serialization1.74.0 libboost-filesystem1.74.0 \
-      libprometheus-cpp-core1.0 libprometheus-cpp-pull1.0 libcivetweb1 \
+      libprometheus-cpp-core1.0 libmicrohttpd12 \
     && rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin
 
 COPY --from=build /opt/vrc /opt/vrc

@@ -18,8 +18,9 @@ PACKAGES=(
   # peers for the benchmark (OMPL's CMake config needs these Boost parts)
   libompl-dev libboost-serialization-dev libboost-filesystem-dev libboost-system-dev
   libboost-program-options-dev
-  # observability
-  prometheus-cpp-dev
+  # observability: prometheus-cpp's registry and text format; libmicrohttpd serves /metrics
+  # (one event-driven thread, so idle or slow clients cannot hold the scrape's workers)
+  prometheus-cpp-dev libmicrohttpd-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   # deployment checks (tests/deploy/validate.sh): promtool, docker-compose 1.29, nginx -t

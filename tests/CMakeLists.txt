@@ -17,7 +17,8 @@ vrc_test(planner_e2e_test SRCS planner_e2e_test.cc
 add_dependencies(planner_e2e_test planner hmi vrc_robot_data vrc_data)
 
 vrc_test(collisiond_test SRCS collisiond_test.cc
-  DEPS vrc::rpc vrc::collision vrc::scene vrc::model vrc::reflection_client_proto vrc::testing)
+  DEPS vrc::rpc vrc::collision vrc::scene vrc::model vrc::reflection_client_proto vrc::testing
+       vrc::metrics_client)
 add_dependencies(collisiond_test collisiond vrc_robot_data vrc_data)
 add_dependencies(planner_e2e_test collisiond)
 

@@ -33,6 +33,7 @@
 #include "internal/collision/allowed_collision_matrix.h"
 #include "internal/collision/fcl_checker.h"
 #include "internal/common/rng.h"
+#include "internal/metrics/http_get.h"
 #include "internal/model/robot_model.h"
 #include "internal/rpc/convert.h"
 #include "internal/scene/scenario.h"
@@ -774,6 +775,29 @@ TEST_F(CollisiondTest, CheckStreamAnswersInOrderAndSurvivesAPerMessageError) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   EXPECT_EQ(MetricValue(Metrics(), "vrc_collisiond_open_streams"), 0);
+}
+
+// Issue 16: clients that connect to the metrics port and send nothing (or half a request) must
+// not stop a scrape; with civetweb's two workers two such sockets did for 30 s.
+TEST_F(CollisiondTest, MetricsPageAnswersWhileIdleClientsHoldConnections) {
+  std::vector<int> idle;
+  for (int i = 0; i < 16; ++i) {
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_port = htons(static_cast<uint16_t>(MetricsPort(*pod_)));
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ASSERT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
+    if (i % 2 == 1) ASSERT_EQ(write(fd, "GET /met", 8), 8);
+    idle.push_back(fd);
+  }
+  for (int scrape = 0; scrape < 3; ++scrape) {
+    absl::StatusOr<std::string> page =
+        metrics::HttpGet(pod_->metrics_address(), "/metrics", /*timeout_s=*/1.0);
+    ASSERT_TRUE(page.ok()) << "scrape " << scrape << ": " << page.status();
+    EXPECT_THAT(*page, HasSubstr("vrc_collisiond_queries_total"));
+  }
+  for (int fd : idle) close(fd);
 }
 
 TEST_F(CollisiondTest, MetricsPageCountsQueriesConfigurationsAndCacheLookups) {

@@ -10,26 +10,38 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "prometheus/exposer.h"
 #include "prometheus/histogram.h"
 #include "prometheus/registry.h"
 
+struct MHD_Daemon;
+
 namespace vrc::metrics {
 
-// Serves a registry as text on http://HOST:PORT/metrics.
+// Serves a registry as Prometheus text on http://HOST:PORT/metrics (any other path: 404).
 //
-// Destroying an exposer that has served a scrape takes about 2 s (civetweb joins its workers
-// after their poll timeout), so a process keeps one for its lifetime and tests share one.
+// One event-driven thread (libmicrohttpd with epoll) serves every connection, so a client that
+// connects and sends nothing, or sends its request slowly, holds no worker that a scrape needs:
+// a scrape is answered while such clients wait. Each client's connections are bounded
+// (kMaxConnectionsPerClient; more are closed at accept), all connections together too
+// (kMaxConnections), and a connection idle for kIdleTimeoutS is closed.
+//
+// Thread-safety: the registry is collected on the exposer's thread; prometheus-cpp's registry is
+// thread-safe. Destruction stops the thread and closes every connection.
 class MetricsExposer {
  public:
-  // `listen` is "HOST:PORT" (port 0 picks a free port; "[::]:PORT" for IPv6) or "none" (then
-  // enabled() is false and nothing listens). Errors: INVALID_ARGUMENT for a malformed address,
-  // UNAVAILABLE when it cannot be bound (naming it).
+  static constexpr unsigned kMaxConnections = 256;
+  static constexpr unsigned kMaxConnectionsPerClient = 64;
+  static constexpr unsigned kIdleTimeoutS = 10;
+
+  // `listen` is "HOST:PORT" (HOST a name or an IP literal, "[v6]" for IPv6; port 0 picks a free
+  // port) or "none" (then enabled() is false and nothing listens). Errors: INVALID_ARGUMENT for
+  // a malformed address or a host that does not resolve, UNAVAILABLE when it cannot be bound
+  // (naming it).
   static absl::StatusOr<std::unique_ptr<MetricsExposer>> Start(
       const std::string& listen, std::shared_ptr<prometheus::Registry> registry);
   ~MetricsExposer();
 
-  bool enabled() const { return exposer_ != nullptr; }
+  bool enabled() const { return daemon_ != nullptr; }
   // The bound port (the real one when 0 was asked for); 0 when disabled.
   int port() const { return port_; }
   // "HOST:PORT" with the bound port; "none" when disabled.
@@ -37,11 +49,14 @@ class MetricsExposer {
 
  private:
   MetricsExposer() = default;
+  // The body of one scrape: the registry's families in the text format.
+  std::string Scrape() const;
+  friend struct ExposerAccess;
 
   std::string host_;
   int port_ = 0;
   std::shared_ptr<prometheus::Registry> registry_;
-  std::unique_ptr<prometheus::Exposer> exposer_;
+  MHD_Daemon* daemon_ = nullptr;
 };
 
 // Latency buckets (s) for calls from 1 us to 1 s and beyond: 1, 2, 5 per decade from 1e-6 to 10.
