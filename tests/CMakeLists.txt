@@ -49,3 +49,8 @@ set_tests_properties(deploy_manifests PROPERTIES TIMEOUT 120 LABELS deploy)
 vrc_test(vrcbench_elasticity_test SRCS vrcbench_elasticity_test.cc
   DEPS vrc::testing nlohmann_json::nlohmann_json)
 add_dependencies(vrcbench_elasticity_test vrcbench collisiond vrc_robot_data vrc_data)
+
+# Availability under abuse (issue 16): the real servers under a small descriptor limit (prlimit).
+vrc_test(abuse_test SRCS abuse_test.cc
+  DEPS vrc::testing vrc::metrics_client vrc::proto gRPC::grpc++ absl::strings)
+add_dependencies(abuse_test collisiond machinebox vrc_robot_data vrc_data)

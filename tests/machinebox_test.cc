@@ -458,6 +458,39 @@ TEST_F(MachineBoxTest, SigtermDuringAMotionHaltsAndExitsZero) {
   }
 }
 
+// SIGUSR1 halts the arm as the Stop RPC does (a way to stop it that needs no new connection, for
+// when the box accepts none), and the box goes on serving: the same channel then sees it idle.
+TEST_F(MachineBoxTest, SigusrOneHaltsTheMotionAndTheBoxServesOn) {
+  grpc::ClientContext context;
+  WithDeadline(&context, 60);
+  v1::ExecuteTrajectoryRequest r;
+  r.set_client_id("client-a");
+  *r.mutable_trajectory() = Move(6, 0.0, 0.3, 4.0, names_);
+  auto reader = stub_->ExecuteTrajectory(&context, r);
+  v1::ExecutionFeedback f;
+  for (int i = 0; i < 5; ++i) ASSERT_TRUE(reader->Read(&f));  // moving
+  box_->Signal(SIGUSR1);
+  while (reader->Read(&f)) {
+  }
+  const grpc::Status s = reader->Finish();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::CANCELLED) << s.error_message();
+  EXPECT_THAT(s.error_message(), HasSubstr("trajectory stopped before its end"));
+  // The controlled stop ends at rest, idle (not FAULT), and the box answers on the same channel.
+  v1::MachineState state = State().state();
+  for (int i = 0; i < 100 && state != v1::MACHINE_STATE_IDLE; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    state = State().state();
+  }
+  EXPECT_EQ(state, v1::MACHINE_STATE_IDLE);
+  // Stopped short of the goal.
+  for (const Step& st : StepsIn(Log())) {
+    if (st.module == 1) {
+      EXPECT_LT(st.position, 0.29f);
+    }
+  }
+  EXPECT_EQ(box_->Wait(0).status().code(), absl::StatusCode::kDeadlineExceeded) << "still runs";
+}
+
 // SIGTERM while clients hold the box's calls open and idle: a setpoint stream that has sent
 // nothing yet (its handler waits for the first message) and one that stalled the box into FAULT
 // and keeps its side open (the box waits for it to close), beside an idle channel. The box halts

@@ -71,6 +71,7 @@ int Main(const std::vector<std::string>& args) {
   sigemptyset(&termination);
   sigaddset(&termination, SIGTERM);
   sigaddset(&termination, SIGINT);
+  sigaddset(&termination, SIGUSR1);  // the halt signal (on_halt_signal below), the same way
   pthread_sigmask(SIG_BLOCK, &termination, nullptr);
 
   cli::FlagSet flags(kUsage);
@@ -246,6 +247,13 @@ int Main(const std::vector<std::string>& args) {
     // setpoint, one the box ended whose client does not close); then the server drains.
     (*controller)->Shutdown();
     service.Shutdown();
+  };
+  // SIGUSR1: the controlled stop of the Stop RPC, for an operator on the box's host when no new
+  // connection can reach it; the box goes on serving.
+  server_options.on_halt_signal = [&] {
+    if (absl::Status s = (*controller)->Stop(); !s.ok()) {
+      std::fprintf(stderr, "machinebox: halt signal: %s\n", std::string(s.message()).c_str());
+    }
   };
   server_options.after_stop = [&](bool drained) -> absl::Status {
     (*controller)->RemoveObserver(&observer);

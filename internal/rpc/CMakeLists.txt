@@ -11,8 +11,10 @@ add_dependencies(rpc_convert_test vrc_data)
 vrc_test(rpc_status_test SRCS status_test.cc DEPS vrc::rpc)
 
 # vrc::rpc_server: the bootstrap every server shares (flags, health, reflection, limits, metrics,
-# graceful SIGTERM). Links gRPC's reflection plugin, so test clients of reflection stay apart.
-vrc_library(rpc_server SRCS server.cc
+# graceful SIGTERM, the accept guard). Links gRPC's reflection plugin, so test clients of
+# reflection stay apart.
+vrc_library(rpc_server SRCS server.cc accept_guard.cc
   DEPS vrc::rpc vrc::cli vrc::metrics vrc::common vrc::proto gRPC::grpc++ gRPC::grpc++_reflection
-       absl::status absl::statusor absl::strings)
+       prometheus-cpp::core absl::status absl::statusor absl::strings ${CMAKE_DL_LIBS})
 vrc_test(rpc_server_test SRCS server_test.cc DEPS vrc::rpc_server vrc::proto)
+vrc_test(accept_guard_test SRCS accept_guard_test.cc DEPS vrc::rpc_server)

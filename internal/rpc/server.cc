@@ -25,7 +25,9 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "internal/common/check.h"
 #include "internal/metrics/metrics.h"
+#include "internal/rpc/accept_guard.h"
 #include "internal/rpc/process.h"
+#include "prometheus/counter.h"
 
 namespace vrc::rpc {
 namespace {
@@ -204,6 +206,9 @@ int ServerFlags::ResolvedThreads() const {
 
 struct Server::Impl {
   std::unique_ptr<metrics::MetricsExposer> exposer;
+  // vrc_server_connections_refused_total{reason}: the accept guard's refusals (accept_guard.h).
+  prometheus::Counter* refused_for_headroom = nullptr;
+  prometheus::Counter* refused_out_of_descriptors = nullptr;
   HealthService health;
   CallCount calls;  // outlives the gRPC server (server_ is destroyed before impl_)
   std::mutex mu;
@@ -218,6 +223,7 @@ struct Server::Impl {
   bool signals_installed = false;
   struct sigaction old_term {};
   struct sigaction old_int {};
+  struct sigaction old_usr1 {};
   std::thread signal_watcher;
   // The async methods' completion queues, one thread each.
   std::vector<std::unique_ptr<grpc::ServerCompletionQueue>> queues;
@@ -265,8 +271,24 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   }
   if (options.registry == nullptr) options.registry = std::make_shared<prometheus::Registry>();
 
+  if (absl::Status s = InstallAcceptGuard(); !s.ok()) return s;
+
   std::unique_ptr<Server> server(new Server(std::move(options)));
   const ServerOptions& o = server->options_;
+  {
+    auto& refused = prometheus::BuildCounter()
+                        .Name("vrc_server_connections_refused_total")
+                        .Help(
+                            "Connections closed at accept by the accept guard: reason "
+                            "descriptor_headroom (the last descriptors below the limit are "
+                            "kept free) or out_of_descriptors (taken off the backlog with the "
+                            "reserve descriptor)")
+                        .Register(*o.registry);
+    server->impl_->refused_for_headroom = &refused.Add({{"reason", "descriptor_headroom"}});
+    server->impl_->refused_out_of_descriptors = &refused.Add({{"reason", "out_of_descriptors"}});
+    SetAcceptGuardCounters(server->impl_->refused_for_headroom,
+                           server->impl_->refused_out_of_descriptors);
+  }
   absl::StatusOr<std::unique_ptr<metrics::MetricsExposer>> exposer =
       metrics::MetricsExposer::Start(o.flags.metrics_listen, o.registry);
   if (!exposer.ok()) return exposer.status();
@@ -324,6 +346,9 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   for (auto& queue : impl.queues) {
     impl.queue_threads.emplace_back(&Impl::ServeQueue, queue.get());
   }
+  if (absl::Status s = BoundConnectionsOn(bound_port); !s.ok()) {
+    std::fprintf(stderr, "%s: %s\n", o.name.c_str(), std::string(s.message()).c_str());
+  }
   server->port_ = bound_port;
   server->address_ = absl::StrCat(host, ":", bound_port);
 
@@ -339,6 +364,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
     action.sa_flags = SA_RESTART;
     sigaction(SIGTERM, &action, &impl.old_term);
     sigaction(SIGINT, &action, &impl.old_int);
+    if (o.on_halt_signal) sigaction(SIGUSR1, &action, &impl.old_usr1);
     impl.signals_installed = true;
     Server* self = server.get();
     impl.signal_watcher = std::thread([self] {
@@ -348,12 +374,18 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
       sigemptyset(&termination);
       sigaddset(&termination, SIGTERM);
       sigaddset(&termination, SIGINT);
+      if (self->options_.on_halt_signal) sigaddset(&termination, SIGUSR1);
       pthread_sigmask(SIG_UNBLOCK, &termination, nullptr);
       char byte = 0;
       ssize_t n;
-      do {
-        n = read(g_signal_pipe[0], &byte, 1);
-      } while (n < 0 && errno == EINTR);
+      for (;;) {
+        do {
+          n = read(g_signal_pipe[0], &byte, 1);
+        } while (n < 0 && errno == EINTR);
+        if (n != 1 || byte != SIGUSR1) break;
+        std::fprintf(stderr, "%s: SIGUSR1: halting\n", self->options_.name.c_str());
+        self->options_.on_halt_signal();
+      }
       {
         std::lock_guard<std::mutex> lock(self->impl_->mu);
         if (!self->impl_->stop_requested) self->impl_->stop_signal = n == 1 ? byte : 0;
@@ -454,6 +486,7 @@ absl::Status Server::Wait() {
   if (release_signals) {
     sigaction(SIGTERM, &impl.old_term, nullptr);
     sigaction(SIGINT, &impl.old_int, nullptr);
+    if (options_.on_halt_signal) sigaction(SIGUSR1, &impl.old_usr1, nullptr);
     OnTerminationSignal(0);  // wakes the watcher if no signal came
     impl.signal_watcher.join();
     close(g_signal_pipe[0]);
@@ -469,6 +502,7 @@ Server::~Server() {
     (void)Wait();
     impl_->drain_thread.join();  // gRPC's drain: until the last connection closed, or the grace
   }
+  ClearAcceptGuardCounters(impl_->refused_for_headroom, impl_->refused_out_of_descriptors);
 }
 
 absl::Status RunServer(ServerOptions options) {

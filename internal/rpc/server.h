@@ -106,6 +106,11 @@ struct ServerOptions {
   // the calls go on meanwhile. The machine box halts its arm here: the arm must be at rest before
   // the server drains its calls (a trajectory stream would keep it moving through the grace).
   std::function<void(int signal)> before_drain = nullptr;
+  // Run on the signal thread for each SIGUSR1, while the server goes on serving (only with
+  // handle_signals). The machine box halts its arm here: a way to stop it that needs no new
+  // connection (`kill -USR1 PID`), for when the box accepts none (out of descriptors, its
+  // listener refusing). Null: SIGUSR1 keeps its default action.
+  std::function<void()> on_halt_signal = nullptr;
   // RunServer only: run once the stop is over, right before RunServer returns or ends the
   // process (`drained`: gRPC's drain finished; see RunServer), for what the main must still
   // close or flush. An error is RunServer's result (said on stderr, exit code 1, when RunServer
@@ -177,8 +182,8 @@ class Server {
 };
 
 // Start() then Wait(): what a server's main calls, right before it returns. OK after a
-// signal-initiated stop. The metrics exposer is left to the process exit (destroying one that
-// served a scrape takes ~2 s), so SIGTERM ends the process as soon as the gRPC calls drained.
+// signal-initiated stop. The metrics exposer is left to the process exit (it serves scrapes to
+// the end), so SIGTERM ends the process as soon as the gRPC calls drained.
 // When gRPC's drain has not finished as Wait returns (idle client connections left, or calls
 // that ignored their cancellation, said on stderr), it flushes stdio and ends the process with
 // std::_Exit(0) (no destructor races gRPC's drain thread; std::_Exit(1) when options.after_stop

@@ -1,0 +1,135 @@
+// Availability under abuse (issue 16), on the real binaries on loopback: a server that runs out
+// of file descriptors keeps accepting once they are free, refuses new connections cleanly near
+// its limit, and counts the refusals.
+#include <arpa/inet.h>
+#include <gmock/gmock.h>
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "internal/metrics/http_get.h"
+#include "internal/metrics/prometheus_text.h"
+#include "internal/testing/service_process.h"
+
+namespace vrc {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// The file-descriptor limit the servers run under here (soft and hard, as `ulimit -n` sets both):
+// small, so that the test stays quick; the image's containers run with 1024.
+constexpr int kDescriptorLimit = 256;
+
+std::unique_ptr<testing::ServiceProcess> StartUnderLimit(const std::string& program,
+                                                         std::vector<std::string> args) {
+  args.insert(args.begin(), {absl::StrCat("--nofile=", kDescriptorLimit, ":", kDescriptorLimit),
+                             std::string(VRC_BINARY_DIR) + "/bin/" + program});
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> server =
+      testing::ServiceProcess::Start("/usr/bin/prlimit", std::move(args));
+  if (!server.ok()) {
+    ADD_FAILURE() << server.status();
+    return nullptr;
+  }
+  return *std::move(server);
+}
+
+int Port(const std::string& address) {
+  int port = 0;
+  EXPECT_TRUE(absl::SimpleAtoi(address.substr(address.rfind(':') + 1), &port)) << address;
+  return port;
+}
+
+// A TCP connection that sends nothing (gRPC keeps it, waiting for the HTTP/2 preface, for its
+// 120 s handshake timeout); -1 when connect fails.
+int OpenSilentConnection(int port) {
+  const int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<uint16_t>(port));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) {
+    close(fd);
+    return -1;
+  }
+  return fd;
+}
+
+// The health check on a fresh channel (a new connection) within timeout_s.
+grpc::Status CheckHealthOnNewChannel(const std::string& address, double timeout_s) {
+  grpc::ChannelArguments args;
+  args.SetInt("grpc.use_local_subchannel_pool", 1);  // a new connection, not a shared one
+  auto channel = grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+  auto stub = grpc::health::v1::Health::NewStub(channel);
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() +
+                       std::chrono::milliseconds(static_cast<int>(timeout_s * 1000)));
+  grpc::health::v1::HealthCheckRequest request;
+  grpc::health::v1::HealthCheckResponse response;
+  return stub->Check(&context, request, &response);
+}
+
+double Refused(const std::string& metrics_address, const std::string& reason) {
+  absl::StatusOr<std::string> page = metrics::HttpGet(metrics_address, "/metrics", 2.0);
+  if (!page.ok()) return -1;
+  absl::StatusOr<double> value = metrics::ParseSample(
+      *page, absl::StrCat("vrc_server_connections_refused_total{reason=\"", reason, "\"}"));
+  return value.ok() ? *value : -1;
+}
+
+// More connections than the pod has descriptors for: gRPC 1.51's listener stopped for good after
+// its first EMFILE. With the accept guard the connections past the headroom are closed at once,
+// the channel that was open keeps working, the metrics page answers, and once the flood is gone
+// a new client connects.
+TEST(AbuseTest, CollisiondKeepsAcceptingThroughADescriptorFlood) {
+  auto pod = StartUnderLimit("collisiond", {"--listen", "127.0.0.1:0", "--metrics-listen",
+                                            "127.0.0.1:0", "--threads", "1"});
+  ASSERT_NE(pod, nullptr);
+  ASSERT_TRUE(CheckHealthOnNewChannel(pod->address(), 5).ok());
+  auto kept = grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials());
+  auto kept_stub = grpc::health::v1::Health::NewStub(kept);
+  const auto check_kept = [&] {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+    grpc::health::v1::HealthCheckResponse response;
+    return kept_stub->Check(&context, {}, &response);
+  };
+  ASSERT_TRUE(check_kept().ok());
+
+  std::vector<int> flood;
+  for (int i = 0; i < kDescriptorLimit + 100; ++i) {
+    const int fd = OpenSilentConnection(Port(pod->address()));
+    ASSERT_GE(fd, 0) << "connection " << i;
+    flood.push_back(fd);
+  }
+  // The pod accepts what it can; the rest are closed as they come.
+  const auto until = Clock::now() + std::chrono::seconds(10);
+  while (Clock::now() < until && Refused(pod->metrics_address(), "descriptor_headroom") < 1) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_GE(Refused(pod->metrics_address(), "descriptor_headroom"), 1);
+  const grpc::Status kept_status = check_kept();
+  EXPECT_TRUE(kept_status.ok()) << "the open channel: " << kept_status.error_message();
+
+  for (int fd : flood) close(fd);
+  // The closes reach the pod within a moment; then a new client is served.
+  grpc::Status fresh = grpc::Status(grpc::StatusCode::UNKNOWN, "not tried");
+  const auto retry_until = Clock::now() + std::chrono::seconds(10);
+  while (Clock::now() < retry_until && !(fresh = CheckHealthOnNewChannel(pod->address(), 1)).ok()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_TRUE(fresh.ok()) << "a new channel after the flood: " << fresh.error_message();
+}
+
+}  // namespace
+}  // namespace vrc
