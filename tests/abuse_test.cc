@@ -10,6 +10,8 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <csignal>
+#include <cstdio>
 #include <memory>
 #include <string>
 #include <thread>
@@ -17,10 +19,12 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "google/protobuf/stubs/logging.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "internal/metrics/http_get.h"
 #include "internal/metrics/prometheus_text.h"
 #include "internal/testing/service_process.h"
+#include "vrc/v1/collision.grpc.pb.h"
 
 namespace vrc {
 namespace {
@@ -129,6 +133,44 @@ TEST(AbuseTest, CollisiondKeepsAcceptingThroughADescriptorFlood) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   EXPECT_TRUE(fresh.ok()) << "a new channel after the flood: " << fresh.error_message();
+}
+
+// Requests whose string field is not UTF-8 fail to parse, and protobuf logs each (about 220 bytes
+// a request): a client could fill the pod's log. The pod writes such lines once a second at most.
+TEST(AbuseTest, RequestsThatDoNotParseDoNotFloodTheLog) {
+  const std::string log_path = ::testing::TempDir() + "/abuse_utf8_collisiond.log";
+  std::remove(log_path.c_str());
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> pod = testing::ServiceProcess::Start(
+      "/bin/sh", {"-c", absl::StrCat("exec ", VRC_BINARY_DIR,
+                                     "/bin/collisiond --listen "
+                                     "127.0.0.1:0 --metrics-listen 127.0.0.1:0 --threads 1 2>",
+                                     log_path)});
+  ASSERT_TRUE(pod.ok()) << pod.status();
+  // This process's own protobuf warns as it serializes such a string: not what is measured here.
+  google::protobuf::SetLogHandler(nullptr);
+  auto stub = v1::CollisionService::NewStub(
+      grpc::CreateChannel((*pod)->address(), grpc::InsecureChannelCredentials()));
+  v1::CheckAnglesRequest request;
+  request.mutable_context()->set_scene_hash("\xff\xfe not UTF-8");
+  constexpr int kRequests = 200;
+  for (int i = 0; i < kRequests; ++i) {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+    v1::CheckResponse response;
+    const grpc::Status s = stub->CheckAngles(&context, request, &response);
+    ASSERT_FALSE(s.ok());
+    ASSERT_NE(s.error_code(), grpc::StatusCode::UNAVAILABLE) << s.error_message();
+  }
+  const auto started = Clock::now();
+  (*pod)->Signal(SIGTERM);
+  ASSERT_TRUE((*pod)->Wait(15).ok());
+  const double seconds = std::chrono::duration<double>(Clock::now() - started).count();
+  const std::string log = testing::ReadFile(log_path);
+  int lines = 0;
+  for (size_t at = 0; (at = log.find("UTF-8", at)) != std::string::npos; ++at) ++lines;
+  EXPECT_GE(lines, 1) << "the first one is written";
+  EXPECT_LE(lines, 5) << "of " << kRequests << " requests (" << seconds << " s to stop)\n"
+                      << log.substr(0, 2000);
 }
 
 }  // namespace

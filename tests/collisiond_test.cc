@@ -532,6 +532,17 @@ TEST_F(CollisiondTest, WrongModelHashIsFailedPreconditionNamingBothHashes) {
   EXPECT_EQ(s.error_message(),
             absl::StrCat("context.model_hash ", other, " does not match pod model ", *model_hash_,
                          " (robot ", robot_->name(), ")"));
+
+  // A 20 KB hash: the answer is still FAILED_PRECONDITION (an echo of it whole exceeded the
+  // client's 8 KB metadata limit, and the client saw a transport error), quoting 80 bytes of it.
+  request.mutable_context()->set_model_hash(std::string(20000, 'b'));
+  const grpc::Status long_hash = stub_->CheckAngles(Context().get(), request, &response);
+  EXPECT_EQ(long_hash.error_code(), grpc::StatusCode::FAILED_PRECONDITION)
+      << long_hash.error_message().substr(0, 200);
+  EXPECT_THAT(long_hash.error_message(),
+              HasSubstr(absl::StrCat("context.model_hash ", std::string(80, 'b'),
+                                     "... (20000 bytes) does not match pod model")));
+  EXPECT_LT(long_hash.error_message().size(), 300u);
 }
 
 TEST_F(CollisiondTest, BadInputIsInvalidArgumentNamingTheField) {
@@ -596,6 +607,9 @@ TEST_F(CollisiondTest, BadInputIsInvalidArgumentNamingTheField) {
   batch.set_mode(v1::CheckBatchRequest::MODE_UNSPECIFIED);
   expect_invalid(stub_->CheckBatch(Context().get(), batch, &batch_response),
                  "mode is MODE_UNSPECIFIED: set MODE_ALL or MODE_FIRST_FREE");
+  batch.set_mode(static_cast<v1::CheckBatchRequest::Mode>(7));  // a number the enum lacks
+  expect_invalid(stub_->CheckBatch(Context().get(), batch, &batch_response),
+                 "mode is 7: set MODE_ALL or MODE_FIRST_FREE");
   batch.set_mode(v1::CheckBatchRequest::MODE_ALL);
   rpc::JointsToProto(scenario_->q_start, batch.mutable_motion_from());
   expect_invalid(stub_->CheckBatch(Context().get(), batch, &batch_response),
@@ -788,7 +802,9 @@ TEST_F(CollisiondTest, MetricsPageAnswersWhileIdleClientsHoldConnections) {
     addr.sin_port = htons(static_cast<uint16_t>(MetricsPort(*pod_)));
     addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
     ASSERT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
-    if (i % 2 == 1) ASSERT_EQ(write(fd, "GET /met", 8), 8);
+    if (i % 2 == 1) {
+      ASSERT_EQ(write(fd, "GET /met", 8), 8);
+    }
     idle.push_back(fd);
   }
   for (int scrape = 0; scrape < 3; ++scrape) {

@@ -12,6 +12,7 @@
 #include "internal/collision/allowed_collision_matrix.h"
 #include "internal/collision/fcl_checker.h"
 #include "internal/collision_service/scene_cache.h"
+#include "internal/common/quote.h"
 #include "internal/common/status_macros.h"
 #include "internal/metrics/metrics.h"
 #include "internal/rpc/convert.h"
@@ -214,7 +215,7 @@ struct CollisionServiceImpl::Impl {
   absl::StatusOr<std::shared_ptr<SceneCache::Entry>> Resolve(const v1::CheckContext& c) {
     if (c.model_hash() != model_hash) {
       return absl::FailedPreconditionError(
-          absl::StrCat("context.model_hash ", c.model_hash().empty() ? "(empty)" : c.model_hash(),
+          absl::StrCat("context.model_hash ", QuoteClientText(c.model_hash()),
                        " does not match pod model ", model_hash, " (robot ", robot->name(), ")"));
     }
     if (c.scene_hash().empty()) {
@@ -227,7 +228,8 @@ struct CollisionServiceImpl::Impl {
     }
     cache_misses->Increment();
     if (!c.has_scene()) {
-      return absl::NotFoundError(absl::StrCat("scene ", c.scene_hash(), " not registered"));
+      return absl::NotFoundError(
+          absl::StrCat("scene ", QuoteClientText(c.scene_hash()), " not registered"));
     }
     absl::StatusOr<scene::Scene> scene = SceneFromProto(c.scene());
     if (!scene.ok()) {
@@ -236,7 +238,8 @@ struct CollisionServiceImpl::Impl {
     const std::string hash = scene::SceneHash(*scene);
     if (hash != c.scene_hash()) {
       return absl::InvalidArgumentError(absl::StrCat("context.scene hashes to ", hash,
-                                                     ", not context.scene_hash ", c.scene_hash()));
+                                                     ", not context.scene_hash ",
+                                                     QuoteClientText(c.scene_hash())));
     }
     return scenes->Insert(hash, *scene);
   }
@@ -385,9 +388,10 @@ struct CollisionServiceImpl::Impl {
     const int n = robot->num_positions();
     if (r.mode() != v1::CheckBatchRequest::MODE_ALL &&
         r.mode() != v1::CheckBatchRequest::MODE_FIRST_FREE) {
-      return absl::InvalidArgumentError(absl::StrCat("mode is ",
-                                                     v1::CheckBatchRequest::Mode_Name(r.mode()),
-                                                     ": set MODE_ALL or MODE_FIRST_FREE"));
+      const std::string name = v1::CheckBatchRequest::Mode_Name(r.mode());  // "" when unknown
+      return absl::InvalidArgumentError(
+          absl::StrCat("mode is ", name.empty() ? absl::StrCat(static_cast<int>(r.mode())) : name,
+                       ": set MODE_ALL or MODE_FIRST_FREE"));
     }
     if (r.num_joints() != static_cast<uint32_t>(n)) {
       return absl::InvalidArgumentError(absl::StrCat("num_joints is ", r.num_joints(), ", robot ",

@@ -1,6 +1,6 @@
 # vrc::metrics: the Prometheus registry exposer and shared bucket layouts of the servers.
 vrc_library(metrics SRCS metrics.cc
-  DEPS prometheus-cpp::core PkgConfig::microhttpd absl::status absl::statusor absl::strings absl::time)
+  DEPS prometheus-cpp::core PkgConfig::microhttpd vrc::common absl::status absl::statusor absl::strings absl::time)
 vrc_test(metrics_test SRCS metrics_test.cc DEPS vrc::metrics vrc::metrics_client)
 
 # vrc::metrics_client: reading metrics back, for the benches: HTTP GET of a /metrics page, its

@@ -4,7 +4,6 @@
 #include <netdb.h>
 #include <sys/socket.h>
 
-#include <atomic>
 #include <cerrno>
 #include <cmath>
 #include <cstdarg>
@@ -17,6 +16,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "internal/common/log_rate.h"
 #include "prometheus/text_serializer.h"
 
 namespace vrc::metrics {
@@ -81,18 +81,11 @@ namespace {
 // a client must not be able to fill the log. The count of those left out is printed with the
 // next one.
 void LogDaemonError(void* /*cls*/, const char* format, va_list args) {
-  static std::atomic<int64_t> last_ns{0};
-  static std::atomic<int64_t> suppressed{0};
-  const int64_t now_ns = absl::GetCurrentTimeNanos();
-  int64_t last = last_ns.load(std::memory_order_relaxed);
-  if (now_ns - last < 1'000'000'000 ||
-      !last_ns.compare_exchange_strong(last, now_ns, std::memory_order_relaxed)) {
-    suppressed.fetch_add(1, std::memory_order_relaxed);
-    return;
-  }
+  static LogRateLimiter limiter;
+  int64_t left_out = 0;
+  if (!limiter.Allow(absl::GetCurrentTimeNanos(), &left_out)) return;
   char line[512];
   vsnprintf(line, sizeof(line), format, args);
-  const int64_t left_out = suppressed.exchange(0, std::memory_order_relaxed);
   if (left_out > 0) {
     std::fprintf(stderr, "metrics: %s (%lld more like it left out)\n",
                  std::string(absl::StripTrailingAsciiWhitespace(line)).c_str(),

@@ -7,6 +7,7 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "internal/common/check.h"
+#include "internal/common/quote.h"
 
 namespace vrc::planner {
 namespace {
@@ -107,15 +108,15 @@ absl::StatusOr<PlanReport> PlanningSession::Plan(const PlanCall& call, const Cal
   }
   if (!call.robot_hash.empty() && call.robot_hash != robot.content_hash()) {
     return finish(absl::FailedPreconditionError(
-        absl::StrCat("robot_hash ", call.robot_hash, " does not match the planner's robot ",
-                     robot.content_hash(), " (robot ", robot.name(),
-                     "): kinematics, limits, geometry or TCP differ")));
+        absl::StrCat("robot_hash ", QuoteClientText(call.robot_hash),
+                     " does not match the planner's robot ", robot.content_hash(), " (robot ",
+                     robot.name(), "): kinematics, limits, geometry or TCP differ")));
   }
   if (!call.model_hash.empty() && call.model_hash != options_.collision_model_hash) {
-    return finish(absl::FailedPreconditionError(
-        absl::StrCat("model_hash ", call.model_hash, " does not match the planner's model ",
-                     options_.collision_model_hash, " (robot ", robot.name(),
-                     "): padding, allowed-collision matrix or collision geometry differ")));
+    return finish(absl::FailedPreconditionError(absl::StrCat(
+        "model_hash ", QuoteClientText(call.model_hash), " does not match the planner's model ",
+        options_.collision_model_hash, " (robot ", robot.name(),
+        "): padding, allowed-collision matrix or collision geometry differ")));
   }
   absl::StatusOr<PlanInput> input =
       call.decode(execution_start.has_value() ? &*execution_start : nullptr);

@@ -4,7 +4,7 @@
 # machinebox_service) and cmd/, the only code that sees gRPC and the generated protos.
 vrc_library(rpc
   SRCS convert.cc status.cc channel.cc process.cc
-  DEPS vrc::proto vrc::scene vrc::model vrc::interpolation vrc::geometry gRPC::grpc++
+  DEPS vrc::proto vrc::scene vrc::model vrc::interpolation vrc::geometry vrc::common gRPC::grpc++
        absl::status absl::statusor absl::strings absl::synchronization)
 vrc_test(rpc_convert_test SRCS convert_test.cc DEPS vrc::rpc vrc::scene vrc::testing)
 add_dependencies(rpc_convert_test vrc_data)

@@ -13,6 +13,8 @@
 #include <cstdio>
 
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "internal/common/log_rate.h"
 #include "internal/common/mutex.h"
 #include "prometheus/counter.h"
 
@@ -37,8 +39,8 @@ struct Guard {
   // The reserved descriptor, given up for a moment to take a connection off a full backlog.
   Mutex reserve_mu;
   int reserve_fd ABSL_GUARDED_BY(reserve_mu) = -1;
-  // When the last "refusing" line went to stderr (one per second at most: clients cause them).
-  std::atomic<int64_t> last_log_s{0};
+  // The "refusing" lines go to stderr once a second at most: clients cause them.
+  LogRateLimiter log_limiter;
 };
 
 Guard& TheGuard() {
@@ -53,13 +55,12 @@ void Count(std::atomic<int64_t>& total, const std::atomic<prometheus::Counter*>&
   Guard& g = TheGuard();
   total.fetch_add(1, std::memory_order_relaxed);
   if (prometheus::Counter* c = counter.load(std::memory_order_acquire)) c->Increment();
-  const int64_t now_s = static_cast<int64_t>(time(nullptr));
-  int64_t last = g.last_log_s.load(std::memory_order_relaxed);
-  if (now_s != last && g.last_log_s.compare_exchange_strong(last, now_s)) {
+  int64_t left_out = 0;
+  if (g.log_limiter.Allow(absl::GetCurrentTimeNanos(), &left_out)) {
     std::fprintf(stderr,
                  "accept guard: refusing connections (%s; descriptor %d, soft limit %d, "
-                 "headroom %d); at most one such line a second\n",
-                 why, fd, g.limit.load(), g.headroom.load());
+                 "headroom %d; %lld more refusals since the last such line)\n",
+                 why, fd, g.limit.load(), g.headroom.load(), static_cast<long long>(left_out));
   }
 }
 

@@ -10,6 +10,8 @@
 //    whole process and hands each event to the thread it belongs to; with poll the thread waiting
 //    on a call's completion queue reads, answers and writes it itself (ServerFlags::poll_strategy
 //    says which servers default to it).
+//  - Protobuf's log lines at most once a second (FATAL ones always): a client that sends a string
+//    field that is not UTF-8 makes one per request.
 //
 // Thread-safety: call it from main before other threads start.
 #pragma once
