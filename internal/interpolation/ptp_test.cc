@@ -247,6 +247,11 @@ TEST(PtpTest, BadInputs) {
   expect_invalid(PlanPtp(limits, {}, q0, q1, {0, 1, 1}), "cycle_s = 0");
   expect_invalid(PlanPtp(limits, {}, q0, q1, {-0.01, 1, 1}), "cycle_s = -0.01");
   expect_invalid(PlanPtp(limits, {}, q0, q1, {nan, 1, 1}), "cycle_s");
+  // A cycle no drive takes: refused before any sample is made (1e-6 s made millions of points).
+  expect_invalid(PlanPtp(limits, {}, q0, q1, {1e-6, 1, 1}),
+                 "TimingOptions.cycle_s = 1e-06 s must be in [0.001, 1] s");
+  expect_invalid(PlanPtp(limits, {}, q0, q1, {2.0, 1, 1}), "cycle_s = 2 s");
+  EXPECT_TRUE(PlanPtp(limits, {}, q0, q1, {kMinCycleS, 1, 1}).ok());
   expect_invalid(PlanPtp(limits, {}, q0, q1, {0.025, 0, 1}), "velocity_scaling = 0");
   expect_invalid(PlanPtp(limits, {}, q0, q1, {0.025, 1.5, 1}), "velocity_scaling = 1.5");
   expect_invalid(PlanPtp(limits, {}, q0, q1, {0.025, 1, nan}), "acceleration_scaling = nan");
@@ -264,8 +269,8 @@ TEST(PtpTest, BadInputs) {
   expect_invalid(PlanPtp(unbounded, {}, Vec({-1e308}), Vec({1e308}), {}), "not finite");
   expect_invalid(PlanPtp(unbounded, {}, Vec({-1e300}), Vec({1e300}), {}), "cycles");
   EXPECT_FALSE(TimeParameterizePath(unbounded, {}, {Vec({-1e308}), Vec({1e308})}, {}).ok());
-  // Far too many samples.
-  expect_invalid(PlanPtp(limits, {}, q0, q1, {1e-9, 1, 1}), "cycles");
+  // A cycle that would make far too many samples is out of range before any is made.
+  expect_invalid(PlanPtp(limits, {}, q0, q1, {1e-9, 1, 1}), "cycle_s = 1e-09 s must be in");
 }
 
 // ---- CheckTrajectoryLimits ---------------------------------------------------------------------
@@ -328,6 +333,22 @@ TEST_F(CheckTrajectoryLimitsTest, FiniteDifferences) {
   // Within the limits: passes.
   t.points[2].positions[0] = 0.0001;
   EXPECT_TRUE(CheckTrajectoryLimits(t, limits_).ok()) << CheckTrajectoryLimits(t, limits_);
+}
+
+// A jump at point k is the velocity of points k-1..k, not the acceleration it also causes at
+// point k-1 (reported first when the two checks ran point by point).
+TEST_F(CheckTrajectoryLimitsTest, AJumpIsReportedAtItsPoint) {
+  Trajectory t;
+  t.joint_names = Names(3);
+  for (int k = 0; k < 12; ++k) {
+    TrajectoryPoint p;
+    p.time_from_start_s = 0.025 * k;
+    p.positions = Vec({k >= 10 ? 0.5 : 0.0, 0, 0});
+    p.velocities = Eigen::VectorXd::Zero(3);
+    p.accelerations = Eigen::VectorXd::Zero(3);
+    t.points.push_back(p);
+  }
+  ExpectViolation(t, "points 9-10", "joint 'j1' finite-difference velocity 20 exceeds limit 0.2");
 }
 
 TEST_F(CheckTrajectoryLimitsTest, Structure) {

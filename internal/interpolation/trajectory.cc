@@ -29,9 +29,10 @@ double Trajectory::duration_s() const {
 }
 
 absl::Status ValidateTimingOptions(const TimingOptions& options) {
-  if (!std::isfinite(options.cycle_s) || options.cycle_s <= 0) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("TimingOptions.cycle_s = ", options.cycle_s, " must be finite and > 0"));
+  if (!(options.cycle_s >= kMinCycleS && options.cycle_s <= kMaxCycleS)) {
+    return absl::InvalidArgumentError(absl::StrCat("TimingOptions.cycle_s = ", options.cycle_s,
+                                                   " s must be in [", kMinCycleS, ", ",
+                                                   kMaxCycleS, "] s"));
   }
   if (!(options.velocity_scaling > 0 && options.velocity_scaling <= 1)) {
     return absl::InvalidArgumentError(absl::StrCat(
@@ -180,16 +181,23 @@ absl::Status CheckTrajectoryLimits(const Trajectory& trajectory,
             k, points[k].time_from_start_s, JointLabel(names, static_cast<size_t>(i)), v,
             l.max_velocity));
       }
-      if (k + 1 < points.size()) {
-        const double dt_next = points[k + 1].time_from_start_s - points[k].time_from_start_s;
-        const double v_next = (points[k + 1].positions[i] - points[k].positions[i]) / dt_next;
-        const double a = 2 * (v_next - v) / (dt + dt_next);
-        if (!WithinLimit(a, l.max_acceleration, tolerance)) {
-          return absl::InvalidArgumentError(absl::StrFormat(
-              "point %d (t=%.4f s): %s finite-difference acceleration %.9g exceeds limit %.9g", k,
-              points[k].time_from_start_s, JointLabel(names, static_cast<size_t>(i)), a,
-              l.max_acceleration));
-        }
+    }
+  }
+  // Accelerations after every segment's velocity: a jump at point k is then reported as the
+  // velocity of points k-1..k, not as the acceleration at point k-1 it also causes.
+  for (size_t k = 1; k + 1 < points.size(); ++k) {
+    const double dt = points[k].time_from_start_s - points[k - 1].time_from_start_s;
+    const double dt_next = points[k + 1].time_from_start_s - points[k].time_from_start_s;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const double v = (points[k].positions[i] - points[k - 1].positions[i]) / dt;
+      const double v_next = (points[k + 1].positions[i] - points[k].positions[i]) / dt_next;
+      const double a = 2 * (v_next - v) / (dt + dt_next);
+      const model::JointLimits& l = limits[static_cast<size_t>(i)];
+      if (!WithinLimit(a, l.max_acceleration, tolerance)) {
+        return absl::InvalidArgumentError(absl::StrFormat(
+            "point %d (t=%.4f s): %s finite-difference acceleration %.9g exceeds limit %.9g", k,
+            points[k].time_from_start_s, JointLabel(names, static_cast<size_t>(i)), a,
+            l.max_acceleration));
       }
     }
   }

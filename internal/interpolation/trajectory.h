@@ -46,8 +46,14 @@ struct TimingOptions {
   double acceleration_scaling = 1.0;  // fraction of every max acceleration used, in (0, 1]
 };
 
-// OK, or INVALID_ARGUMENT naming the offending field and value: cycle_s not finite and > 0, a
-// scaling not in (0, 1] (NaN included).
+// The interpolation cycles a trajectory may be sampled at. The lower bound keeps a trajectory's
+// memory proportional to its duration at a rate drives take (CAN drives here run at 25 ms; fast
+// fieldbus drives at 1 ms); the upper one is a cycle no controller runs.
+inline constexpr double kMinCycleS = 1e-3;
+inline constexpr double kMaxCycleS = 1.0;
+
+// OK, or INVALID_ARGUMENT naming the offending field and value: cycle_s not in [kMinCycleS,
+// kMaxCycleS], a scaling not in (0, 1] (NaN included).
 absl::Status ValidateTimingOptions(const TimingOptions& options);
 
 // OK, or INVALID_ARGUMENT naming the joint: lower > upper or NaN bounds (infinite bounds are

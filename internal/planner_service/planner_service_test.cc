@@ -570,7 +570,7 @@ TEST_F(TwoJointPlanner, DeadlineDuringTheSearchStopsTheWork) {
   planning::PlanRequest r = Request(planning::PlanningType::kRrt);
   r.rrt.step = 1e-4;
   r.rrt.goal_distance_m = 1e-6;
-  r.rrt.max_iterations = 1000000000;
+  r.rrt.max_iterations = planning::kMaxRrtIterations;  // runs until stopped
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(300));
   v1::PlanResponse response;

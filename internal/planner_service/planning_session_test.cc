@@ -237,12 +237,30 @@ TEST_F(PlanningSessionTest, APassedDeadlineStopsBeforeAnything) {
   EXPECT_EQ(Plans("unknown", "deadline_exceeded"), 1);
 }
 
+// Requests that would take memory without bound are refused before any work: a Kmax over the
+// tree's bound, an interpolation cycle of 1e-4 s (made 187 MB of samples).
+TEST_F(PlanningSessionTest, UnboundedRequestsAreRefusedUpFront) {
+  decoder_.request.type = planning::PlanningType::kRrt;
+  decoder_.request.rrt.max_iterations = 2'147'483'647;
+  absl::StatusOr<PlanReport> report = Plan(Call());
+  EXPECT_EQ(report.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(report.status().message()),
+              HasSubstr("RRT Kmax must be in 1..1000000 (the tree's memory bound)"));
+  decoder_.request.rrt.max_iterations = 1000;
+  decoder_.request.type = planning::PlanningType::kPtp;
+  decoder_.request.timing.cycle_s = 1e-4;
+  report = Plan(Call());
+  EXPECT_EQ(report.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(report.status().message()),
+              HasSubstr("cycle_s = 0.0001 s must be in [0.001, 1] s"));
+}
+
 // Steps of 1e-4 rad towards a goal 1.6 rad away around the pillar: a search of many minutes.
 planning::PlanRequest EndlessSearch(planning::PlanRequest r) {
   r.type = planning::PlanningType::kRrt;
   r.rrt.step = 1e-4;
   r.rrt.goal_distance_m = 1e-6;
-  r.rrt.max_iterations = 1000000000;
+  r.rrt.max_iterations = planning::kMaxRrtIterations;  // runs until stopped
   return r;
 }
 

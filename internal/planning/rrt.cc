@@ -270,8 +270,10 @@ absl::Status ValidateOptions(const RrtOptions& o) {
     return absl::InvalidArgumentError(
         absl::StrCat("RRT goal distance d_goal must be > 0 m, got ", o.goal_distance_m));
   }
-  if (o.max_iterations <= 0) {
-    return absl::InvalidArgumentError(absl::StrCat("RRT Kmax must be > 0, got ", o.max_iterations));
+  if (o.max_iterations <= 0 || o.max_iterations > kMaxRrtIterations) {
+    return absl::InvalidArgumentError(absl::StrCat("RRT Kmax must be in 1..", kMaxRrtIterations,
+                                                   " (the tree's memory bound), got ",
+                                                   o.max_iterations));
   }
   if (!(o.motion_resolution > 0) || !std::isfinite(o.motion_resolution)) {
     return absl::InvalidArgumentError(

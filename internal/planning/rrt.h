@@ -48,6 +48,11 @@ struct RrtProgress {
   double best_goal_distance_m = 0;  // closest any node's end effector came to the goal's
 };
 
+// The largest Kmax a plan may ask for. Each node of the tree costs about 470 bytes (measured on
+// the bundled arm: 50,000 to 200,000 nodes took the process from 163 to 233 MB), so the tree of
+// one plan stays under about 500 MB, within the planner's 1 GiB container limit.
+inline constexpr int kMaxRrtIterations = 1'000'000;
+
 struct RrtOptions {
   // Joint change e of the expansion set (rad for revolute joints, m for prismatic ones). 0.05 rad
   // moves a 1 m arm's end effector by at most about 5 cm per step.
@@ -55,7 +60,8 @@ struct RrtOptions {
   // d_goal: how close (m) a node's end effector must come to the goal's before the final
   // connection is tried.
   double goal_distance_m = 0.05;
-  int max_iterations = 150000;  // Kmax
+  // Kmax, at most kMaxRrtIterations. The tree grows by at most one node per iteration.
+  int max_iterations = 150000;
   ExpansionSet expansion = ExpansionSet::kAllCombinations;
   // At most this many candidates, nearest to q_rand first, are examined in one expansion step;
   // when none of them is feasible the step adds nothing. 0: all of them, exactly as Alg. 1.

@@ -53,6 +53,20 @@ TEST_F(TwoJointWorld, FindsACollisionFreePathAroundThePillar) {
   EXPECT_GT(result->cd_queries, 0u);
 }
 
+// Kmax bounds the tree's memory (one node per iteration at most): a larger one is refused up
+// front, naming the bound.
+TEST_F(TwoJointWorld, KmaxAboveTheMemoryBoundIsRefused) {
+  RrtOptions options;
+  options.max_iterations = 2'147'483'647;
+  auto result = PlanRrt(*robot_, *checker_, start_, goal_, std::nullopt, options);
+  EXPECT_EQ(result.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(result.status().message(),
+            "RRT Kmax must be in 1..1000000 (the tree's memory bound), got 2147483647");
+  options.max_iterations = 0;
+  EXPECT_EQ(PlanRrt(*robot_, *checker_, start_, goal_, std::nullopt, options).status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
 TEST_F(TwoJointWorld, SameSeedSamePlanOtherSeedOtherTree) {
   RrtOptions options;
   options.seed = 11;
@@ -265,11 +279,11 @@ uint64_t QueriesAfter(const model::RobotModel& robot, collision::CollisionChecke
   return queries;
 }
 
-// Five joints with limits of +-1e6 rad: with Kmax 2e9 their lattice coordinates need 26 bits each,
-// which do not pack into a 128-bit key, so there is no memo. With a Kmax of 1000 (which bounds
-// them to 11 bits) the same search has one.
-TEST(FiveJointWorld, NoMemoWhenTheLatticeDoesNotPack) {
-  std::string urdf = vrc::testing::PlanarArmUrdf(5);
+// Seven joints with limits of +-1e6 rad: with the largest Kmax (1e6) their lattice coordinates
+// need 21 bits each, which do not pack into a 128-bit key, so there is no memo. With a Kmax of
+// 1000 (which bounds them to 11 bits) the same search has one.
+TEST(SevenJointWorld, NoMemoWhenTheLatticeDoesNotPack) {
+  std::string urdf = vrc::testing::PlanarArmUrdf(7);
   for (size_t at = urdf.find("lower=\"-3\" upper=\"3\""); at != std::string::npos;
        at = urdf.find("lower=\"-3\" upper=\"3\"")) {
     urdf.replace(at, 20, "lower=\"-1e6\" upper=\"1e6\"");
@@ -278,19 +292,18 @@ TEST(FiveJointWorld, NoMemoWhenTheLatticeDoesNotPack) {
   load.X_TipE = Eigen::Translation3d(0.4, 0, 0);
   auto robot = model::RobotModel::LoadUrdfString(urdf, "/tmp", load);
   ASSERT_TRUE(robot.ok()) << robot.status();
-  ASSERT_EQ(robot->limits()[4].upper, 1e6);
+  ASSERT_EQ(robot->limits()[6].upper, 1e6);
   scene::Scene scene;
   scene.objects.push_back(scene::Object{
       "pillar", geometry::Geometry{geometry::Box{Eigen::Vector3d(0.2, 0.2, 0.3)},
                                    Eigen::Isometry3d(Eigen::Translation3d(1.2, -0.5, 0))}});
   auto checker = collision::FclCollisionChecker::Create(*robot, scene);
   ASSERT_TRUE(checker.ok()) << checker.status();
-  Eigen::VectorXd start(5), goal(5);
-  start << 0.3, 0.3, 0.3, 0.3, 0.3;
-  goal << -0.3, -0.3, -0.3, -0.3, -0.3;
+  const Eigen::VectorXd start = Eigen::VectorXd::Constant(7, 0.3);
+  const Eigen::VectorXd goal = Eigen::VectorXd::Constant(7, -0.3);
   ASSERT_TRUE(*(*checker)->IsConfigurationFree(start));
   RrtOptions options;
-  for (int max_iterations : {2'000'000'000, 1000}) {
+  for (int max_iterations : {kMaxRrtIterations, 1000}) {
     SCOPED_TRACE(::testing::Message() << "Kmax " << max_iterations);
     options.max_iterations = max_iterations;
     options.memoize_verdicts = true;
