@@ -12,18 +12,17 @@
 #include <atomic>
 #include <cerrno>
 #include <chrono>
-#include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
 #include <map>
-#include <mutex>
 #include <thread>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "internal/common/check.h"
+#include "internal/common/mutex.h"
 #include "internal/metrics/metrics.h"
 #include "internal/rpc/process.h"
 
@@ -59,25 +58,25 @@ class HealthService final : public grpc::health::v1::Health::Service {
  public:
   using Response = grpc::health::v1::HealthCheckResponse;
 
-  void Set(const std::string& service, bool serving) {
-    std::lock_guard<std::mutex> lock(mu_);
+  void Set(const std::string& service, bool serving) ABSL_LOCKS_EXCLUDED(mu_) {
+    MutexLock lock(&mu_);
     if (shut_down_) return;
     statuses_[service] = serving ? Response::SERVING : Response::NOT_SERVING;
     ++version_;
-    cv_.notify_all();
+    cv_.NotifyAll();
   }
   // Every service NOT_SERVING for good, and open Watch streams end.
-  void Shutdown() {
-    std::lock_guard<std::mutex> lock(mu_);
+  void Shutdown() ABSL_LOCKS_EXCLUDED(mu_) {
+    MutexLock lock(&mu_);
     for (auto& [name, status] : statuses_) status = Response::NOT_SERVING;
     shut_down_ = true;
     ++version_;
-    cv_.notify_all();
+    cv_.NotifyAll();
   }
 
   grpc::Status Check(grpc::ServerContext*, const grpc::health::v1::HealthCheckRequest* request,
-                     Response* response) override {
-    std::lock_guard<std::mutex> lock(mu_);
+                     Response* response) override ABSL_LOCKS_EXCLUDED(mu_) {
+    MutexLock lock(&mu_);
     auto it = statuses_.find(request->service());
     if (it == statuses_.end()) {
       return grpc::Status(grpc::StatusCode::NOT_FOUND,
@@ -89,7 +88,7 @@ class HealthService final : public grpc::health::v1::Health::Service {
 
   grpc::Status Watch(grpc::ServerContext* context,
                      const grpc::health::v1::HealthCheckRequest* request,
-                     grpc::ServerWriter<Response>* writer) override {
+                     grpc::ServerWriter<Response>* writer) override ABSL_LOCKS_EXCLUDED(mu_) {
     uint64_t seen = 0;
     bool first = true;
     Response::ServingStatus last = Response::UNKNOWN;
@@ -97,9 +96,12 @@ class HealthService final : public grpc::health::v1::Health::Service {
       Response response;
       bool done = false;
       {
-        std::unique_lock<std::mutex> lock(mu_);
-        cv_.wait_for(lock, std::chrono::milliseconds(first ? 0 : 200),
-                     [&] { return version_ != seen; });
+        MutexLock lock(&mu_);
+        const auto until =
+            std::chrono::steady_clock::now() + std::chrono::milliseconds(first ? 0 : 200);
+        while (version_ == seen) {
+          if (!cv_.WaitUntil(&mu_, until)) break;
+        }
         seen = version_;
         auto it = statuses_.find(request->service());
         response.set_status(it == statuses_.end() ? Response::SERVICE_UNKNOWN : it->second);
@@ -116,11 +118,11 @@ class HealthService final : public grpc::health::v1::Health::Service {
   }
 
  private:
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::map<std::string, Response::ServingStatus> statuses_;
-  uint64_t version_ = 0;
-  bool shut_down_ = false;
+  Mutex mu_;
+  CondVar cv_;
+  std::map<std::string, Response::ServingStatus> statuses_ ABSL_GUARDED_BY(mu_);
+  uint64_t version_ ABSL_GUARDED_BY(mu_) = 0;
+  bool shut_down_ ABSL_GUARDED_BY(mu_) = false;
 };
 
 // The calls in flight (Server::calls_in_flight), counted by an interceptor on every call.
@@ -206,16 +208,19 @@ struct Server::Impl {
   std::unique_ptr<metrics::MetricsExposer> exposer;
   HealthService health;
   CallCount calls;  // outlives the gRPC server (server_ is destroyed before impl_)
-  std::mutex mu;
-  std::condition_variable cv;
-  bool stop_requested = false;
-  int stop_signal = 0;          // the signal that asked for the stop, 0 for Stop()
-  bool stopping = false;        // Wait started the drain thread
-  bool shutdown_began = false;  // the drain thread is calling gRPC's Shutdown
-  bool drained = false;         // gRPC's Shutdown and Wait returned, queues stopped
-  bool wait_ended = false;      // a Wait returned
+  Mutex mu;
+  CondVar cv;
+  bool stop_requested ABSL_GUARDED_BY(mu) = false;
+  int stop_signal ABSL_GUARDED_BY(mu) = 0;    // the signal that asked for the stop, 0 for Stop()
+  bool stopping ABSL_GUARDED_BY(mu) = false;  // Wait started the drain thread
+  bool shutdown_began ABSL_GUARDED_BY(mu) = false;  // the drain thread calls gRPC's Shutdown
+  bool drained ABSL_GUARDED_BY(mu) = false;     // gRPC's Shutdown and Wait returned, queues stopped
+  bool wait_ended ABSL_GUARDED_BY(mu) = false;  // a Wait returned
+  // Not guarded: started by the first Wait (under mu) and joined by ~Server after Wait returned.
   std::thread drain_thread;
-  bool signals_installed = false;
+  bool signals_installed ABSL_GUARDED_BY(mu) = false;
+  // The rest is not guarded: set by Start before any other thread sees the server, and then
+  // touched only by the thread that owns each (Wait after its unlock, the drain thread).
   struct sigaction old_term {};
   struct sigaction old_int {};
   std::thread signal_watcher;
@@ -339,7 +344,10 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
     action.sa_flags = SA_RESTART;
     sigaction(SIGTERM, &action, &impl.old_term);
     sigaction(SIGINT, &action, &impl.old_int);
-    impl.signals_installed = true;
+    {
+      MutexLock lock(&impl.mu);  // no other thread yet; for the analysis
+      impl.signals_installed = true;
+    }
     Server* self = server.get();
     impl.signal_watcher = std::thread([self] {
       // The signals may be blocked in every other thread (the machine box blocks them at start):
@@ -355,7 +363,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
         n = read(g_signal_pipe[0], &byte, 1);
       } while (n < 0 && errno == EINTR);
       {
-        std::lock_guard<std::mutex> lock(self->impl_->mu);
+        MutexLock lock(&self->impl_->mu);
         if (!self->impl_->stop_requested) self->impl_->stop_signal = n == 1 ? byte : 0;
       }
       self->Stop();
@@ -377,21 +385,25 @@ int Server::metrics_port() const { return impl_->exposer != nullptr ? impl_->exp
 int64_t Server::calls_in_flight() const { return impl_->calls.in_flight.load(); }
 
 bool Server::drained() const {
-  std::lock_guard<std::mutex> lock(impl_->mu);
+  MutexLock lock(&impl_->mu);
   return impl_->drained;
 }
 
 void Server::Stop() {
-  std::lock_guard<std::mutex> lock(impl_->mu);
+  MutexLock lock(&impl_->mu);
   impl_->stop_requested = true;
-  impl_->cv.notify_all();
+  impl_->cv.NotifyAll();
 }
 
 absl::Status Server::Wait() {
   Impl& impl = *impl_;
-  std::unique_lock<std::mutex> lock(impl.mu);
-  impl.cv.wait(lock, [&] { return impl.stop_requested; });
-  if (impl.wait_ended) return absl::OkStatus();
+  // Lock and Unlock by hand (the lock is let go around before_drain and at the end).
+  impl.mu.Lock();
+  while (!impl.stop_requested) impl.cv.Wait(&impl.mu);
+  if (impl.wait_ended) {
+    impl.mu.Unlock();
+    return absl::OkStatus();
+  }
   const auto grace =
       std::chrono::microseconds(static_cast<int64_t>(options_.flags.shutdown_grace_s * 1e6));
   if (!impl.stopping) {
@@ -400,9 +412,9 @@ absl::Status Server::Wait() {
       // Without the lock: the hook may take a while (the box brings its arm to rest), and
       // Stop(), drained() and the calls go on meanwhile.
       const int signal_number = impl.stop_signal;
-      lock.unlock();
+      impl.mu.Unlock();
       options_.before_drain(signal_number);
-      lock.lock();
+      impl.mu.Lock();
     }
     // Report NOT_SERVING first (probes and health-checking clients move away), then stop
     // accepting calls and give those in flight the grace period; Shutdown cancels what is left
@@ -412,21 +424,21 @@ absl::Status Server::Wait() {
     const auto deadline = std::chrono::system_clock::now() + grace;
     impl.drain_thread = std::thread([this, deadline] {
       {
-        std::lock_guard<std::mutex> l(impl_->mu);
+        MutexLock l(&impl_->mu);
         impl_->shutdown_began = true;
-        impl_->cv.notify_all();
+        impl_->cv.NotifyAll();
       }
       server_->Shutdown(deadline);
       server_->Wait();
       impl_->StopQueues();
-      std::lock_guard<std::mutex> l(impl_->mu);
+      MutexLock l(&impl_->mu);
       impl_->drained = true;
-      impl_->cv.notify_all();
+      impl_->cv.NotifyAll();
     });
   }
   // The quiet time starts when the drain thread is about to call gRPC's Shutdown (the moment it
   // stops accepting calls is inside that blocking call, microseconds later).
-  impl.cv.wait(lock, [&] { return impl.shutdown_began; });
+  while (!impl.shutdown_began) impl.cv.Wait(&impl.mu);
 
   // Real time (steady_clock), not an injected Clock: the bounds are about gRPC's own drain, which
   // runs on real time. The count is polled: its hot path (the interceptor) only touches atomics.
@@ -444,12 +456,12 @@ absl::Status Server::Wait() {
     } else if (now - quiet_since >= std::chrono::milliseconds(kStopQuietMs)) {
       break;  // only idle connections hold gRPC's drain
     }
-    impl.cv.wait_for(lock, std::chrono::milliseconds(10));
+    impl.cv.WaitFor(&impl.mu, std::chrono::milliseconds(10));
   }
   impl.wait_ended = true;
   const bool release_signals = impl.signals_installed;
   impl.signals_installed = false;
-  lock.unlock();
+  impl.mu.Unlock();
 
   if (release_signals) {
     sigaction(SIGTERM, &impl.old_term, nullptr);

@@ -11,15 +11,14 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <cstdlib>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "gmock/gmock.h"
+#include "internal/common/mutex.h"
 #include "vrc/v1/collision.grpc.pb.h"
 
 namespace vrc::rpc {
@@ -86,28 +85,31 @@ class HeldCalls final
   void Listen(grpc::ServerCompletionQueue* cq) override { new Call(this, cq); }
 
   grpc::Status CheckAngles(grpc::ServerContext*, const v1::CheckAnglesRequest*,
-                           v1::CheckResponse* response) override {
-    std::unique_lock<std::mutex> lock(mu_);
+                           v1::CheckResponse* response) override ABSL_LOCKS_EXCLUDED(mu_) {
+    MutexLock lock(&mu_);
     ++sync_entered_;
-    cv_.notify_all();
-    cv_.wait(lock, [&] { return released_; });
+    cv_.NotifyAll();
+    while (!released_) cv_.Wait(&mu_);
     response->set_free(true);
     return grpc::Status::OK;
   }
 
   // Answers every held call and every later one at once.
-  void Release() {
-    std::lock_guard<std::mutex> lock(mu_);
+  void Release() ABSL_LOCKS_EXCLUDED(mu_) {
+    MutexLock lock(&mu_);
     released_ = true;
     for (Call* call : held_) call->Answer();
     held_.clear();
-    cv_.notify_all();
+    cv_.NotifyAll();
   }
   // Until `sync` CheckAngles and `async` GetModelInfo calls arrived (at most 20 s).
-  bool WaitEntered(int sync, int async) {
-    std::unique_lock<std::mutex> lock(mu_);
-    return cv_.wait_for(lock, std::chrono::seconds(20),
-                        [&] { return sync_entered_ >= sync && async_entered_ >= async; });
+  bool WaitEntered(int sync, int async) ABSL_LOCKS_EXCLUDED(mu_) {
+    MutexLock lock(&mu_);
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    while (sync_entered_ < sync || async_entered_ < async) {
+      if (!cv_.WaitUntil(&mu_, until)) return sync_entered_ >= sync && async_entered_ >= async;
+    }
+    return true;
   }
 
  private:
@@ -123,9 +125,9 @@ class HeldCalls final
         return;
       }
       new Call(service_, cq_);
-      std::lock_guard<std::mutex> lock(service_->mu_);
+      MutexLock lock(&service_->mu_);
       ++service_->async_entered_;
-      service_->cv_.notify_all();
+      service_->cv_.NotifyAll();
       if (service_->released_) {
         Answer();
       } else {
@@ -147,12 +149,12 @@ class HeldCalls final
     bool answered_ = false;
   };
 
-  std::mutex mu_;
-  std::condition_variable cv_;
-  bool released_ = false;
-  int sync_entered_ = 0;
-  int async_entered_ = 0;
-  std::vector<Call*> held_;
+  Mutex mu_;
+  CondVar cv_;
+  bool released_ ABSL_GUARDED_BY(mu_) = false;
+  int sync_entered_ ABSL_GUARDED_BY(mu_) = 0;
+  int async_entered_ ABSL_GUARDED_BY(mu_) = 0;
+  std::vector<Call*> held_ ABSL_GUARDED_BY(mu_);
 };
 
 // Polls `done` for at most 20 s (not a timing assert: a generous bound on something that happens
