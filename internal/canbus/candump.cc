@@ -274,7 +274,7 @@ void CandumpWriter::RecordError(const absl::Status& status) {
 
 absl::Status CandumpWriter::Write(const TimedFrame& frame, absl::string_view ifname) {
   absl::StatusOr<std::string> line = FormatCandumpLine(frame, ifname);
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   if (closed_) {
     return absl::FailedPreconditionError(
         absl::StrCat("candump log '", path_, "' is closed; cannot write to it"));
@@ -307,27 +307,27 @@ absl::Status CandumpWriter::WriteOut(const std::string& text) {
 }
 
 void CandumpWriter::FlushLoop() {
-  std::unique_lock<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   while (true) {
-    cv_.wait(lock, [&] { return flush_requested_ || stopping_; });
+    while (!flush_requested_ && !stopping_) cv_.Wait(&mu_);
     if (stopping_) return;  // Close writes the rest
     flush_requested_ = false;
     std::string text;
     text.swap(pending_);
-    lock.unlock();
     // The file's I/O without mu_: Write and Flush never wait for it.
+    mu_.Unlock();
     const absl::Status s = WriteOut(text);
-    lock.lock();
+    mu_.Lock();
     if (!s.ok()) RecordError(s);
   }
 }
 
 absl::Status CandumpWriter::Flush() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   if (closed_) return first_error_;
   if (options_.background_flush) {
     flush_requested_ = true;
-    cv_.notify_one();
+    cv_.NotifyOne();
   } else if (std::fflush(file_) != 0) {
     RecordError(FileError(errno, absl::StrCat("cannot flush candump log '", path_, "'")));
   }
@@ -336,14 +336,14 @@ absl::Status CandumpWriter::Flush() {
 
 absl::Status CandumpWriter::Close() {
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     if (closed_) return first_error_;
     closed_ = true;  // Writes fail from here on
     stopping_ = true;
-    cv_.notify_one();
+    cv_.NotifyOne();
   }
   if (flusher_.joinable()) flusher_.join();
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   std::string text;
   text.swap(pending_);
   if (absl::Status s = WriteOut(text); !s.ok()) RecordError(s);
@@ -355,7 +355,7 @@ absl::Status CandumpWriter::Close() {
 }
 
 uint64_t CandumpWriter::lines_written() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   return lines_written_;
 }
 

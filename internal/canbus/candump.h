@@ -18,12 +18,10 @@
 // any run of spaces or tabs between the fields, and candump -x's trailing direction ("T"/"R").
 #pragma once
 
-#include <condition_variable>
 #include <cstdint>
 #include <cstdio>
 #include <functional>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -34,6 +32,7 @@
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "internal/canbus/can_bus.h"
+#include "internal/common/mutex.h"
 
 namespace vrc::canbus {
 
@@ -94,36 +93,38 @@ class CandumpWriter {
   CandumpWriter& operator=(const CandumpWriter&) = delete;
 
   // Appends one line (buffered: call Flush to have it on disk, e.g. once a cycle).
-  absl::Status Write(const TimedFrame& frame, absl::string_view ifname);
+  absl::Status Write(const TimedFrame& frame, absl::string_view ifname) ABSL_LOCKS_EXCLUDED(mu_);
   // Hands what was written to the kernel (fflush). Returns the first error so far.
-  absl::Status Flush();
+  absl::Status Flush() ABSL_LOCKS_EXCLUDED(mu_);
   // Flushes and closes the file; later Writes fail with FAILED_PRECONDITION. Returns the first
   // error so far. Idempotent.
-  absl::Status Close();
+  absl::Status Close() ABSL_LOCKS_EXCLUDED(mu_);
 
   const std::string& path() const { return path_; }
-  uint64_t lines_written() const;
+  uint64_t lines_written() const ABSL_LOCKS_EXCLUDED(mu_);
 
  private:
   CandumpWriter(std::string path, FILE* file, CandumpWriterOptions options);
-  void RecordError(const absl::Status& status);  // mu_ held
-  // Background mode: the writer thread's loop, and its fwrite + fflush of `text` (mu_ not held).
-  void FlushLoop();
+  void RecordError(const absl::Status& status) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Background mode: the writer thread's loop, and its fwrite + fflush of `text` (mu_ not held;
+  // Close calls it with mu_ held once the thread ended).
+  void FlushLoop() ABSL_LOCKS_EXCLUDED(mu_);
   absl::Status WriteOut(const std::string& text);
 
   const std::string path_;
   const CandumpWriterOptions options_;
-  // std::mutex, not absl::Mutex: Debian's Abseil is built without TSan annotations.
-  mutable std::mutex mu_;  // guards the fields below but file_ in background mode
-  // Background mode: only the writer thread uses file_ until Close joined it.
+  mutable Mutex mu_;  // guards the fields below but file_
+  // Not ABSL_GUARDED_BY: under mu_, but in background mode only the writer thread uses file_ (and
+  // without mu_) until Close joined it.
   FILE* file_;
-  bool closed_ = false;
-  absl::Status first_error_;
-  uint64_t lines_written_ = 0;
-  std::string pending_;  // background mode: lines not yet handed to the writer thread
-  bool flush_requested_ = false;
-  bool stopping_ = false;
-  std::condition_variable cv_;
+  bool closed_ ABSL_GUARDED_BY(mu_) = false;
+  absl::Status first_error_ ABSL_GUARDED_BY(mu_);
+  uint64_t lines_written_ ABSL_GUARDED_BY(mu_) = 0;
+  // Background mode: lines not yet handed to the writer thread.
+  std::string pending_ ABSL_GUARDED_BY(mu_);
+  bool flush_requested_ ABSL_GUARDED_BY(mu_) = false;
+  bool stopping_ ABSL_GUARDED_BY(mu_) = false;
+  CondVar cv_;
   std::thread flusher_;
 };
 

@@ -2,11 +2,9 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <deque>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <thread>
 #include <utility>
@@ -14,23 +12,31 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "internal/common/mutex.h"
 
 namespace vrc::canbus {
 
 namespace {
 
+// An endpoint's and a listener's state are guarded by their bus's BusState::mu; `mu` points at
+// it, so that the analysis can name that lock from here. Where a function holds it as the bus's
+// `mu`, `x->mu->AssertHeld()` tells the analysis that it is the same lock.
 struct EndpointState {
-  explicit EndpointState(size_t capacity) : capacity_frames(capacity) {}
+  EndpointState(Mutex* bus_mu, size_t capacity) : mu(bus_mu), capacity_frames(capacity) {}
+  Mutex* const mu;  // the bus's
   const size_t capacity_frames;
-  std::deque<TimedFrame> queue;  // guarded by BusState::mu
-  bool closed = false;           // guarded by BusState::mu
-  std::condition_variable cv;    // notified (with BusState::mu held) on a new frame or Close
+  std::deque<TimedFrame> queue ABSL_GUARDED_BY(mu);
+  bool closed ABSL_GUARDED_BY(mu) = false;
+  CondVar cv;  // notified (with mu held) on a new frame or Close
 };
 
 struct ListenerEntry {
-  int id = 0;
-  VirtualBus::Listener fn;
-  bool removed = false;  // guarded by BusState::mu
+  ListenerEntry(Mutex* bus_mu, int listener_id, VirtualBus::Listener listener)
+      : mu(bus_mu), id(listener_id), fn(std::move(listener)) {}
+  Mutex* const mu;  // the bus's
+  const int id;
+  const VirtualBus::Listener fn;
+  bool removed ABSL_GUARDED_BY(mu) = false;
 };
 
 // The medium itself, shared by the VirtualBus and its endpoints (so an endpoint destroyed after
@@ -42,25 +48,26 @@ struct BusState {
 
   // Serialises senders, so every endpoint queues frames and every listener sees them in one
   // order. Held while listeners run; never taken while `mu` is held.
-  std::mutex send_mu;
+  Mutex send_mu;
   // The thread delivering a frame to the listeners (holding send_mu), so that a listener's
   // RemoveListener does not wait for itself and a listener's Send fails instead of deadlocking.
   std::atomic<std::thread::id> delivering{};
 
-  // std::mutex rather than absl::Mutex: Debian's prebuilt Abseil lacks the ThreadSanitizer
-  // annotations, so TSan would see no ordering through an absl::Mutex and report races.
-  mutable std::mutex mu;  // guards everything below
-  std::vector<std::shared_ptr<EndpointState>> endpoints;
-  std::map<int, std::shared_ptr<ListenerEntry>> listeners;
-  int next_listener_id = 1;
-  uint64_t frames_sent = 0;
-  uint64_t frames_dropped = 0;
+  // Guards everything below, and the endpoints' and listeners' state.
+  mutable Mutex mu;
+  std::vector<std::shared_ptr<EndpointState>> endpoints ABSL_GUARDED_BY(mu);
+  std::map<int, std::shared_ptr<ListenerEntry>> listeners ABSL_GUARDED_BY(mu);
+  int next_listener_id ABSL_GUARDED_BY(mu) = 1;
+  uint64_t frames_sent ABSL_GUARDED_BY(mu) = 0;
+  uint64_t frames_dropped ABSL_GUARDED_BY(mu) = 0;
 
   // Queues `frame` at every open endpoint but `except` (nullptr: all of them).
-  void QueueAt(const TimedFrame& frame, const EndpointState* except) {  // mu held
+  void QueueAt(const TimedFrame& frame, const EndpointState* except)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu) {
     ++frames_sent;
     for (const auto& ep : endpoints) {
       if (ep.get() == except) continue;
+      ep->mu->AssertHeld();  // this bus's mu
       if (ep->capacity_frames == 0) {
         ++frames_dropped;
         continue;
@@ -72,21 +79,23 @@ struct BusState {
         ++frames_dropped;
       }
       ep->queue.push_back(frame);
-      ep->cv.notify_one();  // one receiving thread per endpoint
+      ep->cv.NotifyOne();  // one receiving thread per endpoint
     }
   }
 
-  absl::Status Send(const CanFrame& frame, const EndpointState* from) {
+  absl::Status Send(const CanFrame& frame, const EndpointState* from)
+      ABSL_LOCKS_EXCLUDED(send_mu, mu) {
     if (delivering.load() == std::this_thread::get_id()) {
       return absl::FailedPreconditionError(absl::StrCat(
           "a listener of virtual CAN bus '", name,
           "' sent through an endpoint of the same bus; a listener answers with Inject()"));
     }
-    std::lock_guard<std::mutex> send_lock(send_mu);
+    MutexLock send_lock(&send_mu);
     TimedFrame timed{frame, absl::Now()};
     std::vector<std::shared_ptr<ListenerEntry>> to_call;
     {
-      std::lock_guard<std::mutex> lock(mu);
+      MutexLock lock(&mu);
+      from->mu->AssertHeld();  // this bus's mu
       if (from->closed) {
         return absl::CancelledError(
             absl::StrCat("endpoint of virtual CAN bus '", name, "' is closed"));
@@ -98,7 +107,8 @@ struct BusState {
     delivering.store(std::this_thread::get_id());
     for (const auto& entry : to_call) {
       {
-        std::lock_guard<std::mutex> lock(mu);
+        MutexLock lock(&mu);
+        entry->mu->AssertHeld();       // this bus's mu
         if (entry->removed) continue;  // removed by an earlier listener of this frame
       }
       entry->fn(timed);
@@ -122,13 +132,16 @@ class VirtualEndpoint final : public CanBus {
   }
 
   absl::StatusOr<TimedFrame> Receive(absl::Duration timeout) override {
-    std::unique_lock<std::mutex> lock(bus_->mu);
-    const auto ready = [this] { return !state_->queue.empty() || state_->closed; };
+    MutexLock lock(&bus_->mu);
+    state_->mu->AssertHeld();  // bus_->mu
     // Beyond ~100 years a steady_clock deadline would overflow: wait without one.
     if (timeout >= absl::Hours(24 * 365 * 100)) {
-      state_->cv.wait(lock, ready);
+      while (state_->queue.empty() && !state_->closed) state_->cv.Wait(state_->mu);
     } else if (timeout > absl::ZeroDuration()) {
-      state_->cv.wait_for(lock, absl::ToChronoNanoseconds(timeout), ready);
+      const auto deadline = std::chrono::steady_clock::now() + absl::ToChronoNanoseconds(timeout);
+      while (state_->queue.empty() && !state_->closed) {
+        if (!state_->cv.WaitUntil(state_->mu, deadline)) break;
+      }
     }
     if (state_->closed) {
       return absl::CancelledError(
@@ -144,7 +157,8 @@ class VirtualEndpoint final : public CanBus {
   }
 
   void Close() override {
-    std::lock_guard<std::mutex> lock(bus_->mu);
+    MutexLock lock(&bus_->mu);
+    state_->mu->AssertHeld();  // bus_->mu
     if (state_->closed) return;
     state_->closed = true;
     state_->queue.clear();
@@ -155,7 +169,7 @@ class VirtualEndpoint final : public CanBus {
         break;
       }
     }
-    state_->cv.notify_all();
+    state_->cv.NotifyAll();
   }
 
  private:
@@ -175,29 +189,28 @@ VirtualBus::VirtualBus(std::string name)
 VirtualBus::~VirtualBus() = default;
 
 std::unique_ptr<CanBus> VirtualBus::Attach(size_t queue_frames) {
-  auto state = std::make_shared<EndpointState>(queue_frames);
+  auto state = std::make_shared<EndpointState>(&impl_->bus->mu, queue_frames);
   {
-    std::lock_guard<std::mutex> lock(impl_->bus->mu);
+    MutexLock lock(&impl_->bus->mu);
     impl_->bus->endpoints.push_back(state);
   }
   return std::make_unique<VirtualEndpoint>(impl_->bus, std::move(state));
 }
 
 int VirtualBus::AddListener(Listener listener) {
-  std::lock_guard<std::mutex> lock(impl_->bus->mu);
+  MutexLock lock(&impl_->bus->mu);
   const int id = impl_->bus->next_listener_id++;
-  auto entry = std::make_shared<ListenerEntry>();
-  entry->id = id;
-  entry->fn = std::move(listener);
-  impl_->bus->listeners.emplace(id, std::move(entry));
+  impl_->bus->listeners.emplace(
+      id, std::make_shared<ListenerEntry>(&impl_->bus->mu, id, std::move(listener)));
   return id;
 }
 
 void VirtualBus::RemoveListener(int id) {
   {
-    std::lock_guard<std::mutex> lock(impl_->bus->mu);
+    MutexLock lock(&impl_->bus->mu);
     auto it = impl_->bus->listeners.find(id);
     if (it == impl_->bus->listeners.end()) return;
+    it->second->mu->AssertHeld();  // impl_->bus->mu
     it->second->removed = true;
     impl_->bus->listeners.erase(it);
   }
@@ -205,14 +218,14 @@ void VirtualBus::RemoveListener(int id) {
   // lock waits for that delivery to end, so the listener is not running once we return. From a
   // listener itself (the delivering thread), `removed` already stops later calls.
   if (impl_->bus->delivering.load() != std::this_thread::get_id()) {
-    std::lock_guard<std::mutex> send_lock(impl_->bus->send_mu);
+    MutexLock send_lock(&impl_->bus->send_mu);
   }
 }
 
 absl::Status VirtualBus::Inject(const CanFrame& frame) {
   if (absl::Status s = ValidateFrame(frame); !s.ok()) return s;
   TimedFrame timed{frame, absl::Now()};
-  std::lock_guard<std::mutex> lock(impl_->bus->mu);
+  MutexLock lock(&impl_->bus->mu);
   impl_->bus->QueueAt(timed, nullptr);
   return absl::OkStatus();
 }
@@ -220,12 +233,12 @@ absl::Status VirtualBus::Inject(const CanFrame& frame) {
 const std::string& VirtualBus::name() const { return impl_->bus->name; }
 
 uint64_t VirtualBus::frames_sent() const {
-  std::lock_guard<std::mutex> lock(impl_->bus->mu);
+  MutexLock lock(&impl_->bus->mu);
   return impl_->bus->frames_sent;
 }
 
 uint64_t VirtualBus::frames_dropped() const {
-  std::lock_guard<std::mutex> lock(impl_->bus->mu);
+  MutexLock lock(&impl_->bus->mu);
   return impl_->bus->frames_dropped;
 }
 
