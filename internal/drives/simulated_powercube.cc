@@ -105,7 +105,7 @@ SimulatedPowerCube::SimulatedPowerCube(canbus::VirtualBus& bus, vrc::Clock& cloc
       watchdog_timeout_(config.watchdog_timeout),
       home_velocity_(config.home_velocity > 0 ? config.home_velocity
                                               : 0.5 * config.limits.max_velocity) {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   limits_ = config.limits;
   t_ = clock.Now();
   position_ = config.initial_position;
@@ -122,7 +122,7 @@ SimulatedPowerCube::~SimulatedPowerCube() {
 void SimulatedPowerCube::OnFrame(const canbus::TimedFrame& frame) {
   std::vector<canbus::CanFrame> answers;
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     if (!connected_) return;
     // The frame's timestamp is wall-clock time (for candump); the module lives on the clock.
     const MonoTime now = clock_.Now();
@@ -144,7 +144,7 @@ std::vector<canbus::CanFrame> SimulatedPowerCube::Handle(const canbus::CanFrame&
   if (!r.broadcast && r.module_id != id_) return {};
 
   std::vector<canbus::CanFrame> out;
-  auto ignored = [&]() -> std::vector<canbus::CanFrame> {
+  auto ignored = [&]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) -> std::vector<canbus::CanFrame> {
     ++frames_ignored_;
     return {};
   };
@@ -463,80 +463,80 @@ uint32_t SimulatedPowerCube::StateWord() const {
 }
 
 double SimulatedPowerCube::position() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   Advance(clock_.Now());
   return position_;
 }
 
 double SimulatedPowerCube::velocity() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   Advance(clock_.Now());
   return velocity_;
 }
 
 double SimulatedPowerCube::commanded_position() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   Advance(clock_.Now());
   return setpoint_;
 }
 
 bool SimulatedPowerCube::homed() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   Advance(clock_.Now());
   return homed_;
 }
 
 bool SimulatedPowerCube::halted() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   Advance(clock_.Now());
   return halted_ || fault_bits_ != 0;
 }
 
 bool SimulatedPowerCube::fault() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   Advance(clock_.Now());
   return fault_bits_ != 0;
 }
 
 std::string SimulatedPowerCube::fault_reason() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   Advance(clock_.Now());
   return fault_reason_;
 }
 
 uint32_t SimulatedPowerCube::state_word() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   Advance(clock_.Now());
   return StateWord();
 }
 
 bool SimulatedPowerCube::sync_motion() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   return (config_ & pc::config_bits::kSyncMotion) != 0;
 }
 
 bool SimulatedPowerCube::watchdog_armed() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   return watchdog_armed_;
 }
 
 ModuleLimits SimulatedPowerCube::limits() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   return limits_;
 }
 
 uint64_t SimulatedPowerCube::frames_handled() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   return frames_handled_;
 }
 
 uint64_t SimulatedPowerCube::frames_ignored() {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   return frames_ignored_;
 }
 
 void SimulatedPowerCube::SetConnected(bool connected) {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   Advance(clock_.Now());
   connected_ = connected;
 }

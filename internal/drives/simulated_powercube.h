@@ -40,7 +40,6 @@
 
 #include <cstdint>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -50,6 +49,7 @@
 #include "absl/types/span.h"
 #include "internal/canbus/virtual_bus.h"
 #include "internal/common/clock.h"
+#include "internal/common/mutex.h"
 #include "internal/drives/drive_group.h"
 
 namespace vrc::drives {
@@ -80,24 +80,27 @@ class SimulatedPowerCube {
   int id() const { return id_; }
 
   // The state at clock->Now() (integrating up to it first).
-  double position();
-  double velocity();
-  double commanded_position();  // the last step's (or homing's) target
-  bool homed();
-  bool halted();  // by HALT or by a fault
-  bool fault();
-  std::string fault_reason();  // "" without a fault; e.g. "watchdog timeout"
-  uint32_t state_word();       // the PARID_ACT_STATE word it answers
-  bool sync_motion();
-  bool watchdog_armed();
-  ModuleLimits limits();
+  double position() ABSL_LOCKS_EXCLUDED(mu_);
+  double velocity() ABSL_LOCKS_EXCLUDED(mu_);
+  double commanded_position() ABSL_LOCKS_EXCLUDED(mu_);  // the last step's (or homing's) target
+  bool homed() ABSL_LOCKS_EXCLUDED(mu_);
+  bool halted() ABSL_LOCKS_EXCLUDED(mu_);  // by HALT or by a fault
+  bool fault() ABSL_LOCKS_EXCLUDED(mu_);
+  std::string fault_reason()
+      ABSL_LOCKS_EXCLUDED(mu_);                    // "" without a fault; e.g. "watchdog timeout"
+  uint32_t state_word() ABSL_LOCKS_EXCLUDED(mu_);  // the PARID_ACT_STATE word it answers
+  bool sync_motion() ABSL_LOCKS_EXCLUDED(mu_);
+  bool watchdog_armed() ABSL_LOCKS_EXCLUDED(mu_);
+  ModuleLimits limits() ABSL_LOCKS_EXCLUDED(mu_);
 
-  uint64_t frames_handled();  // frames for this module (or broadcasts) it acted on
-  uint64_t frames_ignored();  // frames for it that it could not act on (see the header)
+  uint64_t frames_handled()
+      ABSL_LOCKS_EXCLUDED(mu_);  // frames for this module (or broadcasts) it acted on
+  uint64_t frames_ignored()
+      ABSL_LOCKS_EXCLUDED(mu_);  // frames for it that it could not act on (see the header)
 
   // A disconnected module receives nothing (its cable is out): it neither acts nor answers,
   // and its watchdog keeps running. Connected by default.
-  void SetConnected(bool connected);
+  void SetConnected(bool connected) ABSL_LOCKS_EXCLUDED(mu_);
 
  private:
   SimulatedPowerCube(canbus::VirtualBus& bus, vrc::Clock& clock, SimulatedPowerCubeConfig config);
@@ -108,19 +111,21 @@ class SimulatedPowerCube {
     absl::Duration time;
   };
 
-  void OnFrame(const canbus::TimedFrame& frame);
+  void OnFrame(const canbus::TimedFrame& frame) ABSL_LOCKS_EXCLUDED(mu_);
   // Handles one decoded request; returns the answers to inject.
-  std::vector<canbus::CanFrame> Handle(const canbus::CanFrame& frame, MonoTime now);
-  void Advance(MonoTime now);
-  void Integrate(double h);
-  void EnterFault(uint32_t bits, std::string reason);
-  void StopHere();
-  void StartHoming();
-  void Reset(MonoTime now);
+  std::vector<canbus::CanFrame> Handle(const canbus::CanFrame& frame, MonoTime now)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void Advance(MonoTime now) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void Integrate(double h) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void EnterFault(uint32_t bits, std::string reason) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void StopHere() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void StartHoming() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void Reset(MonoTime now) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // Checks a step against the limits (faulting when over one); true when it may start.
-  bool AcceptStep(double target, absl::Duration time);
-  void StartStep(double target, absl::Duration time, MonoTime now);
-  uint32_t StateWord() const;
+  bool AcceptStep(double target, absl::Duration time) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void StartStep(double target, absl::Duration time, MonoTime now)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  uint32_t StateWord() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   canbus::VirtualBus& bus_;
   vrc::Clock& clock_;
@@ -129,31 +134,30 @@ class SimulatedPowerCube {
   const double home_velocity_;
   int listener_id_ = 0;
 
-  // std::mutex rather than absl::Mutex: Debian's Abseil is not built for TSan, which would not
-  // see absl::Mutex's ordering. The private helpers above run with mu_ held; every field below
-  // is guarded by it.
-  std::mutex mu_;
-  ModuleLimits limits_;
-  MonoTime t_;  // the time the state is integrated to
-  double position_ = 0;
-  double velocity_ = 0;
-  Mode mode_ = Mode::kIdle;
-  double target_ = 0;  // of the step or homing in progress
-  MonoTime step_end_;
-  double velocity_limit_ = 0;
-  bool step_at_once_ = false;  // the step in progress runs at its constant velocity
-  double setpoint_ = 0;        // the last commanded position
-  std::optional<BufferedStep> buffered_;
-  bool homed_ = false;
-  bool halted_ = false;
-  uint32_t fault_bits_ = 0;  // 0: no fault
-  std::string fault_reason_;
-  uint32_t config_ = 0;
-  bool watchdog_armed_ = false;
-  MonoTime last_watchdog_;
-  bool connected_ = true;
-  uint64_t frames_handled_ = 0;
-  uint64_t frames_ignored_ = 0;
+  // The private helpers above run with mu_ held; every field below is guarded by it.
+  Mutex mu_;
+  ModuleLimits limits_ ABSL_GUARDED_BY(mu_);
+  MonoTime t_ ABSL_GUARDED_BY(mu_);  // the time the state is integrated to
+  double position_ ABSL_GUARDED_BY(mu_) = 0;
+  double velocity_ ABSL_GUARDED_BY(mu_) = 0;
+  Mode mode_ ABSL_GUARDED_BY(mu_) = Mode::kIdle;
+  double target_ ABSL_GUARDED_BY(mu_) = 0;  // of the step or homing in progress
+  MonoTime step_end_ ABSL_GUARDED_BY(mu_);
+  double velocity_limit_ ABSL_GUARDED_BY(mu_) = 0;
+  // The step in progress runs at its constant velocity.
+  bool step_at_once_ ABSL_GUARDED_BY(mu_) = false;
+  double setpoint_ ABSL_GUARDED_BY(mu_) = 0;  // the last commanded position
+  std::optional<BufferedStep> buffered_ ABSL_GUARDED_BY(mu_);
+  bool homed_ ABSL_GUARDED_BY(mu_) = false;
+  bool halted_ ABSL_GUARDED_BY(mu_) = false;
+  uint32_t fault_bits_ ABSL_GUARDED_BY(mu_) = 0;  // 0: no fault
+  std::string fault_reason_ ABSL_GUARDED_BY(mu_);
+  uint32_t config_ ABSL_GUARDED_BY(mu_) = 0;
+  bool watchdog_armed_ ABSL_GUARDED_BY(mu_) = false;
+  MonoTime last_watchdog_ ABSL_GUARDED_BY(mu_);
+  bool connected_ ABSL_GUARDED_BY(mu_) = true;
+  uint64_t frames_handled_ ABSL_GUARDED_BY(mu_) = 0;
+  uint64_t frames_ignored_ ABSL_GUARDED_BY(mu_) = 0;
 };
 
 // N simulated modules, ids 1..N, on one bus: the arm a test or the demo puts behind the box.
