@@ -49,7 +49,7 @@ void CycleThread::Start(int realtime_priority) {
                           : absl::StrCat("normal (SCHED_FIFO priority ", realtime_priority,
                                          " refused: ", std::strerror(rc), ")");
   }
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   stats_.realtime = realtime;
   stats_.scheduling = scheduling;
 }
@@ -66,13 +66,13 @@ int64_t CycleThread::RunInCallingThread(int64_t max_cycles) {
 }
 
 CycleThreadStats CycleThread::stats() const {
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   return stats_;
 }
 
 void CycleThread::CountMissed(int64_t slots) {
   if (slots == 0) return;
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   stats_.missed += slots;
 }
 
@@ -102,7 +102,7 @@ int64_t CycleThread::Loop(int64_t max_cycles) {
     timing.period = ran == 0 ? Nanos(0) : now - previous_start;
     timing.missed = missed;
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       ++stats_.cycles;
       stats_.max_jitter = std::max(stats_.max_jitter, timing.jitter);
     }

@@ -15,12 +15,12 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
-#include <mutex>
 #include <string>
 #include <thread>
 
 #include "absl/time/time.h"
 #include "internal/common/clock.h"
+#include "internal/common/mutex.h"
 
 namespace vrc::machine {
 
@@ -60,7 +60,7 @@ class CycleThread {
   // that priority when the process may (as a controller beside a robot should: a cycle stalled by
   // other work starves the drives' watchdog); when refused it runs with normal scheduling and
   // stats() says why. 0: normal scheduling. Other values: VRC_CHECK.
-  void Start(int realtime_priority = 0);
+  void Start(int realtime_priority = 0) ABSL_LOCKS_EXCLUDED(mu_);
   // The schedule ends before the next cycle (the current one completes). Any thread.
   void RequestStop();
   // Waits for the cycle thread to end (after RequestStop or the body returning false). No-op when
@@ -69,22 +69,21 @@ class CycleThread {
 
   // Runs the same schedule in the calling thread until the body returns false, RequestStop is
   // called, or max_cycles bodies ran; returns the number of bodies run. For tests and tools.
-  int64_t RunInCallingThread(int64_t max_cycles);
+  int64_t RunInCallingThread(int64_t max_cycles) ABSL_LOCKS_EXCLUDED(mu_);
 
-  CycleThreadStats stats() const;
+  CycleThreadStats stats() const ABSL_LOCKS_EXCLUDED(mu_);
 
  private:
-  int64_t Loop(int64_t max_cycles);
-  void CountMissed(int64_t slots);
+  int64_t Loop(int64_t max_cycles) ABSL_LOCKS_EXCLUDED(mu_);
+  void CountMissed(int64_t slots) ABSL_LOCKS_EXCLUDED(mu_);
 
   Clock& clock_;
   const Nanos period_;
   Body body_;
   std::atomic<bool> stop_{false};
   std::thread thread_;
-  // std::mutex: Debian's Abseil has no TSan annotations, so TSan cannot see an absl::Mutex.
-  mutable std::mutex mu_;
-  CycleThreadStats stats_;  // guarded by mu_
+  mutable Mutex mu_;
+  CycleThreadStats stats_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace vrc::machine

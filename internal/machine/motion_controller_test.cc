@@ -5,11 +5,11 @@
 
 #include <atomic>
 #include <cmath>
-#include <mutex>
 #include <thread>
 #include <tuple>
 
 #include "absl/strings/str_cat.h"
+#include "internal/common/mutex.h"
 #include "internal/interpolation/ptp.h"
 #include "internal/machine/fake_drive_group.h"
 
@@ -53,32 +53,47 @@ std::vector<drives::ModuleLimits> WideModuleLimits() {
 // Records everything the controller reports.
 class Recorder : public MachineObserver {
  public:
-  void OnCycle(const CycleFeedback& f) override {
-    std::lock_guard<std::mutex> lock(mu_);
-    cycles.push_back(f);
+  void OnCycle(const CycleFeedback& f) override ABSL_LOCKS_EXCLUDED(mu_) {
+    MutexLock lock(&mu_);
+    cycles_.push_back(f);
   }
-  void OnStateChange(MachineState from, MachineState to, const std::string& reason) override {
-    std::lock_guard<std::mutex> lock(mu_);
-    changes.emplace_back(from, to, reason);
+  void OnStateChange(MachineState from, MachineState to, const std::string& reason) override
+      ABSL_LOCKS_EXCLUDED(mu_) {
+    MutexLock lock(&mu_);
+    changes_.emplace_back(from, to, reason);
   }
-  void OnCycleTiming(const CycleTiming& t) override {
-    std::lock_guard<std::mutex> lock(mu_);
-    timings.push_back(t);
+  void OnCycleTiming(const CycleTiming& t) override ABSL_LOCKS_EXCLUDED(mu_) {
+    MutexLock lock(&mu_);
+    timings_.push_back(t);
   }
-  void OnSetpointLatency(const SetpointLatency& l) override {
-    std::lock_guard<std::mutex> lock(mu_);
-    latencies.push_back(l);
+  void OnSetpointLatency(const SetpointLatency& l) override ABSL_LOCKS_EXCLUDED(mu_) {
+    MutexLock lock(&mu_);
+    latencies_.push_back(l);
   }
-  std::vector<std::tuple<MachineState, MachineState, std::string>> Changes() {
-    std::lock_guard<std::mutex> lock(mu_);
-    return changes;
+  std::vector<CycleFeedback> Cycles() ABSL_LOCKS_EXCLUDED(mu_) {
+    MutexLock lock(&mu_);
+    return cycles_;
+  }
+  std::vector<std::tuple<MachineState, MachineState, std::string>> Changes()
+      ABSL_LOCKS_EXCLUDED(mu_) {
+    MutexLock lock(&mu_);
+    return changes_;
+  }
+  std::vector<CycleTiming> Timings() ABSL_LOCKS_EXCLUDED(mu_) {
+    MutexLock lock(&mu_);
+    return timings_;
+  }
+  std::vector<SetpointLatency> Latencies() ABSL_LOCKS_EXCLUDED(mu_) {
+    MutexLock lock(&mu_);
+    return latencies_;
   }
 
-  std::mutex mu_;
-  std::vector<CycleFeedback> cycles;
-  std::vector<std::tuple<MachineState, MachineState, std::string>> changes;
-  std::vector<CycleTiming> timings;
-  std::vector<SetpointLatency> latencies;
+ private:
+  Mutex mu_;
+  std::vector<CycleFeedback> cycles_ ABSL_GUARDED_BY(mu_);
+  std::vector<std::tuple<MachineState, MachineState, std::string>> changes_ ABSL_GUARDED_BY(mu_);
+  std::vector<CycleTiming> timings_ ABSL_GUARDED_BY(mu_);
+  std::vector<SetpointLatency> latencies_ ABSL_GUARDED_BY(mu_);
 };
 
 class MotionControllerTest : public ::testing::Test {
@@ -411,10 +426,11 @@ TEST_F(MotionControllerTest, PlaybackSendsExactlyTheTrajectoryOnePointPerCycle) 
   EXPECT_EQ(controller_->status().measured, (std::vector<double>{1.0, -1.0}));
   // Feedback: following error is the previous setpoint minus the measured position, which the
   // fake drives reach at once.
-  ASSERT_GE(recorder_.cycles.size(), 3u);
-  EXPECT_EQ(recorder_.cycles[2].cycle, 2);
-  EXPECT_NEAR(recorder_.cycles[2].following_error[0],
-              t.points[1].positions[0] - t.points[2].positions[0], 1e-15);
+  const std::vector<CycleFeedback> fed_back = recorder_.Cycles();
+  ASSERT_GE(fed_back.size(), 3u);
+  EXPECT_EQ(fed_back[2].cycle, 2);
+  EXPECT_NEAR(fed_back[2].following_error[0], t.points[1].positions[0] - t.points[2].positions[0],
+              1e-15);
   const auto changes = recorder_.Changes();
   ASSERT_EQ(changes.size(), 2u);
   EXPECT_EQ(std::get<0>(changes[0]), MachineState::kIdle);
@@ -539,7 +555,7 @@ TEST_F(MotionControllerTest, SpeedOverrideSlowsPlaybackWithinLimits) {
   Cycles(30);
   ASSERT_TRUE(controller_->SetSpeedOverride(token_, 100).ok());
   Cycles(20);
-  EXPECT_EQ(recorder_.cycles.back().time_scale, 1.0);
+  EXPECT_EQ(recorder_.Cycles().back().time_scale, 1.0);
   ASSERT_TRUE(controller_->SetSpeedOverride(token_, 20).ok());
   const CycleFeedback f = Cycle();
   EXPECT_GT(f.time_scale, 0.2);  // ramping, not a jump
@@ -587,11 +603,12 @@ TEST_F(MotionControllerTest, StreamPlaysOneSetpointPerCycle) {
   EXPECT_EQ(stats.late_setpoints, 0);
   EXPECT_EQ(stats.stream_stall_cycles, 0);
   // Latency: 3 ms in transport; setpoint k waited k cycles in the queue.
-  ASSERT_EQ(recorder_.latencies.size(), 10u);
+  const std::vector<SetpointLatency> latencies = recorder_.Latencies();
+  ASSERT_EQ(latencies.size(), 10u);
   for (int k = 0; k < 10; ++k) {
-    EXPECT_EQ(recorder_.latencies[static_cast<size_t>(k)].sequence, 100 + k);
-    EXPECT_EQ(recorder_.latencies[static_cast<size_t>(k)].transport, Nanos(milliseconds(3)));
-    EXPECT_EQ(recorder_.latencies[static_cast<size_t>(k)].queueing, Nanos(milliseconds(25 * k)));
+    EXPECT_EQ(latencies[static_cast<size_t>(k)].sequence, 100 + k);
+    EXPECT_EQ(latencies[static_cast<size_t>(k)].transport, Nanos(milliseconds(3)));
+    EXPECT_EQ(latencies[static_cast<size_t>(k)].queueing, Nanos(milliseconds(25 * k)));
   }
 }
 
@@ -1058,10 +1075,11 @@ TEST_F(MotionControllerTest, ScheduleCountsAMissedCycleWhenRunCycleOverruns) {
   EXPECT_EQ(schedule.RunInCallingThread(6), 6);
   EXPECT_EQ(controller_->stats().missed_cycles, 1);
   EXPECT_EQ(controller_->stats().cycles, 6);
-  ASSERT_EQ(recorder_.timings.size(), 6u);
-  EXPECT_EQ(recorder_.timings[3].slot, 4);
-  EXPECT_EQ(recorder_.timings[3].missed, 1);
-  EXPECT_EQ(recorder_.timings[3].period, Nanos(milliseconds(50)));
+  const std::vector<CycleTiming> timings = recorder_.Timings();
+  ASSERT_EQ(timings.size(), 6u);
+  EXPECT_EQ(timings[3].slot, 4);
+  EXPECT_EQ(timings[3].missed, 1);
+  EXPECT_EQ(timings[3].period, Nanos(milliseconds(50)));
   // Playback goes on one setpoint per cycle run: the missed slot delays it.
   EXPECT_EQ(drives_->sent_count(), 6u);
 }
@@ -1149,8 +1167,8 @@ TEST_F(MotionControllerTest, RemovedObserversAreNotCalled) {
   Cycle();
   controller_->RemoveObserver(&other);
   Cycles(2);
-  EXPECT_EQ(other.cycles.size(), 1u);
-  EXPECT_EQ(recorder_.cycles.size(), 3u);
+  EXPECT_EQ(other.Cycles().size(), 1u);
+  EXPECT_EQ(recorder_.Cycles().size(), 3u);
 }
 
 }  // namespace
