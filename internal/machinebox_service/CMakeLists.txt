@@ -2,7 +2,7 @@
 # vrc::machinebox_service: MachineBoxServiceImpl (the machine box's service) over a
 # machine::MotionController.
 vrc_library(machinebox_service SRCS machinebox_service.cc
-  DEPS vrc::rpc vrc::machine gRPC::grpc++)
+  DEPS vrc::rpc vrc::machine vrc::common gRPC::grpc++)
 
 # vrc::machinebox_client: the planner's client of a machine box (state, ExecuteTrajectory,
 # paced StreamSetpoints).

@@ -3,13 +3,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <condition_variable>
-#include <mutex>
 #include <thread>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "internal/common/mutex.h"
 #include "internal/rpc/channel.h"
 #include "internal/rpc/status.h"
 
@@ -166,14 +165,17 @@ absl::StatusOr<ExecutionSummary> MachineBoxClient::Stream(const v1::Trajectory& 
 
   // The reader thread follows the box's cycles; the writer (this thread) keeps lead_cycles
   // setpoints ahead of the one played, so that pacing comes from the box's clock, not ours.
-  std::mutex mu;
-  std::condition_variable cv;
-  int64_t played = -1;  // guarded by mu: the highest sequence the box reported played
-  bool reader_done = false, stopped = false;
-  // Guarded by mu: the box reported that it ended the stream (FAULT: a stall, a refused
-  // setpoint, a module fault; or SHUTDOWN), and the fault it named.
-  bool box_ended = false;
-  std::string box_reason;
+  struct Shared {
+    Mutex mu;
+    CondVar cv;
+    int64_t played ABSL_GUARDED_BY(mu) = -1;  // the highest sequence the box reported played
+    bool reader_done ABSL_GUARDED_BY(mu) = false;
+    bool stopped ABSL_GUARDED_BY(mu) = false;
+    // The box reported that it ended the stream (FAULT: a stall, a refused setpoint, a module
+    // fault; or SHUTDOWN), and the fault it named.
+    bool box_ended ABSL_GUARDED_BY(mu) = false;
+    std::string box_reason ABSL_GUARDED_BY(mu);
+  } shared;
   ExecutionSummary summary;  // written by the reader only, read after join
   std::thread reader([&] {
     v1::StreamFeedback f;
@@ -182,25 +184,26 @@ absl::StatusOr<ExecutionSummary> MachineBoxClient::Stream(const v1::Trajectory& 
       summary.max_following_error =
           std::max(summary.max_following_error, MaxAbs(f.following_error()));
       {
-        std::lock_guard<std::mutex> lock(mu);
-        played = std::max(played, f.stream_sequence());
+        MutexLock lock(&shared.mu);
+        shared.played = std::max(shared.played, f.stream_sequence());
         if (f.state() == v1::MACHINE_STATE_FAULT || f.state() == v1::MACHINE_STATE_SHUTDOWN) {
           // The box ended the stream. The writer stops and half-closes at once: the box waits
           // for that (MachineBoxServiceOptions::stream_close_wait) to end the call with its
           // status (ABORTED naming the fault); a client that never closes is cancelled instead.
-          if (!box_ended) {
-            box_reason = f.state() == v1::MACHINE_STATE_SHUTDOWN
-                             ? "machine box shut down"
-                             : absl::StrCat(f.fault_reason(), "; the box is in FAULT: Reset first");
+          if (!shared.box_ended) {
+            shared.box_reason =
+                f.state() == v1::MACHINE_STATE_SHUTDOWN
+                    ? "machine box shut down"
+                    : absl::StrCat(f.fault_reason(), "; the box is in FAULT: Reset first");
           }
-          box_ended = true;
+          shared.box_ended = true;
         }
       }
-      cv.notify_all();
+      shared.cv.NotifyAll();
       bool stop_now = false;
       {
-        std::lock_guard<std::mutex> lock(mu);
-        stop_now = stopped;
+        MutexLock lock(&shared.mu);
+        stop_now = shared.stopped;
       }
       if (!observer || stop_now) continue;
       v1::ExecutionProgress p;
@@ -214,23 +217,25 @@ absl::StatusOr<ExecutionSummary> MachineBoxClient::Stream(const v1::Trajectory& 
           f.stream_sequence() < 0 ? 0 : trajectory.points(static_cast<int>(k)).time_from_start_s());
       p.set_trajectory_end_s(end_s);
       if (!observer(p)) {
-        std::lock_guard<std::mutex> lock(mu);
-        stopped = true;
+        MutexLock lock(&shared.mu);
+        shared.stopped = true;
         context.TryCancel();
       }
     }
-    std::lock_guard<std::mutex> lock(mu);
-    reader_done = true;
-    cv.notify_all();
+    MutexLock lock(&shared.mu);
+    shared.reader_done = true;
+    shared.cv.NotifyAll();
   });
 
   bool write_ok = true;
   for (int64_t k = 0; k < n && write_ok; ++k) {
     {
-      std::unique_lock<std::mutex> lock(mu);
-      cv.wait(lock,
-              [&] { return reader_done || stopped || box_ended || k <= played + lead_cycles; });
-      if (reader_done || stopped || box_ended) break;
+      MutexLock lock(&shared.mu);
+      while (!shared.reader_done && !shared.stopped && !shared.box_ended &&
+             k > shared.played + lead_cycles) {
+        shared.cv.Wait(&shared.mu);
+      }
+      if (shared.reader_done || shared.stopped || shared.box_ended) break;
     }
     v1::SetpointMessage m;
     if (k == 0) m.set_client_id(client_id);
@@ -244,6 +249,15 @@ absl::StatusOr<ExecutionSummary> MachineBoxClient::Stream(const v1::Trajectory& 
   (void)stream->WritesDone();
   reader.join();
   const grpc::Status s = stream->Finish();
+  // The reader has ended; the lock is for the analysis.
+  bool stopped, box_ended;
+  std::string box_reason;
+  {
+    MutexLock lock(&shared.mu);
+    stopped = shared.stopped;
+    box_ended = shared.box_ended;
+    box_reason = shared.box_reason;
+  }
   if (stopped) {
     return absl::CancelledError(
         absl::StrCat("machine box ", address_, ": setpoint stream cancelled by the caller"));

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <deque>
 #include <optional>
 #include <thread>
@@ -345,9 +344,11 @@ grpc::Status MachineBoxServiceImpl::StreamSetpoints(
 
   // The reader runs on its own thread (gRPC allows one Read beside one Write), so that the
   // handler keeps writing feedback, and ends the call on a fault, while the client is silent.
-  std::mutex mu;
-  absl::Status push_error;   // guarded by mu
-  std::deque<int64_t> late;  // guarded by mu
+  struct Shared {
+    Mutex mu;
+    absl::Status push_error ABSL_GUARDED_BY(mu);
+    std::deque<int64_t> late ABSL_GUARDED_BY(mu);
+  } shared;
   std::atomic<bool> reader_done{false};
   std::atomic<bool> client_closed{false};
   auto push = [&](const v1::SetpointMessage& m) -> bool {
@@ -365,12 +366,12 @@ grpc::Status MachineBoxServiceImpl::StreamSetpoints(
                      *token, m.sequence(),
                      absl::Span<const double>(q->data(), static_cast<size_t>(q->size())), sent)
                : absl::StatusOr<machine::PushOutcome>(q.status());
-    std::lock_guard<std::mutex> lock(mu);
+    MutexLock lock(&shared.mu);
     if (!outcome.ok()) {
-      push_error = outcome.status();
+      shared.push_error = outcome.status();
       return false;
     }
-    if (*outcome == machine::PushOutcome::kLate) late.push_back(m.sequence());
+    if (*outcome == machine::PushOutcome::kLate) shared.late.push_back(m.sequence());
     return true;
   };
   std::thread reader([&] {
@@ -395,12 +396,12 @@ grpc::Status MachineBoxServiceImpl::StreamSetpoints(
       break;
     }
     {
-      std::lock_guard<std::mutex> lock(mu);
-      if (!push_error.ok() && !result.has_value()) {
+      MutexLock lock(&shared.mu);
+      if (!shared.push_error.ok() && !result.has_value()) {
         // A refused setpoint ends the stream (halting when it was moving: the client's plan
         // broke) and the call reports why.
         (void)controller_.CancelStream(*token);
-        result = push_error;
+        result = shared.push_error;
         break;
       }
     }
@@ -421,11 +422,11 @@ grpc::Status MachineBoxServiceImpl::StreamSetpoints(
       out.set_stream_queue(f.stream_queue);
       out.set_fault_reason(f.fault_reason);
       {
-        std::lock_guard<std::mutex> lock(mu);
-        if (!late.empty()) {
+        MutexLock lock(&shared.mu);
+        if (!shared.late.empty()) {
           out.set_late(true);
-          out.set_late_sequence(late.front());
-          late.pop_front();
+          out.set_late_sequence(shared.late.front());
+          shared.late.pop_front();
         }
       }
       if (!stream->Write(out)) {

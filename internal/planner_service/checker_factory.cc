@@ -2,11 +2,11 @@
 
 #include <algorithm>
 #include <cstdint>
-#include <mutex>
 #include <utility>
 #include <vector>
 
 #include "internal/common/check.h"
+#include "internal/common/mutex.h"
 
 namespace vrc::planner {
 
@@ -21,16 +21,16 @@ CheckerFactory MakeInProcessCheckerFactory(std::shared_ptr<const model::RobotMod
     uint64_t last_used = 0;
   };
   struct Cache {
-    std::mutex mu;
-    std::vector<Entry> entries;
-    uint64_t clock = 0;
+    Mutex mu;
+    std::vector<Entry> entries ABSL_GUARDED_BY(mu);
+    uint64_t clock ABSL_GUARDED_BY(mu) = 0;
   };
   auto cache = std::make_shared<Cache>();
   return [robot = std::move(robot), options = std::move(options), max_scenes, cache,
           metrics = std::move(metrics)](const scene::Scene& scene, const std::string& scene_hash)
              -> absl::StatusOr<std::unique_ptr<collision::CollisionChecker>> {
     {
-      std::lock_guard<std::mutex> lock(cache->mu);
+      MutexLock lock(&cache->mu);
       for (Entry& e : cache->entries) {
         if (e.scene_hash == scene_hash) {
           e.last_used = ++cache->clock;
@@ -45,7 +45,7 @@ CheckerFactory MakeInProcessCheckerFactory(std::shared_ptr<const model::RobotMod
     if (!built.ok()) return built.status();
     if (metrics != nullptr) metrics->RecordSceneCheckerBuilt();
     std::shared_ptr<const collision::FclCollisionChecker> prototype = *std::move(built);
-    std::lock_guard<std::mutex> lock(cache->mu);
+    MutexLock lock(&cache->mu);
     auto found = std::find_if(cache->entries.begin(), cache->entries.end(),
                               [&](const Entry& e) { return e.scene_hash == scene_hash; });
     if (found != cache->entries.end()) {
