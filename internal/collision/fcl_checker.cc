@@ -7,7 +7,6 @@
 #include <cmath>
 #include <exception>
 #include <list>
-#include <mutex>
 
 #include "absl/base/casts.h"
 #include "absl/container/flat_hash_map.h"
@@ -16,6 +15,7 @@
 #include "absl/strings/str_format.h"
 #include "internal/collision/mesh_overlap.h"
 #include "internal/common/check.h"
+#include "internal/common/mutex.h"
 #include "internal/common/rng.h"
 #include "internal/common/sha256.h"
 
@@ -216,19 +216,22 @@ using LinkGeometries = std::vector<std::vector<std::shared_ptr<CollisionGeometry
 std::shared_ptr<const LinkGeometries> RobotGeometry(const model::RobotModel& robot,
                                                     double padding_m) {
   constexpr size_t kCapacity = 4;
-  static std::mutex mu;
-  static auto* cache =
-      new std::list<std::pair<std::string, std::shared_ptr<const LinkGeometries>>>();
+  struct Cache {
+    Mutex mu;
+    std::list<std::pair<std::string, std::shared_ptr<const LinkGeometries>>> entries
+        ABSL_GUARDED_BY(mu);  // the most recently used first
+  };
+  static Cache* const cache = new Cache;  // never destroyed (threads may outlive main)
   Sha256 key_hash;
   key_hash.UpdateString(robot.collision_hash());
   key_hash.UpdateDouble(padding_m);
   const std::string key = key_hash.HexDigest();
   {
-    std::lock_guard<std::mutex> lock(mu);
-    for (auto it = cache->begin(); it != cache->end(); ++it) {
+    MutexLock lock(&cache->mu);
+    for (auto it = cache->entries.begin(); it != cache->entries.end(); ++it) {
       if (it->first != key) continue;
-      cache->splice(cache->begin(), *cache, it);
-      return cache->front().second;
+      cache->entries.splice(cache->entries.begin(), cache->entries, it);
+      return cache->entries.front().second;
     }
   }
   // Built without the lock (it takes a while); two threads building the same robot at once both
@@ -239,10 +242,10 @@ std::shared_ptr<const LinkGeometries> RobotGeometry(const model::RobotModel& rob
       (*built)[i].push_back(ToFcl(geometry::Padded(g.shape, padding_m)));
     }
   }
-  std::lock_guard<std::mutex> lock(mu);
-  cache->remove_if([&](const auto& entry) { return entry.first == key; });
-  cache->emplace_front(key, built);
-  if (cache->size() > kCapacity) cache->pop_back();
+  MutexLock lock(&cache->mu);
+  cache->entries.remove_if([&](const auto& entry) { return entry.first == key; });
+  cache->entries.emplace_front(key, built);
+  if (cache->entries.size() > kCapacity) cache->entries.pop_back();
   return built;
 }
 

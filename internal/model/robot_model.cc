@@ -140,6 +140,8 @@ class CollectingOutputHandler : public console_bridge::OutputHandler {
 absl::StatusOr<urdf::ModelInterfaceSharedPtr> ParseUrdf(const std::string& xml,
                                                         const std::string& origin) {
   // The console_bridge output handler is process-global; loads on several threads take turns.
+  // A plain std::mutex: what it guards is console_bridge's global, which ABSL_GUARDED_BY cannot
+  // name.
   static std::mutex* const mu = new std::mutex;
   std::lock_guard<std::mutex> lock(*mu);
   CollectingOutputHandler handler;
