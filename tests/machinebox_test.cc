@@ -458,6 +458,33 @@ TEST_F(MachineBoxTest, SigtermDuringAMotionHaltsAndExitsZero) {
   }
 }
 
+// The box takes messages up to 8 MiB (about 20 minutes of a 6-joint trajectory at 25 ms): a
+// 25-minute one is refused by the transport with RESOURCE_EXHAUSTED before any handler runs, and
+// nothing reaches the bus; a 10-minute one is taken (and checked, then played or refused).
+TEST_F(MachineBoxTest, AMessageOverTheBoxsLimitIsRefusedUnparsed) {
+  grpc::ClientContext context;
+  const v1::Trajectory big = Move(6, 0.0, 0.3, 25 * 60.0, names_);
+  ASSERT_GT(big.ByteSizeLong(), 8u << 20);
+  int feedback = 0;
+  const grpc::Status s = Execute("client-a", big, &feedback);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << s.error_message();
+  EXPECT_EQ(feedback, 0);
+  EXPECT_TRUE(StepsIn(Log()).empty());
+  const v1::Trajectory long_one = Move(6, 0.0, 0.3, 10 * 60.0, names_);
+  ASSERT_LT(long_one.ByteSizeLong(), 8u << 20);
+  grpc::ClientContext stop_context;
+  v1::ExecuteTrajectoryRequest r;
+  r.set_client_id("client-a");
+  *r.mutable_trajectory() = long_one;
+  auto reader = stub_->ExecuteTrajectory(WithDeadline(&stop_context), r);
+  v1::ExecutionFeedback f;
+  EXPECT_TRUE(reader->Read(&f)) << "the 10-minute trajectory is played";
+  stop_context.TryCancel();
+  while (reader->Read(&f)) {
+  }
+  reader->Finish();
+}
+
 // SIGUSR1 halts the arm as the Stop RPC does (a way to stop it that needs no new connection, for
 // when the box accepts none), and the box goes on serving: the same channel then sees it idle.
 TEST_F(MachineBoxTest, SigusrOneHaltsTheMotionAndTheBoxServesOn) {

@@ -230,15 +230,20 @@ int Main(const std::vector<std::string>& args) {
   auto registry = std::make_shared<prometheus::Registry>();
   machine::MachineMetrics observer(*registry, **controller, counting, log.get());
   (*controller)->AddObserver(&observer);
+  // With a real-time cycle, its pages too: a page fault on the cycle path costs what a missed
+  // cycle does.
+  const std::string memory = rt_priority > 0 ? machine::LockProcessMemory() : "memory not locked";
   if (absl::Status s = (*controller)->Start(); !s.ok()) return Fail(1, s);
   const machine::CycleThreadStats cycle_thread = (*controller)->cycle_thread_stats();
-  std::fprintf(stderr, "machinebox: robot %s, %d joints, modules on %s, cycle %d ms, %s\n",
-               robot->urdf.c_str(), n, can.c_str(), cycle_ms, cycle_thread.scheduling.c_str());
+  std::fprintf(stderr, "machinebox: robot %s, %d joints, modules on %s, cycle %d ms, %s, %s\n",
+               robot->urdf.c_str(), n, can.c_str(), cycle_ms, cycle_thread.scheduling.c_str(),
+               memory.c_str());
   observer.ReportCycleThread(cycle_thread);
 
   rpc::MachineBoxServiceImpl service(**controller, clock);
   rpc::ServerOptions server_options{
       .name = "machinebox", .flags = server_flags, .services = {}, .registry = registry};
+  server_options.max_message_bytes = rpc::kMaxMachineBoxMessageBytes;
   server_options.services.push_back({&service, v1::MachineBoxService::service_full_name()});
   server_options.before_drain = [&](int signal_number) {
     std::fprintf(stderr, "machinebox: signal %d: halting the arm\n", signal_number);

@@ -2,8 +2,12 @@
 
 #include <pthread.h>
 #include <sched.h>
+#include <sys/mman.h>
+#include <sys/resource.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstring>
 #include <utility>
 
@@ -21,6 +25,21 @@ int64_t SlotAtOrAfter(MonoTime start, Nanos period, MonoTime t) {
 }
 
 }  // namespace
+
+std::string LockProcessMemory() {
+  rlimit limit{};
+  if (getrlimit(RLIMIT_MEMLOCK, &limit) != 0) {
+    return absl::StrCat("memory not locked (getrlimit: ", std::strerror(errno), ")");
+  }
+  if (limit.rlim_cur != RLIM_INFINITY && geteuid() != 0) {
+    return absl::StrCat("memory not locked (RLIMIT_MEMLOCK is ", limit.rlim_cur,
+                        " bytes, not unlimited)");
+  }
+  if (mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) != 0) {
+    return absl::StrCat("memory not locked (mlockall: ", std::strerror(errno), ")");
+  }
+  return "memory locked";
+}
 
 CycleThread::CycleThread(Clock& clock, absl::Duration period, Body body)
     : clock_(clock), period_(absl::ToChronoNanoseconds(period)), body_(std::move(body)) {
