@@ -788,7 +788,9 @@ TEST_F(CollisiondTest, MetricsPageAnswersWhileIdleClientsHoldConnections) {
     addr.sin_port = htons(static_cast<uint16_t>(MetricsPort(*pod_)));
     addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
     ASSERT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
-    if (i % 2 == 1) ASSERT_EQ(write(fd, "GET /met", 8), 8);
+    if (i % 2 == 1) {
+      ASSERT_EQ(write(fd, "GET /met", 8), 8);
+    }
     idle.push_back(fd);
   }
   for (int scrape = 0; scrape < 3; ++scrape) {
