@@ -8,6 +8,7 @@
 #include <exception>
 #include <list>
 #include <mutex>
+#include <variant>
 
 #include "absl/base/casts.h"
 #include "absl/container/flat_hash_map.h"
@@ -387,6 +388,24 @@ absl::StatusOr<AllowedCollisionMatrix> ResolveAcm(const model::RobotModel& robot
 }
 
 }  // namespace
+
+FclFootprint EstimateFclFootprint(const scene::Scene& scene) {
+  FclFootprint f;
+  auto add = [&f](const geometry::Shape& shape) {
+    ++f.objects;
+    if (const auto* mesh = std::get_if<geometry::Mesh>(&shape); mesh != nullptr && mesh->mesh) {
+      f.triangles += mesh->mesh->triangles.size();
+      f.vertices += mesh->mesh->vertices.size();
+    }
+  };
+  for (const scene::Object& object : scene.objects) add(object.geometry.shape);
+  for (const scene::AttachedObject& object : scene.attached) add(object.geometry.shape);
+  constexpr uint64_t kPerTriangle =
+      2 * sizeof(fcl::BVNode<fcl::OBBRSSd>) + sizeof(fcl::Triangle) + sizeof(unsigned int);
+  f.bytes =
+      f.triangles * kPerTriangle + f.vertices * sizeof(fcl::Vector3d) + f.objects * kFclObjectBytes;
+  return f;
+}
 
 absl::StatusOr<std::unique_ptr<FclCollisionChecker>> FclCollisionChecker::Create(
     const model::RobotModel& robot, const scene::Scene& scene, const FclOptions& options) {

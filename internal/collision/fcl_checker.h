@@ -31,6 +31,23 @@ struct FclOptions {
 std::string CollisionModelHash(const model::RobotModel& robot, double padding_m,
                                const AllowedCollisionMatrix& acm);
 
+// What the workspace geometry of a checker built for a scene takes in memory, estimated from the
+// scene's counts without building anything. Per mesh triangle: the two OBBRSS nodes FCL's BVH
+// keeps for it (a tree over t triangles has 2t - 1), its index triple and its primitive index;
+// per mesh vertex: its point; per object (fixed or attached, mesh or primitive): kFclObjectBytes
+// for the FCL geometry, collision object and the checker's record of it. For a mesh built from
+// random triangles (no shared vertices) that is about 600 bytes a triangle, which is what the
+// resident memory of a pod grows by (measured at 10^5 and 10^6 triangles); the robot's own
+// geometry (shared by every scene) and the transient memory of the build are not counted.
+struct FclFootprint {
+  uint64_t triangles = 0;  // of the scene's meshes
+  uint64_t vertices = 0;   // of the scene's meshes
+  uint64_t objects = 0;    // fixed and attached objects
+  uint64_t bytes = 0;      // the estimate
+};
+inline constexpr uint64_t kFclObjectBytes = 2048;
+FclFootprint EstimateFclFootprint(const scene::Scene& scene);
+
 // History: a checker remembers the last pair it found in contact (tested first next time) and the
 // verdicts of robot self pairs under the joint values they depend on (at most 32768, about 3 MB).
 // Neither changes a verdict, only what it costs; a Clone() starts with none. Self pairs are tested
