@@ -5,15 +5,38 @@
 // Each cached scene is one immutable FclCollisionChecker prototype and a pool of its Clone()s; a
 // Lease takes a clone for the duration of a call (a checker is not thread-safe, a clone is cheap
 // and shares the BVHs) and gives it back to the pool (at most max_pooled_checkers kept; the most
-// recently returned is leased next, so a plan's checker history stays warm). The cache holds at
-// most `capacity` scenes, least recently used dropped first; a dropped scene lives on for the
-// leases that still hold it. Building a scene's checker takes a while (the robot's BVHs are built
-// per checker), so concurrent Inserts of the same new scene share one build.
+// recently returned is leased next, so a plan's checker history stays warm). A dropped scene lives
+// on for the leases that still hold it.
+//
+// Bounds. One scene may have at most max_scene_triangles mesh triangles and an estimated
+// footprint (collision::EstimateFclFootprint) of at most max_scene_bytes; a bigger one is refused
+// by Insert with RESOURCE_EXHAUSTED naming the bound and the scene's value, before anything is
+// built. The cache holds at most `capacity` scenes and at most max_bytes of estimated footprint,
+// counting the scene being built; least recently used scenes are dropped first to make room (a
+// dropped scene still leased is no longer counted: a call's lease is short).
+// The defaults fit a pod with a 512 MiB memory limit: a MoveIt workcell with a few meshes of
+// tens of thousands of triangles each (a fixture, a part, a conveyor: 4 x 50,000 = 200,000
+// triangles, about 110 MB as FCL BVHs) passes with room to spare; 250,000 random triangles (no
+// shared vertices, the worst case) estimate at 146 MiB, under max_scene_bytes. Measured, a scene
+// costs the pod about 1.1 times its estimate, plus some 35 MB once for the transient memory of a
+// build: a full 256 MiB cache plus the pod's own ~95 MB stays near 430 MB, under 512 MiB.
+//
+// Builds. Building a scene's checker takes a while (FCL builds a BVH per mesh: 1.5-2.5 s for
+// 250,000 random triangles on a 2-core machine, 13 s for 1,000,000), so it runs on the cache's own
+// build thread, one build at a time, never on the caller's thread: calls on cached scenes go on
+// meanwhile. Concurrent Inserts of the same new scene share one build. A caller waits for its build
+// until its deadline or until its `cancelled` says so (polled every kCancelPoll), and then gets
+// DEADLINE_EXCEEDED or CANCELLED; a build nobody waits for any more is abandoned: dropped from the
+// queue when it has not started, else not cached when it ends (FCL's build of one mesh cannot be
+// interrupted, so a started build runs to its end on the build thread, bounded by
+// max_scene_triangles).
 //
 // Thread-safety: every method may be called from many threads at once; a Lease belongs to one.
 #pragma once
 
+#include <chrono>
 #include <cstddef>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <string>
@@ -25,13 +48,39 @@
 
 namespace vrc::rpc {
 
+// What happened to an Insert or a build that did not end in a cached scene, or to a scene dropped
+// to make room; for metrics.
+enum class SceneCacheEvent {
+  kRefusedTriangles,  // Insert refused: more than max_scene_triangles
+  kRefusedBytes,      // Insert refused: footprint over max_scene_bytes
+  kWaitDeadline,      // a caller stopped waiting for a build at its deadline
+  kWaitCancelled,     // a caller stopped waiting for a build when cancelled
+  kBuildAbandoned,    // a build that no caller waited for any more: dropped or not cached
+  kEvictedCount,      // a scene dropped for `capacity`
+  kEvictedBytes,      // a scene dropped for max_bytes
+};
+
 struct SceneCacheOptions {
   int capacity = 64;                // scenes kept, >= 1
   size_t max_pooled_checkers = 64;  // clones kept per scene for reuse (more leases clone afresh)
-  // Called once per checker built (outside the cache's lock), and with the number of scenes held
-  // after every change; either may be empty. For metrics.
+  // Footprint bounds (bytes, collision::EstimateFclFootprint), see the header comment:
+  // 0 < max_scene_bytes <= max_bytes, max_scene_triangles >= 1.
+  uint64_t max_bytes = uint64_t{256} << 20;        // the cached scenes plus the one being built
+  uint64_t max_scene_bytes = uint64_t{160} << 20;  // one scene
+  uint64_t max_scene_triangles = 250000;           // one scene's mesh triangles
+  // Called once per checker built (outside the cache's lock), with the number of scenes and the
+  // footprint held after every change, and once per event; each may be empty. For metrics.
   std::function<void()> on_build;
   std::function<void(int scenes)> on_size;
+  std::function<void(uint64_t bytes)> on_bytes;
+  std::function<void(SceneCacheEvent)> on_event;
+};
+
+// How long an Insert waits for its build: until `deadline`, or until `cancelled` (may be empty)
+// returns true.
+struct SceneWait {
+  std::chrono::system_clock::time_point deadline = std::chrono::system_clock::time_point::max();
+  std::function<bool()> cancelled;
 };
 
 class SceneCache {
@@ -53,20 +102,30 @@ class SceneCache {
     std::unique_ptr<collision::FclCollisionChecker> checker_;
   };
 
+  // How often a waiting Insert asks its `cancelled`.
+  static constexpr std::chrono::milliseconds kCancelPoll{20};
+
   // Scenes are built for `robot` with `fcl` (padding and allowed-collision matrix).
-  // INVALID_ARGUMENT for a capacity < 1.
+  // INVALID_ARGUMENT for options out of range (named). Starts the build thread.
   static absl::StatusOr<std::unique_ptr<SceneCache>> Create(
       std::shared_ptr<const model::RobotModel> robot, collision::FclOptions fcl,
       SceneCacheOptions options);
-  ~SceneCache();
+  ~SceneCache();  // waits for a build under way; queued builds' callers get UNAVAILABLE
 
   // The scene with this hash, made the most recently used; null when it is not cached.
   std::shared_ptr<Entry> Lookup(const std::string& hash);
   // The cached scene with this hash, else `scene` built and cached under it (the caller has
-  // checked that scene hashes to `hash`). A build already running for the hash is waited for and
-  // shared. Errors: FclCollisionChecker::Create's (nothing is cached then).
-  absl::StatusOr<std::shared_ptr<Entry>> Insert(const std::string& hash, const scene::Scene& scene);
+  // checked that scene hashes to `hash`). A build already queued or running for the hash is
+  // waited for and shared. Errors (nothing is cached then): RESOURCE_EXHAUSTED for a scene over a
+  // bound (checked first, even when the hash is cached), DEADLINE_EXCEEDED / CANCELLED when
+  // `wait` ends first, FclCollisionChecker::Create's.
+  absl::StatusOr<std::shared_ptr<Entry>> Insert(const std::string& hash, const scene::Scene& scene,
+                                                const SceneWait& wait = {});
+  // OK when `scene` is within the per-scene bounds, else the RESOURCE_EXHAUSTED Insert would
+  // return (and its event). Lets a caller refuse a scene before hashing it.
+  absl::Status CheckBounds(const scene::Scene& scene) const;
   int size() const;
+  uint64_t bytes() const;  // estimated footprint of the cached scenes
 
   // The checker of `entry` for one call: *kept's when it leases this scene (a stream keeps its
   // lease across messages naming the same scene), else a new lease, stored in *kept when kept is
@@ -76,6 +135,7 @@ class SceneCache {
                                                   std::unique_ptr<Lease>* own);
 
  private:
+  struct Build;
   struct State;
   explicit SceneCache(std::unique_ptr<State> state);
   std::unique_ptr<State> state_;
