@@ -33,7 +33,7 @@ int Main(const std::vector<std::string>& args) {
   cli::FlagSet flags(
       "collisiond [--listen HOST:PORT] [--metrics-listen HOST:PORT|none] [--threads N] "
       "[--robot URDF [--tip-link LINK]] [--padding M] [--scene-cache N] "
-      "[--max-batch N]");
+      "[--max-batch N] [--scene-cache-mib N] [--max-scene-mib N] [--max-scene-triangles N]");
   rpc::ServerFlags server_flags{
       .listen = "127.0.0.1:50051", .metrics_listen = "127.0.0.1:9151", .poll_strategy = "poll"};
   server_flags.Register(&flags);
@@ -41,6 +41,10 @@ int Main(const std::vector<std::string>& args) {
   std::vector<std::string> package_paths;
   double padding_m = 0;
   int scene_cache = 64, max_batch = 65536;
+  const rpc::CollisionServiceOptions defaults;
+  uint64_t scene_cache_mib = defaults.scene_cache_bytes >> 20;
+  uint64_t max_scene_mib = defaults.max_scene_bytes >> 20;
+  uint64_t max_scene_triangles = defaults.max_scene_triangles;
   flags.Add(
       "robot", &robot_urdf,
       "URDF of the robot; empty: the bundled powercube6 (chain up to the pick-place tool link)");
@@ -49,6 +53,12 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("package-path", &package_paths, "directory searched for package:// URIs");
   flags.Add("padding", &padding_m, "robot links grow by this much (m); part of the model hash");
   flags.Add("scene-cache", &scene_cache, "scenes kept in the cache (least recently used evicted)");
+  flags.Add("scene-cache-mib", &scene_cache_mib,
+            "estimated memory of the cached scenes' collision geometry (MiB; least recently used "
+            "evicted)");
+  flags.Add("max-scene-mib", &max_scene_mib,
+            "largest scene accepted, as estimated collision geometry (MiB, <= --scene-cache-mib)");
+  flags.Add("max-scene-triangles", &max_scene_triangles, "most mesh triangles a scene may have");
   flags.Add("max-batch", &max_batch,
             "largest CheckBatch (configurations) and longest motion (samples) accepted");
   if (std::optional<int> exit_code =
@@ -69,6 +79,9 @@ int Main(const std::vector<std::string>& args) {
   options.padding_m = padding_m;
   options.scene_cache_size = scene_cache;
   options.max_batch_configurations = max_batch;
+  options.scene_cache_bytes = scene_cache_mib << 20;
+  options.max_scene_bytes = max_scene_mib << 20;
+  options.max_scene_triangles = max_scene_triangles;
   options.max_concurrent_checks = server_flags.ResolvedThreads();
   absl::StatusOr<std::unique_ptr<rpc::CollisionServiceImpl>> service =
       rpc::CollisionServiceImpl::Create(robot->robot, options, registry.get());

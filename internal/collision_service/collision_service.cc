@@ -85,6 +85,12 @@ std::string Prefixed(absl::string_view prefix, const absl::Status& s) {
   return absl::StrCat(prefix, s.message());
 }
 
+// One call (or stream message) being handled: its context and whether it holds a compute slot.
+struct Call {
+  grpc::ServerContextBase* context;
+  bool holds_slot = false;
+};
+
 }  // namespace
 
 struct CollisionServiceImpl::Impl {
@@ -111,6 +117,9 @@ struct CollisionServiceImpl::Impl {
   prometheus::Counter* cache_misses = nullptr;
   prometheus::Counter* scene_builds = nullptr;
   prometheus::Gauge* scenes_cached = nullptr;
+  prometheus::Gauge* scene_cache_bytes = nullptr;
+  // By SceneCacheEvent.
+  std::array<prometheus::Counter*, 7> scene_events{};
   prometheus::Gauge* in_flight = nullptr;
   prometheus::Gauge* open_streams = nullptr;
 
@@ -164,6 +173,39 @@ struct CollisionServiceImpl::Impl {
                          .Help("Scenes in the cache")
                          .Register(registry)
                          .Add({});
+    scene_cache_bytes = &prometheus::BuildGauge()
+                             .Name("vrc_collisiond_scene_cache_bytes")
+                             .Help(
+                                 "Estimated memory of the cached scenes' collision geometry "
+                                 "(bytes, from their triangle, vertex and object counts)")
+                             .Register(registry)
+                             .Add({});
+    auto& refused = prometheus::BuildCounter()
+                        .Name("vrc_collisiond_scenes_refused_total")
+                        .Help("Scenes refused (RESOURCE_EXHAUSTED) for a bound, by bound")
+                        .Register(registry);
+    auto& waits = prometheus::BuildCounter()
+                      .Name("vrc_collisiond_scene_build_waits_ended_total")
+                      .Help("Calls that stopped waiting for a scene build, by reason")
+                      .Register(registry);
+    auto& evictions = prometheus::BuildCounter()
+                          .Name("vrc_collisiond_scene_cache_evictions_total")
+                          .Help("Scenes dropped from the cache, by the bound that dropped them")
+                          .Register(registry);
+    using E = SceneCacheEvent;
+    scene_events[static_cast<int>(E::kRefusedTriangles)] =
+        &refused.Add({{"bound", "max_scene_triangles"}});
+    scene_events[static_cast<int>(E::kRefusedBytes)] = &refused.Add({{"bound", "max_scene_bytes"}});
+    scene_events[static_cast<int>(E::kWaitDeadline)] = &waits.Add({{"reason", "deadline"}});
+    scene_events[static_cast<int>(E::kWaitCancelled)] = &waits.Add({{"reason", "cancelled"}});
+    scene_events[static_cast<int>(E::kBuildAbandoned)] =
+        &prometheus::BuildCounter()
+             .Name("vrc_collisiond_scene_builds_abandoned_total")
+             .Help("Scene builds dropped or not cached because no call waited for them any more")
+             .Register(registry)
+             .Add({});
+    scene_events[static_cast<int>(E::kEvictedCount)] = &evictions.Add({{"bound", "count"}});
+    scene_events[static_cast<int>(E::kEvictedBytes)] = &evictions.Add({{"bound", "bytes"}});
     in_flight = &prometheus::BuildGauge()
                      .Name("vrc_collisiond_in_flight_requests")
                      .Help("Calls and stream messages being handled")
@@ -176,18 +218,21 @@ struct CollisionServiceImpl::Impl {
                         .Add({});
   }
 
-  // Runs body(&configurations) with metrics, the in-flight gauge and, for checks, a compute slot.
+  // Runs body(call, &configurations) with metrics, the in-flight gauge and, for checks, a
+  // compute slot (which the body gives up while it waits for a scene build, see AddScene).
   template <typename Body>
   absl::Status Run(Method m, grpc::ServerContextBase* context, bool needs_slot, Body&& body) {
     const Clock::time_point start = Clock::now();
     in_flight->Increment();
     uint64_t configurations = 0;
+    Call call{context};
     absl::Status status = Alive(context, /*check_cancelled=*/false);
-    if (status.ok() && needs_slot) status = AcquireSlot(context);
-    if (status.ok()) {
-      status = body(&configurations);
-      if (needs_slot) slots.release();
+    if (status.ok() && needs_slot) {
+      status = AcquireSlot(context);
+      call.holds_slot = status.ok();
     }
+    if (status.ok()) status = body(call, &configurations);
+    if (call.holds_slot) slots.release();
     in_flight->Decrement();
     MethodMetrics& mm = method[m];
     mm.queries->Increment();
@@ -211,7 +256,33 @@ struct CollisionServiceImpl::Impl {
     return absl::DeadlineExceededError("deadline exceeded while waiting for a free worker");
   }
 
-  absl::StatusOr<std::shared_ptr<SceneCache::Entry>> Resolve(const v1::CheckContext& c) {
+  // `scene` (hashing to `hash`, within the bounds) from the cache or built for this call. A call
+  // holding a compute slot gives it up while it waits for the build (the build thread does the
+  // work; checks on other scenes take the slot meanwhile) and takes one again afterwards when
+  // `reacquire` (it has checks to compute). Ends at the call's deadline or cancellation.
+  absl::StatusOr<std::shared_ptr<SceneCache::Entry>> AddScene(Call& call, const std::string& hash,
+                                                              const scene::Scene& scene,
+                                                              bool reacquire) {
+    grpc::ServerContextBase* context = call.context;
+    SceneWait wait;
+    wait.deadline = context->deadline();
+    wait.cancelled = [context] { return context->IsCancelled(); };
+    const bool had_slot = call.holds_slot;
+    if (had_slot) {
+      slots.release();
+      call.holds_slot = false;
+    }
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry,
+                         scenes->Insert(hash, scene, wait));
+    if (had_slot && reacquire) {
+      VRC_RETURN_IF_ERROR(AcquireSlot(context));
+      call.holds_slot = true;
+    }
+    return entry;
+  }
+
+  absl::StatusOr<std::shared_ptr<SceneCache::Entry>> Resolve(Call& call,
+                                                             const v1::CheckContext& c) {
     if (c.model_hash() != model_hash) {
       return absl::FailedPreconditionError(
           absl::StrCat("context.model_hash ", c.model_hash().empty() ? "(empty)" : c.model_hash(),
@@ -233,12 +304,15 @@ struct CollisionServiceImpl::Impl {
     if (!scene.ok()) {
       return absl::InvalidArgumentError(Prefixed("context.", scene.status()));
     }
+    if (absl::Status bounds = scenes->CheckBounds(*scene); !bounds.ok()) {
+      return absl::Status(bounds.code(), Prefixed("context.", bounds));
+    }
     const std::string hash = scene::SceneHash(*scene);
     if (hash != c.scene_hash()) {
       return absl::InvalidArgumentError(absl::StrCat("context.scene hashes to ", hash,
                                                      ", not context.scene_hash ", c.scene_hash()));
     }
-    return scenes->Insert(hash, *scene);
+    return AddScene(call, hash, *scene, /*reacquire=*/true);
   }
 
   absl::Status CheckMotionSteps(const Eigen::VectorXd& from, const Eigen::VectorXd& to,
@@ -269,9 +343,9 @@ struct CollisionServiceImpl::Impl {
     return true;
   }
 
-  absl::Status DoCheckLinkPose(const v1::CheckLinkPoseRequest& r, v1::CheckResponse* out,
-                               uint64_t* configurations) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(r.context()));
+  absl::Status DoCheckLinkPose(Call& call, const v1::CheckLinkPoseRequest& r,
+                               v1::CheckResponse* out, uint64_t* configurations) {
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(call, r.context()));
     if (r.link_index() >= static_cast<uint32_t>(robot->num_links())) {
       return absl::InvalidArgumentError(absl::StrCat("link_index ", r.link_index(),
                                                      " out of range: robot ", robot->name(),
@@ -288,9 +362,9 @@ struct CollisionServiceImpl::Impl {
     return absl::OkStatus();
   }
 
-  absl::Status DoCheckLinkPoses(const v1::CheckLinkPosesRequest& r, v1::CheckResponse* out,
-                                uint64_t* configurations) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(r.context()));
+  absl::Status DoCheckLinkPoses(Call& call, const v1::CheckLinkPosesRequest& r,
+                                v1::CheckResponse* out, uint64_t* configurations) {
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(call, r.context()));
     if (r.poses_size() != robot->num_links()) {
       return absl::InvalidArgumentError(absl::StrCat("poses has ", r.poses_size(), " poses, robot ",
                                                      robot->name(), " has ", robot->num_links(),
@@ -309,10 +383,10 @@ struct CollisionServiceImpl::Impl {
     return absl::OkStatus();
   }
 
-  absl::Status DoCheckAngles(const v1::CheckAnglesRequest& r, v1::CheckResponse* out,
+  absl::Status DoCheckAngles(Call& call, const v1::CheckAnglesRequest& r, v1::CheckResponse* out,
                              uint64_t* configurations,
                              std::unique_ptr<SceneCache::Lease>* kept = nullptr) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(r.context()));
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(call, r.context()));
     VRC_ASSIGN_OR_RETURN(Eigen::VectorXd q,
                          JointsFromProto(r.positions(), robot->num_positions(), "positions"));
     std::unique_ptr<SceneCache::Lease> own;
@@ -325,10 +399,11 @@ struct CollisionServiceImpl::Impl {
     return absl::OkStatus();
   }
 
-  absl::Status DoCheckMotion(grpc::ServerContextBase* context, const v1::CheckMotionRequest& r,
-                             v1::CheckResponse* out, uint64_t* configurations,
+  absl::Status DoCheckMotion(Call& call, grpc::ServerContextBase* context,
+                             const v1::CheckMotionRequest& r, v1::CheckResponse* out,
+                             uint64_t* configurations,
                              std::unique_ptr<SceneCache::Lease>* kept = nullptr) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(r.context()));
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(call, r.context()));
     const int n = robot->num_positions();
     VRC_ASSIGN_OR_RETURN(Eigen::VectorXd from, JointsFromProto(r.from(), n, "from"));
     VRC_ASSIGN_OR_RETURN(Eigen::VectorXd to, JointsFromProto(r.to(), n, "to"));
@@ -353,17 +428,17 @@ struct CollisionServiceImpl::Impl {
     response->Clear();
     response->set_id(request.id());
     const absl::Status status =
-        Run(kCheckStream, context, true, [&](uint64_t* configurations) -> absl::Status {
+        Run(kCheckStream, context, true, [&](Call& call, uint64_t* configurations) -> absl::Status {
           switch (request.check_case()) {
             case v1::StreamCheckRequest::kBatch:
-              return DoCheckBatch(context, request.batch(), response->mutable_batch(),
+              return DoCheckBatch(call, context, request.batch(), response->mutable_batch(),
                                   configurations, lease);
             case v1::StreamCheckRequest::kMotion:
-              return DoCheckMotion(context, request.motion(), response->mutable_check(),
+              return DoCheckMotion(call, context, request.motion(), response->mutable_check(),
                                    configurations, lease);
             case v1::StreamCheckRequest::kAngles:
-              return DoCheckAngles(request.angles(), response->mutable_check(), configurations,
-                                   lease);
+              return DoCheckAngles(call, request.angles(), response->mutable_check(),
+                                   configurations, lease);
             case v1::StreamCheckRequest::CHECK_NOT_SET:
               break;
           }
@@ -378,10 +453,11 @@ struct CollisionServiceImpl::Impl {
     return Alive(context, /*check_cancelled=*/false);
   }
 
-  absl::Status DoCheckBatch(grpc::ServerContextBase* context, const v1::CheckBatchRequest& r,
-                            v1::CheckBatchResponse* out, uint64_t* configurations,
+  absl::Status DoCheckBatch(Call& call, grpc::ServerContextBase* context,
+                            const v1::CheckBatchRequest& r, v1::CheckBatchResponse* out,
+                            uint64_t* configurations,
                             std::unique_ptr<SceneCache::Lease>* kept = nullptr) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(r.context()));
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(call, r.context()));
     const int n = robot->num_positions();
     if (r.mode() != v1::CheckBatchRequest::MODE_ALL &&
         r.mode() != v1::CheckBatchRequest::MODE_FIRST_FREE) {
@@ -462,8 +538,9 @@ struct CollisionServiceImpl::Impl {
     return absl::OkStatus();
   }
 
-  absl::Status DoFindContact(const v1::CheckAnglesRequest& r, v1::FindContactResponse* out) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(r.context()));
+  absl::Status DoFindContact(Call& call, const v1::CheckAnglesRequest& r,
+                             v1::FindContactResponse* out) {
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(call, r.context()));
     VRC_ASSIGN_OR_RETURN(Eigen::VectorXd q,
                          JointsFromProto(r.positions(), robot->num_positions(), "positions"));
     SceneCache::Lease lease(std::move(entry));
@@ -474,8 +551,10 @@ struct CollisionServiceImpl::Impl {
     return absl::OkStatus();
   }
 
-  absl::Status DoRegisterScene(const v1::RegisterSceneRequest& r, v1::RegisterSceneResponse* out) {
+  absl::Status DoRegisterScene(Call& call, const v1::RegisterSceneRequest& r,
+                               v1::RegisterSceneResponse* out) {
     VRC_ASSIGN_OR_RETURN(scene::Scene scene, SceneFromProto(r.scene()));
+    VRC_RETURN_IF_ERROR(scenes->CheckBounds(scene));
     const std::string hash = scene::SceneHash(scene);
     out->set_scene_hash(hash);
     if (scenes->Lookup(hash) != nullptr) {
@@ -483,7 +562,7 @@ struct CollisionServiceImpl::Impl {
       return absl::OkStatus();
     }
     out->set_already_cached(false);
-    return scenes->Insert(hash, scene).status();
+    return AddScene(call, hash, scene, /*reacquire=*/false).status();
   }
 };
 
@@ -501,6 +580,15 @@ absl::StatusOr<std::unique_ptr<CollisionServiceImpl>> CollisionServiceImpl::Crea
   if (options.scene_cache_size < 1) {
     return absl::InvalidArgumentError(
         absl::StrCat("--scene-cache must be >= 1, got ", options.scene_cache_size));
+  }
+  if (options.max_scene_triangles < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--max-scene-triangles must be >= 1, got ", options.max_scene_triangles));
+  }
+  if (options.max_scene_bytes < 1 || options.max_scene_bytes > options.scene_cache_bytes) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--max-scene-mib must be in 1..--scene-cache-mib (",
+                     options.scene_cache_bytes >> 20, "), got ", options.max_scene_bytes >> 20));
   }
   if (options.max_batch_configurations < 1) {
     return absl::InvalidArgumentError(
@@ -530,6 +618,15 @@ absl::StatusOr<std::unique_ptr<CollisionServiceImpl>> CollisionServiceImpl::Crea
   fcl.acm = impl->acm;
   SceneCacheOptions cache_options;
   cache_options.capacity = options.scene_cache_size;
+  cache_options.max_bytes = options.scene_cache_bytes;
+  cache_options.max_scene_bytes = options.max_scene_bytes;
+  cache_options.max_scene_triangles = options.max_scene_triangles;
+  cache_options.on_bytes = [gauge = impl->scene_cache_bytes](uint64_t bytes) {
+    gauge->Set(static_cast<double>(bytes));
+  };
+  cache_options.on_event = [events = impl->scene_events](SceneCacheEvent e) {
+    events[static_cast<size_t>(e)]->Increment();
+  };
   cache_options.on_build = [builds = impl->scene_builds] { builds->Increment(); };
   cache_options.on_size = [cached = impl->scenes_cached](int scenes) {
     cached->Set(static_cast<double>(scenes));
@@ -552,7 +649,7 @@ const std::string& CollisionServiceImpl::model_hash() const { return impl_->mode
 grpc::Status CollisionServiceImpl::GetModelInfo(grpc::ServerContext* context,
                                                 const v1::GetModelInfoRequest*,
                                                 v1::ModelInfo* out) {
-  return ToGrpcStatus(impl_->Run(kGetModelInfo, context, false, [&](uint64_t*) {
+  return ToGrpcStatus(impl_->Run(kGetModelInfo, context, false, [&](Call&, uint64_t*) {
     const model::RobotModel& robot = *impl_->robot;
     out->set_robot_name(robot.name());
     JointLimitsToProto(robot, out->mutable_joints());
@@ -569,56 +666,61 @@ grpc::Status CollisionServiceImpl::GetModelInfo(grpc::ServerContext* context,
 grpc::Status CollisionServiceImpl::RegisterScene(grpc::ServerContext* context,
                                                  const v1::RegisterSceneRequest* request,
                                                  v1::RegisterSceneResponse* response) {
-  return ToGrpcStatus(impl_->Run(kRegisterScene, context, true, [&](uint64_t*) {
-    return impl_->DoRegisterScene(*request, response);
+  return ToGrpcStatus(impl_->Run(kRegisterScene, context, true, [&](Call& call, uint64_t*) {
+    return impl_->DoRegisterScene(call, *request, response);
   }));
 }
 
 grpc::Status CollisionServiceImpl::CheckLinkPose(grpc::ServerContext* context,
                                                  const v1::CheckLinkPoseRequest* request,
                                                  v1::CheckResponse* response) {
-  return ToGrpcStatus(impl_->Run(kCheckLinkPose, context, true, [&](uint64_t* configurations) {
-    return impl_->DoCheckLinkPose(*request, response, configurations);
-  }));
+  return ToGrpcStatus(
+      impl_->Run(kCheckLinkPose, context, true, [&](Call& call, uint64_t* configurations) {
+        return impl_->DoCheckLinkPose(call, *request, response, configurations);
+      }));
 }
 
 grpc::Status CollisionServiceImpl::CheckLinkPoses(grpc::ServerContext* context,
                                                   const v1::CheckLinkPosesRequest* request,
                                                   v1::CheckResponse* response) {
-  return ToGrpcStatus(impl_->Run(kCheckLinkPoses, context, true, [&](uint64_t* configurations) {
-    return impl_->DoCheckLinkPoses(*request, response, configurations);
-  }));
+  return ToGrpcStatus(
+      impl_->Run(kCheckLinkPoses, context, true, [&](Call& call, uint64_t* configurations) {
+        return impl_->DoCheckLinkPoses(call, *request, response, configurations);
+      }));
 }
 
 grpc::Status CollisionServiceImpl::CheckAngles(grpc::ServerContext* context,
                                                const v1::CheckAnglesRequest* request,
                                                v1::CheckResponse* response) {
-  return ToGrpcStatus(impl_->Run(kCheckAngles, context, true, [&](uint64_t* configurations) {
-    return impl_->DoCheckAngles(*request, response, configurations);
-  }));
+  return ToGrpcStatus(
+      impl_->Run(kCheckAngles, context, true, [&](Call& call, uint64_t* configurations) {
+        return impl_->DoCheckAngles(call, *request, response, configurations);
+      }));
 }
 
 grpc::Status CollisionServiceImpl::CheckBatch(grpc::ServerContext* context,
                                               const v1::CheckBatchRequest* request,
                                               v1::CheckBatchResponse* response) {
-  return ToGrpcStatus(impl_->Run(kCheckBatch, context, true, [&](uint64_t* configurations) {
-    return impl_->DoCheckBatch(context, *request, response, configurations);
-  }));
+  return ToGrpcStatus(
+      impl_->Run(kCheckBatch, context, true, [&](Call& call, uint64_t* configurations) {
+        return impl_->DoCheckBatch(call, context, *request, response, configurations);
+      }));
 }
 
 grpc::Status CollisionServiceImpl::CheckMotion(grpc::ServerContext* context,
                                                const v1::CheckMotionRequest* request,
                                                v1::CheckResponse* response) {
-  return ToGrpcStatus(impl_->Run(kCheckMotion, context, true, [&](uint64_t* configurations) {
-    return impl_->DoCheckMotion(context, *request, response, configurations);
-  }));
+  return ToGrpcStatus(
+      impl_->Run(kCheckMotion, context, true, [&](Call& call, uint64_t* configurations) {
+        return impl_->DoCheckMotion(call, context, *request, response, configurations);
+      }));
 }
 
 grpc::Status CollisionServiceImpl::FindContact(grpc::ServerContext* context,
                                                const v1::CheckAnglesRequest* request,
                                                v1::FindContactResponse* response) {
-  return ToGrpcStatus(impl_->Run(kFindContact, context, true, [&](uint64_t*) {
-    return impl_->DoFindContact(*request, response);
+  return ToGrpcStatus(impl_->Run(kFindContact, context, true, [&](Call& call, uint64_t*) {
+    return impl_->DoFindContact(call, *request, response);
   }));
 }
 

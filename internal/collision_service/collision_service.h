@@ -7,11 +7,13 @@
 // Every check: the context's model hash must be the pod's (FAILED_PRECONDITION naming both hashes
 // and the robot); the scene hash must be cached (NOT_FOUND "scene HASH not registered") unless
 // the context carries the scene inline, which must hash to scene_hash (INVALID_ARGUMENT) and is
-// then cached; the input is validated through convert.h (INVALID_ARGUMENT naming the field); the
-// deadline is honoured (a call that arrives late returns DEADLINE_EXCEEDED at once; a long batch
-// or motion checks for cancellation every kCancelCheckEvery configurations and stops).
-// configurations_checked is what the checker examined for the call (its stats().configurations
-// difference): a link pose (CheckLinkPose) is not a configuration and counts 0.
+// then cached; a scene (registered or inline) over a bound of scene_cache.h is RESOURCE_EXHAUSTED
+// naming the bound and the scene's value; the input is validated through convert.h
+// (INVALID_ARGUMENT naming the field); the deadline is honoured (a call that arrives late returns
+// DEADLINE_EXCEEDED at once; a long batch or motion checks for cancellation every kCancelCheckEvery
+// configurations and stops). configurations_checked is what the checker examined for the call (its
+// stats().configurations difference): a link pose (CheckLinkPose) is not a configuration and counts
+// 0.
 //
 // A CheckStream keeps the checker it leased while its messages name the same scene (the plan's
 // self-pair history stays with its stream). CheckStream is on gRPC's async API: the service is an
@@ -25,6 +27,11 @@
 //
 // At most `max_concurrent_checks` checks compute at once; further calls (and stream messages)
 // wait for a slot until their deadline. Open streams hold no slot while they wait for a message.
+// A new scene (RegisterScene, or inline) is built on the scene cache's build thread, not in a
+// slot: its call gives its slot up while it waits, until its deadline or cancellation
+// (DEADLINE_EXCEEDED / CANCELLED; a build nobody waits for is abandoned, scene_cache.h), so checks
+// on cached scenes go on during a long build. A stream message waiting for a build still holds its
+// completion queue's thread (see above), until the stream's deadline.
 //
 // Metrics (registry given at construction), names vrc_collisiond_*:
 //   queries_total{method}                 calls (stream: messages) answered, any status
@@ -33,6 +40,12 @@
 //   query_latency_seconds{method}         handler time (histogram, metrics::LatencyBucketsSeconds)
 //   batch_size_configurations             configurations per CheckBatch (unary and stream)
 //   scene_cache_hits_total, scene_cache_misses_total, scenes_cached
+//   scene_cache_bytes                     estimated bytes of the cached scenes (scene_cache.h)
+//   scenes_refused_total{bound}           scenes over max_scene_triangles / max_scene_bytes
+//   scene_build_waits_ended_total{reason} calls that stopped waiting for a build: deadline,
+//                                         cancelled
+//   scene_builds_abandoned_total          builds dropped or not cached: nobody waited any more
+//   scene_cache_evictions_total{bound}    scenes dropped for the cache's count or bytes bound
 //   scene_builds_total                    checkers built for new scenes (concurrent calls for the
 //                                         same new scene share one build)
 //   in_flight_requests                    calls and stream messages being handled
@@ -43,6 +56,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "internal/collision_service/scene_cache.h"
 #include "internal/model/robot_model.h"
 #include "internal/rpc/async_method.h"
 #include "prometheus/registry.h"
@@ -51,8 +65,12 @@
 namespace vrc::rpc {
 
 struct CollisionServiceOptions {
-  double padding_m = 0.0;                // robot links grow by this much (m, >= 0)
-  int scene_cache_size = 64;             // scenes kept (least recently used evicted), >= 1
+  double padding_m = 0.0;     // robot links grow by this much (m, >= 0)
+  int scene_cache_size = 64;  // scenes kept (least recently used evicted), >= 1
+  // Scene bounds (SceneCacheOptions, whose defaults these are; scene_cache.h says why those).
+  uint64_t scene_cache_bytes = SceneCacheOptions().max_bytes;      // estimated bytes cached
+  uint64_t max_scene_bytes = SceneCacheOptions().max_scene_bytes;  // one scene, <= the cache's
+  uint64_t max_scene_triangles = SceneCacheOptions().max_scene_triangles;  // one scene, >= 1
   int max_batch_configurations = 65536;  // per CheckBatch, and per motion (its samples), >= 1
   int max_concurrent_checks = 1;         // checks computing at once (collisiond: --threads), >= 1
 };
