@@ -20,6 +20,10 @@ vrc_test(collisiond_test SRCS collisiond_test.cc
   DEPS vrc::rpc vrc::collision vrc::scene vrc::model vrc::reflection_client_proto vrc::testing
        vrc::metrics_client)
 add_dependencies(collisiond_test collisiond vrc_robot_data vrc_data)
+# collisiond's scene bounds and long builds (a few seconds of FCL builds).
+vrc_test(collisiond_scenes_test SRCS collisiond_scenes_test.cc
+  DEPS vrc::rpc vrc::scene vrc::testing vrc::metrics_client)
+add_dependencies(collisiond_scenes_test collisiond vrc_robot_data vrc_data)
 add_dependencies(planner_e2e_test collisiond)
 
 # The real machinebox on the virtual bus, driven over gRPC and by `hmi execute`.
