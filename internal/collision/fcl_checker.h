@@ -35,10 +35,11 @@ std::string CollisionModelHash(const model::RobotModel& robot, double padding_m,
 // scene's counts without building anything. Per mesh triangle: the two OBBRSS nodes FCL's BVH
 // keeps for it (a tree over t triangles has 2t - 1), its index triple and its primitive index;
 // per mesh vertex: its point; per object (fixed or attached, mesh or primitive): kFclObjectBytes
-// for the FCL geometry, collision object and the checker's record of it. For a mesh built from
-// random triangles (no shared vertices) that is about 600 bytes a triangle, which is what the
-// resident memory of a pod grows by (measured at 10^5 and 10^6 triangles); the robot's own
-// geometry (shared by every scene) and the transient memory of the build are not counted.
+// for the FCL geometry, collision object and the checker's record of it. The robot's own
+// geometry (shared by every scene) is not counted, nor the transient memory of a build (the
+// request, its conversion, FCL's build buffers: freed for reuse by the next build). Measured on a
+// pod: 240,000 random triangles over 80,000 vertices estimate at 132 MB and grew its resident
+// memory by 167 MB; 1,000,000 over 333,000 estimate at 548 MB and grew it by 697 MB.
 struct FclFootprint {
   uint64_t triangles = 0;  // of the scene's meshes
   uint64_t vertices = 0;   // of the scene's meshes
