@@ -54,20 +54,9 @@ int Port(const std::string& address) {
   return port;
 }
 
-// A TCP connection that sends nothing (gRPC keeps it, waiting for the HTTP/2 preface, for its
-// 120 s handshake timeout); -1 when connect fails.
-int OpenSilentConnection(int port) {
-  const int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<uint16_t>(port));
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) {
-    close(fd);
-    return -1;
-  }
-  return fd;
-}
+// A TCP connection that sends nothing: gRPC keeps it, waiting for the HTTP/2 preface, for its
+// 120 s handshake timeout.
+int OpenSilentConnection(int port) { return process::ConnectLoopback(port); }
 
 // The health check on a fresh channel (a new connection) within timeout_s.
 grpc::Status CheckHealthOnNewChannel(const std::string& address, double timeout_s) {

@@ -796,15 +796,8 @@ TEST_F(CollisiondTest, CheckStreamAnswersInOrderAndSurvivesAPerMessageError) {
 TEST_F(CollisiondTest, MetricsPageAnswersWhileIdleClientsHoldConnections) {
   std::vector<int> idle;
   for (int i = 0; i < 16; ++i) {
-    const int fd = socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in addr{};
-    addr.sin_family = AF_INET;
-    addr.sin_port = htons(static_cast<uint16_t>(MetricsPort(*pod_)));
-    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    ASSERT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
-    if (i % 2 == 1) {
-      ASSERT_EQ(write(fd, "GET /met", 8), 8);
-    }
+    const int fd = process::ConnectLoopback(MetricsPort(*pod_), i % 2 == 1 ? "GET /met" : "");
+    ASSERT_GE(fd, 0) << "connection " << i;
     idle.push_back(fd);
   }
   for (int scrape = 0; scrape < 3; ++scrape) {

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "internal/metrics/http_get.h"
+#include "internal/process/child_process.h"
 
 #include "prometheus/counter.h"
 
@@ -93,22 +94,6 @@ TEST(MetricsTest, MalformedAddressIsRefused) {
   EXPECT_EQ(exposer.status().code(), absl::StatusCode::kInvalidArgument);
 }
 
-// A connected socket to 127.0.0.1:port that sends `prefix` and then nothing; -1 when it cannot
-// connect.
-int OpenIdleConnection(int port, const std::string& prefix) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<uint16_t>(port));
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) {
-    close(fd);
-    return -1;
-  }
-  if (!prefix.empty()) (void)!write(fd, prefix.data(), prefix.size());
-  return fd;
-}
-
 // Clients that connect and send nothing, or half a request, hold no worker: with 40 of them
 // open (a thread-per-connection server with a few workers waits for each to time out, 30 s in
 // civetweb), a scrape is still answered within the client's 1 s timeout, three times over.
@@ -119,7 +104,7 @@ TEST(MetricsTest, IdleAndSlowClientsDoNotBlockAScrape) {
   ASSERT_TRUE(exposer.ok()) << exposer.status();
   std::vector<int> idle;
   for (int i = 0; i < 40; ++i) {
-    const int fd = OpenIdleConnection((*exposer)->port(), i % 4 == 0 ? "GET /metr" : "");
+    const int fd = process::ConnectLoopback((*exposer)->port(), i % 4 == 0 ? "GET /metr" : "");
     ASSERT_GE(fd, 0) << "connection " << i;
     idle.push_back(fd);
   }
@@ -140,11 +125,11 @@ TEST(MetricsTest, OneClientsConnectionsAreBounded) {
   ASSERT_TRUE(exposer.ok()) << exposer.status();
   std::vector<int> held;
   for (unsigned i = 0; i < MetricsExposer::kMaxConnectionsPerClient; ++i) {
-    const int fd = OpenIdleConnection((*exposer)->port(), "");
+    const int fd = process::ConnectLoopback((*exposer)->port(), "");
     ASSERT_GE(fd, 0);
     held.push_back(fd);
   }
-  const int extra = OpenIdleConnection((*exposer)->port(), "GET /metrics HTTP/1.0\r\n\r\n");
+  const int extra = process::ConnectLoopback((*exposer)->port(), "GET /metrics HTTP/1.0\r\n\r\n");
   ASSERT_GE(extra, 0);  // the kernel completes the handshake; the server then closes it
   timeval timeout{/*tv_sec=*/2, /*tv_usec=*/0};
   setsockopt(extra, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof(timeout));

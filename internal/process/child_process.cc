@@ -83,6 +83,24 @@ absl::StatusOr<int> FreeLoopbackPort() {
   return port;
 }
 
+int ConnectLoopback(int port, const std::string& prefix) {
+  const int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return -1;
+  sockaddr_in sa{};
+  sa.sin_family = AF_INET;
+  sa.sin_port = htons(static_cast<uint16_t>(port));
+  sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (connect(fd, reinterpret_cast<sockaddr*>(&sa), sizeof(sa)) != 0 ||
+      (!prefix.empty() &&
+       write(fd, prefix.data(), prefix.size()) != static_cast<ssize_t>(prefix.size()))) {
+    const int saved = errno;
+    close(fd);
+    errno = saved;
+    return -1;
+  }
+  return fd;
+}
+
 absl::StatusOr<std::unique_ptr<ChildProcess>> ChildProcess::Start(const std::string& binary,
                                                                   std::vector<std::string> args,
                                                                   const StartOptions& options) {

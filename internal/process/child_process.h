@@ -35,6 +35,11 @@ ExecResult Exec(const std::string& command);
 // binds it (a caller that passes it on retries on an early exit). INTERNAL when no socket binds.
 absl::StatusOr<int> FreeLoopbackPort();
 
+// A blocking TCP socket connected to 127.0.0.1:port (close-on-exec), which then sends `prefix`
+// (if any) and nothing more: what the tests use as an idle or half-speaking client. -1 when it
+// cannot connect (errno says why).
+int ConnectLoopback(int port, const std::string& prefix = "");
+
 // The first executable `name` in the directories of $PATH (as a shell finds it). NOT_FOUND
 // naming it when none is there.
 absl::StatusOr<std::string> FindOnPath(const std::string& name);

@@ -17,4 +17,4 @@ vrc_library(rpc_server SRCS server.cc accept_guard.cc
   DEPS vrc::rpc vrc::cli vrc::metrics vrc::common vrc::proto gRPC::grpc++ gRPC::grpc++_reflection
        prometheus-cpp::core absl::status absl::statusor absl::strings ${CMAKE_DL_LIBS})
 vrc_test(rpc_server_test SRCS server_test.cc DEPS vrc::rpc_server vrc::proto)
-vrc_test(accept_guard_test SRCS accept_guard_test.cc DEPS vrc::rpc_server)
+vrc_test(accept_guard_test SRCS accept_guard_test.cc DEPS vrc::rpc_server vrc::process)

@@ -12,6 +12,8 @@
 #include <cstring>
 #include <vector>
 
+#include "internal/process/child_process.h"
+
 namespace vrc::rpc {
 namespace {
 
@@ -48,19 +50,7 @@ int Listen(int* port) {
   return fd;
 }
 
-int Connect(int port) {
-  const int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-  if (fd < 0) return -1;
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<uint16_t>(port));
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) {
-    close(fd);
-    return -1;
-  }
-  return fd;
-}
+int Connect(int port) { return process::ConnectLoopback(port); }
 
 // True when the peer closed (or reset) the connection: a read returns 0 or ECONNRESET.
 bool ClosedByPeer(int fd) {
