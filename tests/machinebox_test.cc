@@ -134,6 +134,25 @@ class MachineBoxTest : public ::testing::Test {
     return reader->Finish();
   }
 
+  // Starts a 4 s motion of joint 1 to 0.3 rad, sends `signal` once it moves, and expects the
+  // motion to end short of its end (CANCELLED "trajectory stopped before its end").
+  void SignalDuringAMotion(int signal) {
+    grpc::ClientContext context;
+    WithDeadline(&context, 60);
+    v1::ExecuteTrajectoryRequest r;
+    r.set_client_id("client-a");
+    *r.mutable_trajectory() = Move(6, 0.0, 0.3, 4.0, names_);
+    auto reader = stub_->ExecuteTrajectory(&context, r);
+    v1::ExecutionFeedback f;
+    for (int i = 0; i < 5; ++i) ASSERT_TRUE(reader->Read(&f));  // moving
+    box_->Signal(signal);
+    while (reader->Read(&f)) {
+    }
+    const grpc::Status s = reader->Finish();
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::CANCELLED) << s.error_message();
+    EXPECT_THAT(s.error_message(), HasSubstr("trajectory stopped before its end"));
+  }
+
   v1::MachineBoxState State() {
     grpc::ClientContext c;
     v1::MachineBoxState s;
@@ -430,21 +449,8 @@ TEST_F(MachineBoxTest, HmiExecuteExitCodes) {
 }
 
 TEST_F(MachineBoxTest, SigtermDuringAMotionHaltsAndExitsZero) {
-  grpc::ClientContext context;
-  WithDeadline(&context, 60);
-  v1::ExecuteTrajectoryRequest r;
-  r.set_client_id("client-a");
-  *r.mutable_trajectory() = Move(6, 0.0, 0.3, 4.0, names_);
-  auto reader = stub_->ExecuteTrajectory(&context, r);
-  v1::ExecutionFeedback f;
-  for (int i = 0; i < 5; ++i) ASSERT_TRUE(reader->Read(&f));  // moving
-  box_->Signal(SIGTERM);
-  while (reader->Read(&f)) {
-  }
   // The arm was halted before the server drained: the motion did not run to its end.
-  const grpc::Status s = reader->Finish();
-  EXPECT_EQ(s.error_code(), grpc::StatusCode::CANCELLED) << s.error_message();
-  EXPECT_THAT(s.error_message(), HasSubstr("trajectory stopped before its end"));
+  SignalDuringAMotion(SIGTERM);
   absl::StatusOr<int> code = box_->Wait(30);
   ASSERT_TRUE(code.ok()) << code.status();
   EXPECT_EQ(*code, 0);
@@ -488,20 +494,7 @@ TEST_F(MachineBoxTest, AMessageOverTheBoxsLimitIsRefusedUnparsed) {
 // SIGUSR1 halts the arm as the Stop RPC does (a way to stop it that needs no new connection, for
 // when the box accepts none), and the box goes on serving: the same channel then sees it idle.
 TEST_F(MachineBoxTest, SigusrOneHaltsTheMotionAndTheBoxServesOn) {
-  grpc::ClientContext context;
-  WithDeadline(&context, 60);
-  v1::ExecuteTrajectoryRequest r;
-  r.set_client_id("client-a");
-  *r.mutable_trajectory() = Move(6, 0.0, 0.3, 4.0, names_);
-  auto reader = stub_->ExecuteTrajectory(&context, r);
-  v1::ExecutionFeedback f;
-  for (int i = 0; i < 5; ++i) ASSERT_TRUE(reader->Read(&f));  // moving
-  box_->Signal(SIGUSR1);
-  while (reader->Read(&f)) {
-  }
-  const grpc::Status s = reader->Finish();
-  EXPECT_EQ(s.error_code(), grpc::StatusCode::CANCELLED) << s.error_message();
-  EXPECT_THAT(s.error_message(), HasSubstr("trajectory stopped before its end"));
+  SignalDuringAMotion(SIGUSR1);
   // The controlled stop ends at rest, idle (not FAULT), and the box answers on the same channel.
   v1::MachineState state = State().state();
   for (int i = 0; i < 100 && state != v1::MACHINE_STATE_IDLE; ++i) {

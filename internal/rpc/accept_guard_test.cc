@@ -61,6 +61,17 @@ bool ClosedByPeer(int fd) {
   return n == 0 || (n < 0 && errno == ECONNRESET);
 }
 
+// A new client's connection is accepted on `listener` (then both ends are closed).
+void ExpectAcceptsANewClient(int listener, int port) {
+  const int client = Connect(port);
+  ASSERT_GE(client, 0) << std::strerror(errno);
+  usleep(1000);
+  const int connection = accept4(listener, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
+  EXPECT_GE(connection, 0) << std::strerror(errno);
+  close(connection);
+  close(client);
+}
+
 void CloseAll(std::vector<int>& fds) {
   for (int fd : fds) close(fd);
   fds.clear();
@@ -104,13 +115,7 @@ TEST(AcceptGuardTest, ConnectionsInTheHeadroomAreRefused) {
 
   CloseAll(accepted);
   CloseAll(clients);
-  const int client = Connect(port);
-  ASSERT_GE(client, 0);
-  usleep(1000);
-  const int connection = accept4(listener, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
-  EXPECT_GE(connection, 0) << std::strerror(errno);
-  close(connection);
-  close(client);
+  ExpectAcceptsANewClient(listener, port);
   close(listener);
 }
 
@@ -147,13 +152,7 @@ TEST(AcceptGuardTest, OutOfDescriptorsTheBacklogIsDrainedAndTheListenerLives) {
 
   CloseAll(filler);
   CloseAll(clients);
-  const int client = Connect(port);
-  ASSERT_GE(client, 0);
-  usleep(1000);
-  const int connection = accept4(listener, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
-  EXPECT_GE(connection, 0) << std::strerror(errno);
-  close(connection);
-  close(client);
+  ExpectAcceptsANewClient(listener, port);
   close(listener);
 }
 
