@@ -56,5 +56,5 @@ add_dependencies(vrcbench_elasticity_test vrcbench collisiond vrc_robot_data vrc
 
 # Availability under abuse (issue 16): the real servers under a small descriptor limit (prlimit).
 vrc_test(abuse_test SRCS abuse_test.cc
-  DEPS vrc::testing vrc::metrics_client vrc::proto gRPC::grpc++ absl::strings)
+  DEPS vrc::testing vrc::metrics_client vrc::scene vrc::proto gRPC::grpc++ absl::strings)
 add_dependencies(abuse_test collisiond machinebox vrc_robot_data vrc_data)

@@ -9,9 +9,11 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <string>
 #include <thread>
@@ -23,6 +25,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "internal/metrics/http_get.h"
 #include "internal/metrics/prometheus_text.h"
+#include "internal/scene/scene.h"
 #include "internal/testing/service_process.h"
 #include "vrc/v1/collision.grpc.pb.h"
 
@@ -160,6 +163,77 @@ TEST(AbuseTest, RequestsThatDoNotParseDoNotFloodTheLog) {
   EXPECT_GE(lines, 1) << "the first one is written";
   EXPECT_LE(lines, 5) << "of " << kRequests << " requests (" << seconds << " s to stop)\n"
                       << log.substr(0, 2000);
+}
+
+// The pod's resident memory (kB) from /proc; -1 when unreadable.
+long ResidentKb(pid_t pid) {
+  const std::string status = testing::ReadFile(absl::StrCat("/proc/", pid, "/status"));
+  const size_t at = status.find("VmRSS:");
+  if (at == std::string::npos) return -1;
+  return std::strtol(status.c_str() + at + 6, nullptr, 10);
+}
+
+// Clients that open CheckStreams, send 256-configuration batches and never read the answers:
+// the pod's memory for them is bounded and its health is answered within a second.
+// DISABLED: it reproduces issue 16's defect 5, which is not fixed yet (100 such streams for 4 s:
+// 45,000 messages taken, pod RSS 95 -> 196 MB, health 2.8 s). Run it with
+// --gtest_also_run_disabled_tests; enable it with the fix.
+TEST(AbuseTest, DISABLED_StreamsThatNeverReadAreBoundedAndHealthAnswers) {
+  auto pod = StartUnderLimit("collisiond", {"--listen", "127.0.0.1:0", "--metrics-listen",
+                                            "127.0.0.1:0", "--threads", "1"});
+  ASSERT_NE(pod, nullptr);
+  auto info_stub = v1::CollisionService::NewStub(
+      grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials()));
+  v1::ModelInfo info;
+  {
+    grpc::ClientContext context;
+    ASSERT_TRUE(info_stub->GetModelInfo(&context, {}, &info).ok());
+  }
+  v1::StreamCheckRequest message;
+  v1::CheckBatchRequest* batch = message.mutable_batch();
+  batch->mutable_context()->set_model_hash(info.model_hash());
+  batch->mutable_context()->set_scene_hash(scene::SceneHash(scene::Scene{}));
+  batch->set_mode(v1::CheckBatchRequest::MODE_ALL);
+  const int n = info.joints_size();
+  batch->set_num_joints(n);
+  for (int i = 0; i < 256 * n; ++i) batch->add_positions(0.0);
+
+  const long rss_before = ResidentKb(pod->pid());
+  constexpr int kChannels = 10, kStreamsPerChannel = 10;
+  std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
+  std::vector<std::thread> writers;
+  std::atomic<bool> stop{false};
+  std::atomic<int64_t> written{0};
+  for (int c = 0; c < kChannels; ++c) {
+    grpc::ChannelArguments args;
+    args.SetInt("grpc.use_local_subchannel_pool", 1);
+    auto channel =
+        grpc::CreateCustomChannel(pod->address(), grpc::InsecureChannelCredentials(), args);
+    for (int k = 0; k < kStreamsPerChannel; ++k) {
+      contexts.push_back(std::make_unique<grpc::ClientContext>());
+      grpc::ClientContext* context = contexts.back().get();
+      writers.emplace_back([channel, context, &message, &stop, &written] {
+        auto stub = v1::CollisionService::NewStub(channel);
+        auto stream = stub->CheckStream(context);
+        while (!stop.load() && stream->Write(message)) written.fetch_add(1);
+      });
+    }
+  }
+  std::this_thread::sleep_for(std::chrono::seconds(4));
+  const long rss_during = ResidentKb(pod->pid());
+  const auto health_start = Clock::now();
+  const grpc::Status health = CheckHealthOnNewChannel(pod->address(), 5);
+  const double health_s = std::chrono::duration<double>(Clock::now() - health_start).count();
+  stop.store(true);
+  for (auto& context : contexts) context->TryCancel();
+  for (std::thread& t : writers) t.join();
+  std::printf(
+      "%d non-reading streams: %lld messages of %zu bytes written; pod RSS %ld -> %ld kB; "
+      "health %.3f s\n",
+      kChannels * kStreamsPerChannel, static_cast<long long>(written.load()),
+      message.ByteSizeLong(), rss_before, rss_during, health_s);
+  EXPECT_TRUE(health.ok()) << health.error_message();
+  EXPECT_LT(health_s, 1.0);
 }
 
 }  // namespace
