@@ -24,6 +24,14 @@
 namespace vrc::rpc {
 namespace {
 
+// As every main does before its first gRPC object (process.h): above all, absl::Mutex deadlock
+// detection off, whose lock graph in Debian's uninstrumented Abseil TSan reports as a race.
+class ProcessEnvironment : public ::testing::Environment {
+ public:
+  void SetUp() override { ASSERT_TRUE(ConfigureProcess("").ok()); }
+};
+const auto* const kProcessEnvironment = ::testing::AddGlobalTestEnvironment(new ProcessEnvironment);
+
 using ::testing::HasSubstr;
 
 // GetModelInfo on the async API, answered with the queue's index as the robot name, so that a
