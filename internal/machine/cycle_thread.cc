@@ -4,11 +4,13 @@
 #include <sched.h>
 #include <sys/mman.h>
 #include <sys/resource.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
+#include <fstream>
+#include <string>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
@@ -24,6 +26,19 @@ int64_t SlotAtOrAfter(MonoTime start, Nanos period, MonoTime t) {
   return (since.count() + period.count() - 1) / period.count();
 }
 
+// CAP_IPC_LOCK (bit 14) in the process's effective capabilities (/proc/self/status CapEff): root
+// in a container usually lacks it, and then RLIMIT_MEMLOCK applies to root too.
+bool HasIpcLockCapability() {
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line)) {
+    if (line.rfind("CapEff:", 0) != 0) continue;
+    const unsigned long long caps = std::strtoull(line.c_str() + 7, nullptr, 16);
+    return (caps >> 14) & 1ULL;
+  }
+  return false;
+}
+
 }  // namespace
 
 std::string LockProcessMemory() {
@@ -31,9 +46,9 @@ std::string LockProcessMemory() {
   if (getrlimit(RLIMIT_MEMLOCK, &limit) != 0) {
     return absl::StrCat("memory not locked (getrlimit: ", std::strerror(errno), ")");
   }
-  if (limit.rlim_cur != RLIM_INFINITY && geteuid() != 0) {
+  if (limit.rlim_cur != RLIM_INFINITY && !HasIpcLockCapability()) {
     return absl::StrCat("memory not locked (RLIMIT_MEMLOCK is ", limit.rlim_cur,
-                        " bytes, not unlimited)");
+                        " bytes, not unlimited, and no CAP_IPC_LOCK)");
   }
   if (mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) != 0) {
     return absl::StrCat("memory not locked (mlockall: ", std::strerror(errno), ")");

@@ -46,9 +46,9 @@ struct CycleThreadStats {
 // Locks the process's pages in memory as they are touched (mlockall with MCL_CURRENT |
 // MCL_FUTURE | MCL_ONFAULT), so that the cycle thread never waits for a page to come back from
 // swap or a dropped file page; MCL_ONFAULT keeps untouched memory (thread stacks) out of RAM.
-// Only where locking cannot starve the process later: with an unlimited RLIMIT_MEMLOCK (root,
-// CAP_IPC_LOCK, or a container that grants it); with a bounded one, an allocation past the bound
-// would fail, so nothing is locked. Returns what was done, for the start line: "memory locked" or
+// Only where locking cannot starve the process later: with CAP_IPC_LOCK or an unlimited
+// RLIMIT_MEMLOCK; with a bounded one an allocation past the bound would fail, so nothing is
+// locked. Returns what was done, for the start line: "memory locked" or
 // "memory not locked (REASON)".
 std::string LockProcessMemory();
 
