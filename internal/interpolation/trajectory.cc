@@ -31,8 +31,8 @@ double Trajectory::duration_s() const {
 absl::Status ValidateTimingOptions(const TimingOptions& options) {
   if (!(options.cycle_s >= kMinCycleS && options.cycle_s <= kMaxCycleS)) {
     return absl::InvalidArgumentError(absl::StrCat("TimingOptions.cycle_s = ", options.cycle_s,
-                                                   " s must be in [", kMinCycleS, ", ",
-                                                   kMaxCycleS, "] s"));
+                                                   " s must be in [", kMinCycleS, ", ", kMaxCycleS,
+                                                   "] s"));
   }
   if (!(options.velocity_scaling > 0 && options.velocity_scaling <= 1)) {
     return absl::InvalidArgumentError(absl::StrCat(
