@@ -402,8 +402,7 @@ struct CollisionServiceImpl::Impl {
     return absl::OkStatus();
   }
 
-  absl::Status DoCheckMotion(Call& call, grpc::ServerContextBase* context,
-                             const v1::CheckMotionRequest& r, v1::CheckResponse* out,
+  absl::Status DoCheckMotion(Call& call, const v1::CheckMotionRequest& r, v1::CheckResponse* out,
                              uint64_t* configurations,
                              std::unique_ptr<SceneCache::Lease>* kept = nullptr) {
     VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(call, r.context()));
@@ -416,7 +415,7 @@ struct CollisionServiceImpl::Impl {
     FclCollisionChecker& checker = SceneCache::LeaseFor(std::move(entry), kept, &own);
     const uint64_t before = checker.stats().configurations;
     CountConfigurations count(checker, configurations);
-    VRC_ASSIGN_OR_RETURN(bool free, MotionFree(context, checker, from, to, max_step));
+    VRC_ASSIGN_OR_RETURN(bool free, MotionFree(call.context, checker, from, to, max_step));
     out->set_free(free);
     out->set_configurations_checked(checker.stats().configurations - before);
     return absl::OkStatus();
@@ -434,10 +433,10 @@ struct CollisionServiceImpl::Impl {
         Run(kCheckStream, context, true, [&](Call& call, uint64_t* configurations) -> absl::Status {
           switch (request.check_case()) {
             case v1::StreamCheckRequest::kBatch:
-              return DoCheckBatch(call, context, request.batch(), response->mutable_batch(),
-                                  configurations, lease);
+              return DoCheckBatch(call, request.batch(), response->mutable_batch(), configurations,
+                                  lease);
             case v1::StreamCheckRequest::kMotion:
-              return DoCheckMotion(call, context, request.motion(), response->mutable_check(),
+              return DoCheckMotion(call, request.motion(), response->mutable_check(),
                                    configurations, lease);
             case v1::StreamCheckRequest::kAngles:
               return DoCheckAngles(call, request.angles(), response->mutable_check(),
@@ -456,8 +455,7 @@ struct CollisionServiceImpl::Impl {
     return Alive(context, /*check_cancelled=*/false);
   }
 
-  absl::Status DoCheckBatch(Call& call, grpc::ServerContextBase* context,
-                            const v1::CheckBatchRequest& r, v1::CheckBatchResponse* out,
+  absl::Status DoCheckBatch(Call& call, const v1::CheckBatchRequest& r, v1::CheckBatchResponse* out,
                             uint64_t* configurations,
                             std::unique_ptr<SceneCache::Lease>* kept = nullptr) {
     VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(call, r.context()));
@@ -498,7 +496,7 @@ struct CollisionServiceImpl::Impl {
     if (r.mode() == v1::CheckBatchRequest::MODE_ALL) {
       out->mutable_free()->Reserve(static_cast<int>(columns));
       for (Eigen::Index offset = 0; offset < columns; offset += kCancelCheckEvery) {
-        if (offset > 0) VRC_RETURN_IF_ERROR(Alive(context));
+        if (offset > 0) VRC_RETURN_IF_ERROR(Alive(call.context));
         const Eigen::Index k = std::min<Eigen::Index>(kCancelCheckEvery, columns - offset);
         VRC_ASSIGN_OR_RETURN(std::vector<bool> free,
                              checker.AreConfigurationsFree(q_batch.middleCols(offset, k)));
@@ -513,7 +511,7 @@ struct CollisionServiceImpl::Impl {
       // (CollisionChecker::FirstFreeConfigurationWithMotion), counting the same configurations.
       Eigen::Index offset = 0;
       while (offset < columns) {
-        if (offset > 0) VRC_RETURN_IF_ERROR(Alive(context));
+        if (offset > 0) VRC_RETURN_IF_ERROR(Alive(call.context));
         const Eigen::Index k = std::min<Eigen::Index>(kCancelCheckEvery, columns - offset);
         VRC_ASSIGN_OR_RETURN(int found,
                              checker.FirstFreeConfiguration(q_batch.middleCols(offset, k)));
@@ -528,7 +526,8 @@ struct CollisionServiceImpl::Impl {
         }
         const Eigen::VectorXd to = q_batch.col(column);
         VRC_RETURN_IF_ERROR(CheckMotionSteps(from, to, max_step, "motion_max_step"));
-        VRC_ASSIGN_OR_RETURN(bool motion_free, MotionFree(context, checker, from, to, max_step));
+        VRC_ASSIGN_OR_RETURN(bool motion_free,
+                             MotionFree(call.context, checker, from, to, max_step));
         if (motion_free) {
           first_free = static_cast<int>(column);
           break;
@@ -707,7 +706,7 @@ grpc::Status CollisionServiceImpl::CheckBatch(grpc::ServerContext* context,
                                               v1::CheckBatchResponse* response) {
   return ToGrpcStatus(
       impl_->Run(kCheckBatch, context, true, [&](Call& call, uint64_t* configurations) {
-        return impl_->DoCheckBatch(call, context, *request, response, configurations);
+        return impl_->DoCheckBatch(call, *request, response, configurations);
       }));
 }
 
@@ -716,7 +715,7 @@ grpc::Status CollisionServiceImpl::CheckMotion(grpc::ServerContext* context,
                                                v1::CheckResponse* response) {
   return ToGrpcStatus(
       impl_->Run(kCheckMotion, context, true, [&](Call& call, uint64_t* configurations) {
-        return impl_->DoCheckMotion(call, context, *request, response, configurations);
+        return impl_->DoCheckMotion(call, *request, response, configurations);
       }));
 }
 
