@@ -23,15 +23,19 @@ namespace {
 
 using Accept4Fn = int (*)(int, sockaddr*, socklen_t*, int);
 
+// libc's accept4 (or a sanitizer's interceptor of it): the next definition after this program's.
+Accept4Fn RealAccept4() {
+  static const auto real = reinterpret_cast<Accept4Fn>(dlsym(RTLD_NEXT, "accept4"));
+  return real;
+}
+
 struct Guard {
   std::atomic<bool> installed{false};
-  Accept4Fn real_accept4 = nullptr;  // set before `installed` turns true
-  std::atomic<int> first_refused_fd{0};
   // The ports whose connections the headroom rule applies to (0: free slot).
   static constexpr int kMaxBoundPorts = 8;
   std::atomic<int> bound_ports[kMaxBoundPorts] = {};
   std::atomic<int> limit{0};
-  std::atomic<int> headroom{0};
+  std::atomic<int> headroom{0};  // a connection on descriptor >= limit - headroom is refused
   std::atomic<int64_t> refused_for_headroom{0};
   std::atomic<int64_t> refused_out_of_descriptors{0};
   std::atomic<prometheus::Counter*> headroom_counter{nullptr};
@@ -74,7 +78,7 @@ Drop DropOneConnection(int listen_fd, int flags) {
   if (g.reserve_fd < 0) g.reserve_fd = OpenReserve();
   if (g.reserve_fd < 0) return Drop::kNoReserve;
   close(g.reserve_fd);
-  const int connection = g.real_accept4(listen_fd, nullptr, nullptr, flags | SOCK_CLOEXEC);
+  const int connection = RealAccept4()(listen_fd, nullptr, nullptr, flags | SOCK_CLOEXEC);
   const int accept_errno = errno;
   if (connection >= 0) close(connection);
   g.reserve_fd = OpenReserve();  // another thread may have taken the slot: retried next time
@@ -111,8 +115,7 @@ bool IsNonBlocking(int fd) {
 absl::Status InstallAcceptGuard(const AcceptGuardOptions& options) {
   Guard& g = TheGuard();
   if (g.installed.load(std::memory_order_acquire)) return absl::OkStatus();
-  auto real = reinterpret_cast<Accept4Fn>(dlsym(RTLD_NEXT, "accept4"));
-  if (real == nullptr) {
+  if (RealAccept4() == nullptr) {
     return absl::InternalError(absl::StrCat("accept guard: dlsym(RTLD_NEXT, \"accept4\"): ",
                                             dlerror() != nullptr ? dlerror() : "not found"));
   }
@@ -139,10 +142,8 @@ absl::Status InstallAcceptGuard(const AcceptGuardOptions& options) {
           "accept guard: cannot open the reserve descriptor (/dev/null): errno ", errno));
     }
   }
-  g.real_accept4 = real;
   g.limit.store(limit);
   g.headroom.store(headroom);
-  g.first_refused_fd.store(limit - headroom);
   g.installed.store(true, std::memory_order_release);
   return absl::OkStatus();
 }
@@ -191,15 +192,14 @@ AcceptGuardStats GetAcceptGuardStats() {
 // The process's accept4 (see accept_guard.h). Until InstallAcceptGuard it is libc's.
 extern "C" int accept4(int fd, sockaddr* addr, socklen_t* addr_len, int flags) {
   using vrc::rpc::Drop;
+  const vrc::rpc::Accept4Fn real = vrc::rpc::RealAccept4();
   vrc::rpc::Guard& g = vrc::rpc::TheGuard();
-  if (!g.installed.load(std::memory_order_acquire)) {
-    static const auto real = reinterpret_cast<vrc::rpc::Accept4Fn>(dlsym(RTLD_NEXT, "accept4"));
-    return real(fd, addr, addr_len, flags);
-  }
+  if (!g.installed.load(std::memory_order_acquire)) return real(fd, addr, addr_len, flags);
   for (;;) {
-    const int connection = g.real_accept4(fd, addr, addr_len, flags);
+    const int connection = real(fd, addr, addr_len, flags);
     if (connection >= 0) {
-      if (connection < g.first_refused_fd.load(std::memory_order_relaxed) ||
+      if (connection < g.limit.load(std::memory_order_relaxed) -
+                           g.headroom.load(std::memory_order_relaxed) ||
           !vrc::rpc::IsBoundListener(fd)) {
         return connection;
       }
