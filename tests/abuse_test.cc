@@ -57,15 +57,15 @@ int Port(const std::string& address) {
   return port;
 }
 
-// A TCP connection that sends nothing: gRPC keeps it, waiting for the HTTP/2 preface, for its
-// 120 s handshake timeout.
-int OpenSilentConnection(int port) { return process::ConnectLoopback(port); }
-
-// The health check on a fresh channel (a new connection) within timeout_s.
-grpc::Status CheckHealthOnNewChannel(const std::string& address, double timeout_s) {
+// A channel of its own to `address`: a new connection, not one shared with other channels.
+std::shared_ptr<grpc::Channel> NewChannel(const std::string& address) {
   grpc::ChannelArguments args;
-  args.SetInt("grpc.use_local_subchannel_pool", 1);  // a new connection, not a shared one
-  auto channel = grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+  args.SetInt("grpc.use_local_subchannel_pool", 1);
+  return grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+}
+
+// The overall health check on `channel` within timeout_s.
+grpc::Status CheckHealth(const std::shared_ptr<grpc::Channel>& channel, double timeout_s) {
   auto stub = grpc::health::v1::Health::NewStub(channel);
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() +
@@ -91,20 +91,15 @@ TEST(AbuseTest, CollisiondKeepsAcceptingThroughADescriptorFlood) {
   auto pod = StartUnderLimit("collisiond", {"--listen", "127.0.0.1:0", "--metrics-listen",
                                             "127.0.0.1:0", "--threads", "1"});
   ASSERT_NE(pod, nullptr);
-  ASSERT_TRUE(CheckHealthOnNewChannel(pod->address(), 5).ok());
-  auto kept = grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials());
-  auto kept_stub = grpc::health::v1::Health::NewStub(kept);
-  const auto check_kept = [&] {
-    grpc::ClientContext context;
-    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
-    grpc::health::v1::HealthCheckResponse response;
-    return kept_stub->Check(&context, {}, &response);
-  };
-  ASSERT_TRUE(check_kept().ok());
+  ASSERT_TRUE(CheckHealth(NewChannel(pod->address()), 5).ok());
+  const std::shared_ptr<grpc::Channel> kept = NewChannel(pod->address());
+  ASSERT_TRUE(CheckHealth(kept, 5).ok());
 
   std::vector<int> flood;
   for (int i = 0; i < kDescriptorLimit + 100; ++i) {
-    const int fd = OpenSilentConnection(Port(pod->address()));
+    // It sends nothing: gRPC keeps it, waiting for the HTTP/2 preface, for its 120 s handshake
+    // timeout.
+    const int fd = process::ConnectLoopback(Port(pod->address()));
     ASSERT_GE(fd, 0) << "connection " << i;
     flood.push_back(fd);
   }
@@ -114,14 +109,14 @@ TEST(AbuseTest, CollisiondKeepsAcceptingThroughADescriptorFlood) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   EXPECT_GE(Refused(pod->metrics_address(), "descriptor_headroom"), 1);
-  const grpc::Status kept_status = check_kept();
+  const grpc::Status kept_status = CheckHealth(kept, 5);
   EXPECT_TRUE(kept_status.ok()) << "the open channel: " << kept_status.error_message();
 
   for (int fd : flood) close(fd);
   // The closes reach the pod within a moment; then a new client is served.
   grpc::Status fresh = grpc::Status(grpc::StatusCode::UNKNOWN, "not tried");
   const auto retry_until = Clock::now() + std::chrono::seconds(10);
-  while (Clock::now() < retry_until && !(fresh = CheckHealthOnNewChannel(pod->address(), 1)).ok()) {
+  while (Clock::now() < retry_until && !(fresh = CheckHealth(NewChannel(pod->address()), 1)).ok()) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   EXPECT_TRUE(fresh.ok()) << "a new channel after the flood: " << fresh.error_message();
@@ -205,10 +200,7 @@ TEST(AbuseTest, DISABLED_StreamsThatNeverReadAreBoundedAndHealthAnswers) {
   std::atomic<bool> stop{false};
   std::atomic<int64_t> written{0};
   for (int c = 0; c < kChannels; ++c) {
-    grpc::ChannelArguments args;
-    args.SetInt("grpc.use_local_subchannel_pool", 1);
-    auto channel =
-        grpc::CreateCustomChannel(pod->address(), grpc::InsecureChannelCredentials(), args);
+    const std::shared_ptr<grpc::Channel> channel = NewChannel(pod->address());
     for (int k = 0; k < kStreamsPerChannel; ++k) {
       contexts.push_back(std::make_unique<grpc::ClientContext>());
       grpc::ClientContext* context = contexts.back().get();
@@ -222,7 +214,7 @@ TEST(AbuseTest, DISABLED_StreamsThatNeverReadAreBoundedAndHealthAnswers) {
   std::this_thread::sleep_for(std::chrono::seconds(4));
   const long rss_during = ResidentKb(pod->pid());
   const auto health_start = Clock::now();
-  const grpc::Status health = CheckHealthOnNewChannel(pod->address(), 5);
+  const grpc::Status health = CheckHealth(NewChannel(pod->address()), 5);
   const double health_s = std::chrono::duration<double>(Clock::now() - health_start).count();
   stop.store(true);
   for (auto& context : contexts) context->TryCancel();
@@ -234,6 +226,8 @@ TEST(AbuseTest, DISABLED_StreamsThatNeverReadAreBoundedAndHealthAnswers) {
       message.ByteSizeLong(), rss_before, rss_during, health_s);
   EXPECT_TRUE(health.ok()) << health.error_message();
   EXPECT_LT(health_s, 1.0);
+  // The bound the fix is to keep: 100 such clients cost the pod at most 64 MB.
+  EXPECT_LT(rss_during - rss_before, 64 * 1024) << "kB";
 }
 
 }  // namespace

@@ -118,15 +118,20 @@ class MachineBoxTest : public ::testing::Test {
     return frames.ok() ? *frames : std::vector<canbus::LoggedFrame>{};
   }
 
-  // Runs ExecuteTrajectory to its end; the feedback count in *feedback.
-  grpc::Status Execute(const std::string& client, const v1::Trajectory& t, int* feedback = nullptr,
-                       grpc::ClientContext* context = nullptr) {
-    grpc::ClientContext own;
-    grpc::ClientContext* c = context != nullptr ? context : WithDeadline(&own, 60);
+  // Starts ExecuteTrajectory of `t` for `client` on `context` (given a 60 s deadline).
+  std::unique_ptr<grpc::ClientReader<v1::ExecutionFeedback>> StartExecute(
+      grpc::ClientContext* context, const std::string& client, const v1::Trajectory& t) {
     v1::ExecuteTrajectoryRequest r;
     r.set_client_id(client);
     *r.mutable_trajectory() = t;
-    auto reader = stub_->ExecuteTrajectory(c, r);
+    return stub_->ExecuteTrajectory(WithDeadline(context, 60), r);
+  }
+
+  // Runs ExecuteTrajectory to its end; the feedback count in *feedback.
+  grpc::Status Execute(const std::string& client, const v1::Trajectory& t,
+                       int* feedback = nullptr) {
+    grpc::ClientContext context;
+    auto reader = StartExecute(&context, client, t);
     v1::ExecutionFeedback f;
     int n = 0;
     while (reader->Read(&f)) ++n;
@@ -138,11 +143,7 @@ class MachineBoxTest : public ::testing::Test {
   // motion to end short of its end (CANCELLED "trajectory stopped before its end").
   void SignalDuringAMotion(int signal) {
     grpc::ClientContext context;
-    WithDeadline(&context, 60);
-    v1::ExecuteTrajectoryRequest r;
-    r.set_client_id("client-a");
-    *r.mutable_trajectory() = Move(6, 0.0, 0.3, 4.0, names_);
-    auto reader = stub_->ExecuteTrajectory(&context, r);
+    auto reader = StartExecute(&context, "client-a", Move(6, 0.0, 0.3, 4.0, names_));
     v1::ExecutionFeedback f;
     for (int i = 0; i < 5; ++i) ASSERT_TRUE(reader->Read(&f));  // moving
     box_->Signal(signal);
@@ -263,11 +264,7 @@ TEST_F(MachineBoxTest, RefusedTrajectoriesPutNothingOnTheBus) {
 
 TEST_F(MachineBoxTest, ASecondClientIsRefusedWhileOneControls) {
   grpc::ClientContext a_context;
-  WithDeadline(&a_context, 60);
-  v1::ExecuteTrajectoryRequest r;
-  r.set_client_id("client-a");
-  *r.mutable_trajectory() = Move(6, 0.0, 0.3, 4.0, names_);
-  auto reader = stub_->ExecuteTrajectory(&a_context, r);
+  auto reader = StartExecute(&a_context, "client-a", Move(6, 0.0, 0.3, 4.0, names_));
   v1::ExecutionFeedback f;
   ASSERT_TRUE(reader->Read(&f));  // client-a's motion runs
 
@@ -468,7 +465,6 @@ TEST_F(MachineBoxTest, SigtermDuringAMotionHaltsAndExitsZero) {
 // 25-minute one is refused by the transport with RESOURCE_EXHAUSTED before any handler runs, and
 // nothing reaches the bus; a 10-minute one is taken (and checked, then played or refused).
 TEST_F(MachineBoxTest, AMessageOverTheBoxsLimitIsRefusedUnparsed) {
-  grpc::ClientContext context;
   const v1::Trajectory big = Move(6, 0.0, 0.3, 25 * 60.0, names_);
   ASSERT_GT(big.ByteSizeLong(), 8u << 20);
   int feedback = 0;
@@ -479,10 +475,7 @@ TEST_F(MachineBoxTest, AMessageOverTheBoxsLimitIsRefusedUnparsed) {
   const v1::Trajectory long_one = Move(6, 0.0, 0.3, 10 * 60.0, names_);
   ASSERT_LT(long_one.ByteSizeLong(), 8u << 20);
   grpc::ClientContext stop_context;
-  v1::ExecuteTrajectoryRequest r;
-  r.set_client_id("client-a");
-  *r.mutable_trajectory() = long_one;
-  auto reader = stub_->ExecuteTrajectory(WithDeadline(&stop_context), r);
+  auto reader = StartExecute(&stop_context, "client-a", long_one);
   v1::ExecutionFeedback f;
   EXPECT_TRUE(reader->Read(&f)) << "the 10-minute trajectory is played";
   stop_context.TryCancel();
@@ -591,11 +584,7 @@ TEST_F(MachineBoxTest, MetricsAreExported) {
 
 TEST_F(MachineBoxTest, PauseResumeAndSpeedOverrideOfTheController) {
   grpc::ClientContext context;
-  WithDeadline(&context, 60);
-  v1::ExecuteTrajectoryRequest r;
-  r.set_client_id("client-a");
-  *r.mutable_trajectory() = Move(6, 0.0, 0.3, 4.0, names_);
-  auto reader = stub_->ExecuteTrajectory(&context, r);
+  auto reader = StartExecute(&context, "client-a", Move(6, 0.0, 0.3, 4.0, names_));
   v1::ExecutionFeedback f;
   ASSERT_TRUE(reader->Read(&f));
   auto command = [&](const std::string& what, double percent) {
