@@ -37,9 +37,8 @@ std::string CollisionModelHash(const model::RobotModel& robot, double padding_m,
 // per mesh vertex: its point; per object (fixed or attached, mesh or primitive): kFclObjectBytes
 // for the FCL geometry, collision object and the checker's record of it. The robot's own
 // geometry (shared by every scene) is not counted, nor the transient memory of a build (the
-// request, its conversion, FCL's build buffers: freed for reuse by the next build). Measured on a
-// pod: 240,000 random triangles over 80,000 vertices estimate at 132 MB and grew its resident
-// memory by 167 MB; 1,000,000 over 333,000 estimate at 548 MB and grew it by 697 MB.
+// request, its conversion, FCL's build buffers: freed for reuse by the next build). The README
+// compares the estimate with a pod's measured memory.
 struct FclFootprint {
   uint64_t triangles = 0;  // of the scene's meshes
   uint64_t vertices = 0;   // of the scene's meshes

@@ -13,23 +13,20 @@
 // by Insert with RESOURCE_EXHAUSTED naming the bound and the scene's value, before anything is
 // built. The cache holds at most `capacity` scenes and at most max_bytes of estimated footprint,
 // counting the scene being built; least recently used scenes are dropped first to make room (a
-// dropped scene still leased is no longer counted: a call's lease is short).
-// The defaults fit a pod with a 512 MiB memory limit: a MoveIt workcell with a few meshes of
-// tens of thousands of triangles each (a fixture, a part, a conveyor: 4 x 50,000 = 200,000
-// triangles, about 110 MB as FCL BVHs) passes with room to spare; 250,000 random triangles (no
-// shared vertices, the worst case) estimate at 146 MiB, under max_scene_bytes. Measured, a scene
-// costs the pod about 1.1 times its estimate, plus some 35 MB once for the transient memory of a
-// build: a full 256 MiB cache plus the pod's own ~95 MB stays near 430 MB, under 512 MiB.
+// dropped scene still leased is not counted: a call's lease is short).
+// The defaults are chosen so that a MoveIt workcell with a few meshes of tens of thousands of
+// triangles each (a fixture, a part, a conveyor) passes with room to spare, the worst case of
+// max_scene_triangles (no shared vertices) stays under max_scene_bytes, and a full cache plus the
+// pod's own memory stays under a 512 MiB container limit (the README has the measurements).
 //
-// Builds. Building a scene's checker takes a while (FCL builds a BVH per mesh: 1.5-2.5 s for
-// 250,000 random triangles on a 2-core machine, 13 s for 1,000,000), so it runs on the cache's own
-// build thread, one build at a time, never on the caller's thread: calls on cached scenes go on
-// meanwhile. Concurrent Inserts of the same new scene share one build. A caller waits for its build
-// until its deadline or until its `cancelled` says so (polled every kCancelPoll), and then gets
-// DEADLINE_EXCEEDED or CANCELLED; a build nobody waits for any more is abandoned: dropped from the
-// queue when it has not started, else not cached when it ends (FCL's build of one mesh cannot be
-// interrupted, so a started build runs to its end on the build thread, bounded by
-// max_scene_triangles).
+// Builds. Building a scene's checker takes a while (FCL builds a BVH per mesh, seconds for a
+// scene at the bounds), so it runs on the cache's own build thread, one build at a time, never on
+// the caller's thread: calls on cached scenes go on meanwhile. Concurrent Inserts of the same new
+// scene share one build. A caller waits for its build until its deadline or until its `cancelled`
+// says so (polled every kCancelPoll), and then gets DEADLINE_EXCEEDED or CANCELLED; a build nobody
+// waits for any more is abandoned: dropped from the queue when it has not started, else not cached
+// when it ends (FCL's build of one mesh cannot be interrupted, so a started build runs to its end
+// on the build thread, bounded by max_scene_triangles).
 //
 // Thread-safety: every method may be called from many threads at once; a Lease belongs to one.
 #pragma once

@@ -1,6 +1,6 @@
 // Client-supplied text in an error message: at most a bounded prefix of it, so that a client that
-// sends a hash or a name of any length gets a status of bounded size back (a 20 KB echo no longer
-// fits gRPC's 8 KB metadata limit, and the client then sees a transport error instead).
+// sends a hash or a name of any length gets a status of bounded size back (an echo past gRPC's
+// 8 KB metadata limit would reach the client as a transport error instead of the status).
 #pragma once
 
 #include <cstddef>

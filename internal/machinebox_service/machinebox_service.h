@@ -41,8 +41,7 @@ namespace vrc::rpc {
 // The largest message the machine box takes (8 MiB, not the other services' 64 MiB): a point of a
 // 6-joint trajectory (time, positions, velocities, accelerations) is about 170 bytes on the wire,
 // so 8 MiB carries about 49,000 points, 20 minutes at the 25 ms cycle, far more than a cell's
-// motion; and a box in a 256 MiB container survives several such messages parsed at once (four
-// concurrent 35 MiB calls took it from 39 MB to 1 GB).
+// motion; and a box in a 256 MiB container survives several such messages parsed at once.
 inline constexpr int kMaxMachineBoxMessageBytes = 8 << 20;
 
 struct MachineBoxServiceOptions {

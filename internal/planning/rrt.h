@@ -48,9 +48,9 @@ struct RrtProgress {
   double best_goal_distance_m = 0;  // closest any node's end effector came to the goal's
 };
 
-// The largest Kmax a plan may ask for. Each node of the tree costs about 470 bytes (measured on
-// the bundled arm: 50,000 to 200,000 nodes took the process from 163 to 233 MB), so the tree of
-// one plan stays under about 500 MB, within the planner's 1 GiB container limit.
+// The largest Kmax a plan may ask for: it bounds the tree's memory (at most one node per
+// iteration), so that one plan's tree fits within the planner's 1 GiB container limit (the
+// README has the measured cost of a node).
 inline constexpr int kMaxRrtIterations = 1'000'000;
 
 struct RrtOptions {
