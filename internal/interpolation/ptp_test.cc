@@ -313,18 +313,26 @@ TEST_F(CheckTrajectoryLimitsTest, StoredValues) {
   ExpectViolation(t, "point 6", "joint 'j2' has a non-finite value");
 }
 
-TEST_F(CheckTrajectoryLimitsTest, FiniteDifferences) {
-  // Stored derivatives claim rest, but the positions move too fast.
+// Three joints sampled every 25 ms whose stored derivatives claim rest; joint 1 at j1(k) at point
+// k, the others at 0.
+template <typename J1>
+Trajectory ClaimingRest(int points, J1 j1) {
   Trajectory t;
   t.joint_names = Names(3);
-  for (int k = 0; k < 3; ++k) {
+  for (int k = 0; k < points; ++k) {
     TrajectoryPoint p;
     p.time_from_start_s = 0.025 * k;
-    p.positions = Vec({0.01 * k, 0, 0});
+    p.positions = Vec({j1(k), 0, 0});
     p.velocities = Eigen::VectorXd::Zero(3);
     p.accelerations = Eigen::VectorXd::Zero(3);
     t.points.push_back(p);
   }
+  return t;
+}
+
+TEST_F(CheckTrajectoryLimitsTest, FiniteDifferences) {
+  // Stored derivatives claim rest, but the positions move too fast.
+  Trajectory t = ClaimingRest(3, [](int k) { return 0.01 * k; });
   ExpectViolation(t, "points 0-1", "joint 'j1' finite-difference velocity 0.4 exceeds limit 0.2");
   // Velocity fine (0.04 rad/s), acceleration 2 * 0.04 / 0.05 = 1.6 > 0.5.
   t.points[1].positions[0] = 0;
@@ -338,16 +346,7 @@ TEST_F(CheckTrajectoryLimitsTest, FiniteDifferences) {
 // A jump at point k is the velocity of points k-1..k, not the acceleration it also causes at
 // point k-1 (reported first when the two checks ran point by point).
 TEST_F(CheckTrajectoryLimitsTest, AJumpIsReportedAtItsPoint) {
-  Trajectory t;
-  t.joint_names = Names(3);
-  for (int k = 0; k < 12; ++k) {
-    TrajectoryPoint p;
-    p.time_from_start_s = 0.025 * k;
-    p.positions = Vec({k >= 10 ? 0.5 : 0.0, 0, 0});
-    p.velocities = Eigen::VectorXd::Zero(3);
-    p.accelerations = Eigen::VectorXd::Zero(3);
-    t.points.push_back(p);
-  }
+  const Trajectory t = ClaimingRest(12, [](int k) { return k >= 10 ? 0.5 : 0.0; });
   ExpectViolation(t, "points 9-10", "joint 'j1' finite-difference velocity 20 exceeds limit 0.2");
 }
 
