@@ -46,7 +46,7 @@ add_dependencies(robotgen_test vrc_robot_data vrc_data)
 
 # The generated URDF as vrc::model loads it (FK, limits, triangle counts, A and B).
 vrc_test(powercube6_model_test SRCS powercube6_model_test.cc
-         DEPS vrc_robotgen_design vrc::model vrc::scene)
+         DEPS vrc_robotgen_design vrc::model vrc::scene vrc::testing)
 add_dependencies(powercube6_model_test vrc_robot_data vrc_data)
 
 # The collision checker on the generated meshes (mesh-pair witnesses, remembered self verdicts).

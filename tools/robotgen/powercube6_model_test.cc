@@ -5,39 +5,28 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <filesystem>
-#include <optional>
+#include <memory>
 
 #include "internal/common/rng.h"
 #include "internal/geometry/geometry.h"
 #include "internal/model/robot_model.h"
 #include "internal/scene/scenario.h"
+#include "internal/testing/test_robots.h"
 #include "tools/robotgen/powercube_design.h"
 
 namespace vrc::robotgen {
 namespace {
 
-const std::filesystem::path kShare = std::filesystem::path(VRC_BINARY_DIR) / "share" / "vrc";
-
 class Powercube6ModelTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    absl::StatusOr<scene::Scenario> scenario =
-        scene::LoadScenarioFile((kShare / "scenarios" / "pick-place.yaml").string());
-    ASSERT_TRUE(scenario.ok()) << scenario.status();
-    scenario_ = *std::move(scenario);
-    model::LoadOptions options;
-    options.tip_link = scenario_.tip_link;
-    options.X_TipE = scenario_.X_TipE;
-    absl::StatusOr<model::RobotModel> robot =
-        model::RobotModel::LoadUrdfFile(scenario_.robot_urdf, options);
-    ASSERT_TRUE(robot.ok()) << robot.status();
-    robot_.emplace(*std::move(robot));
+    scenario_ = vrc::testing::PickPlaceScenario();
+    robot_ = vrc::testing::PickPlaceRobot(scenario_);
   }
 
   const RobotDesign design_ = PowerCube6();
   scene::Scenario scenario_;
-  std::optional<model::RobotModel> robot_;
+  std::unique_ptr<model::RobotModel> robot_;
 };
 
 TEST_F(Powercube6ModelTest, HasSixJointsWithTheDesignedLimits) {
