@@ -169,11 +169,9 @@ long ResidentKb(pid_t pid) {
 }
 
 // Clients that open CheckStreams, send 256-configuration batches and never read the answers:
-// the pod's memory for them is bounded and its health is answered within a second.
-// DISABLED: it reproduces issue 16's defect 5, which is not fixed yet (100 such streams for 4 s:
-// 45,000 messages taken, pod RSS 95 -> 196 MB, health 2.8 s). Run it with
-// --gtest_also_run_disabled_tests; enable it with the fix.
-TEST(AbuseTest, DISABLED_StreamsThatNeverReadAreBoundedAndHealthAnswers) {
+// the pod's memory for them is bounded, its health is answered within a second, and a client that
+// does read gets its check answered meanwhile.
+TEST(AbuseTest, StreamsThatNeverReadAreBoundedAndHealthAnswers) {
   auto pod = StartUnderLimit("collisiond", {"--listen", "127.0.0.1:0", "--metrics-listen",
                                             "127.0.0.1:0", "--threads", "1"});
   ASSERT_NE(pod, nullptr);
@@ -194,7 +192,7 @@ TEST(AbuseTest, DISABLED_StreamsThatNeverReadAreBoundedAndHealthAnswers) {
   for (int i = 0; i < 256 * n; ++i) batch->add_positions(0.0);
 
   const long rss_before = ResidentKb(pod->pid());
-  constexpr int kChannels = 10, kStreamsPerChannel = 10;
+  constexpr int kChannels = 30, kStreamsPerChannel = 10;
   std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
   std::vector<std::thread> writers;
   std::atomic<bool> stop{false};
@@ -216,6 +214,17 @@ TEST(AbuseTest, DISABLED_StreamsThatNeverReadAreBoundedAndHealthAnswers) {
   const auto health_start = Clock::now();
   const grpc::Status health = CheckHealth(NewChannel(pod->address()), 5);
   const double health_s = std::chrono::duration<double>(Clock::now() - health_start).count();
+  v1::CheckAnglesRequest check;
+  *check.mutable_context() = batch->context();
+  check.mutable_positions()->Resize(n, 0.0);
+  v1::CheckResponse verdict;
+  grpc::Status checked;
+  {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    checked = v1::CollisionService::NewStub(NewChannel(pod->address()))
+                  ->CheckAngles(&context, check, &verdict);
+  }
   stop.store(true);
   for (auto& context : contexts) context->TryCancel();
   for (std::thread& t : writers) t.join();
@@ -226,7 +235,9 @@ TEST(AbuseTest, DISABLED_StreamsThatNeverReadAreBoundedAndHealthAnswers) {
       message.ByteSizeLong(), rss_before, rss_during, health_s);
   EXPECT_TRUE(health.ok()) << health.error_message();
   EXPECT_LT(health_s, 1.0);
-  // The bound the fix is to keep: 100 such clients cost the pod at most 64 MB.
+  EXPECT_TRUE(checked.ok()) << checked.error_message();
+  // 300 such streams cost the pod at most 64 MB (measured: about 20 MB; before the BDP probe was
+  // turned off, 100 took 145 MB and health 2-4 s).
   EXPECT_LT(rss_during - rss_before, 64 * 1024) << "kB";
 }
 

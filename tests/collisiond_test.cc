@@ -791,6 +791,50 @@ TEST_F(CollisiondTest, CheckStreamAnswersInOrderAndSurvivesAPerMessageError) {
   EXPECT_EQ(MetricValue(Metrics(), "vrc_collisiond_open_streams"), 0);
 }
 
+// Issue 16: streams beyond --max-streams end at once with RESOURCE_EXHAUSTED, counted, and a stream
+// that ends makes room for the next.
+TEST(CollisiondStreamBoundTest, StreamsBeyondTheBoundAreRefusedAndCounted) {
+  auto pod = StartPod({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
+                       "1", "--max-streams", "2"});
+  ASSERT_NE(pod, nullptr);
+  auto stub = v1::CollisionService::NewStub(
+      grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials()));
+  v1::StreamCheckRequest empty;  // answered with a per-message error: proves the stream is served
+  auto open_stream = [&](grpc::ClientContext* context) {
+    auto stream = stub->CheckStream(context);
+    v1::StreamCheckResponse response;
+    const bool served = stream->Write(empty) && stream->Read(&response);
+    return std::make_pair(std::move(stream), served);
+  };
+  auto first_context = Context(), second_context = Context(), third_context = Context();
+  auto [first, first_served] = open_stream(first_context.get());
+  auto [second, second_served] = open_stream(second_context.get());
+  EXPECT_TRUE(first_served);
+  EXPECT_TRUE(second_served);
+  auto [third, third_served] = open_stream(third_context.get());
+  EXPECT_FALSE(third_served);
+  const grpc::Status refused = third->Finish();
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_EQ(refused.error_message(),
+            "collisiond: 2 CheckStreams are open (--max-streams); retry, or ask another pod");
+  const std::string page = HttpGet(MetricsPort(*pod), "/metrics");
+  EXPECT_EQ(MetricValue(page, "vrc_collisiond_streams_refused_total"), 1);
+  EXPECT_EQ(MetricValue(page, "vrc_collisiond_open_streams"), 2);
+
+  ASSERT_TRUE(first->WritesDone());
+  EXPECT_TRUE(first->Finish().ok());
+  const auto until = Clock::now() + std::chrono::seconds(5);
+  while (MetricValue(HttpGet(MetricsPort(*pod), "/metrics"), "vrc_collisiond_open_streams") > 1 &&
+         Clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  auto fourth_context = Context();
+  auto [fourth, fourth_served] = open_stream(fourth_context.get());
+  EXPECT_TRUE(fourth_served) << "a stream that ended made no room";
+  second_context->TryCancel();
+  fourth_context->TryCancel();
+}
+
 // Issue 16: clients that connect to the metrics port and send nothing (or half a request) must
 // not stop a scrape; with civetweb's two workers two such sockets did for 30 s.
 TEST_F(CollisiondTest, MetricsPageAnswersWhileIdleClientsHoldConnections) {

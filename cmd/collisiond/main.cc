@@ -33,15 +33,16 @@ int Main(const std::vector<std::string>& args) {
   cli::FlagSet flags(
       "collisiond [--listen HOST:PORT] [--metrics-listen HOST:PORT|none] [--threads N] "
       "[--robot URDF [--tip-link LINK]] [--padding M] [--scene-cache N] "
-      "[--max-batch N] [--scene-cache-mib N] [--max-scene-mib N] [--max-scene-triangles N]");
+      "[--max-batch N] [--max-streams N] [--scene-cache-mib N] [--max-scene-mib N] "
+      "[--max-scene-triangles N]");
   rpc::ServerFlags server_flags{
       .listen = "127.0.0.1:50051", .metrics_listen = "127.0.0.1:9151", .poll_strategy = "poll"};
   server_flags.Register(&flags);
   std::string robot_urdf, tip_link;
   std::vector<std::string> package_paths;
   double padding_m = 0;
-  int scene_cache = 64, max_batch = 65536;
   const rpc::CollisionServiceOptions defaults;
+  int scene_cache = 64, max_batch = 65536, max_streams = defaults.max_open_streams;
   uint64_t scene_cache_mib = defaults.scene_cache_bytes >> 20;
   uint64_t max_scene_mib = defaults.max_scene_bytes >> 20;
   uint64_t max_scene_triangles = defaults.max_scene_triangles;
@@ -59,6 +60,7 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("max-scene-mib", &max_scene_mib,
             "largest scene accepted, as estimated collision geometry (MiB, <= --scene-cache-mib)");
   flags.Add("max-scene-triangles", &max_scene_triangles, "most mesh triangles a scene may have");
+  flags.Add("max-streams", &max_streams, "CheckStreams open at once (more are refused)");
   flags.Add("max-batch", &max_batch,
             "largest CheckBatch (configurations) and longest motion (samples) accepted");
   if (std::optional<int> exit_code =
@@ -79,6 +81,7 @@ int Main(const std::vector<std::string>& args) {
   options.padding_m = padding_m;
   options.scene_cache_size = scene_cache;
   options.max_batch_configurations = max_batch;
+  options.max_open_streams = max_streams;
   options.scene_cache_bytes = scene_cache_mib << 20;
   options.max_scene_bytes = max_scene_mib << 20;
   options.max_scene_triangles = max_scene_triangles;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <semaphore>
@@ -123,6 +124,10 @@ struct CollisionServiceImpl::Impl {
   std::array<prometheus::Counter*, 7> scene_events{};
   prometheus::Gauge* in_flight = nullptr;
   prometheus::Gauge* open_streams = nullptr;
+  prometheus::Counter* streams_refused = nullptr;
+  // CheckStream calls begun and not yet deleted (the gauge above, for the bound); their operations
+  // run on every completion-queue thread.
+  std::atomic<int> open_stream_count{0};
 
   explicit Impl(int max_concurrent) : slots(max_concurrent) {}
 
@@ -217,6 +222,11 @@ struct CollisionServiceImpl::Impl {
                         .Help("CheckStream calls open")
                         .Register(registry)
                         .Add({});
+    streams_refused = &prometheus::BuildCounter()
+                           .Name("vrc_collisiond_streams_refused_total")
+                           .Help("CheckStream calls ended at once: --max-streams were open")
+                           .Register(registry)
+                           .Add({});
   }
 
   // Runs body(call, &configurations) with metrics, the in-flight gauge and, for checks, a
@@ -597,6 +607,10 @@ absl::StatusOr<std::unique_ptr<CollisionServiceImpl>> CollisionServiceImpl::Crea
     return absl::InvalidArgumentError(
         absl::StrCat("--max-batch must be >= 1, got ", options.max_batch_configurations));
   }
+  if (options.max_open_streams < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--max-streams must be >= 1, got ", options.max_open_streams));
+  }
   if (options.max_concurrent_checks < 1 || options.max_concurrent_checks > kMaxConcurrentChecks) {
     return absl::InvalidArgumentError(absl::StrCat("--threads must be in 1..", kMaxConcurrentChecks,
                                                    ", got ", options.max_concurrent_checks));
@@ -761,6 +775,13 @@ class CollisionServiceImpl::StreamCall {
         }
         new StreamCall(service_, cq_);  // the next call on this queue
         impl.open_streams->Increment();
+        if (impl.open_stream_count.fetch_add(1) >= impl.options.max_open_streams) {
+          impl.streams_refused->Increment();
+          Finish(absl::ResourceExhaustedError(
+              absl::StrCat("collisiond: ", impl.options.max_open_streams,
+                           " CheckStreams are open (--max-streams); retry, or ask another pod")));
+          return;
+        }
         Read();
         return;
       case State::kReading: {
@@ -808,6 +829,7 @@ class CollisionServiceImpl::StreamCall {
   void MaybeDelete() {
     if (!finished_ || !done_) return;
     service_->impl_->open_streams->Decrement();
+    service_->impl_->open_stream_count.fetch_sub(1);
     delete this;
   }
 

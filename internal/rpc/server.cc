@@ -181,6 +181,8 @@ void ServerFlags::Register(cli::FlagSet* flags) {
              "on SIGTERM, seconds in-flight calls get before they are cancelled");
   flags->Add("poll-strategy", &poll_strategy,
              "gRPC polling engine: poll, epoll1, or empty for gRPC's default (GRPC_POLL_STRATEGY)");
+  flags->Add("memory-quota-mib", &memory_quota_mib,
+             "gRPC transport memory bound (MiB, >= twice the largest message)");
 }
 
 std::optional<int> ParseServerArgs(absl::string_view program, cli::FlagSet* flags,
@@ -274,6 +276,14 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
     return absl::InvalidArgumentError(
         absl::StrCat("--shutdown-grace-s must be in [0, 3600], got ", f.shutdown_grace_s));
   }
+  const int64_t min_quota_mib =
+      (2 * static_cast<int64_t>(options.max_message_bytes) + (1 << 20) - 1) >> 20;
+  if (f.memory_quota_mib < min_quota_mib || f.memory_quota_mib > (1 << 20)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--memory-quota-mib must be in [", min_quota_mib, ", ", 1 << 20,
+                     "] (at least twice the largest message, ", options.max_message_bytes,
+                     " bytes), got ", f.memory_quota_mib));
+  }
   if (options.registry == nullptr) options.registry = std::make_shared<prometheus::Registry>();
 
   if (absl::Status s = InstallAcceptGuard(); !s.ok()) return s;
@@ -319,9 +329,18 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   builder.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::NUM_CQS, 1);
   builder.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MIN_POLLERS, 1);
   builder.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MAX_POLLERS, threads + 1);
-  grpc::ResourceQuota quota(absl::StrCat(o.name, "-threads"));
+  grpc::ResourceQuota quota(absl::StrCat(o.name, "-quota"));
   quota.SetMaxThreads(threads + kStreamThreadHeadroom);
+  quota.Resize(static_cast<size_t>(o.flags.memory_quota_mib) << 20);
   builder.SetResourceQuota(quota);
+  // Memory per client. gRPC's BDP probe grows a connection's receive windows to what the link
+  // carries, and on loopback that let 100 streams whose clients write and never read their answers
+  // hold 145 MB of the pod (health then took 2-4 s). With the probe off each stream's window stays
+  // at 64 KiB, and the stream handlers read a stream's next message only after its answer is
+  // written: 300 such streams cost 19 MB (abuse_test). The check streams carry one step (a few
+  // KiB) per round trip, so the probe gained them nothing measurable (vrcbench paper, batch row).
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_BDP_PROBE, 0);
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, kMaxConcurrentStreamsPerConnection);
   // The count Wait ends the stop on. With an interceptor, each operation's completion makes one
   // more (empty) batch round trip through gRPC's core, on the same thread and queue: no syscall
   // (strace on collisiond: 1.1 poll, 1.3 recvmsg, 1.3 sendmsg per stream message, as without),

@@ -53,6 +53,11 @@ inline constexpr int kMaxConnectionAgeGraceMs = 10'000;
 // how long after the grace period Wait still waits for cancelled calls to end.
 inline constexpr int kStopQuietMs = 100;
 inline constexpr int kStopMarginMs = 1000;
+// Streams one connection may have open at once (HTTP/2 SETTINGS_MAX_CONCURRENT_STREAMS); a client
+// that wants more waits for one to end (gRPC queues them client-side). With BDP probing off (see
+// Server::Start) a stream's receive window stays at gRPC's 64 KiB, so that a client that writes
+// and never reads holds at most about that much of the server's memory per stream.
+inline constexpr int kMaxConcurrentStreamsPerConnection = 256;
 
 struct ServerFlags {
   std::string listen = "127.0.0.1:50051";         // HOST:PORT; port 0 picks a free port
@@ -67,8 +72,13 @@ struct ServerFlags {
   // "epoll1", or "" for gRPC's default. collisiond and the planner default to "poll", so that the
   // thread waiting on a stream's completion queue reads and answers its messages itself.
   std::string poll_strategy = "";
+  // gRPC's memory quota for this server's transport buffers (MiB; at least twice the largest
+  // message the server takes, so that one fits whatever else is held). Under pressure gRPC shrinks
+  // the HTTP/2 windows it offers and stops reading from connections until memory is returned.
+  int memory_quota_mib = 128;
 
-  // Registers --listen, --metrics-listen, --threads, --shutdown-grace-s and --poll-strategy, with
+  // Registers --listen, --metrics-listen, --threads, --shutdown-grace-s, --poll-strategy and
+  // --memory-quota-mib, with
   // the values above as the defaults shown by --help.
   void Register(cli::FlagSet* flags);
   // threads, or the number of cores when 0 (at least 1).

@@ -486,6 +486,21 @@ TEST(ServerTest, PollStrategyIsCheckedByName) {
   EXPECT_TRUE(ConfigureProcess("").ok());  // gRPC's default: nothing to set
 }
 
+TEST(ServerTest, MemoryQuotaMustHoldTwiceTheLargestMessage) {
+  ServerOptions options = TestOptions();
+  options.max_message_bytes = 8 << 20;
+  options.flags.memory_quota_mib = 15;
+  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
+  ASSERT_FALSE(server.ok());
+  EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(server.status().message(),
+            "--memory-quota-mib must be in [16, 1048576] (at least twice the largest message, "
+            "8388608 bytes), got 15");
+  options.flags.memory_quota_mib = 16;
+  server = Server::Start(options);
+  EXPECT_TRUE(server.ok()) << server.status();
+}
+
 TEST(ServerTest, PollStrategyAfterGrpcStartedIsFailedPrecondition) {
   grpc_init();
   const absl::Status s = ConfigureProcess("poll");
