@@ -15,6 +15,7 @@
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <algorithm>
 
 #include <atomic>
 #include <chrono>
@@ -896,28 +897,44 @@ TEST_F(CollisiondTest, MetricsPageCountsQueriesConfigurationsAndCacheLookups) {
                                "le=\"1e-05\"}"));
 }
 
-// The empty scene is always cached: a long batch checked on it (self-collision only), about a
-// second of work on one worker.
-constexpr int kLong = 150000;
-v1::CheckBatchRequest LongBatch(const v1::ModelInfo& info) {
+// Random configurations on the empty scene, which is always cached (self-collision only).
+v1::CheckBatchRequest RandomBatch(const v1::ModelInfo& info, int configurations) {
   v1::CheckBatchRequest batch;
   batch.mutable_context()->set_model_hash(info.model_hash());
   batch.mutable_context()->set_scene_hash(scene::SceneHash(scene::Scene{}));
   batch.set_mode(v1::CheckBatchRequest::MODE_ALL);
   batch.set_num_joints(info.joints_size());
   Rng rng(1);
-  for (int c = 0; c < kLong; ++c) {
+  for (int c = 0; c < configurations; ++c) {
     for (const auto& joint : info.joints())
       batch.add_positions(rng.Uniform(joint.lower(), joint.upper()));
   }
   return batch;
 }
 
+// A batch of about a second of work on the pod's one worker, sized from a timed probe, so that
+// the shutdown tests mean the same on a loaded machine or under ASan (a fixed 150,000 took 1.9 s
+// here and 10.2 s under ASan, past the grace period). Pods take up to kMaxLong.
+constexpr int kMaxLong = 1'000'000;
+v1::CheckBatchRequest LongBatch(const v1::ModelInfo& info, v1::CollisionService::Stub* stub) {
+  constexpr int kProbe = 5000;
+  const v1::CheckBatchRequest probe = RandomBatch(info, kProbe);
+  v1::CheckBatchResponse response;
+  const auto start = Clock::now();
+  const grpc::Status s = stub->CheckBatch(Context().get(), probe, &response);
+  const double probe_s = std::chrono::duration<double>(Clock::now() - start).count();
+  EXPECT_TRUE(s.ok()) << s.error_message();
+  return RandomBatch(info, static_cast<int>(std::clamp(kProbe / probe_s, 1000.0, 1.0 * kMaxLong)));
+}
+int64_t Configurations(const v1::CheckBatchRequest& batch) {
+  return batch.positions_size() / batch.num_joints();
+}
+
 // A second pod: SIGTERM while a long call runs. Health turns NOT_SERVING, the call still
 // finishes within the grace period, and the process exits 0.
 TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
   auto pod = StartPod({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
-                       "1", "--shutdown-grace-s", "10", "--max-batch", "150000"});
+                       "1", "--shutdown-grace-s", "10", "--max-batch", "1000000"});
   ASSERT_NE(pod, nullptr);
   auto channel = grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials());
   auto stub = v1::CollisionService::NewStub(channel);
@@ -925,7 +942,7 @@ TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
   ASSERT_TRUE(stub->GetModelInfo(Context().get(), {}, &info).ok());
   ASSERT_THAT(HttpGet(MetricsPort(*pod), "/metrics"), HasSubstr("vrc_collisiond_queries_total"));
 
-  const v1::CheckBatchRequest batch = LongBatch(info);
+  const v1::CheckBatchRequest batch = LongBatch(info, stub.get());
   grpc::Status in_flight;
   v1::CheckBatchResponse response;
   std::chrono::duration<double> call_time{};
@@ -971,7 +988,7 @@ TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
   EXPECT_EQ(code, 0);
   EXPECT_LT(exit_time.count(), 10.0);
   EXPECT_TRUE(in_flight.ok()) << in_flight.error_message();
-  EXPECT_EQ(response.configurations_checked(), static_cast<uint64_t>(kLong));
+  EXPECT_EQ(response.configurations_checked(), static_cast<uint64_t>(Configurations(batch)));
   EXPECT_GT(call_time.count(), 0.3) << "the call ended before SIGTERM came; make it longer";
   std::printf("in-flight call took %.2f s; exit %.2f s after SIGTERM\n", call_time.count(),
               exit_time.count());
@@ -983,7 +1000,7 @@ TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
 TEST(CollisiondShutdownTest, SigtermAnswersTheStreamMessageInFlightAndEndsIdleStreams) {
   constexpr double kGraceS = 3;
   auto pod = StartPod({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
-                       "1", "--shutdown-grace-s", "3", "--max-batch", "150000"});
+                       "1", "--shutdown-grace-s", "3", "--max-batch", "1000000"});
   ASSERT_NE(pod, nullptr);
   auto stub = v1::CollisionService::NewStub(
       grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials()));
@@ -991,7 +1008,7 @@ TEST(CollisiondShutdownTest, SigtermAnswersTheStreamMessageInFlightAndEndsIdleSt
   ASSERT_TRUE(stub->GetModelInfo(Context().get(), {}, &info).ok());
   v1::StreamCheckRequest request;
   request.set_id(5);
-  *request.mutable_batch() = LongBatch(info);
+  *request.mutable_batch() = LongBatch(info, stub.get());
 
   auto idle_context = Context();
   auto idle = stub->CheckStream(idle_context.get());
@@ -1011,7 +1028,8 @@ TEST(CollisiondShutdownTest, SigtermAnswersTheStreamMessageInFlightAndEndsIdleSt
   ASSERT_TRUE(busy->Read(&response)) << "the message in flight was not answered";
   EXPECT_EQ(response.id(), 5u);
   EXPECT_EQ(response.status_code(), 0) << response.status_message();
-  EXPECT_EQ(response.batch().configurations_checked(), static_cast<uint64_t>(kLong));
+  EXPECT_EQ(response.batch().configurations_checked(),
+            static_cast<uint64_t>(Configurations(request.batch())));
   EXPECT_FALSE(idle->Read(&response)) << "the idle stream got a message";
   const grpc::Status idle_status = idle->Finish();
   EXPECT_FALSE(idle_status.ok());
