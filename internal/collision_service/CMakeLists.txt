@@ -5,7 +5,7 @@ vrc_library(scene_cache SRCS scene_cache.cc DEPS vrc::collision vrc::scene vrc::
 vrc_test(scene_cache_test SRCS scene_cache_test.cc DEPS vrc::scene_cache vrc::testing)
 
 # vrc::collision_service: CollisionServiceImpl (collisiond's service) over the scene cache.
-vrc_library(collision_service SRCS collision_service.cc
+vrc_library(collision_service SRCS collision_service.cc collision_metrics.cc
   DEPS vrc::rpc vrc::scene_cache vrc::collision vrc::metrics prometheus-cpp::core gRPC::grpc++)
 
 # vrc::stream_balancer: where a process's CheckStreams go among the pods (gRPC-free).

@@ -12,6 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "internal/collision/allowed_collision_matrix.h"
 #include "internal/collision/fcl_checker.h"
+#include "internal/collision_service/collision_metrics.h"
 #include "internal/collision_service/scene_cache.h"
 #include "internal/common/quote.h"
 #include "internal/common/status_macros.h"
@@ -28,22 +29,7 @@ namespace {
 
 using collision::FclCollisionChecker;
 using Clock = std::chrono::steady_clock;
-
-enum Method {
-  kGetModelInfo,
-  kRegisterScene,
-  kCheckLinkPose,
-  kCheckLinkPoses,
-  kCheckAngles,
-  kCheckBatch,
-  kCheckMotion,
-  kFindContact,
-  kCheckStream,
-  kNumMethods
-};
-constexpr std::array<const char*, kNumMethods> kMethodNames = {
-    "GetModelInfo", "RegisterScene", "CheckLinkPose", "CheckLinkPoses", "CheckAngles",
-    "CheckBatch",   "CheckMotion",   "FindContact",   "CheckStream"};
+using enum CollisionMethod;
 
 // Motions with more samples than this are checked sample by sample with cancellation checks in
 // between (same configurations as IsMotionFree, via the shared MotionConfiguration).
@@ -107,134 +93,20 @@ struct CollisionServiceImpl::Impl {
   std::counting_semaphore<kMaxConcurrentChecks> slots{1};
 
   std::unique_ptr<prometheus::Registry> own_registry;  // when none was given
-  struct MethodMetrics {
-    prometheus::Counter* queries = nullptr;
-    prometheus::Counter* configurations = nullptr;
-    prometheus::Histogram* latency = nullptr;
-  };
-  std::array<MethodMetrics, kNumMethods> method;
-  prometheus::Family<prometheus::Counter>* errors = nullptr;
-  prometheus::Histogram* batch_size = nullptr;
-  prometheus::Counter* cache_hits = nullptr;
-  prometheus::Counter* cache_misses = nullptr;
-  prometheus::Counter* scene_builds = nullptr;
-  prometheus::Gauge* scenes_cached = nullptr;
-  prometheus::Gauge* scene_cache_bytes = nullptr;
-  // By SceneCacheEvent.
-  std::array<prometheus::Counter*, 7> scene_events{};
-  prometheus::Gauge* in_flight = nullptr;
-  prometheus::Gauge* open_streams = nullptr;
-  prometheus::Counter* streams_refused = nullptr;
+  std::unique_ptr<CollisionMetrics> metrics;
   // CheckStream calls begun and not yet deleted (the gauge above, for the bound); their operations
   // run on every completion-queue thread.
   std::atomic<int> open_stream_count{0};
 
   explicit Impl(int max_concurrent) : slots(max_concurrent) {}
 
-  void RegisterMetrics(prometheus::Registry& registry) {
-    auto& queries = prometheus::BuildCounter()
-                        .Name("vrc_collisiond_queries_total")
-                        .Help("Calls (CheckStream: messages) answered, by method, any status")
-                        .Register(registry);
-    auto& configurations = prometheus::BuildCounter()
-                               .Name("vrc_collisiond_configurations_total")
-                               .Help("Configurations checked (CD queries), by method")
-                               .Register(registry);
-    auto& latency = prometheus::BuildHistogram()
-                        .Name("vrc_collisiond_query_latency_seconds")
-                        .Help("Handler time per call (CheckStream: per message), by method")
-                        .Register(registry);
-    for (int m = 0; m < kNumMethods; ++m) {
-      method[m].queries = &queries.Add({{"method", kMethodNames[m]}});
-      method[m].configurations = &configurations.Add({{"method", kMethodNames[m]}});
-      method[m].latency =
-          &latency.Add({{"method", kMethodNames[m]}}, metrics::LatencyBucketsSeconds());
-    }
-    errors = &prometheus::BuildCounter()
-                  .Name("vrc_collisiond_errors_total")
-                  .Help("Calls (CheckStream: messages) answered with an error, by method and code")
-                  .Register(registry);
-    batch_size = &prometheus::BuildHistogram()
-                      .Name("vrc_collisiond_batch_size_configurations")
-                      .Help("Configurations per CheckBatch (unary and in CheckStream)")
-                      .Register(registry)
-                      .Add({}, metrics::BatchSizeBuckets());
-    cache_hits = &prometheus::BuildCounter()
-                      .Name("vrc_collisiond_scene_cache_hits_total")
-                      .Help("Checks whose scene hash was cached")
-                      .Register(registry)
-                      .Add({});
-    cache_misses = &prometheus::BuildCounter()
-                        .Name("vrc_collisiond_scene_cache_misses_total")
-                        .Help("Checks whose scene hash was not cached (NOT_FOUND or inline scene)")
-                        .Register(registry)
-                        .Add({});
-    scene_builds = &prometheus::BuildCounter()
-                        .Name("vrc_collisiond_scene_builds_total")
-                        .Help("Scenes whose collision checker was built (registered or inline)")
-                        .Register(registry)
-                        .Add({});
-    scenes_cached = &prometheus::BuildGauge()
-                         .Name("vrc_collisiond_scenes_cached")
-                         .Help("Scenes in the cache")
-                         .Register(registry)
-                         .Add({});
-    scene_cache_bytes = &prometheus::BuildGauge()
-                             .Name("vrc_collisiond_scene_cache_bytes")
-                             .Help(
-                                 "Estimated memory of the cached scenes' collision geometry "
-                                 "(bytes, from their triangle, vertex and object counts)")
-                             .Register(registry)
-                             .Add({});
-    auto& refused = prometheus::BuildCounter()
-                        .Name("vrc_collisiond_scenes_refused_total")
-                        .Help("Scenes refused (RESOURCE_EXHAUSTED) for a bound, by bound")
-                        .Register(registry);
-    auto& waits = prometheus::BuildCounter()
-                      .Name("vrc_collisiond_scene_build_waits_ended_total")
-                      .Help("Calls that stopped waiting for a scene build, by reason")
-                      .Register(registry);
-    auto& evictions = prometheus::BuildCounter()
-                          .Name("vrc_collisiond_scene_cache_evictions_total")
-                          .Help("Scenes dropped from the cache, by the bound that dropped them")
-                          .Register(registry);
-    using E = SceneCacheEvent;
-    scene_events[static_cast<int>(E::kRefusedTriangles)] =
-        &refused.Add({{"bound", "max_scene_triangles"}});
-    scene_events[static_cast<int>(E::kRefusedBytes)] = &refused.Add({{"bound", "max_scene_bytes"}});
-    scene_events[static_cast<int>(E::kWaitDeadline)] = &waits.Add({{"reason", "deadline"}});
-    scene_events[static_cast<int>(E::kWaitCancelled)] = &waits.Add({{"reason", "cancelled"}});
-    scene_events[static_cast<int>(E::kBuildAbandoned)] =
-        &prometheus::BuildCounter()
-             .Name("vrc_collisiond_scene_builds_abandoned_total")
-             .Help("Scene builds dropped or not cached because no call waited for them any more")
-             .Register(registry)
-             .Add({});
-    scene_events[static_cast<int>(E::kEvictedCount)] = &evictions.Add({{"bound", "count"}});
-    scene_events[static_cast<int>(E::kEvictedBytes)] = &evictions.Add({{"bound", "bytes"}});
-    in_flight = &prometheus::BuildGauge()
-                     .Name("vrc_collisiond_in_flight_requests")
-                     .Help("Calls and stream messages being handled")
-                     .Register(registry)
-                     .Add({});
-    open_streams = &prometheus::BuildGauge()
-                        .Name("vrc_collisiond_open_streams")
-                        .Help("CheckStream calls open")
-                        .Register(registry)
-                        .Add({});
-    streams_refused = &prometheus::BuildCounter()
-                           .Name("vrc_collisiond_streams_refused_total")
-                           .Help("CheckStream calls ended at once: --max-streams were open")
-                           .Register(registry)
-                           .Add({});
-  }
-
   // Runs body(call, &configurations) with metrics, the in-flight gauge and, for checks, a
   // compute slot (which the body gives up while it waits for a scene build, see AddScene).
   template <typename Body>
-  absl::Status Run(Method m, grpc::ServerContextBase* context, bool needs_slot, Body&& body) {
+  absl::Status Run(CollisionMethod m, grpc::ServerContextBase* context, bool needs_slot,
+                   Body&& body) {
     const Clock::time_point start = Clock::now();
-    in_flight->Increment();
+    metrics->in_flight->Increment();
     uint64_t configurations = 0;
     Call call{context};
     absl::Status status = Alive(context, /*check_cancelled=*/false);
@@ -244,15 +116,9 @@ struct CollisionServiceImpl::Impl {
     }
     if (status.ok()) status = body(call, &configurations);
     if (call.holds_slot) slots.release();
-    in_flight->Decrement();
-    MethodMetrics& mm = method[m];
-    mm.queries->Increment();
-    mm.configurations->Increment(static_cast<double>(configurations));
-    if (!status.ok()) {
-      errors->Add({{"method", kMethodNames[m]}, {"code", absl::StatusCodeToString(status.code())}})
-          .Increment();
-    }
-    mm.latency->Observe(std::chrono::duration<double>(Clock::now() - start).count());
+    metrics->in_flight->Decrement();
+    metrics->Record(m, status, configurations,
+                    std::chrono::duration<double>(Clock::now() - start).count());
     return status;
   }
 
@@ -304,10 +170,10 @@ struct CollisionServiceImpl::Impl {
           "context.scene_hash is empty (RegisterScene returns it; the empty scene has one too)");
     }
     if (std::shared_ptr<SceneCache::Entry> entry = scenes->Lookup(c.scene_hash())) {
-      cache_hits->Increment();
+      metrics->cache_hits->Increment();
       return entry;
     }
-    cache_misses->Increment();
+    metrics->cache_misses->Increment();
     if (!c.has_scene()) {
       return absl::NotFoundError(
           absl::StrCat("scene ", QuoteClientText(c.scene_hash()), " not registered"));
@@ -495,7 +361,7 @@ struct CollisionServiceImpl::Impl {
       VRC_ASSIGN_OR_RETURN(from, JointsFromProto(r.motion_from(), n, "motion_from"));
       VRC_ASSIGN_OR_RETURN(max_step, PositiveStep(r.motion_max_step(), "motion_max_step"));
     }
-    batch_size->Observe(static_cast<double>(q_batch.cols()));
+    metrics->batch_size->Observe(static_cast<double>(q_batch.cols()));
 
     std::unique_ptr<SceneCache::Lease> own;
     FclCollisionChecker& checker = SceneCache::LeaseFor(std::move(entry), kept, &own);
@@ -629,7 +495,7 @@ absl::StatusOr<std::unique_ptr<CollisionServiceImpl>> CollisionServiceImpl::Crea
     impl->own_registry = std::make_unique<prometheus::Registry>();
     registry = impl->own_registry.get();
   }
-  impl->RegisterMetrics(*registry);
+  impl->metrics = std::make_unique<CollisionMetrics>(*registry);
   collision::FclOptions fcl;
   fcl.padding_m = options.padding_m;
   fcl.acm = impl->acm;
@@ -638,14 +504,14 @@ absl::StatusOr<std::unique_ptr<CollisionServiceImpl>> CollisionServiceImpl::Crea
   cache_options.max_bytes = options.scene_cache_bytes;
   cache_options.max_scene_bytes = options.max_scene_bytes;
   cache_options.max_scene_triangles = options.max_scene_triangles;
-  cache_options.on_bytes = [gauge = impl->scene_cache_bytes](uint64_t bytes) {
+  cache_options.on_bytes = [gauge = impl->metrics->scene_cache_bytes](uint64_t bytes) {
     gauge->Set(static_cast<double>(bytes));
   };
-  cache_options.on_event = [events = impl->scene_events](SceneCacheEvent e) {
+  cache_options.on_event = [events = impl->metrics->scene_events](SceneCacheEvent e) {
     events[static_cast<size_t>(e)]->Increment();
   };
-  cache_options.on_build = [builds = impl->scene_builds] { builds->Increment(); };
-  cache_options.on_size = [cached = impl->scenes_cached](int scenes) {
+  cache_options.on_build = [builds = impl->metrics->scene_builds] { builds->Increment(); };
+  cache_options.on_size = [cached = impl->metrics->scenes_cached](int scenes) {
     cached->Set(static_cast<double>(scenes));
   };
   absl::StatusOr<std::unique_ptr<SceneCache>> cache =
@@ -774,14 +640,15 @@ class CollisionServiceImpl::StreamCall {
           return;
         }
         new StreamCall(service_, cq_);  // the next call on this queue
-        impl.open_streams->Increment();
         if (impl.open_stream_count.fetch_add(1) >= impl.options.max_open_streams) {
-          impl.streams_refused->Increment();
+          refused_ = true;
+          impl.metrics->streams_refused->Increment();
           Finish(absl::ResourceExhaustedError(
               absl::StrCat("collisiond: ", impl.options.max_open_streams,
                            " CheckStreams are open (--max-streams); retry, or ask another pod")));
           return;
         }
+        impl.metrics->open_streams->Increment();
         Read();
         return;
       case State::kReading: {
@@ -828,7 +695,7 @@ class CollisionServiceImpl::StreamCall {
   }
   void MaybeDelete() {
     if (!finished_ || !done_) return;
-    service_->impl_->open_streams->Decrement();
+    if (!refused_) service_->impl_->metrics->open_streams->Decrement();
     service_->impl_->open_stream_count.fetch_sub(1);
     delete this;
   }
@@ -842,6 +709,7 @@ class CollisionServiceImpl::StreamCall {
   State state_ = State::kRequested;
   bool finished_ = false;
   bool done_ = false;
+  bool refused_ = false;  // ended at once for --max-streams: never counted as open
   v1::StreamCheckRequest request_;
   v1::StreamCheckResponse response_;
   std::unique_ptr<SceneCache::Lease> lease_;
