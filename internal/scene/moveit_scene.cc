@@ -196,28 +196,26 @@ absl::StatusOr<Eigen::Quaterniond> Quaternion(const At& at, bool zero_is_identit
   return q;
 }
 
-// geometry_msgs/Pose: `position` and `orientation`. Absent: identity.
-absl::StatusOr<Eigen::Isometry3d> Pose(const At& at, bool zero_is_identity = false) {
-  if (!at.present()) return Eigen::Isometry3d::Identity();
+// A pose from its point and quaternion keys (`position` and `orientation` of a
+// geometry_msgs/Pose, `translation` and `rotation` of a geometry_msgs/Transform).
+absl::StatusOr<Eigen::Isometry3d> PoseFromKeys(const At& at, const char* point_key,
+                                               const char* quaternion_key, bool zero_is_identity) {
   VRC_RETURN_IF_ERROR(ExpectMap(at));
-  VRC_ASSIGN_OR_RETURN(const Eigen::Vector3d p, Point(Child(at, "position")));
+  VRC_ASSIGN_OR_RETURN(const Eigen::Vector3d p, Point(Child(at, point_key)));
   VRC_ASSIGN_OR_RETURN(const Eigen::Quaterniond q,
-                       Quaternion(Child(at, "orientation"), zero_is_identity));
-  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-  X.linear() = q.toRotationMatrix();
-  X.translation() = p;
-  return X;
+                       Quaternion(Child(at, quaternion_key), zero_is_identity));
+  return Eigen::Isometry3d(Eigen::Translation3d(p) * q);
 }
 
-// geometry_msgs/Transform: `translation` and `rotation`.
+// geometry_msgs/Pose. Absent: identity.
+absl::StatusOr<Eigen::Isometry3d> Pose(const At& at, bool zero_is_identity = false) {
+  if (!at.present()) return Eigen::Isometry3d::Identity();
+  return PoseFromKeys(at, "position", "orientation", zero_is_identity);
+}
+
+// geometry_msgs/Transform.
 absl::StatusOr<Eigen::Isometry3d> Transform(const At& at) {
-  VRC_RETURN_IF_ERROR(ExpectMap(at));
-  VRC_ASSIGN_OR_RETURN(const Eigen::Vector3d p, Point(Child(at, "translation")));
-  VRC_ASSIGN_OR_RETURN(const Eigen::Quaterniond q, Quaternion(Child(at, "rotation"), false));
-  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
-  X.linear() = q.toRotationMatrix();
-  X.translation() = p;
-  return X;
+  return PoseFromKeys(at, "translation", "rotation", false);
 }
 
 // shape_msgs/SolidPrimitive -> a vrc shape. `type` is MoveIt's constant (1 box, 2 sphere,
@@ -466,37 +464,24 @@ absl::StatusOr<std::vector<std::string>> NameList(const At& at) {
   return names;
 }
 
-// sensor_msgs/JointState name[] and position[].
-absl::Status JointState(const At& at, JointValues* out) {
+// Two parallel lists of a map, names (unique) and values (each read by `read`), into `out`:
+// sensor_msgs/JointState's name/position, the multi-DOF joint_names/transforms, the
+// allowed-collision matrix's default_entry_names/default_entry_values.
+template <typename T, typename Read>
+absl::Status NamedValues(const At& at, const char* names_key, const char* values_key, Read read,
+                         std::map<std::string, T>* out) {
   if (!at.present()) return absl::OkStatus();
   VRC_RETURN_IF_ERROR(ExpectMap(at));
-  const At names_at = Child(at, "name");
-  const At positions_at = Child(at, "position");
+  const At names_at = Child(at, names_key);
+  const At values_at = Child(at, values_key);
   VRC_ASSIGN_OR_RETURN(const std::vector<std::string> names, NameList(names_at));
-  VRC_ASSIGN_OR_RETURN(const size_t n, ListSize(positions_at));
+  VRC_ASSIGN_OR_RETURN(const size_t n, ListSize(values_at));
   if (n != names.size()) {
-    return Fail(positions_at,
-                absl::StrCat(n, " positions for ", names.size(), " names ", Show(names_at.node)));
+    return Fail(values_at, absl::StrCat(n, " values for ", names.size(), " names in '", names_key,
+                                        "': ", Show(names_at.node)));
   }
   for (size_t i = 0; i < n; ++i) {
-    VRC_ASSIGN_OR_RETURN((*out)[names[i]], Number(Element(positions_at, i)));
-  }
-  return absl::OkStatus();
-}
-
-absl::Status MultiDofJointState(const At& at, std::map<std::string, Eigen::Isometry3d>* out) {
-  if (!at.present()) return absl::OkStatus();
-  VRC_RETURN_IF_ERROR(ExpectMap(at));
-  const At names_at = Child(at, "joint_names");
-  const At transforms_at = Child(at, "transforms");
-  VRC_ASSIGN_OR_RETURN(const std::vector<std::string> names, NameList(names_at));
-  VRC_ASSIGN_OR_RETURN(const size_t n, ListSize(transforms_at));
-  if (n != names.size()) {
-    return Fail(transforms_at, absl::StrCat(n, " transforms for ", names.size(), " joint_names ",
-                                            Show(names_at.node)));
-  }
-  for (size_t i = 0; i < n; ++i) {
-    VRC_ASSIGN_OR_RETURN((*out)[names[i]], Transform(Element(transforms_at, i)));
+    VRC_ASSIGN_OR_RETURN((*out)[names[i]], read(Element(values_at, i)));
   }
   return absl::OkStatus();
 }
@@ -506,8 +491,9 @@ absl::Status RobotState(const At& at, const std::string& source, Names* names, J
                         std::vector<AttachedObject>* attached, std::vector<MoveItObject>* infos) {
   if (!at.present()) return absl::OkStatus();
   VRC_RETURN_IF_ERROR(ExpectMap(at));
-  VRC_RETURN_IF_ERROR(JointState(Child(at, "joint_state"), joints));
-  VRC_RETURN_IF_ERROR(MultiDofJointState(Child(at, "multi_dof_joint_state"), multi_dof));
+  VRC_RETURN_IF_ERROR(NamedValues(Child(at, "joint_state"), "name", "position", Number, joints));
+  VRC_RETURN_IF_ERROR(NamedValues(Child(at, "multi_dof_joint_state"), "joint_names", "transforms",
+                                  Transform, multi_dof));
   return AttachedObjects(Child(at, "attached_collision_objects"), source, names, attached, infos);
 }
 
@@ -555,19 +541,8 @@ absl::Status AllowedCollisionMatrix(const At& at, MoveItAllowedCollisions* out) 
   }
   std::sort(out->allowed.begin(), out->allowed.end());
   std::sort(out->disallowed.begin(), out->disallowed.end());
-  const At default_names_at = Child(at, "default_entry_names");
-  const At default_values_at = Child(at, "default_entry_values");
-  VRC_ASSIGN_OR_RETURN(const std::vector<std::string> default_names, NameList(default_names_at));
-  VRC_ASSIGN_OR_RETURN(const size_t num_defaults, ListSize(default_values_at));
-  if (num_defaults != default_names.size()) {
-    return Fail(default_values_at, absl::StrCat(num_defaults, " values for ", default_names.size(),
-                                                " default_entry_names"));
-  }
-  for (size_t i = 0; i < num_defaults; ++i) {
-    VRC_ASSIGN_OR_RETURN(out->default_entries[default_names[i]],
-                         Bool(Element(default_values_at, i)));
-  }
-  return absl::OkStatus();
+  return NamedValues(at, "default_entry_names", "default_entry_values", Bool,
+                     &out->default_entries);
 }
 
 absl::StatusOr<MoveItScene> SceneFromRoot(const YAML::Node& root, const std::string& source) {

@@ -28,14 +28,20 @@ std::string Text(benchmark::State& state, const std::string& path) {
   return *text;
 }
 
-void BM_ParseScene(benchmark::State& state, const char* family) {
-  const std::string path = absl::StrCat(kMbmDir, "/", family, "/scene0001.yaml");
+// Parses `file` of `family` with `parse` (ParseMoveItScene or ParseMoveItRequest).
+template <typename Parse>
+void ParseLoop(benchmark::State& state, const char* family, const char* file, Parse parse) {
+  const std::string path = absl::StrCat(kMbmDir, "/", family, "/", file);
   const std::string text = Text(state, path);
   for (auto _ : state) {
-    absl::StatusOr<MoveItScene> scene = ParseMoveItScene(text, path);
-    if (!scene.ok()) state.SkipWithError(std::string(scene.status().message()).c_str());
-    benchmark::DoNotOptimize(scene);
+    auto parsed = parse(text, path);
+    if (!parsed.ok()) state.SkipWithError(std::string(parsed.status().message()).c_str());
+    benchmark::DoNotOptimize(parsed);
   }
+}
+
+void BM_ParseScene(benchmark::State& state, const char* family) {
+  ParseLoop(state, family, "scene0001.yaml", ParseMoveItScene);
 }
 
 // yaml-cpp's YAML::Load alone: the floor under BM_ParseScene.
@@ -48,13 +54,7 @@ void BM_YamlLoadScene(benchmark::State& state, const char* family) {
 }
 
 void BM_ParseRequest(benchmark::State& state, const char* family) {
-  const std::string path = absl::StrCat(kMbmDir, "/", family, "/request0001.yaml");
-  const std::string text = Text(state, path);
-  for (auto _ : state) {
-    absl::StatusOr<MoveItRequest> request = ParseMoveItRequest(text, path);
-    if (!request.ok()) state.SkipWithError(std::string(request.status().message()).c_str());
-    benchmark::DoNotOptimize(request);
-  }
+  ParseLoop(state, family, "request0001.yaml", ParseMoveItRequest);
 }
 
 void BM_LoadSceneAndRequestFile(benchmark::State& state, const char* family) {

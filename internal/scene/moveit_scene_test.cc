@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <string>
 #include <variant>
@@ -14,6 +15,7 @@
 #include <unistd.h>
 
 #include "absl/status/status.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_replace.h"
@@ -295,8 +297,8 @@ TEST(MoveItSceneErrorsTest, EachNamesTheKeyAndTheValue) {
             "moveit scene 's.yaml': world.collision_objects[0].operation (line 3, object 'a'): "
             "operation '1' is not supported in a scene file (only ADD, 0)");
   EXPECT_EQ(SceneError("robot_state:\n  joint_state: {name: [a, b], position: [0]}\n"),
-            "moveit scene 's.yaml': robot_state.joint_state.position (line 2): 1 positions for 2 "
-            "names [a, b]");
+            "moveit scene 's.yaml': robot_state.joint_state.position (line 2): 1 values for 2 "
+            "names in 'name': [a, b]");
   EXPECT_EQ(SceneError("robot_state:\n  joint_state: {name: [a, a], position: [0, 1]}\n"),
             "moveit scene 's.yaml': robot_state.joint_state.name[1] (line 2): duplicate name 'a'");
   EXPECT_EQ(SceneError("robot_state:\n  joint_state: {name: [a], position: [zero]}\n"),
@@ -320,6 +322,22 @@ TEST(MoveItSceneErrorsTest, EachNamesTheKeyAndTheValue) {
             "moveit scene 's.yaml': robot_state.attached_collision_objects[0].object.header."
             "frame_id (line 4, object 't'): frame 'world' is not link_name 'hand': vrc needs "
             "attached objects posed in their link's frame");
+  EXPECT_EQ(SceneError("allowed_collision_matrix:\n  default_entry_names: [a, b]\n"
+                       "  default_entry_values: [true]\n"),
+            "moveit scene 's.yaml': allowed_collision_matrix.default_entry_values (line 3): 1 "
+            "values for 2 names in 'default_entry_names': [a, b]");
+  EXPECT_EQ(SceneError("robot_state:\n  multi_dof_joint_state:\n    joint_names: [virtual_joint]\n"
+                       "    transforms: [{translation: [0, 0, 0], rotation: [0, 0, 0, 0]}]\n"),
+            "moveit scene 's.yaml': robot_state.multi_dof_joint_state.transforms[0].rotation (line "
+            "4): zero quaternion [0, 0, 0, 0] (expected [x, y, z, w] with a non-zero norm)");
+  EXPECT_EQ(SceneError("robot_state:\n  attached_collision_objects:\n    - {link_name: hand}\n"),
+            "moveit scene 's.yaml': robot_state.attached_collision_objects[0].object (line 3): "
+            "missing (the attached collision object)");
+  EXPECT_EQ(SceneError("world:\n  collision_objects:\n    - id: m\n"
+                       "      meshes: [{vertices: [[0, 0, 0]], triangles: []}]\n"
+                       "      mesh_poses: [{}]\n"),
+            "moveit scene 's.yaml': world.collision_objects[0].meshes[0].triangles (line 4, object "
+            "'m'): a mesh needs at least one triangle");
   EXPECT_EQ(SceneError("world: [1, 2]\n"),
             "moveit scene 's.yaml': world (line 1): expected a map, got [1, 2]");
   EXPECT_EQ(SceneError("world:\n  collision_objects: [{id: a\n"),
@@ -493,9 +511,42 @@ TEST(MoveItRequestErrorsTest, EachNamesTheKeyAndTheValue) {
             "constraint_region (line 3): missing (the region the link's point must reach)");
   EXPECT_EQ(RequestError("group_name: arm\n" + goal +
                          "start_state: {joint_state: {name: [a], position: [1, 2]}}\n"),
-            "moveit request 'r.yaml': start_state.joint_state.position (line 3): 2 positions for "
-            "1 names [a]");
+            "moveit request 'r.yaml': start_state.joint_state.position (line 3): 2 values for "
+            "1 names in 'name': [a]");
   EXPECT_EQ(RequestError(""), "moveit request 'r.yaml': document: expected a map, got null");
+}
+
+// Never a crash: every prefix of a real scene and request, and copies with one character
+// replaced by YAML punctuation, either parse or give a message that names the text.
+TEST(MoveItSceneErrorsTest, DamagedFilesGiveMessagesNotCrashes) {
+  const std::string dir = kMbmDir + "/table_pick/";
+  if (!std::filesystem::is_directory(dir))
+    GTEST_SKIP() << "no MotionBenchMaker problems at " << dir;
+  int refused = 0;
+  for (const char* file : {"scene0001.yaml", "request0001.yaml"}) {
+    std::ifstream in(dir + file);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    ASSERT_FALSE(text.empty()) << file;
+    const bool is_scene = std::string(file).starts_with("scene");
+    auto check = [&](const std::string& damaged) {
+      const absl::Status status = is_scene ? ParseMoveItScene(damaged, "d.yaml").status()
+                                           : ParseMoveItRequest(damaged, "d.yaml").status();
+      if (status.ok()) return;
+      ++refused;
+      EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument) << status;
+      EXPECT_TRUE(absl::StartsWith(
+          status.message(), is_scene ? "moveit scene 'd.yaml': " : "moveit request 'd.yaml': "))
+          << status;
+    };
+    for (size_t length = 0; length < text.size(); length += 11) check(text.substr(0, length));
+    const std::string punctuation = ":[]{}-,#&*!|>'\"%@`x0.";
+    for (size_t i = 0; i < text.size(); i += 7) {
+      std::string damaged = text;
+      damaged[i] = punctuation[i % punctuation.size()];
+      check(damaged);
+    }
+  }
+  EXPECT_GT(refused, 100);
 }
 
 // An arm (j1, j2 on the chain to link_2) with a prismatic finger on link_1, off the chain.
