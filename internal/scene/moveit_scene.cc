@@ -658,6 +658,10 @@ absl::StatusOr<MoveItRequest> RequestFromRoot(const YAML::Node& root, const std:
   VRC_RETURN_IF_ERROR(ExpectMap(at));
   VRC_ASSIGN_OR_RETURN(out.group_name, NonEmptyString(Child(at, "group_name"), "a group name"));
   Names names;
+  const At is_diff = Child(Child(at, "start_state"), "is_diff");
+  if (is_diff.present()) {
+    VRC_ASSIGN_OR_RETURN(out.start_is_diff, Bool(is_diff));
+  }
   VRC_RETURN_IF_ERROR(RobotState(Child(at, "start_state"), source, &names,
                                  &out.start_joint_positions, &out.start_multi_dof_joint_poses,
                                  &out.start_attached, &out.start_attached_objects));

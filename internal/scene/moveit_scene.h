@@ -134,8 +134,12 @@ struct MoveItRequest {
   // start_state. MoveIt applies it on top of the scene's robot state: see StartJointValues.
   JointValues start_joint_positions;
   std::map<std::string, Eigen::Isometry3d> start_multi_dof_joint_poses;
-  std::vector<AttachedObject> start_attached;  // start_state.attached_collision_objects
+  // start_state.attached_collision_objects, read as the scene's (names unique within the
+  // request only). MoveIt: with start_state.is_diff false they replace the scene's attached
+  // objects, with is_diff true they are added to them.
+  std::vector<AttachedObject> start_attached;
   std::vector<MoveItObject> start_attached_objects;
+  bool start_is_diff = false;     // start_state.is_diff
   std::vector<MoveItGoal> goals;  // goal_constraints; at least one, none empty
   // As written, in [0, 1]; MoveIt reads 0 (the default) as 1.
   double max_velocity_scaling_factor = 0;

@@ -397,6 +397,7 @@ planner_id: RRTConnect
 allowed_planning_time: 5
 max_velocity_scaling_factor: 0.5
 start_state:
+  is_diff: true
   joint_state: {name: [j1, j2, finger], position: [0.1, 0.2, 0.04]}
 group_name: arm
 goal_constraints:
@@ -426,6 +427,7 @@ TEST(MoveItRequestTest, SmallRequestFieldByField) {
   EXPECT_EQ(request->group_name, "arm");
   EXPECT_THAT(request->start_joint_positions,
               ElementsAre(Pair("finger", 0.04), Pair("j1", 0.1), Pair("j2", 0.2)));
+  EXPECT_TRUE(request->start_is_diff);
   EXPECT_EQ(request->max_velocity_scaling_factor, 0.5);
   EXPECT_EQ(request->max_acceleration_scaling_factor, 0);
   ASSERT_EQ(request->goals.size(), 1u);
@@ -657,6 +659,7 @@ TEST(MotionBenchMakerTest, EveryProblemOfTheSharedFamiliesParses) {
       EXPECT_FALSE(IsCollisionAllowed(scene->allowed_collisions, "panda_link0", "panda_hand"));
 
       EXPECT_EQ(request->group_name, "panda_arm");
+      EXPECT_FALSE(request->start_is_diff);
       EXPECT_EQ(request->start_joint_positions.at("panda_finger_joint1"), 0.065);
       EXPECT_EQ(request->start_joint_positions.at("panda_finger_joint2"), 0.065);
       EXPECT_EQ(request->start_joint_positions.size(), 9u);
