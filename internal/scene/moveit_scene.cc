@@ -96,6 +96,18 @@ absl::StatusOr<size_t> ListSize(const At& at) {
   return at.node.size();
 }
 
+// Calls `read` on each element of a list of maps (an absent list is empty).
+template <typename Read>
+absl::Status ForEachMap(const At& list, Read read) {
+  VRC_ASSIGN_OR_RETURN(const size_t n, ListSize(list));
+  for (size_t i = 0; i < n; ++i) {
+    const At at = Element(list, i);
+    VRC_RETURN_IF_ERROR(ExpectMap(at));
+    VRC_RETURN_IF_ERROR(read(at));
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<double> Number(const At& at) {
   if (!at.node.IsDefined()) return Fail(at, "missing (expected a number)");
   if (!at.node.IsScalar()) return Fail(at, absl::StrCat("expected a number, got ", Show(at.node)));
@@ -410,10 +422,7 @@ absl::Status WorldObjects(const At& world, const std::string& source, Names* nam
 absl::Status AttachedObjects(const At& list, const std::string& source, Names* names,
                              std::vector<AttachedObject>* attached,
                              std::vector<MoveItObject>* infos) {
-  VRC_ASSIGN_OR_RETURN(const size_t n, ListSize(list));
-  for (size_t i = 0; i < n; ++i) {
-    const At at = Element(list, i);
-    VRC_RETURN_IF_ERROR(ExpectMap(at));
+  return ForEachMap(list, [&](const At& at) -> absl::Status {
     VRC_ASSIGN_OR_RETURN(const std::string link, NonEmptyString(Child(at, "link_name"), "a link"));
     MoveItObject info;
     std::vector<geometry::Geometry> shapes;
@@ -444,8 +453,8 @@ absl::Status AttachedObjects(const At& list, const std::string& source, Names* n
       attached->push_back(std::move(a));
     }
     infos->push_back(std::move(info));
-  }
-  return absl::OkStatus();
+    return absl::OkStatus();
+  });
 }
 
 // A list of unique, non-empty names.
@@ -563,10 +572,7 @@ absl::StatusOr<MoveItScene> SceneFromRoot(const YAML::Node& root, const std::str
 }
 
 absl::Status JointConstraints(const At& list, MoveItGoal* goal) {
-  VRC_ASSIGN_OR_RETURN(const size_t n, ListSize(list));
-  for (size_t i = 0; i < n; ++i) {
-    const At at = Element(list, i);
-    VRC_RETURN_IF_ERROR(ExpectMap(at));
+  return ForEachMap(list, [&](const At& at) -> absl::Status {
     const At name_at = Child(at, "joint_name");
     VRC_ASSIGN_OR_RETURN(const std::string name, NonEmptyString(name_at, "a joint name"));
     if (goal->joint_positions.contains(name)) {
@@ -576,15 +582,12 @@ absl::Status JointConstraints(const At& list, MoveItGoal* goal) {
     MoveItJointTolerance& tolerance = goal->joint_tolerances[name];
     VRC_ASSIGN_OR_RETURN(tolerance.above, NonNegativeOr(Child(at, "tolerance_above"), 0));
     VRC_ASSIGN_OR_RETURN(tolerance.below, NonNegativeOr(Child(at, "tolerance_below"), 0));
-  }
-  return absl::OkStatus();
+    return absl::OkStatus();
+  });
 }
 
 absl::Status PositionConstraints(const At& list, const std::string& source, MoveItGoal* goal) {
-  VRC_ASSIGN_OR_RETURN(const size_t n, ListSize(list));
-  for (size_t i = 0; i < n; ++i) {
-    const At at = Element(list, i);
-    VRC_RETURN_IF_ERROR(ExpectMap(at));
+  return ForEachMap(list, [&](const At& at) -> absl::Status {
     MoveItPositionGoal g;
     VRC_ASSIGN_OR_RETURN(g.link_name, NonEmptyString(Child(at, "link_name"), "a link name"));
     VRC_ASSIGN_OR_RETURN(g.frame_id, StringOr(Child(Child(at, "header"), "frame_id")));
@@ -599,15 +602,12 @@ absl::Status PositionConstraints(const At& list, const std::string& source, Move
         ShapeList(region, "meshes", "mesh_poses", true, identity, source, &g.region));
     if (g.region.empty()) return Fail(region, "the region has no primitive or mesh");
     goal->position.push_back(std::move(g));
-  }
-  return absl::OkStatus();
+    return absl::OkStatus();
+  });
 }
 
 absl::Status OrientationConstraints(const At& list, MoveItGoal* goal) {
-  VRC_ASSIGN_OR_RETURN(const size_t n, ListSize(list));
-  for (size_t i = 0; i < n; ++i) {
-    const At at = Element(list, i);
-    VRC_RETURN_IF_ERROR(ExpectMap(at));
+  return ForEachMap(list, [&](const At& at) -> absl::Status {
     MoveItOrientationGoal g;
     VRC_ASSIGN_OR_RETURN(g.link_name, NonEmptyString(Child(at, "link_name"), "a link name"));
     VRC_ASSIGN_OR_RETURN(g.frame_id, StringOr(Child(Child(at, "header"), "frame_id")));
@@ -627,8 +627,8 @@ absl::Status OrientationConstraints(const At& list, MoveItGoal* goal) {
                                                  Show(parameterization.node)));
     }
     goal->orientation.push_back(std::move(g));
-  }
-  return absl::OkStatus();
+    return absl::OkStatus();
+  });
 }
 
 // Refuses a moveit_msgs/Constraints that holds anything (path constraints vrc cannot honour).
