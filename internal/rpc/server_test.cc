@@ -128,7 +128,14 @@ class HeldCalls final
       service_->RequestGetModelInfo(&context_, &request_, &responder_, cq_, cq_, this);
     }
     void Proceed(bool ok) override {
-      if (!ok || answered_) {  // a request the shutdown ended, or the answer went out
+      bool answered;
+      {
+        // Answer may have run on another thread (Release); the completion queue orders it before
+        // this, but through libgrpc, which ThreadSanitizer cannot see into.
+        MutexLock lock(&service_->mu_);
+        answered = answered_;
+      }
+      if (!ok || answered) {  // a request the shutdown ended, or the answer went out
         delete this;
         return;
       }
