@@ -109,6 +109,55 @@ absl::Status CheckTrajectory(const model::RobotModel& robot, collision::Collisio
   return absl::OkStatus();
 }
 
+// The tail of a search type (RRT, CONNECT): shortcuts the raw joint path, time-parameterises it
+// and checks the trajectory, into result->waypoints, result->trajectory and the path counts.
+absl::Status FinishSearchPath(const model::RobotModel& robot, collision::CollisionChecker& checker,
+                              const PlanRequest& request, const std::string& what,
+                              std::vector<Eigen::VectorXd> path, PlanResult* result) {
+  result->stats.raw_path_waypoints = static_cast<int>(path.size());
+  VRC_ASSIGN_OR_RETURN(
+      result->waypoints,
+      ShortcutPath(robot, checker, std::move(path), request.constraint, request.shortcut_iterations,
+                   request.check_resolution, request.seed + 1));
+  // Blending through the waypoints is faster but leaves the checked straight segments by up
+  // to the blend deviation; when such a corner touches something, stop at every waypoint
+  // instead, which follows exactly the segments the shortcutter checked.
+  VRC_ASSIGN_OR_RETURN(result->trajectory,
+                       interpolation::TimeParameterizePath(robot.limits(), robot.joint_names(),
+                                                           result->waypoints, request.timing));
+  absl::Status blended = CheckTrajectory(robot, checker, result->trajectory, request.constraint,
+                                         request.check_resolution, what);
+  if (blended.ok()) {
+    return absl::OkStatus();
+  }
+  if (blended.code() != absl::StatusCode::kFailedPrecondition) return blended;
+  interpolation::PathTimingOptions exact;
+  exact.max_blend_deviation = 0;
+  VRC_ASSIGN_OR_RETURN(result->trajectory, interpolation::TimeParameterizePath(
+                                               robot.limits(), robot.joint_names(),
+                                               result->waypoints, request.timing, exact));
+  // This trajectory runs along the waypoint segments, so check those segments at the same
+  // configurations the planner did (sampling them between the cycle samples instead would
+  // look at other configurations of the same segment, and could refuse a path the planner
+  // accepted for a graze finer than the check resolution).
+  if (absl::Status s = interpolation::CheckTrajectoryLimits(result->trajectory, robot.limits());
+      !s.ok()) {
+    return absl::FailedPreconditionError(
+        absl::StrCat(what, " leaves the joint limits: ", s.message()));
+  }
+  for (size_t k = 0; k + 1 < result->waypoints.size(); ++k) {
+    VRC_ASSIGN_OR_RETURN(
+        bool free, IsMotionFeasible(robot, checker, result->waypoints[k], result->waypoints[k + 1],
+                                    request.constraint, request.check_resolution));
+    if (!free) {
+      return absl::FailedPreconditionError(
+          absl::StrCat(what, ": the path segment from waypoint ", k, " to ", k + 1,
+                       " is not free at the check resolution (", blended.message(), ")"));
+    }
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::StatusOr<PlanningType> ParsePlanningType(absl::string_view text) {
@@ -117,8 +166,9 @@ absl::StatusOr<PlanningType> ParsePlanningType(absl::string_view text) {
   if (t == "lin") return PlanningType::kLin;
   if (t == "circ") return PlanningType::kCirc;
   if (t == "rrt") return PlanningType::kRrt;
+  if (t == "connect") return PlanningType::kConnect;
   return absl::InvalidArgumentError(absl::StrCat("unknown planning type '", std::string(text),
-                                                 "' (expected ptp, lin, circ or rrt)"));
+                                                 "' (expected ptp, lin, circ, rrt or connect)"));
 }
 
 const char* PlanningTypeName(PlanningType type) {
@@ -131,6 +181,8 @@ const char* PlanningTypeName(PlanningType type) {
       return "circ";
     case PlanningType::kRrt:
       return "rrt";
+    case PlanningType::kConnect:
+      return "connect";
   }
   return "unknown";
 }
@@ -244,49 +296,36 @@ absl::StatusOr<PlanResult> Plan(const model::RobotModel& robot,
             "RRT found no path within Kmax=%d iterations (tree size %d, %d CD queries)",
             options.max_iterations, rrt.tree_size, rrt.cd_queries));
       }
-      result.stats.raw_path_waypoints = static_cast<int>(rrt.path.size());
+      VRC_RETURN_IF_ERROR(
+          FinishSearchPath(robot, checker, request, what, std::move(rrt.path), &result));
+      trajectory_checked = true;
+      break;
+    }
+    case PlanningType::kConnect: {
+      ConnectOptions options = request.connect;
+      options.seed = request.seed;
+      options.motion_resolution = request.check_resolution;
+      options.should_stop = request.rrt.should_stop;
+      options.on_progress = request.rrt.on_progress;
+      options.progress_every = request.rrt.progress_every;
+      const auto search_start = std::chrono::steady_clock::now();
       VRC_ASSIGN_OR_RETURN(
-          result.waypoints,
-          ShortcutPath(robot, checker, std::move(rrt.path), request.constraint,
-                       request.shortcut_iterations, request.check_resolution, request.seed + 1));
-      // Blending through the waypoints is faster but leaves the checked straight segments by up
-      // to the blend deviation; when such a corner touches something, stop at every waypoint
-      // instead, which follows exactly the segments the shortcutter checked.
-      VRC_ASSIGN_OR_RETURN(result.trajectory,
-                           interpolation::TimeParameterizePath(robot.limits(), robot.joint_names(),
-                                                               result.waypoints, request.timing));
-      absl::Status blended = CheckTrajectory(robot, checker, result.trajectory, request.constraint,
-                                             request.check_resolution, what);
-      if (blended.ok()) {
-        trajectory_checked = true;
-        break;
+          ConnectResult connect,
+          PlanConnect(robot, checker, request.q_start, result.q_goal, request.constraint, options));
+      result.stats.rrt_time_s =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - search_start).count();
+      result.stats.iterations = connect.iterations;
+      result.stats.tree_size = connect.start_tree_size + connect.goal_tree_size;
+      result.stats.rrt_cd_queries = connect.cd_queries;
+      if (!connect.solved) {
+        return absl::NotFoundError(absl::StrFormat(
+            "CONNECT found no path within %d iterations (trees of %d and %d nodes, %d CD "
+            "queries)",
+            options.max_iterations, connect.start_tree_size, connect.goal_tree_size,
+            connect.cd_queries));
       }
-      if (blended.code() != absl::StatusCode::kFailedPrecondition) return blended;
-      interpolation::PathTimingOptions exact;
-      exact.max_blend_deviation = 0;
-      VRC_ASSIGN_OR_RETURN(result.trajectory, interpolation::TimeParameterizePath(
-                                                  robot.limits(), robot.joint_names(),
-                                                  result.waypoints, request.timing, exact));
-      // This trajectory runs along the waypoint segments, so check those segments at the same
-      // configurations the planner did (sampling them between the cycle samples instead would
-      // look at other configurations of the same segment, and could refuse a path the planner
-      // accepted for a graze finer than the check resolution).
-      if (absl::Status s = interpolation::CheckTrajectoryLimits(result.trajectory, robot.limits());
-          !s.ok()) {
-        return absl::FailedPreconditionError(
-            absl::StrCat(what, " leaves the joint limits: ", s.message()));
-      }
-      for (size_t k = 0; k + 1 < result.waypoints.size(); ++k) {
-        VRC_ASSIGN_OR_RETURN(
-            bool free,
-            IsMotionFeasible(robot, checker, result.waypoints[k], result.waypoints[k + 1],
-                             request.constraint, request.check_resolution));
-        if (!free) {
-          return absl::FailedPreconditionError(
-              absl::StrCat(what, ": the path segment from waypoint ", k, " to ", k + 1,
-                           " is not free at the check resolution (", blended.message(), ")"));
-        }
-      }
+      VRC_RETURN_IF_ERROR(
+          FinishSearchPath(robot, checker, request, what, std::move(connect.path), &result));
       trajectory_checked = true;
       break;
     }

@@ -1,6 +1,6 @@
-// One entry point for every planning type (PTP, LIN, CIRC, RRT): validates the start and the goal,
-// plans, collision-checks the whole result and returns it sampled at the interpolation cycle.
-// The planner service and `hmi plan --local` both call this, with any CollisionChecker.
+// One entry point for every planning type (PTP, LIN, CIRC, RRT, CONNECT): validates the start and
+// the goal, plans, collision-checks the whole result and returns it sampled at the interpolation
+// cycle. The planner service and `hmi plan --local` both call this, with any CollisionChecker.
 //
 // Thread-safety: Plan uses only its arguments; the checker must not be used by another thread
 // during the call.
@@ -19,21 +19,25 @@
 #include "internal/interpolation/cartesian.h"
 #include "internal/interpolation/trajectory.h"
 #include "internal/model/robot_model.h"
+#include "internal/planning/connect.h"
 #include "internal/planning/constraint.h"
 #include "internal/planning/rrt.h"
 
 namespace vrc::planning {
 
-enum class PlanningType { kPtp, kLin, kCirc, kRrt };
+// kRrt is the paper's Alg. 1 (its tables); kConnect the bidirectional planner of connect.h, the
+// default for a request that names no type (see the README: it plans Pick & Place in
+// milliseconds where Alg. 1 takes most of a second).
+enum class PlanningType { kPtp, kLin, kCirc, kRrt, kConnect };
 
-// "ptp", "lin", "circ", "rrt" (any case). INVALID_ARGUMENT naming the text otherwise.
+// "ptp", "lin", "circ", "rrt", "connect" (any case). INVALID_ARGUMENT naming the text otherwise.
 absl::StatusOr<PlanningType> ParsePlanningType(absl::string_view text);
 const char* PlanningTypeName(PlanningType type);
 
 struct PlanRequest {
   PlanningType type = PlanningType::kPtp;
   Eigen::VectorXd q_start;
-  // The goal: joints, or a pose of E in the world (solved by IK for PTP and RRT; LIN and CIRC
+  // The goal: joints, or a pose of E in the world (solved by IK for PTP, RRT and CONNECT; LIN and CIRC
   // move the TCP to it along their path). Exactly one must be set; LIN and CIRC accept a joint
   // goal too and move to its forward-kinematics pose.
   std::optional<Eigen::VectorXd> q_goal;
@@ -42,9 +46,13 @@ struct PlanRequest {
   std::optional<HorizontalConstraint> constraint;
   interpolation::TimingOptions timing;
   interpolation::CartesianLimits cartesian;
-  RrtOptions rrt;  // its seed is replaced by `seed`
+  // Its seed is replaced by `seed`. Its should_stop, on_progress and progress_every also serve
+  // CONNECT (they replace connect's).
+  RrtOptions rrt;
+  // CONNECT: its seed, motion_resolution (check_resolution) and callbacks (rrt's) are replaced.
+  ConnectOptions connect;
   uint64_t seed = 1;
-  // Random shortcut attempts on an RRT path before time parameterisation (0: none).
+  // Random shortcut attempts on an RRT or CONNECT path before time parameterisation (0: none).
   int shortcut_iterations = 200;
   // Largest joint change (rad or m) between configurations checked along any motion.
   double check_resolution = 0.01;
@@ -53,11 +61,11 @@ struct PlanRequest {
 struct PlanStats {
   double planning_time_s = 0;  // wall clock, the whole Plan call
   double process_time_s = 0;   // CPU time of this process during the call
-  double rrt_time_s = 0;       // wall clock of the RRT search alone (0 for PTP/LIN/CIRC)
+  double rrt_time_s = 0;       // wall clock of the RRT/CONNECT search alone (0 for PTP/LIN/CIRC)
   int iterations = 0;
   int tree_size = 0;
   uint64_t cd_queries = 0;      // configurations the checker examined, result checks included
-  uint64_t rrt_cd_queries = 0;  // of which the RRT search
+  uint64_t rrt_cd_queries = 0;  // of which the RRT/CONNECT search
   uint64_t checker_calls = 0;
   // The checker's transport counters during the call (collision::TransportStats; 0 in-process).
   uint64_t remote_calls = 0;
@@ -70,8 +78,9 @@ struct PlanStats {
 
 struct PlanResult {
   interpolation::Trajectory trajectory;
-  std::vector<Eigen::VectorXd> waypoints;  // the joint path the trajectory follows (RRT/PTP)
-  Eigen::VectorXd q_goal;                  // the goal configuration reached
+  // The joint path the trajectory follows (RRT, CONNECT, PTP).
+  std::vector<Eigen::VectorXd> waypoints;
+  Eigen::VectorXd q_goal;  // the goal configuration reached
   PlanStats stats;
 };
 
@@ -80,10 +89,11 @@ struct PlanResult {
 //    'joint_3' = 2.9 outside [-2.6, 2.6]"), violating the constraint, or in collision ("start in
 //    collision: link_3 vs table"); a missing or doubled goal; CIRC without a via point; bad
 //    timing or RRT options.
-//  NOT_FOUND: a goal pose with no collision-free IK solution; RRT found no path within Kmax.
+//  NOT_FOUND: a goal pose with no collision-free IK solution; RRT found no path within Kmax;
+//    CONNECT none within its iteration bound ("CONNECT found no path within 200 iterations ...").
 //  FAILED_PRECONDITION: an interpolated motion (PTP/LIN/CIRC) collides or breaks the constraint
 //    on its way, naming the time and the pair.
-//  CANCELLED: rrt.should_stop said so. Checker errors pass through.
+//  CANCELLED: rrt.should_stop said so (RRT and CONNECT). Checker errors pass through.
 absl::StatusOr<PlanResult> Plan(const model::RobotModel& robot,
                                 collision::CollisionChecker& checker, const PlanRequest& request);
 

@@ -284,21 +284,28 @@ absl::Status ValidateOptions(const RrtOptions& o) {
 
 }  // namespace
 
+bool MotionKeepsConstraint(const model::RobotModel& robot, const Eigen::VectorXd& q0,
+                           const Eigen::VectorXd& q1, const HorizontalConstraint& constraint,
+                           double resolution) {
+  const int steps = collision::MotionSteps(q0, q1, resolution);
+  const Eigen::Vector3d axis_E = constraint.tool_axis_E.normalized();
+  Eigen::VectorXd q(q0.size());
+  Eigen::Vector3d p, axis;
+  for (int i = 1; i <= steps; ++i) {
+    collision::MotionConfiguration(q0, q1, i, steps, &q);
+    CalcTipPositionAndAxis(robot, q, axis_E, &p, &axis);
+    if (!constraint.IsSatisfiedByAxis(axis)) return false;
+  }
+  return true;
+}
+
 absl::StatusOr<bool> IsMotionFeasible(const model::RobotModel& robot,
                                       collision::CollisionChecker& checker,
                                       const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,
                                       const std::optional<HorizontalConstraint>& constraint,
                                       double resolution) {
-  if (constraint.has_value()) {
-    const int steps = collision::MotionSteps(q0, q1, resolution);
-    const Eigen::Vector3d axis_E = constraint->tool_axis_E.normalized();
-    Eigen::VectorXd q(q0.size());
-    Eigen::Vector3d p, axis;
-    for (int i = 1; i <= steps; ++i) {
-      collision::MotionConfiguration(q0, q1, i, steps, &q);
-      CalcTipPositionAndAxis(robot, q, axis_E, &p, &axis);
-      if (!constraint->IsSatisfiedByAxis(axis)) return false;
-    }
+  if (constraint.has_value() && !MotionKeepsConstraint(robot, q0, q1, *constraint, resolution)) {
+    return false;
   }
   return checker.IsMotionFree(q0, q1, resolution);
 }

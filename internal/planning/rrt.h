@@ -120,6 +120,13 @@ absl::StatusOr<RrtResult> PlanRrt(const model::RobotModel& robot,
                                   const std::optional<HorizontalConstraint>& constraint,
                                   const RrtOptions& options);
 
+// Whether the constraint holds at every configuration collision::MotionSteps samples on the
+// straight motion q0 -> q1 (q0 itself excluded, q1 included), as the checker would examine them.
+// No checker call.
+bool MotionKeepsConstraint(const model::RobotModel& robot, const Eigen::VectorXd& q0,
+                           const Eigen::VectorXd& q1, const HorizontalConstraint& constraint,
+                           double resolution);
+
 // Checks the straight joint-space motion q0 -> q1 as collision::MotionSteps samples it: the
 // constraint at every sample (when given), then collision through the checker. Counts go to the
 // checker's stats.
