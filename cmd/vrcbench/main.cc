@@ -1,6 +1,6 @@
 // vrcbench: the paper's experiments on this machine.
 //
-//   vrcbench paper [--services none,links,arm,angles,batch,ompl-rrt,ompl-rrtconnect]
+//   vrcbench paper [--services none,links,arm,angles,batch,connect,ompl-rrt,ompl-rrtconnect]
 //                  [--constraints 0,1] [--runs 20] [--pods K | --collision-target T] [--json]
 //       Tables I/II of the paper: per service variant and constraint, N runs with seeds 1..N,
 //       process time, real time, tree size and CD queries (mean and standard deviation); remote
@@ -52,6 +52,7 @@
 #include "internal/common/rng.h"
 #include "internal/common/status_macros.h"
 #include "internal/peers/ompl_planner.h"
+#include "internal/planning/connect.h"
 #include "internal/planning/rrt.h"
 #include "internal/process/child_process.h"
 #include "internal/rpc/process.h"
@@ -209,7 +210,8 @@ int Paper(const std::vector<std::string>& args) {
   problem_flags.scenario = "pick-place";
   cli::PlannerFlags planner_flags;
   flags.Add("services", &services,
-            "comma-separated rows: none, links, arm, angles, batch, ompl-rrt, ompl-rrtconnect");
+            "comma-separated rows: none, links, arm, angles, batch, connect, ompl-rrt, "
+            "ompl-rrtconnect");
   flags.Add("pods", &pods, "collisiond processes the remote rows start on loopback");
   flags.Add("collision-target", &collision_target,
             "gRPC target of running collisiond pods for the remote rows (then --pods is unused)");
@@ -318,6 +320,24 @@ int Paper(const std::vector<std::string>& args) {
               r.solved, std::move(r.path), r.tree_size, r.cd_queries, r.checker_calls, {}, check_s};
         });
       }};
+  // Our bidirectional planner on the same checker as the OMPL rows, the search alone (as they).
+  variants["connect"] = Variant{
+      "connect", [&](const cli::Problem& p,
+                     const std::optional<planning::HorizontalConstraint>& con, uint64_t seed) {
+        return measure(p, con, [&]() -> absl::StatusOr<Outcome> {
+          planning::ConnectOptions options = base_request->connect;
+          options.seed = seed;
+          options.motion_resolution = base_request->check_resolution;
+          double check_s = 0;
+          TimedChecker timed(**checker, &check_s);
+          VRC_ASSIGN_OR_RETURN(
+              planning::ConnectResult r,
+              planning::PlanConnect(*p.robot, timed, p.q_start, *p.q_goal, con, options));
+          return Outcome{r.solved,     std::move(r.path), r.start_tree_size + r.goal_tree_size,
+                         r.cd_queries, r.checker_calls,   {},
+                         check_s};
+        });
+      }};
   for (peers::OmplAlgorithm algorithm :
        {peers::OmplAlgorithm::kRrt, peers::OmplAlgorithm::kRrtConnect}) {
     const std::string name = peers::OmplAlgorithmName(algorithm);
@@ -329,10 +349,17 @@ int Paper(const std::vector<std::string>& args) {
             options.algorithm = algorithm;
             options.time_limit_s = ompl_time_limit_s;
             options.motion_resolution = base_request->check_resolution;
+            const uint64_t calls_before = (*checker)->stats().calls;
             VRC_ASSIGN_OR_RETURN(
                 peers::OmplResult r,
                 peers::PlanWithOmpl(*p.robot, **checker, p.q_start, *p.q_goal, con, options));
-            return Outcome{r.solved, std::move(r.path), r.tree_size, r.cd_queries, 0, {}, 0};
+            return Outcome{r.solved,
+                           std::move(r.path),
+                           r.tree_size,
+                           r.cd_queries,
+                           (*checker)->stats().calls - calls_before,
+                           {},
+                           0};
           });
         }};
   }
@@ -391,9 +418,10 @@ int Paper(const std::vector<std::string>& args) {
   }
   for (const std::string& s : service_list) {
     if (!variants.contains(s)) {
-      return Fail(2, absl::InvalidArgumentError(absl::StrCat(
-                         "--services: unknown '", s,
-                         "' (none, links, arm, angles, batch, ompl-rrt, ompl-rrtconnect)")));
+      return Fail(2,
+                  absl::InvalidArgumentError(absl::StrCat(
+                      "--services: unknown '", s,
+                      "' (none, links, arm, angles, batch, connect, ompl-rrt, ompl-rrtconnect)")));
     }
   }
 
@@ -439,6 +467,9 @@ int Paper(const std::vector<std::string>& args) {
                       {"tree_size", ms(tree)},
                       {"cd_queries", ms(cd)},
                       {"checker_calls", ms(calls)},
+                      {"process_s_median", statistics::Median(process)},
+                      {"cd_queries_median", statistics::Median(cd)},
+                      {"checker_calls_median", statistics::Median(calls)},
                       {"remote_calls", statistics::MeanAndSd(remote_calls).mean},
                       {"bytes_per_query", statistics::MeanAndSd(bytes_per_query).mean},
                       {"speculative_checks", statistics::MeanAndSd(speculative).mean},

@@ -135,15 +135,13 @@ absl::StatusOr<ConnectResult> PlanConnect(const model::RobotModel& robot,
   CalcTipPositionAndAxis(robot, q_start, axis_E, &p, &axis);
   double best_goal_distance = (p - p_goal).norm();
 
-  Eigen::MatrixXd batch(n, 4);
-  Eigen::VectorXd candidate(n);
+  Eigen::MatrixXd batch(n, 2);
   std::vector<Eigen::VectorXd> candidates;
-  // One step of tree t from its node `from` towards `target`, in one checker call. The candidates
-  // are `target` itself when `whole` (or when it is within range), then bounded steps l, l/2, l/4
-  // along the way; those whose motion leaves the constraint are dropped first. Returns the index
-  // of the candidate taken (0 is the farthest), or -1 when none is feasible; *added is the new
-  // node's index, and the target is reached when the candidate taken is the target itself
-  // (*reached).
+  // One step of `tree` from its node `from` towards `target`, in one checker call. The candidates
+  // are `target` itself when `whole` or when it is within range, and the bounded step of length
+  // range towards it when it is not; a candidate whose motion leaves the constraint is dropped
+  // before the call. *added: the new node's index (-1: none); *reached: the candidate taken is the
+  // target itself (with `whole`, no node is added for it: it is already in the other tree).
   auto step = [&](Tree& tree, int from, const Eigen::VectorXd& target, bool whole, int* added,
                   bool* reached) -> absl::Status {
     *added = -1;
@@ -161,10 +159,8 @@ absl::StatusOr<ConnectResult> PlanConnect(const model::RobotModel& robot,
       is_target.push_back(true);
     }
     const double l = std::min(range, distance);
-    for (double s : {l, l / 2, l / 4}) {
-      if (s >= distance) continue;  // the target itself, already there
-      candidate = q_from + (target - q_from) * (s / distance);
-      candidates.push_back(candidate);
+    if (l < distance) {
+      candidates.push_back(q_from + (target - q_from) * (l / distance));
       is_target.push_back(false);
     }
     int columns = 0;

@@ -10,14 +10,17 @@
 // Every planning step is one call into the checker, so that through remote pods it stays one
 // message per step (a checker that answers FirstFreeConfigurationWithMotion whole):
 //  - extend: from the nearest node q_near of the growing tree towards a uniform sample q_rand, the
-//    candidates q_near + s (q_rand - q_near) / |q_rand - q_near| for s = l, l/2, l/4 (l =
-//    min(range, distance)) go to one FirstFreeConfigurationWithMotion(q_near, candidates): the
-//    first candidate that is free with a free motion from q_near becomes a node;
+//    configuration at L2 distance min(range, |q_rand - q_near|) along the way goes to one
+//    FirstFreeConfigurationWithMotion(q_near, {candidate}) (the candidate first, then the motion
+//    to it): when both are free it becomes a node;
 //  - connect: from the other tree's nearest node towards that new node, the candidates are the new
-//    node itself (the whole straight motion: the trees join when it is free) and then the same
-//    bounded steps towards it, again one FirstFreeConfigurationWithMotion. Classic RRT-Connect
-//    repeats bounded steps until it arrives or is trapped (one call each); here one call tries the
-//    whole way and otherwise takes the longest free bounded step.
+//    node itself (the whole straight motion: the trees join when it is free) and, when it is
+//    farther than range, the bounded step towards it, again one FirstFreeConfigurationWithMotion:
+//    the trees join, or the other tree takes the bounded step, or nothing happens. Classic
+//    RRT-Connect repeats bounded steps until it arrives or is trapped (one call each); here one
+//    call tries the whole way and otherwise takes one bounded step.
+//  More bounded fallback steps (l/2, l/4 after a blocked l) were measured and cost more queries
+//  than they save on Pick & Place (the README has the numbers).
 // Before the first iteration one IsMotionFree tries the direct motion start -> goal.
 //
 // Feasible means: within the joint limits (start and goal are checked; every candidate lies on a

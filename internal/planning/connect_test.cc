@@ -7,6 +7,7 @@
 #include <cstring>
 
 #include "internal/collision/fcl_checker.h"
+#include "internal/common/rng.h"
 #include "internal/planning/planner.h"
 #include "internal/scene/scenario.h"
 #include "internal/testing/test_robots.h"
@@ -177,6 +178,39 @@ TEST_F(PickPlaceConnect, BadOptionsAreRefusedNamingTheValue) {
   absl::StatusOr<PlanResult> r = Plan(*robot_, *checker_, request);
   EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(r.status().message(), HasSubstr("connect range must be >= 0, got nan"));
+}
+
+// The turn-rate bound skips samples; the verdict must be the one looking at every sample gives.
+TEST_F(PickPlaceConnect, MotionKeepsConstraintAgreesWithEverySampleLooked) {
+  // A tight tolerance, so that motions between two level ends often tilt too far on the way.
+  HorizontalConstraint level = Level();
+  level.tolerance_rad = 3 * M_PI / 180;
+  Rng rng(17);
+  int kept = 0, broken = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    // Both ends keep the constraint (so the end-first look cannot decide) and the motion is long
+    // enough to leave it on the way.
+    Eigen::VectorXd q0 = scenario_->q_start, q1;
+    for (int j = 0; j < q0.size(); ++j) q0[j] += rng.Uniform(-0.05, 0.05);
+    do {
+      q1 = q0;
+      for (int j = 0; j < q1.size(); ++j) q1[j] += rng.Uniform(-0.5, 0.5);
+    } while (!level.IsSatisfied(robot_->CalcEndEffectorPose(q1)));
+    const double resolution = trial % 2 == 0 ? 0.01 : 0.05;
+    bool every = true;
+    const int steps = collision::MotionSteps(q0, q1, resolution);
+    Eigen::VectorXd q;
+    for (int i = 1; i <= steps && every; ++i) {
+      collision::MotionConfiguration(q0, q1, i, steps, &q);
+      every = level.IsSatisfied(robot_->CalcEndEffectorPose(q));
+    }
+    EXPECT_EQ(MotionKeepsConstraint(*robot_, q0, q1, level, resolution), every)
+        << "trial " << trial;
+    (every ? kept : broken)++;
+  }
+  // Both answers occur, or the comparison says little.
+  EXPECT_GT(kept, 20) << broken;
+  EXPECT_GT(broken, 20) << kept;
 }
 
 TEST(ConnectType, ParsesAndNames) {

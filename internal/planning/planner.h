@@ -37,8 +37,8 @@ const char* PlanningTypeName(PlanningType type);
 struct PlanRequest {
   PlanningType type = PlanningType::kPtp;
   Eigen::VectorXd q_start;
-  // The goal: joints, or a pose of E in the world (solved by IK for PTP, RRT and CONNECT; LIN and CIRC
-  // move the TCP to it along their path). Exactly one must be set; LIN and CIRC accept a joint
+  // The goal: joints, or a pose of E in the world (solved by IK for PTP, RRT and CONNECT; LIN and
+  // CIRC move the TCP to it along their path). Exactly one must be set; LIN and CIRC accept a joint
   // goal too and move to its forward-kinematics pose.
   std::optional<Eigen::VectorXd> q_goal;
   std::optional<Eigen::Isometry3d> X_WE_goal;

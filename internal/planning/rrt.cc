@@ -289,12 +289,46 @@ bool MotionKeepsConstraint(const model::RobotModel& robot, const Eigen::VectorXd
                            double resolution) {
   const int steps = collision::MotionSteps(q0, q1, resolution);
   const Eigen::Vector3d axis_E = constraint.tool_axis_E.normalized();
+  // The tool axis turns no faster than the joints do: moving revolute joint j by dq_j turns E by
+  // |dq_j| about a unit axis (prismatic joints do not turn it), so between two configurations the
+  // axis's angle to +z changes by at most the L1 norm of their revolute joint differences. One
+  // sample step of this motion changes it by at most `turn_per_step`, and a sample whose tilt is
+  // `margin` below the tolerance proves the next floor(margin / turn_per_step) samples without
+  // looking at them. The answer is the one looking at every sample gives; 1e-9 rad of the margin
+  // is kept back for rounding.
+  double turn_per_step = 0;
+  for (int j = 0; j < q0.size(); ++j) {
+    if (robot.chain()[j].type != model::JointType::kPrismatic) {
+      turn_per_step += std::abs(q1[j] - q0[j]);
+    }
+  }
+  turn_per_step /= steps;
   Eigen::VectorXd q(q0.size());
   Eigen::Vector3d p, axis;
-  for (int i = 1; i <= steps; ++i) {
-    collision::MotionConfiguration(q0, q1, i, steps, &q);
+  // Samples proven by the one at i (i itself included); 0 when i breaks the constraint.
+  auto proven_from = [&](int i) -> int {
+    if (i == 0) {
+      q = q0;
+    } else {
+      collision::MotionConfiguration(q0, q1, i, steps, &q);
+    }
     CalcTipPositionAndAxis(robot, q, axis_E, &p, &axis);
-    if (!constraint.IsSatisfiedByAxis(axis)) return false;
+    if (!constraint.IsSatisfiedByAxis(axis)) return 0;
+    const double margin =
+        constraint.tolerance_rad - std::acos(std::clamp(axis.z(), -1.0, 1.0)) - 1e-9;
+    if (margin <= 0) return 1;
+    if (!(turn_per_step > 0)) return steps + 1;
+    return 1 + static_cast<int>(std::min(margin / turn_per_step, static_cast<double>(steps)));
+  };
+  // The end first (a motion that tilts away is refused after one look), then forwards from q0.
+  const int end_proves = proven_from(steps);
+  if (end_proves == 0) return false;
+  const int last_unproven = steps - end_proves;  // samples after it are proven by the end
+  int next = std::max(1, proven_from(0));        // q0 is not a sample, but proves as one
+  while (next <= last_unproven) {
+    const int proves = proven_from(next);
+    if (proves == 0) return false;
+    next += proves;
   }
   return true;
 }

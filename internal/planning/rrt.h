@@ -122,7 +122,8 @@ absl::StatusOr<RrtResult> PlanRrt(const model::RobotModel& robot,
 
 // Whether the constraint holds at every configuration collision::MotionSteps samples on the
 // straight motion q0 -> q1 (q0 itself excluded, q1 included), as the checker would examine them.
-// No checker call.
+// No checker call. Samples that a bound on how fast the tool axis can turn proves are not
+// evaluated (see rrt.cc); the answer is the one evaluating every sample gives.
 bool MotionKeepsConstraint(const model::RobotModel& robot, const Eigen::VectorXd& q0,
                            const Eigen::VectorXd& q1, const HorizontalConstraint& constraint,
                            double resolution);
