@@ -213,11 +213,13 @@ TEST(PlannerOnPodsTest, PlansAreTheLocalPlansAndStatusShowsEveryService) {
     EXPECT_EQ(s["model_hash"], j["services"][0]["model_hash"]) << s.dump();
   }
 
-  // A PTP move that is free, and the straight move through the wall (the pair named by a pod).
+  // A PTP move that is free, and the straight move through the wall (the pair named by a pod);
+  // CONNECT (the default type) free and with the box level: the same path on 2 pods as
+  // in-process.
   for (const std::string flags :
        {"--type ptp --constraint horizontal --goal-joints 1.0707963267948966,0.6226,1.2266,0,"
         "1.3923926535897935,0 --json",
-        "--type ptp --json"}) {
+        "--type ptp --json", "--seed 3 --json", "--type connect --constraint horizontal --json"}) {
     const ExecResult remote = Exec(Bin("hmi") + " plan --planner " + (*planner)->address() +
                                    " --scenario pick-place " + flags);
     const ExecResult local = Exec(Bin("hmi") + " plan --local --scenario pick-place " + flags);
@@ -228,6 +230,8 @@ TEST(PlannerOnPodsTest, PlansAreTheLocalPlansAndStatusShowsEveryService) {
       EXPECT_GT(r["remote_calls"].get<int>(), 0);
       EXPECT_EQ(r["collision_queries"], l["collision_queries"]);
       EXPECT_EQ(r["trajectory"], l["trajectory"]);
+      EXPECT_EQ(r["waypoints"], l["waypoints"]);
+      EXPECT_EQ(r["tree_size"], l["tree_size"]);
     } else {
       EXPECT_EQ(r["error"], l["error"]);
       EXPECT_THAT(r["error"].get<std::string>(), HasSubstr("carried_box vs wall"));

@@ -19,6 +19,7 @@
 #include "internal/cli/problem.h"
 #include "internal/collision/allowed_collision_matrix.h"
 #include "internal/common/rng.h"
+#include "internal/planning/connect.h"
 #include "internal/planning/rrt.h"
 #include "internal/testing/service_process.h"
 #include "tests/pick_place_pods.h"
@@ -190,6 +191,51 @@ TEST_F(RemoteCheckerTest, RrtIsIdenticalThroughEveryVariant) {
       ASSERT_EQ(got->path.size(), expected->path.size());
       for (size_t k = 0; k < got->path.size(); ++k) {
         EXPECT_EQ(got->path[k], expected->path[k]) << "waypoint " << k;
+      }
+    }
+  }
+}
+
+// The CONNECT planner through every variant and pod count finds the in-process path bit for bit,
+// free and with the box kept level (a whole plan: a few hundred configurations). In the batch
+// variant every planning step is one message.
+TEST_F(RemoteCheckerTest, ConnectIsIdenticalThroughEveryVariant) {
+  // The scenario's constraint: E's z within 10 degrees of the world's +z.
+  const planning::HorizontalConstraint level{Eigen::Vector3d::UnitZ(), 10 * M_PI / 180};
+  for (const std::optional<planning::HorizontalConstraint>& constraint :
+       {std::optional<planning::HorizontalConstraint>(),
+        std::optional<planning::HorizontalConstraint>(level)}) {
+    planning::ConnectOptions options;
+    options.seed = 4;
+    auto local = Local();
+    absl::StatusOr<planning::ConnectResult> expected = planning::PlanConnect(
+        *problem_->robot, *local, problem_->q_start, *problem_->q_goal, constraint, options);
+    ASSERT_TRUE(expected.ok()) << expected.status();
+    ASSERT_TRUE(expected->solved);
+    ASSERT_GT(expected->path.size(), 2u) << "the direct motion must not be the answer";
+    for (rpc::RemoteMode mode : kModes) {
+      for (int pods : {1, 2}) {
+        SCOPED_TRACE(absl::StrCat(rpc::RemoteModeName(mode), " on ", pods, " pods, ",
+                                  constraint.has_value() ? "Con=1" : "Con=0"));
+        auto remote = Remote(mode, pods);
+        ASSERT_NE(remote, nullptr);
+        const uint64_t remote_before = remote->transport_stats().remote_calls;
+        absl::StatusOr<planning::ConnectResult> got = planning::PlanConnect(
+            *problem_->robot, *remote, problem_->q_start, *problem_->q_goal, constraint, options);
+        ASSERT_TRUE(got.ok()) << got.status();
+        EXPECT_EQ(got->solved, expected->solved);
+        EXPECT_EQ(got->iterations, expected->iterations);
+        EXPECT_EQ(got->start_tree_size, expected->start_tree_size);
+        EXPECT_EQ(got->goal_tree_size, expected->goal_tree_size);
+        EXPECT_EQ(got->cd_queries, expected->cd_queries);
+        ASSERT_EQ(got->path.size(), expected->path.size());
+        for (size_t k = 0; k < got->path.size(); ++k) {
+          EXPECT_EQ(got->path[k], expected->path[k]) << "waypoint " << k;
+        }
+        if (mode == rpc::RemoteMode::kBatch && pods == 1) {
+          EXPECT_EQ(remote->transport_stats().remote_calls - remote_before, got->checker_calls)
+              << "one message per planning step";
+        }
       }
     }
   }

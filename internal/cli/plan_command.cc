@@ -7,7 +7,13 @@
 
 namespace vrc::cli {
 void PlannerFlags::Register(FlagSet* flags) {
-  flags->Add("type", &type, "planning type: ptp | lin | circ | rrt");
+  flags->Add("type", &type,
+             "planning type: ptp | lin | circ | rrt (the paper's Alg. 1) | connect (the default: "
+             "bidirectional joint-space search)");
+  flags->Add("connect-iterations", &connect_iterations, "CONNECT: the iteration bound (1..100000)");
+  flags->Add(
+      "range", &range,
+      "CONNECT: longest extension, joint-space L2 (rad; 0: a fifth of the limits' diagonal)");
   flags->Add("seed", &seed, "random seed (same seed, same plan)");
   flags->Add("step", &step, "RRT expansion step e (rad)");
   flags->Add("goal-distance", &goal_distance_m, "RRT d_goal (m, end-effector distance)");
@@ -54,6 +60,8 @@ absl::StatusOr<planning::PlanRequest> BuildRequest(const Problem& problem,
   }
   request.shortcut_iterations = flags.shortcut_iterations;
   request.rrt.memoize_verdicts = flags.verdict_memo;
+  request.connect.max_iterations = flags.connect_iterations;
+  request.connect.range = flags.range;
   request.timing.cycle_s = flags.cycle_ms / 1000.0;
   request.timing.velocity_scaling = flags.velocity_scaling;
   request.timing.acceleration_scaling = flags.acceleration_scaling;
@@ -74,8 +82,10 @@ std::string PlanSummary(const Problem& problem, const planning::PlanRequest& req
   const planning::PlanStats& s = result->stats;
   absl::StrAppendFormat(&out, "  planning time   %.3f s real, %.3f s process\n", s.planning_time_s,
                         s.process_time_s);
-  if (request.type == planning::PlanningType::kRrt) {
-    absl::StrAppendFormat(&out, "  RRT             %.3f s, %d iterations, tree %d nodes\n",
+  if (request.type == planning::PlanningType::kRrt ||
+      request.type == planning::PlanningType::kConnect) {
+    absl::StrAppendFormat(&out, "  %-15s %.3f s, %d iterations, tree %d nodes\n",
+                          request.type == planning::PlanningType::kRrt ? "RRT" : "CONNECT",
                           s.rrt_time_s, s.iterations, s.tree_size);
     absl::StrAppendFormat(&out, "  path            %d nodes, %d after shortcutting\n",
                           s.raw_path_waypoints, s.waypoints);

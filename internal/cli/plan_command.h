@@ -16,7 +16,9 @@
 namespace vrc::cli {
 
 struct PlannerFlags {
-  std::string type = "ptp";
+  std::string type = "connect";    // the default type (planning::PlanRequest's)
+  int connect_iterations = 10000;  // ConnectOptions::max_iterations
+  double range = 0;                // ConnectOptions::range
   uint64_t seed = 1;
   double step = 0.05;
   double goal_distance_m = 0.05;
@@ -31,7 +33,8 @@ struct PlannerFlags {
   bool verdict_memo = true;  // RrtOptions::memoize_verdicts
 
   // --type, --seed, --step, --goal-distance, --kmax, --expansion, --shortcut-iterations,
-  // --velocity-scaling, --acceleration-scaling, --cycle-ms, --padding, --verdict-memo.
+  // --velocity-scaling, --acceleration-scaling, --cycle-ms, --padding, --verdict-memo,
+  // --connect-iterations, --range.
   void Register(FlagSet* flags);
 };
 

@@ -36,12 +36,12 @@ absl::StatusOr<planning::PlanningType> TypeFromProto(int type) {
       return planning::PlanningType::kCirc;
     case v1::PLANNING_TYPE_RRT:
       return planning::PlanningType::kRrt;
-    case v1::PLANNING_TYPE_UNSPECIFIED:
-      return absl::InvalidArgumentError(
-          "type: PLANNING_TYPE_UNSPECIFIED (set PTP, LIN, CIRC or RRT)");
+    case v1::PLANNING_TYPE_CONNECT:
+    case v1::PLANNING_TYPE_UNSPECIFIED:  // the default type
+      return planning::PlanningType::kConnect;
     default:
-      return absl::InvalidArgumentError(
-          absl::StrCat("type: unknown planning type ", type, " (set PTP, LIN, CIRC or RRT)"));
+      return absl::InvalidArgumentError(absl::StrCat("type: unknown planning type ", type,
+                                                     " (set PTP, LIN, CIRC, RRT or CONNECT)"));
   }
 }
 
@@ -55,6 +55,8 @@ v1::PlanningType TypeToProto(planning::PlanningType type) {
       return v1::PLANNING_TYPE_CIRC;
     case planning::PlanningType::kRrt:
       return v1::PLANNING_TYPE_RRT;
+    case planning::PlanningType::kConnect:
+      return v1::PLANNING_TYPE_CONNECT;
   }
   return v1::PLANNING_TYPE_UNSPECIFIED;
 }
@@ -154,6 +156,17 @@ absl::StatusOr<DecodedPlanRequest> PlanRequestFromProto(const v1::PlanRequest& i
   VRC_ASSIGN_OR_RETURN(out.timing.cycle_s,
                        PositiveOrDefault(in.cycle_s(), defaults.timing.cycle_s, "cycle_s"));
   VRC_RETURN_IF_ERROR(RrtFromProto(in.rrt(), &out));
+  if (in.connect().max_iterations() < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("connect.max_iterations must be > 0, got ", in.connect().max_iterations()));
+  }
+  if (in.connect().max_iterations() > 0) {
+    out.connect.max_iterations = in.connect().max_iterations();
+  }
+  if (in.connect().range() != 0) {
+    VRC_ASSIGN_OR_RETURN(out.connect.range,
+                         PositiveOrDefault(in.connect().range(), 0, "connect.range"));
+  }
   return decoded;
 }
 
@@ -171,6 +184,9 @@ absl::Status CheckRequestRepresentable(const planning::PlanRequest& request) {
     if (request.rrt.step == 0) return refuse("RRT step 0");
     if (request.rrt.goal_distance_m == 0) return refuse("RRT goal distance 0");
     if (request.rrt.max_iterations == 0) return refuse("RRT Kmax 0");
+  }
+  if (request.type == planning::PlanningType::kConnect && request.connect.max_iterations == 0) {
+    return refuse("a CONNECT iteration bound of 0");
   }
   if (request.constraint.has_value()) {
     if (request.constraint->tolerance_rad == 0) return refuse("a constraint tolerance of 0");
@@ -232,6 +248,8 @@ void PlanRequestToProto(const planning::PlanRequest& request, const scene::Scene
   rrt->set_skip_edge_checks(!request.rrt.check_edges);
   rrt->set_skip_verdict_memo(!request.rrt.memoize_verdicts);
   rrt->set_shortcut_iterations(request.shortcut_iterations == 0 ? -1 : request.shortcut_iterations);
+  out->mutable_connect()->set_max_iterations(request.connect.max_iterations);
+  out->mutable_connect()->set_range(request.connect.range);
 }
 
 void PlanStatsToProto(const planning::PlanStats& s, v1::PlanStats* out) {

@@ -34,7 +34,8 @@ struct DecodedPlanRequest {
 };
 
 // Decodes and validates a request for a robot with `num_joints` joints. INVALID_ARGUMENT naming
-// the field: "type: PLANNING_TYPE_UNSPECIFIED (set PTP, LIN, CIRC or RRT)", "start.values[2] is
+// the field: "type: unknown planning type 42 (set PTP, LIN, CIRC, RRT or CONNECT)" (UNSPECIFIED is
+// CONNECT, the default type), "start.values[2] is
 // NaN", "goal_joints.values has 5 joint values, the robot has 6", "goal: not set (goal_joints or
 // goal_pose)", "via_position_m: CIRC needs a via point", "rrt.step must be > 0, got -1",
 // "velocity_scaling = 2 must be in (0, 1]", scene errors as SceneFromProto names them. Limits,
@@ -42,10 +43,10 @@ struct DecodedPlanRequest {
 absl::StatusOr<DecodedPlanRequest> PlanRequestFromProto(const v1::PlanRequest& in, int num_joints);
 
 // OK when PlanRequestToProto carries `request` exactly. INVALID_ARGUMENT naming the setting
-// otherwise: seed 0, a zero cycle or scaling, for RRT a zero step, goal distance or Kmax (the
-// proto reads all these zeros as defaults), a constraint with a zero tolerance or tool axis, a
-// check resolution or RRT motion resolution other than the default 0.01, or non-default
-// Cartesian limits (neither is a field of the proto).
+// otherwise: seed 0, a zero cycle or scaling, for RRT a zero step, goal distance or Kmax, for
+// CONNECT a zero iteration bound (the proto reads all these zeros as defaults), a constraint with a
+// zero tolerance or tool axis, a check resolution or RRT motion resolution other than the default
+// 0.01, or non-default Cartesian limits (neither is a field of the proto).
 absl::Status CheckRequestRepresentable(const planning::PlanRequest& request);
 
 // Encodes a request. `scene` null: no scene field (the planner's default scene); otherwise that

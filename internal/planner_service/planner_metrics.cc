@@ -61,7 +61,7 @@ void PlannerMetrics::RecordPlan(absl::string_view type, absl::string_view result
 }
 
 void PlannerMetrics::RecordSolved(absl::string_view type, const planning::PlanStats& stats) {
-  if (type == "rrt") tree_size_.Observe(stats.tree_size);
+  if (type == "rrt" || type == "connect") tree_size_.Observe(stats.tree_size);
   cd_queries_.Add({{"type", std::string(type)}}).Increment(static_cast<double>(stats.cd_queries));
   remote_calls_.Increment(static_cast<double>(stats.remote_calls));
 }

@@ -81,6 +81,37 @@ TEST(PlanConvertTest, ZeroFieldsTakeThePlannersDefaultsWhichAreTheCliFlagsDefaul
   EXPECT_EQ(r.constraint->tolerance_rad, planning::HorizontalConstraint{}.tolerance_rad);
   EXPECT_FALSE(d->scene.has_value());
   EXPECT_TRUE(d->model_hash.empty());
+  EXPECT_EQ(r.connect.max_iterations, defaults.connect.max_iterations);
+  EXPECT_EQ(flags.connect_iterations, defaults.connect.max_iterations);
+  EXPECT_EQ(r.connect.range, defaults.connect.range);
+  EXPECT_EQ(flags.range, defaults.connect.range);
+}
+
+// No type: CONNECT, on the wire (UNSPECIFIED), in planning::PlanRequest and on the command line.
+TEST(PlanConvertTest, NoTypeIsConnect) {
+  v1::PlanRequest in = MinimalRequest(3);
+  in.set_type(v1::PLANNING_TYPE_UNSPECIFIED);
+  absl::StatusOr<DecodedPlanRequest> d = PlanRequestFromProto(in, 3);
+  ASSERT_TRUE(d.ok()) << d.status();
+  EXPECT_EQ(d->request.type, planning::PlanningType::kConnect);
+  EXPECT_EQ(planning::PlanRequest().type, planning::PlanningType::kConnect);
+  EXPECT_EQ(*planning::ParsePlanningType(cli::PlannerFlags().type),
+            planning::PlanningType::kConnect);
+  planning::PlanRequest r;
+  r.q_start = Eigen::Vector3d::Zero();
+  r.q_goal = Eigen::Vector3d::Ones();
+  r.connect.max_iterations = 321;
+  r.connect.range = 0.75;
+  v1::PlanRequest wire;
+  PlanRequestToProto(r, nullptr, "", "", &wire);
+  EXPECT_EQ(wire.type(), v1::PLANNING_TYPE_CONNECT);
+  d = PlanRequestFromProto(wire, 3);
+  ASSERT_TRUE(d.ok()) << d.status();
+  EXPECT_EQ(d->request.type, planning::PlanningType::kConnect);
+  EXPECT_EQ(d->request.connect.max_iterations, 321);
+  EXPECT_EQ(d->request.connect.range, 0.75);
+  r.connect.max_iterations = 0;
+  EXPECT_THAT(CheckRequestRepresentable(r).message(), HasSubstr("CONNECT iteration bound of 0"));
 }
 
 TEST(PlanConvertTest, RoundTripIsExact) {
@@ -151,11 +182,16 @@ absl::Status Decode(const v1::PlanRequest& in) { return PlanRequestFromProto(in,
 
 TEST(PlanConvertTest, BadFieldsAreNamed) {
   v1::PlanRequest r = MinimalRequest(3);
-  r.set_type(v1::PLANNING_TYPE_UNSPECIFIED);
-  EXPECT_EQ(Decode(r).code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(Decode(r).message(), HasSubstr("type: PLANNING_TYPE_UNSPECIFIED"));
   r.set_type(static_cast<v1::PlanningType>(42));
-  EXPECT_THAT(Decode(r).message(), HasSubstr("type: unknown planning type 42"));
+  EXPECT_EQ(Decode(r).code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(Decode(r).message(),
+              HasSubstr("type: unknown planning type 42 (set PTP, LIN, CIRC, RRT or CONNECT)"));
+  r = MinimalRequest(3);
+  r.mutable_connect()->set_max_iterations(-3);
+  EXPECT_EQ(Decode(r).message(), "connect.max_iterations must be > 0, got -3");
+  r = MinimalRequest(3);
+  r.mutable_connect()->set_range(-0.5);
+  EXPECT_EQ(Decode(r).message(), "connect.range must be > 0, got -0.5");
 
   r = MinimalRequest(3);
   r.mutable_start()->set_values(2, std::nan(""));
@@ -511,11 +547,12 @@ TEST_F(TwoJointPlanner, BadInputsAreInvalidArgumentNamingTheField) {
   EXPECT_EQ(s.error_message(), "start.values has 3 joint values, the robot has 2");
 
   bad = wire;
-  bad.set_type(v1::PLANNING_TYPE_UNSPECIFIED);
+  bad.mutable_connect()->set_max_iterations(-1);
   s = CallPlan(server_->stub(), bad, &response);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-  EXPECT_THAT(s.error_message(), HasSubstr("type: PLANNING_TYPE_UNSPECIFIED"));
+  EXPECT_EQ(s.error_message(), "connect.max_iterations must be > 0, got -1");
 
+  bad = wire;
   bad.set_type(static_cast<v1::PlanningType>(17));
   s = CallPlan(server_->stub(), bad, &response);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);

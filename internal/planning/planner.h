@@ -35,7 +35,7 @@ absl::StatusOr<PlanningType> ParsePlanningType(absl::string_view text);
 const char* PlanningTypeName(PlanningType type);
 
 struct PlanRequest {
-  PlanningType type = PlanningType::kPtp;
+  PlanningType type = PlanningType::kConnect;  // the default type
   Eigen::VectorXd q_start;
   // The goal: joints, or a pose of E in the world (solved by IK for PTP, RRT and CONNECT; LIN and
   // CIRC move the TCP to it along their path). Exactly one must be set; LIN and CIRC accept a joint
