@@ -144,7 +144,7 @@ int Plan(const std::vector<std::string>& args) {
   cli::FlagSet flags(
       "hmi plan (--local | --planner HOST:PORT) (--scenario pick-place | --robot URDF "
       "[--scene YAML] --start-joints ... (--goal-joints ... | --goal-pose x,y,z,rx,ry,rz)) "
-      "[--type ptp|lin|circ|rrt] [--json]");
+      "[--type connect|ptp|lin|circ|rrt] [--json]");
   cli::ProblemFlags problem_flags;
   cli::PlannerFlags planner_flags;
   bool local = false, json = false, quiet = false;
@@ -389,7 +389,7 @@ int Status(const std::vector<std::string>& args) {
 constexpr char kMoveUsage[] =
     "hmi move --planner HOST:PORT (--scenario pick-place | --robot URDF [--scene YAML] "
     "--start-joints ...) (--goal-joints ... | --goal-pose x,y,z,rx,ry,rz) [--type "
-    "ptp|lin|circ|rrt] [--stream] [--out FILE]\n\n"
+    "connect|ptp|lin|circ|rrt] [--stream] [--out FILE]\n\n"
     "Plans on the planner and executes the plan on the planner's machine box (planner\n"
     "--machinebox). Planning starts from where the arm IS (the box's measured joints); a\n"
     "--start-joints given here must match them within the box's start tolerance (0.005 rad or\n"

@@ -17,4 +17,11 @@ void CalcTipPositionAndAxis(const model::RobotModel& robot, const Eigen::VectorX
                             const Eigen::Vector3d& axis_E, Eigen::Vector3d* p_WE,
                             Eigen::Vector3d* axis_W);
 
+// The world z component of the tool axis alone (axis_E given in E): the tool axis turned joint by
+// joint from the tip back to the world, without the positions. About a third of the work of
+// CalcTipPositionAndAxis; it agrees with that function's axis_W.z() to rounding (a few 1e-16),
+// not bit for bit.
+double CalcToolAxisWorldZ(const model::RobotModel& robot, const Eigen::VectorXd& q,
+                          const Eigen::Vector3d& axis_E);
+
 }  // namespace vrc::planning

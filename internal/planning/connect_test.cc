@@ -8,6 +8,7 @@
 
 #include "internal/collision/fcl_checker.h"
 #include "internal/common/rng.h"
+#include "internal/planning/chain_kinematics.h"
 #include "internal/planning/planner.h"
 #include "internal/scene/scenario.h"
 #include "internal/testing/test_robots.h"
@@ -211,6 +212,20 @@ TEST_F(PickPlaceConnect, MotionKeepsConstraintAgreesWithEverySampleLooked) {
   // Both answers occur, or the comparison says little.
   EXPECT_GT(kept, 20) << broken;
   EXPECT_GT(broken, 20) << kept;
+}
+
+TEST_F(PickPlaceConnect, ToolAxisWorldZAgreesWithTheFullForwardKinematics) {
+  Rng rng(5);
+  const Eigen::Vector3d axis_E = Eigen::Vector3d(0.2, -0.3, 1).normalized();
+  for (int trial = 0; trial < 200; ++trial) {
+    Eigen::VectorXd q(robot_->num_positions());
+    for (int j = 0; j < q.size(); ++j) {
+      q[j] = rng.Uniform(robot_->limits()[j].lower, robot_->limits()[j].upper);
+    }
+    Eigen::Vector3d p, axis;
+    CalcTipPositionAndAxis(*robot_, q, axis_E, &p, &axis);
+    EXPECT_NEAR(CalcToolAxisWorldZ(*robot_, q, axis_E), axis.z(), 1e-13) << q.transpose();
+  }
 }
 
 TEST(ConnectType, ParsesAndNames) {

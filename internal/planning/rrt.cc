@@ -294,8 +294,7 @@ bool MotionKeepsConstraint(const model::RobotModel& robot, const Eigen::VectorXd
   // axis's angle to +z changes by at most the L1 norm of their revolute joint differences. One
   // sample step of this motion changes it by at most `turn_per_step`, and a sample whose tilt is
   // `margin` below the tolerance proves the next floor(margin / turn_per_step) samples without
-  // looking at them. The answer is the one looking at every sample gives; 1e-9 rad of the margin
-  // is kept back for rounding.
+  // looking at them. The answer is the one looking at every sample gives.
   double turn_per_step = 0;
   for (int j = 0; j < q0.size(); ++j) {
     if (robot.chain()[j].type != model::JointType::kPrismatic) {
@@ -305,6 +304,7 @@ bool MotionKeepsConstraint(const model::RobotModel& robot, const Eigen::VectorXd
   turn_per_step /= steps;
   Eigen::VectorXd q(q0.size());
   Eigen::Vector3d p, axis;
+  const double cos_tolerance = std::cos(constraint.tolerance_rad);
   // Samples proven by the one at i (i itself included); 0 when i breaks the constraint.
   auto proven_from = [&](int i) -> int {
     if (i == 0) {
@@ -312,10 +312,19 @@ bool MotionKeepsConstraint(const model::RobotModel& robot, const Eigen::VectorXd
     } else {
       collision::MotionConfiguration(q0, q1, i, steps, &q);
     }
-    CalcTipPositionAndAxis(robot, q, axis_E, &p, &axis);
-    if (!constraint.IsSatisfiedByAxis(axis)) return 0;
-    const double margin =
-        constraint.tolerance_rad - std::acos(std::clamp(axis.z(), -1.0, 1.0)) - 1e-9;
+    // The axis's z alone; within 1e-12 of the threshold, where its rounding could differ from
+    // the full forward kinematics' (which IsSatisfiedByAxis is defined on), that decides.
+    double z = CalcToolAxisWorldZ(robot, q, axis_E);
+    if (std::abs(z - cos_tolerance) <= 1e-12) {
+      CalcTipPositionAndAxis(robot, q, axis_E, &p, &axis);
+      if (!constraint.IsSatisfiedByAxis(axis)) return 0;
+      z = axis.z();
+    } else if (z < cos_tolerance) {
+      return 0;
+    }
+    // 1e-6 rad kept back: acos amplifies the rounding of z near 1 (a tilt of 0 is known only to
+    // within about 5e-8 rad).
+    const double margin = constraint.tolerance_rad - std::acos(std::clamp(z, -1.0, 1.0)) - 1e-6;
     if (margin <= 0) return 1;
     if (!(turn_per_step > 0)) return steps + 1;
     return 1 + static_cast<int>(std::min(margin / turn_per_step, static_cast<double>(steps)));
