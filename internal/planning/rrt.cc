@@ -284,21 +284,71 @@ absl::Status ValidateOptions(const RrtOptions& o) {
 
 }  // namespace
 
+bool MotionKeepsConstraint(const model::RobotModel& robot, const Eigen::VectorXd& q0,
+                           const Eigen::VectorXd& q1, const HorizontalConstraint& constraint,
+                           double resolution) {
+  const int steps = collision::MotionSteps(q0, q1, resolution);
+  const Eigen::Vector3d axis_E = constraint.tool_axis_E.normalized();
+  // The tool axis turns no faster than the joints do: moving revolute joint j by dq_j turns E by
+  // |dq_j| about a unit axis (prismatic joints do not turn it), so between two configurations the
+  // axis's angle to +z changes by at most the L1 norm of their revolute joint differences. One
+  // sample step of this motion changes it by at most `turn_per_step`, and a sample whose tilt is
+  // `margin` below the tolerance proves the next floor(margin / turn_per_step) samples without
+  // looking at them. The answer is the one looking at every sample gives.
+  double turn_per_step = 0;
+  for (int j = 0; j < q0.size(); ++j) {
+    if (robot.chain()[j].type != model::JointType::kPrismatic) {
+      turn_per_step += std::abs(q1[j] - q0[j]);
+    }
+  }
+  turn_per_step /= steps;
+  Eigen::VectorXd q(q0.size());
+  Eigen::Vector3d p, axis;
+  const double cos_tolerance = std::cos(constraint.tolerance_rad);
+  // Samples proven by the one at i (i itself included); 0 when i breaks the constraint.
+  auto proven_from = [&](int i) -> int {
+    if (i == 0) {
+      q = q0;
+    } else {
+      collision::MotionConfiguration(q0, q1, i, steps, &q);
+    }
+    // The axis's z alone; within 1e-12 of the threshold, where its rounding could differ from
+    // the full forward kinematics' (which IsSatisfiedByAxis is defined on), that decides.
+    double z = CalcToolAxisWorldZ(robot, q, axis_E);
+    if (std::abs(z - cos_tolerance) <= 1e-12) {
+      CalcTipPositionAndAxis(robot, q, axis_E, &p, &axis);
+      if (!constraint.IsSatisfiedByAxis(axis)) return 0;
+      z = axis.z();
+    } else if (z < cos_tolerance) {
+      return 0;
+    }
+    // 1e-6 rad kept back: acos amplifies the rounding of z near 1 (a tilt of 0 is known only to
+    // within about 5e-8 rad).
+    const double margin = constraint.tolerance_rad - std::acos(std::clamp(z, -1.0, 1.0)) - 1e-6;
+    if (margin <= 0) return 1;
+    if (!(turn_per_step > 0)) return steps + 1;
+    return 1 + static_cast<int>(std::min(margin / turn_per_step, static_cast<double>(steps)));
+  };
+  // The end first (a motion that tilts away is refused after one look), then forwards from q0.
+  const int end_proves = proven_from(steps);
+  if (end_proves == 0) return false;
+  const int last_unproven = steps - end_proves;  // samples after it are proven by the end
+  int next = std::max(1, proven_from(0));        // q0 is not a sample, but proves as one
+  while (next <= last_unproven) {
+    const int proves = proven_from(next);
+    if (proves == 0) return false;
+    next += proves;
+  }
+  return true;
+}
+
 absl::StatusOr<bool> IsMotionFeasible(const model::RobotModel& robot,
                                       collision::CollisionChecker& checker,
                                       const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,
                                       const std::optional<HorizontalConstraint>& constraint,
                                       double resolution) {
-  if (constraint.has_value()) {
-    const int steps = collision::MotionSteps(q0, q1, resolution);
-    const Eigen::Vector3d axis_E = constraint->tool_axis_E.normalized();
-    Eigen::VectorXd q(q0.size());
-    Eigen::Vector3d p, axis;
-    for (int i = 1; i <= steps; ++i) {
-      collision::MotionConfiguration(q0, q1, i, steps, &q);
-      CalcTipPositionAndAxis(robot, q, axis_E, &p, &axis);
-      if (!constraint->IsSatisfiedByAxis(axis)) return false;
-    }
+  if (constraint.has_value() && !MotionKeepsConstraint(robot, q0, q1, *constraint, resolution)) {
+    return false;
   }
   return checker.IsMotionFree(q0, q1, resolution);
 }
