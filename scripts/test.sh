@@ -7,7 +7,14 @@ cd "$(dirname "$0")/.."
 bash scripts/build.sh "$@"
 build_dir=build
 if [ "${1:-}" = "--sanitize" ]; then
-  case "$2" in address) build_dir=build-asan ;; thread) build_dir=build-tsan ;; esac
+  case "$2" in
+    address) build_dir=build-asan ;;
+    thread)
+      build_dir=build-tsan
+      # Debian's gRPC, Abseil and protobuf are not built for TSan: see the file.
+      export TSAN_OPTIONS="suppressions=$PWD/scripts/tsan.supp ${TSAN_OPTIONS:-}"
+      ;;
+  esac
 elif [ "${1:-}" = "--compiler" ]; then
   build_dir=build-clang
 fi
