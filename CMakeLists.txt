@@ -50,6 +50,9 @@ find_package(prometheus-cpp CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
 # The /metrics server (internal/metrics): Debian ships no CMake config for libmicrohttpd.
 pkg_check_modules(microhttpd REQUIRED IMPORTED_TARGET libmicrohttpd>=0.9.71)
+# The SRDF parser (internal/model/srdf.cc): TinyXML, the XML parser urdfdom itself links (Debian's
+# liburdfdom-dev depends on libtinyxml-dev), so no new library enters the process.
+pkg_check_modules(tinyxml REQUIRED IMPORTED_TARGET tinyxml)
 
 include(CTest)
 include(cmake/vrc.cmake)

@@ -10,11 +10,13 @@
 #include <exception>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <map>
 #include <mutex>
 #include <numbers>
 #include <optional>
+#include <set>
 #include <sstream>
 #include <system_error>
 #include <utility>
@@ -26,6 +28,7 @@
 #include "internal/common/check.h"
 #include "internal/common/sha256.h"
 #include "internal/common/status_macros.h"
+#include "internal/model/srdf.h"
 
 namespace vrc::model {
 namespace {
@@ -262,6 +265,7 @@ std::vector<fs::path> MeshCandidates(const std::string& uri, const std::string& 
 struct YamlLimits {
   std::optional<double> max_velocity;
   std::optional<double> max_acceleration;
+  std::optional<double> max_jerk;  // kept, unused (see JointLimits::max_jerk)
 };
 
 absl::StatusOr<std::map<std::string, YamlLimits>> ReadJointLimitsYaml(const std::string& path) {
@@ -298,11 +302,156 @@ absl::StatusOr<std::map<std::string, YamlLimits>> ReadJointLimitsYaml(const std:
       VRC_RETURN_IF_ERROR(read("has_velocity_limits", "max_velocity", &out.max_velocity));
       VRC_RETURN_IF_ERROR(
           read("has_acceleration_limits", "max_acceleration", &out.max_acceleration));
+      VRC_RETURN_IF_ERROR(read("has_jerk_limits", "max_jerk", &out.max_jerk));
     }
   } catch (const YAML::Exception& e) {
     return absl::InvalidArgumentError(absl::StrCat(path, ": bad joint limits YAML: ", e.what()));
   }
   return result;
+}
+
+// ----------------------------------------------------------------------------------------------
+// SRDF planning groups
+
+struct Mimic {
+  std::string joint;
+  double multiplier = 1;
+  double offset = 0;
+};
+
+// The link whose parent joint is `joint`, or -1.
+int FindJointLink(const std::vector<Link>& links, std::string_view joint) {
+  for (size_t i = 1; i < links.size(); ++i) {
+    if (links[i].joint_name == joint) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+int FindLinkIndex(const std::vector<Link>& links, std::string_view name) {
+  for (size_t i = 0; i < links.size(); ++i) {
+    if (links[i].name == name) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+bool IsAncestorLink(const std::vector<Link>& links, int ancestor, int link) {
+  for (int l = link; l >= 0; l = links[l].parent) {
+    if (l == ancestor) return true;
+  }
+  return false;
+}
+
+// A planning group resolved against the URDF: the links whose parent joints it plans (root first)
+// and the base and tip links that span them.
+struct GroupPath {
+  std::string name;
+  std::vector<int> links;
+  std::string base_link;
+  std::string tip_link;
+};
+
+absl::StatusOr<GroupPath> ResolveGroup(const Srdf& srdf, const std::string& requested,
+                                       const std::vector<Link>& links,
+                                       const std::vector<std::optional<Mimic>>& mimics,
+                                       const std::string& urdf_origin) {
+  const SrdfGroup* group = nullptr;
+  if (requested.empty()) {
+    if (srdf.groups.size() != 1) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          srdf.origin,
+          ": name the planning group (--group); the SRDF's groups: ", srdf.GroupNames()));
+    }
+    group = &srdf.groups[0];
+  } else {
+    group = srdf.FindGroup(requested);
+    if (group == nullptr) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          srdf.origin, ": no planning group '", requested, "' (groups: ", srdf.GroupNames(), ")"));
+    }
+  }
+  const std::string what = absl::StrCat(srdf.origin, ": group '", group->name, "'");
+  const auto not_in_urdf = [&](std::string_view kind, std::string_view name) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, ": ", Sv(kind), " '", Sv(name), "' is not in the URDF ", urdf_origin));
+  };
+  std::set<int> planned;
+  const auto add = [&](int l) {
+    const bool passive = std::find(srdf.passive_joints.begin(), srdf.passive_joints.end(),
+                                   links[l].joint_name) != srdf.passive_joints.end();
+    if (IsMovable(links[l].joint_type) && !passive && !mimics[l].has_value()) planned.insert(l);
+  };
+  // Subgroups exist and form no cycle (ParseSrdfString checked).
+  std::function<absl::Status(const SrdfGroup&)> collect = [&](const SrdfGroup& g) -> absl::Status {
+    for (const SrdfChain& chain : g.chains) {
+      const int b = FindLinkIndex(links, chain.base_link);
+      if (b < 0) return not_in_urdf("chain base link", chain.base_link);
+      const int t = FindLinkIndex(links, chain.tip_link);
+      if (t < 0) return not_in_urdf("chain tip link", chain.tip_link);
+      if (!IsAncestorLink(links, b, t)) {
+        return absl::InvalidArgumentError(absl::StrCat(what, ": chain from '", chain.base_link,
+                                                       "' to '", chain.tip_link,
+                                                       "' is no path down the URDF's tree"));
+      }
+      for (int l = t; l != b; l = links[l].parent) add(l);
+    }
+    for (const std::string& joint : g.joints) {
+      const int l = FindJointLink(links, joint);
+      if (l < 0) return not_in_urdf("joint", joint);
+      add(l);
+    }
+    for (const std::string& link : g.links) {
+      const int l = FindLinkIndex(links, link);
+      if (l < 0) return not_in_urdf("link", link);
+      if (l > 0) add(l);
+    }
+    for (const std::string& sub : g.subgroups) VRC_RETURN_IF_ERROR(collect(*srdf.FindGroup(sub)));
+    return absl::OkStatus();
+  };
+  VRC_RETURN_IF_ERROR(collect(*group));
+  if (planned.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, ": no joint to plan (fixed, passive and mimic joints are not planned)"));
+  }
+  for (size_t l = 1; l < links.size(); ++l) {
+    if (!mimics[l].has_value()) continue;
+    const int source = FindJointLink(links, mimics[l]->joint);
+    if (source >= 0 && planned.count(source) > 0) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          what, ": joint '", links[l].joint_name, "' mimics the planned joint '", mimics[l]->joint,
+          "'; a held joint cannot follow a planned one (not supported)"));
+    }
+  }
+  // One serial path: every planned joint above the deepest one, and no other movable joint
+  // between them. Links are in topological order, so along one path the index grows with depth.
+  const int shallowest = *planned.begin();
+  const int deepest = *planned.rbegin();
+  for (int l : planned) {
+    if (!IsAncestorLink(links, l, deepest)) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          what, ": joints '", links[l].joint_name, "' and '", links[deepest].joint_name,
+          "' are on different branches: the group's joints do not form one serial path"));
+    }
+  }
+  for (int l = deepest; l != shallowest; l = links[l].parent) {
+    if (IsMovable(links[l].joint_type) && planned.count(l) == 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(what, ": joint '", links[l].joint_name, "' lies between its joints '",
+                       links[shallowest].joint_name, "' and '", links[deepest].joint_name,
+                       "' but is not planned: the group's joints do not form one serial path"));
+    }
+  }
+  GroupPath path;
+  path.name = group->name;
+  path.links.assign(planned.begin(), planned.end());
+  if (group->chains.size() == 1 && group->joints.empty() && group->links.empty() &&
+      group->subgroups.empty()) {
+    path.base_link = group->chains[0].base_link;
+    path.tip_link = group->chains[0].tip_link;
+  } else {
+    path.base_link = links[links[shallowest].parent].name;
+    path.tip_link = links[deepest].name;
+  }
+  return path;
 }
 
 // ----------------------------------------------------------------------------------------------
@@ -379,6 +528,7 @@ absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const 
   std::vector<JointLimits> urdf_limits(num_links);
   std::vector<bool> has_urdf_velocity(num_links, false);
   std::vector<bool> unsupported(num_links, false);
+  std::vector<std::optional<Mimic>> mimics(num_links);
   for (int i = 1; i < num_links; ++i) {
     const urdf::JointConstSharedPtr j = urdf_links[i]->parent_joint;
     VRC_CHECK(j != nullptr) << "urdfdom link without parent joint: " << urdf_links[i]->name;
@@ -405,6 +555,9 @@ absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const 
         break;
     }
     if (!IsMovable(link.joint_type)) continue;
+    if (j->mimic != nullptr) {
+      mimics[i] = Mimic{j->mimic->joint_name, j->mimic->multiplier, j->mimic->offset};
+    }
     const Eigen::Vector3d axis(j->axis.x, j->axis.y, j->axis.z);
     if (!axis.allFinite() || axis.norm() < 1e-9) {
       return absl::InvalidArgumentError(absl::StrCat(what, ": <axis> (", axis.x(), " ", axis.y(),
@@ -438,29 +591,39 @@ absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const 
   }
 
   // Base and tip.
-  const auto find = [&](const std::string& name) {
-    for (int i = 0; i < num_links; ++i) {
-      if (model.links_[i].name == name) return i;
-    }
-    return -1;
+  const auto find = [&](const std::string& name) { return FindLinkIndex(model.links_, name); };
+  const auto is_ancestor = [&](int ancestor, int link) {
+    return IsAncestorLink(model.links_, ancestor, link);
   };
-  const int base = options.base_link.empty() ? 0 : find(options.base_link);
+
+  // The SRDF's planning group: which joints are planned, and the base and tip they imply.
+  std::string base_link = options.base_link;
+  std::string tip_link = options.tip_link;
+  std::optional<Srdf> srdf;
+  GroupPath group;
+  if (!options.group.empty() && options.srdf_path.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("planning group '", options.group, "' needs an SRDF (--srdf)"));
+  }
+  if (!options.srdf_path.empty()) {
+    VRC_ASSIGN_OR_RETURN(srdf, ParseSrdfFile(options.srdf_path));
+    VRC_ASSIGN_OR_RETURN(group, ResolveGroup(*srdf, options.group, model.links_, mimics, origin));
+    if (base_link.empty()) base_link = group.base_link;
+    if (tip_link.empty()) tip_link = group.tip_link;
+    model.group_ = group.name;
+    model.has_srdf_ = true;
+  }
+  const int base = base_link.empty() ? 0 : find(base_link);
   if (base < 0) {
     return absl::InvalidArgumentError(
-        absl::StrCat(origin, ": base link '", options.base_link, "' is not in the URDF"));
+        absl::StrCat(origin, ": base link '", base_link, "' is not in the URDF"));
   }
-  const auto is_ancestor = [&](int ancestor, int link) {
-    for (int l = link; l >= 0; l = model.links_[l].parent) {
-      if (l == ancestor) return true;
-    }
-    return false;
-  };
   int tip = -1;
-  if (!options.tip_link.empty()) {
-    tip = find(options.tip_link);
+  if (!tip_link.empty()) {
+    tip = find(tip_link);
     if (tip < 0) {
       return absl::InvalidArgumentError(
-          absl::StrCat(origin, ": tip link '", options.tip_link, "' is not in the URDF"));
+          absl::StrCat(origin, ": tip link '", tip_link, "' is not in the URDF"));
     }
   } else {
     // The movable joints below the base must lie on one path; the deepest one ends it.
@@ -518,12 +681,30 @@ absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const 
         absl::StrCat(origin, ": the chain from base '", model.links_[base].name, "' to tip '",
                      model.links_[tip].name, "' has no movable joint"));
   }
+  if (srdf.has_value() && chain_links != group.links) {
+    const auto joint_list = [&](const std::vector<int>& ls) {
+      std::vector<std::string> names;
+      for (int l : ls) names.push_back(model.links_[l].joint_name);
+      return absl::StrJoin(names, ", ");
+    };
+    return absl::InvalidArgumentError(absl::StrCat(
+        srdf->origin, ": group '", group.name, "' plans joints [", joint_list(group.links),
+        "], but the chain from base '", model.links_[base].name, "' to tip '",
+        model.links_[tip].name, "' has [", joint_list(chain_links), "]"));
+  }
 
   // Limits: URDF position limits, velocity and acceleration from joint_limits.yaml when present.
   std::string yaml_path = options.joint_limits_yaml;
   if (yaml_path.empty()) {
-    for (const fs::path& p : {fs::path(base_dir) / "joint_limits.yaml",
-                              fs::path(base_dir) / ".." / "config" / "joint_limits.yaml"}) {
+    std::vector<fs::path> candidates;
+    if (!options.srdf_path.empty()) {
+      const fs::path srdf_dir = fs::path(options.srdf_path).parent_path();
+      candidates.push_back(srdf_dir / "joint_limits.yaml");
+      candidates.push_back(srdf_dir / "config" / "joint_limits.yaml");
+    }
+    candidates.push_back(fs::path(base_dir) / "joint_limits.yaml");
+    candidates.push_back(fs::path(base_dir) / ".." / "config" / "joint_limits.yaml");
+    for (const fs::path& p : candidates) {
       if (IsFile(p)) {
         yaml_path = p.string();
         break;
@@ -554,16 +735,79 @@ absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const 
     } else {
       limits.max_acceleration = 2 * limits.max_velocity;
     }
+    if (yaml != yaml_limits.end() && yaml->second.max_jerk.has_value()) {
+      limits.max_jerk = *yaml->second.max_jerk;
+    }
     model.chain_.push_back(
         ChainJoint{l, link.joint_type, Eigen::Isometry3d::Identity(), link.axis_J});
     model.joint_names_.push_back(link.joint_name);
     model.limits_.push_back(limits);
   }
-  // Movable joints off the chain stay at 0, or at the limit nearest to it.
+  // Movable joints off the chain: at the caller's value, else following the joint they mimic when
+  // that one was given a value, else at 0 or the limit nearest to it.
+  for (const auto& [joint, value] : options.held_positions) {
+    const int l = FindJointLink(model.links_, joint);
+    if (l < 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(origin, ": held joint '", joint, "' is not a joint of the URDF"));
+    }
+    if (!std::isfinite(value)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(origin, ": held joint '", joint, "' = ", value, " is not finite"));
+    }
+  }
   for (int i = 1; i < num_links; ++i) {
     Link& link = model.links_[i];
-    if (IsMovable(link.joint_type) && link.q_index < 0) {
-      link.frozen_position = std::clamp(0.0, urdf_limits[i].lower, urdf_limits[i].upper);
+    if (!IsMovable(link.joint_type) || link.q_index >= 0) continue;
+    const auto held = options.held_positions.find(link.joint_name);
+    if (held != options.held_positions.end()) {
+      link.frozen_position = held->second;
+      continue;
+    }
+    link.frozen_position = std::clamp(0.0, urdf_limits[i].lower, urdf_limits[i].upper);
+    if (mimics[i].has_value()) {
+      const auto source = options.held_positions.find(mimics[i]->joint);
+      const int source_link = FindJointLink(model.links_, mimics[i]->joint);
+      if (source != options.held_positions.end() && source_link >= 0 &&
+          model.links_[source_link].q_index < 0) {
+        link.frozen_position = mimics[i]->multiplier * source->second + mimics[i]->offset;
+      }
+    }
+  }
+
+  // The SRDF's named configurations of the group, and its disable_collisions pairs.
+  if (srdf.has_value()) {
+    for (const SrdfGroupState& state : srdf->group_states) {
+      if (state.group != model.group_) continue;
+      const std::string what = absl::StrCat(srdf->origin, ": group_state '", state.name,
+                                            "' of group '", state.group, "'");
+      Eigen::VectorXd q = Eigen::VectorXd::Constant(static_cast<int>(model.chain_.size()),
+                                                    std::numeric_limits<double>::quiet_NaN());
+      for (const auto& [joint, value] : state.values) {
+        const int l = FindJointLink(model.links_, joint);
+        if (l < 0) {
+          return absl::InvalidArgumentError(
+              absl::StrCat(what, ": joint '", joint, "' is not in the URDF ", origin));
+        }
+        if (model.links_[l].q_index >= 0) q[model.links_[l].q_index] = value;
+      }
+      for (int k = 0; k < q.size(); ++k) {
+        if (std::isnan(q[k])) {
+          return absl::InvalidArgumentError(
+              absl::StrCat(what, ": no value for its joint '", model.joint_names_[k], "'"));
+        }
+      }
+      model.named_configurations_.emplace_back(state.name, std::move(q));
+    }
+    for (const SrdfDisabledCollision& pair : srdf->disabled_collisions) {
+      SrdfCollisionPair p{FindLinkIndex(model.links_, pair.link1),
+                          FindLinkIndex(model.links_, pair.link2), pair.reason};
+      if (p.link_a < 0 || p.link_b < 0) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            srdf->origin, ": <disable_collisions link1='", pair.link1, "' link2='", pair.link2,
+            "'>: link '", p.link_a < 0 ? pair.link1 : pair.link2, "' is not in the URDF ", origin));
+      }
+      model.srdf_disabled_collisions_.push_back(std::move(p));
     }
   }
 
@@ -699,6 +943,16 @@ absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const 
       hash.UpdateDouble(limits.max_velocity);
       hash.UpdateDouble(limits.max_acceleration);
     }
+    // Only with an SRDF, so that robots loaded without one keep their hashes. The group's joints
+    // and the held positions are in the links' q_index and frozen_position above.
+    if (model.has_srdf_) {
+      hash.UpdateString("srdf.disable_collisions");
+      hash.UpdateInt(static_cast<int64_t>(model.srdf_disabled_collisions_.size()));
+      for (const SrdfCollisionPair& p : model.srdf_disabled_collisions_) {
+        hash.UpdateInt(std::min(p.link_a, p.link_b));
+        hash.UpdateInt(std::max(p.link_a, p.link_b));
+      }
+    }
     return hash.HexDigest();
   };
   model.content_hash_ = hash_model(/*with_tcp=*/true);
@@ -708,6 +962,26 @@ absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const 
 
 // ------------------------------------------------------------------------------------------------
 // Queries and kinematics
+
+absl::StatusOr<Eigen::VectorXd> RobotModel::NamedConfiguration(std::string_view name) const {
+  for (const auto& [state, q] : named_configurations_) {
+    if (state == name) return q;
+  }
+  if (!has_srdf_) {
+    return absl::NotFoundError(absl::StrCat("no named configuration '", Sv(name),
+                                            "': the robot was loaded without an SRDF"));
+  }
+  const std::vector<std::string> names = NamedConfigurationNames();
+  return absl::NotFoundError(
+      absl::StrCat("no group_state '", Sv(name), "' of group '", group_,
+                   "' (its states: ", names.empty() ? "none" : absl::StrJoin(names, ", "), ")"));
+}
+
+std::vector<std::string> RobotModel::NamedConfigurationNames() const {
+  std::vector<std::string> names;
+  for (const auto& entry : named_configurations_) names.push_back(entry.first);
+  return names;
+}
 
 int RobotModel::FindLink(std::string_view name) const {
   for (int i = 0; i < num_links(); ++i) {

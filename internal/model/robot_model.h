@@ -1,9 +1,17 @@
-// A serial-chain robot loaded from URDF: kinematics (forward, Jacobian, inverse), joint limits and
-// the collision geometry of every link. Knows nothing of collision checking or the network.
+// A robot loaded from URDF (its links may form a tree), planned along one serial chain of its
+// movable joints: kinematics (forward, Jacobian, inverse), joint limits and the collision geometry
+// of every link. Knows nothing of collision checking or the network.
 //
 // Frames: W is the world, which is the URDF root link's frame. L_i is link i's frame, E the end
 // effector (the tip link's frame, moved by an optional TCP offset). q is the vector of the chain's
-// movable joints from base to tip: radians for revolute/continuous, metres for prismatic.
+// movable joints from base to tip: radians for revolute/continuous, metres for prismatic. Every
+// other movable joint (a MoveIt robot's fingers, say) is held at one position for the model's
+// lifetime (Link::frozen_position); its links move with their parents and collide like the rest.
+//
+// MoveIt robots: with an SRDF (LoadOptions::srdf_path, see srdf.h) a planning group names the
+// planned joints, its group_states are named configurations (NamedConfiguration) and its
+// disable_collisions pairs are kept for the allowed-collision matrix
+// (collision::ComputeAllowedCollisionMatrix uses them alone, as MoveIt does).
 //
 // Thread-safety: a RobotModel is immutable after loading; every const method may be called from
 // many threads at once.
@@ -11,8 +19,10 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <map>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -30,6 +40,9 @@ struct JointLimits {
   double upper = 0;
   double max_velocity = 0;      // > 0, rad/s or m/s
   double max_acceleration = 0;  // > 0, rad/s^2 or m/s^2
+  // joint_limits.yaml's max_jerk (rad/s^3 or m/s^3) where it sets has_jerk_limits; 0: none.
+  // Parsed and kept, but no planner or interpolator uses it yet (and it is not in the hashes).
+  double max_jerk = 0;
 };
 
 // One link and the joint that connects it to its parent.
@@ -66,11 +79,38 @@ struct LoadOptions {
   std::string tip_link;   // empty: the end of the movable chain (see LoadUrdfFile)
   // Tool centre point in the tip frame (E relative to the tip link). Identity: the tip origin.
   Eigen::Isometry3d X_TipE = Eigen::Isometry3d::Identity();
-  // Joint limits in MoveIt's joint_limits.yaml format. Empty: "joint_limits.yaml" beside the URDF
-  // (or in ../config/ of it) when present. Velocity: the YAML's max_velocity, else URDF's <limit
-  // velocity>, else 1 rad/s (0.5 m/s prismatic). Acceleration: the YAML's max_acceleration, else
-  // 2 x max_velocity per second (full speed in 0.5 s).
+  // Joint limits in MoveIt's joint_limits.yaml format. Empty: the first "joint_limits.yaml"
+  // present beside the SRDF (when one is given; then in config/ below it), beside the URDF, or in
+  // ../config/ of the URDF. Velocity: the YAML's max_velocity, else URDF's <limit velocity>, else
+  // 1 rad/s (0.5 m/s prismatic). Acceleration: the YAML's max_acceleration, else 2 x max_velocity
+  // per second (full speed in 0.5 s). Jerk: the YAML's max_jerk (see JointLimits::max_jerk).
   std::string joint_limits_yaml;
+
+  // MoveIt SRDF file (see srdf.h); empty: none. With it, `group` (empty: the SRDF's only group)
+  // gives the planned joints: those of its chains (the movable joints from base_link to tip_link),
+  // its <joint>s, the parent joints of its <link>s and those of its subgroups, minus fixed,
+  // passive and mimic joints. They must form one serial path (the chain from the parent link of
+  // the first to the child link of the last, with no other movable joint between). base_link and
+  // tip_link default to the group's (a group of one chain: that chain's; otherwise the ends of
+  // that path); given, they must span exactly the group's joints (a tip further out along fixed
+  // joints, e.g. a flange, is fine).
+  std::string srdf_path;
+  std::string group;  // needs srdf_path
+  // Positions (rad or m) at which movable joints off the planned chain are held. Not clamped to
+  // their limits (a MoveIt start state may open the fingers beyond the URDF's limit; the caller's
+  // value is what the robot is in). A joint given no value is held at 0 clamped to its limits, or,
+  // when it mimics (URDF <mimic>) a joint given a value here, at multiplier * value + offset.
+  // Entries for planned joints and fixed joints are ignored (so a MoveIt robot state, which lists
+  // every joint, can be passed whole); a name that is no joint of the URDF, or a non-finite value,
+  // is INVALID_ARGUMENT.
+  std::map<std::string, double> held_positions;
+};
+
+// One SRDF disable_collisions pair, as link indices of the model.
+struct SrdfCollisionPair {
+  int link_a = -1;
+  int link_b = -1;
+  std::string reason;  // as the SRDF gives it ("Adjacent", "Never", ...; may be empty)
 };
 
 struct IkOptions {
@@ -91,7 +131,13 @@ class RobotModel {
   // (clamped to their limits). Errors (INVALID_ARGUMENT, NOT_FOUND for missing files), each naming
   // the file and element: malformed XML, a missing mesh, an unknown link, a tip with no path from
   // the base, movable joints that branch with no tip given, a chain with no movable joint,
-  // inconsistent limits (lower > upper, non-positive velocity), NaN in any number.
+  // inconsistent limits (lower > upper, non-positive velocity), NaN in any number. With an SRDF
+  // (see LoadOptions::srdf_path), also INVALID_ARGUMENT for: a group without an SRDF; an unknown
+  // group, or none given when the SRDF has several (the message lists them); a group whose joints
+  // do not form one serial path, that has no joint to plan, or plans a joint another one mimics
+  // (each naming the group); a chain, joint or link of the group, a disable_collisions pair
+  // (naming the pair and the SRDF) or a group_state joint that names nothing in the URDF; a
+  // group_state of the group that misses one of its joints; and ParseSrdfFile's errors.
   static absl::StatusOr<RobotModel> LoadUrdfFile(const std::string& urdf_path,
                                                  const LoadOptions& options = {});
   // As LoadUrdfFile, for XML in memory; relative mesh paths resolve against `base_dir`.
@@ -110,6 +156,21 @@ class RobotModel {
   const std::vector<std::string>& joint_names() const { return joint_names_; }
   const std::vector<JointLimits>& limits() const { return limits_; }
   int tip_link() const { return tip_link_; }
+
+  // The SRDF planning group the model was loaded with; "" without an SRDF.
+  const std::string& group() const { return group_; }
+  // Whether an SRDF was given; then srdf_disabled_collisions() is the whole allowed-collision
+  // list (possibly empty), in the file's order.
+  bool has_srdf() const { return has_srdf_; }
+  const std::vector<SrdfCollisionPair>& srdf_disabled_collisions() const {
+    return srdf_disabled_collisions_;
+  }
+  // The SRDF group_state `name` of the loaded group as q (its values for the planned joints; values
+  // it gives other joints are ignored). Not checked against the limits (CheckConfiguration is).
+  // NOT_FOUND naming the state and listing the group's states (or saying there is no SRDF).
+  absl::StatusOr<Eigen::VectorXd> NamedConfiguration(std::string_view name) const;
+  // The group's state names, in the SRDF's order.
+  std::vector<std::string> NamedConfigurationNames() const;
   // Tip link frame -> E, and, for incremental kinematics, the last chain joint's moving frame -> E.
   const Eigen::Isometry3d& X_TipE() const { return X_TipE_; }
   const Eigen::Isometry3d& X_LastE() const { return X_LastE_; }
@@ -142,9 +203,11 @@ class RobotModel {
                                           const Eigen::VectorXd& q_seed, const IkOptions& options,
                                           Rng* rng) const;
 
-  // SHA-256 over the kinematics, limits and every link's collision geometry (mesh content, not
-  // file names). Collision checkers extend it with their own settings (allowed-collision matrix,
-  // padding) for the full collision-model hash.
+  // SHA-256 over the kinematics, limits, every link's collision geometry (mesh content, not file
+  // names), which joints are planned and where the others are held, and the SRDF's
+  // disable_collisions pairs when an SRDF was given (robots loaded without one hash as before).
+  // Collision checkers extend it with their own settings (allowed-collision matrix, padding) for
+  // the full collision-model hash.
   const std::string& content_hash() const { return content_hash_; }
   // content_hash() without the TCP (X_TipE): what collision verdicts and link poses depend on.
   // Two processes with the same collision hash place every link alike for the same joints.
@@ -161,6 +224,10 @@ class RobotModel {
   std::vector<std::string> joint_names_;
   std::vector<JointLimits> limits_;
   int tip_link_ = -1;
+  std::string group_;
+  bool has_srdf_ = false;
+  std::vector<SrdfCollisionPair> srdf_disabled_collisions_;
+  std::vector<std::pair<std::string, Eigen::VectorXd>> named_configurations_;
   Eigen::Isometry3d X_TipE_ = Eigen::Isometry3d::Identity();
   Eigen::Isometry3d X_LastE_ = Eigen::Isometry3d::Identity();
   std::string content_hash_;
