@@ -2,4 +2,5 @@ vrc_library(collision SRCS collision_checker.cc allowed_collision_matrix.cc fcl_
   DEPS vrc::model vrc::scene vrc::common fcl absl::status absl::statusor absl::strings absl::span
     absl::flat_hash_map absl::inlined_vector)
 vrc_test(collision_test SRCS collision_checker_test.cc fcl_checker_test.cc mesh_overlap_test.cc
+  panda_collision_test.cc
   DEPS vrc::collision vrc::testing)

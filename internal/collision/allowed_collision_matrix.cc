@@ -17,4 +17,18 @@ void AllowedCollisionMatrix::Allow(int a, int b, Reason why) {
   reasons_[static_cast<size_t>(b) * n_ + a] = why;
 }
 
+AllowedCollisionMatrix SrdfAllowedCollisionMatrix(const model::RobotModel& robot) {
+  AllowedCollisionMatrix acm(robot.num_links());
+  for (const model::SrdfCollisionPair& pair : robot.srdf_disabled_collisions()) {
+    using Reason = AllowedCollisionMatrix::Reason;
+    Reason why = Reason::kUser;
+    if (pair.reason == "Adjacent") why = Reason::kAdjacent;
+    if (pair.reason == "Default") why = Reason::kDefault;
+    if (pair.reason == "Always") why = Reason::kAlways;
+    if (pair.reason == "Never") why = Reason::kNever;
+    acm.Allow(pair.link_a, pair.link_b, why);
+  }
+  return acm;
+}
+
 }  // namespace vrc::collision

@@ -725,6 +725,7 @@ std::vector<std::pair<int, int>> FclCollisionChecker::LinkPairsInContact(
 
 AllowedCollisionMatrix ComputeAllowedCollisionMatrix(const model::RobotModel& robot,
                                                      const AcmOptions& options) {
+  if (robot.has_srdf()) return SrdfAllowedCollisionMatrix(robot);
   using Reason = AllowedCollisionMatrix::Reason;
   const int n = robot.num_links();
   AllowedCollisionMatrix acm(n);

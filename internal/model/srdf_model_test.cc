@@ -9,6 +9,7 @@
 #include <string>
 
 #include "internal/model/robot_model.h"
+#include "internal/testing/test_robots.h"
 
 namespace vrc::model {
 namespace {
@@ -246,22 +247,10 @@ TEST(SrdfModelTest, GroupNeedsAnSrdfAndTipMustSpanTheGroup) {
 // ---------------------------------------------------------------------------------------------
 // The Panda
 
-std::string PandaDir() { return std::string(VRC_SOURCE_DIR) + "/../shared/robots"; }
+using testing::LoadPanda;
 
-absl::StatusOr<RobotModel> LoadPanda(const std::string& group,
-                                     std::map<std::string, double> held = {}) {
-  LoadOptions options;
-  options.package_paths = {PandaDir()};
-  options.srdf_path = PandaDir() + "/moveit_resources_panda_moveit_config/config/panda.srdf";
-  options.group = group;
-  options.held_positions = std::move(held);
-  return RobotModel::LoadUrdfFile(
-      PandaDir() + "/moveit_resources_panda_description/urdf/panda.urdf", options);
-}
-
-#define SKIP_WITHOUT_PANDA()                                                              \
-  if (!std::ifstream(PandaDir() + "/moveit_resources_panda_description/urdf/panda.urdf")) \
-  GTEST_SKIP() << "no Panda in " << PandaDir()
+#define SKIP_WITHOUT_PANDA() \
+  if (!testing::HavePanda()) GTEST_SKIP() << "no Panda at " << testing::PandaUrdfPath()
 
 TEST(PandaModelTest, ArmGroupPlansSevenJointsAndHoldsTheFingers) {
   SKIP_WITHOUT_PANDA();

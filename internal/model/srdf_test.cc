@@ -5,6 +5,8 @@
 
 #include <string>
 
+#include "internal/testing/test_robots.h"
+
 namespace vrc::model {
 namespace {
 
@@ -71,9 +73,7 @@ TEST(SrdfTest, ReadsGroupsStatesPairsAndPassiveJoints) {
 }
 
 TEST(SrdfTest, ReadsThePandaFile) {
-  const std::string path = std::string(VRC_SOURCE_DIR) +
-                           "/../shared/robots/moveit_resources_panda_moveit_config/config/"
-                           "panda.srdf";
+  const std::string path = testing::PandaSrdfPath();
   absl::StatusOr<Srdf> srdf = ParseSrdfFile(path);
   if (absl::IsNotFound(srdf.status())) GTEST_SKIP() << "no Panda SRDF at " << path;
   ASSERT_TRUE(srdf.ok()) << srdf.status();

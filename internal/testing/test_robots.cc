@@ -1,5 +1,8 @@
 #include "internal/testing/test_robots.h"
 
+#include <filesystem>
+#include <utility>
+
 #include "absl/strings/str_cat.h"
 #include "internal/common/check.h"
 
@@ -56,6 +59,25 @@ std::unique_ptr<model::RobotModel> PickPlaceRobot(const scene::Scenario& scenari
       model::RobotModel::LoadUrdfFile(scenario.robot_urdf, load);
   VRC_CHECK(robot.ok()) << robot.status();
   return std::make_unique<model::RobotModel>(*std::move(robot));
+}
+
+std::string PandaRobotsDir() { return std::string(VRC_SOURCE_DIR) + "/../shared/robots"; }
+std::string PandaUrdfPath() {
+  return PandaRobotsDir() + "/moveit_resources_panda_description/urdf/panda.urdf";
+}
+std::string PandaSrdfPath() {
+  return PandaRobotsDir() + "/moveit_resources_panda_moveit_config/config/panda.srdf";
+}
+bool HavePanda() { return std::filesystem::is_regular_file(PandaUrdfPath()); }
+
+absl::StatusOr<model::RobotModel> LoadPanda(const std::string& group,
+                                            std::map<std::string, double> held) {
+  model::LoadOptions options;
+  options.package_paths = {PandaRobotsDir()};
+  options.srdf_path = PandaSrdfPath();
+  options.group = group;
+  options.held_positions = std::move(held);
+  return model::RobotModel::LoadUrdfFile(PandaUrdfPath(), options);
 }
 
 }  // namespace vrc::testing

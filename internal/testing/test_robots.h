@@ -1,9 +1,11 @@
 // Small robots built from URDF text for unit tests across libraries.
 #pragma once
 
+#include <map>
 #include <memory>
 #include <string>
 
+#include "absl/status/statusor.h"
 #include "internal/model/robot_model.h"
 #include "internal/scene/scenario.h"
 #include "internal/scene/scene.h"
@@ -27,5 +29,17 @@ std::unique_ptr<model::RobotModel> PickPlaceRobot(const scene::Scenario& scenari
 // A 0.1 x 0.1 x 0.3 m pillar 0.6 m in front of TwoLinkArm: the straight joint move from
 // (-0.8, 0.3) to (0.8, -0.3) hits it.
 scene::Scene PillarInFront();
+
+// MoveIt's Panda as ../shared/robots (beside the source tree) holds it: the directory (also the
+// --package-path), the URDF and the SRDF; HavePanda() says whether the URDF is there (tests skip
+// without it).
+std::string PandaRobotsDir();
+std::string PandaUrdfPath();
+std::string PandaSrdfPath();
+bool HavePanda();
+// The Panda loaded with its SRDF, planning `group`, the other joints held at `held` (see
+// model::LoadOptions::held_positions).
+absl::StatusOr<model::RobotModel> LoadPanda(const std::string& group = "panda_arm",
+                                            std::map<std::string, double> held = {});
 
 }  // namespace vrc::testing
