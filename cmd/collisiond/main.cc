@@ -32,13 +32,13 @@ int Fail(int code, const absl::Status& status) {
 int Main(const std::vector<std::string>& args) {
   cli::FlagSet flags(
       "collisiond [--listen HOST:PORT] [--metrics-listen HOST:PORT|none] [--threads N] "
-      "[--robot URDF [--tip-link LINK]] [--padding M] [--scene-cache N] "
+      "[--robot URDF [--tip-link LINK] [--srdf SRDF [--group NAME] [--held-joints NAME=VALUE,...]] "
+      "[--package-path DIR]] [--padding M] [--scene-cache N] "
       "[--max-batch N] [--scene-cache-mib N] [--max-scene-mib N] [--max-scene-triangles N]");
   rpc::ServerFlags server_flags{
       .listen = "127.0.0.1:50051", .metrics_listen = "127.0.0.1:9151", .poll_strategy = "poll"};
   server_flags.Register(&flags);
-  std::string robot_urdf, tip_link;
-  std::vector<std::string> package_paths;
+  cli::RobotFlags robot_flags;
   double padding_m = 0;
   int scene_cache = 64, max_batch = 65536;
   const rpc::CollisionServiceOptions defaults;
@@ -46,11 +46,12 @@ int Main(const std::vector<std::string>& args) {
   uint64_t max_scene_mib = defaults.max_scene_bytes >> 20;
   uint64_t max_scene_triangles = defaults.max_scene_triangles;
   flags.Add(
-      "robot", &robot_urdf,
+      "robot", &robot_flags.urdf,
       "URDF of the robot; empty: the bundled powercube6 (chain up to the pick-place tool link)");
-  flags.Add("tip-link", &tip_link,
+  flags.Add("tip-link", &robot_flags.tip_link,
             "end-effector link; empty: the end of the chain (bundled robot: tool)");
-  flags.Add("package-path", &package_paths, "directory searched for package:// URIs");
+  flags.Add("package-path", &robot_flags.package_paths, "directory searched for package:// URIs");
+  robot_flags.RegisterMoveIt(&flags);
   flags.Add("padding", &padding_m, "robot links grow by this much (m); part of the model hash");
   flags.Add("scene-cache", &scene_cache, "scenes kept in the cache (least recently used evicted)");
   flags.Add("scene-cache-mib", &scene_cache_mib,
@@ -66,10 +67,6 @@ int Main(const std::vector<std::string>& args) {
     return *exit_code;
   }
 
-  cli::RobotFlags robot_flags;
-  robot_flags.urdf = robot_urdf;
-  robot_flags.tip_link = tip_link;
-  robot_flags.package_paths = package_paths;
   absl::StatusOr<cli::LoadedRobot> robot = cli::LoadRobot(robot_flags);
   if (!robot.ok()) return Fail(2, robot.status());
   const int num_joints = robot->robot->num_positions();

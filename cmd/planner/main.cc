@@ -40,6 +40,7 @@ namespace {
 constexpr char kUsage[] =
     "planner [--listen HOST:PORT] [--metrics-listen HOST:PORT|none] [--threads N]\n"
     "        [--scenario NAME|YAML | --robot URDF [--tip-link LINK] [--tcp x,y,z,rx,ry,rz]]\n"
+    "        [--srdf SRDF [--group NAME] [--held-joints NAME=VALUE,...]] [--package-path DIR]\n"
     "        [--scene YAML] [--collision none|links|arm|angles|batch --collision-target TARGET]\n"
     "        [--padding M] [--machinebox HOST:PORT]";
 
@@ -70,6 +71,7 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("tcp", &robot_flags.tcp,
             "tool centre point x,y,z,rx,ry,rz in the tip link's frame (m, rad, URDF rpy)");
   flags.Add("package-path", &robot_flags.package_paths, "directory searched for package:// URIs");
+  robot_flags.RegisterMoveIt(&flags);
   flags.Add("scene", &scene_file,
             "workspace YAML used when a request carries no scene (empty: no obstacles)");
   flags.Add("collision", &collision,

@@ -201,11 +201,12 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
   if (target.empty()) {
     target = "ipv4:";
     for (int k = 0; k < pod_count; ++k) {
-      absl::StatusOr<std::unique_ptr<process::ChildProcess>> pod = process::ChildProcess::Start(
-          config.collisiond,
-          {"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
-           absl::StrCat(config.threads), "--robot", s.problem.robot_urdf, "--tip-link",
-           s.problem.tip_link, "--padding", absl::StrCat(s.fcl.padding_m)});
+      std::vector<std::string> args = {"--listen",    "127.0.0.1:0", "--metrics-listen",
+                                       "127.0.0.1:0", "--threads",   absl::StrCat(config.threads)};
+      for (std::string& arg : cli::RobotArgs(s.problem)) args.push_back(std::move(arg));
+      args.insert(args.end(), {"--padding", absl::StrCat(s.fcl.padding_m)});
+      absl::StatusOr<std::unique_ptr<process::ChildProcess>> pod =
+          process::ChildProcess::Start(config.collisiond, args);
       if (!pod.ok()) return pod.status();
       absl::StrAppend(&target, k == 0 ? "" : ",", (*pod)->address());
       metrics.push_back((*pod)->metrics_address());

@@ -165,6 +165,14 @@ constexpr RemoteModeEntry kRemoteModes[] = {{rpc::RemoteMode::kLinks},
                                             {rpc::RemoteMode::kAngles},
                                             {rpc::RemoteMode::kBatch}};
 
+// A loopback collisiond's flags: the problem's robot (cli::RobotArgs) and the padding.
+std::vector<std::string> PodArgs(const cli::Problem& problem, const collision::FclOptions& fcl) {
+  std::vector<std::string> args = {"--listen", "127.0.0.1:0", "--metrics-listen", "none"};
+  for (std::string& arg : cli::RobotArgs(problem)) args.push_back(std::move(arg));
+  args.insert(args.end(), {"--padding", absl::StrCat(fcl.padding_m)});
+  return args;
+}
+
 // Pods for the remote rows: `target` when given, else `pods` collisiond processes started on
 // loopback with the problem's robot (kept alive in *processes).
 absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> ConnectPods(
@@ -175,12 +183,8 @@ absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> ConnectPods(
     if (collisiond.empty()) collisiond = absl::StrCat(cli::ExecutableDir(), "/collisiond");
     target = "ipv4:";
     for (int k = 0; k < pods; ++k) {
-      VRC_ASSIGN_OR_RETURN(
-          std::unique_ptr<process::ChildProcess> pod,
-          process::ChildProcess::Start(
-              collisiond,
-              {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--robot", problem.robot_urdf,
-               "--tip-link", problem.tip_link, "--padding", absl::StrCat(fcl.padding_m)}));
+      VRC_ASSIGN_OR_RETURN(std::unique_ptr<process::ChildProcess> pod,
+                           process::ChildProcess::Start(collisiond, PodArgs(problem, fcl)));
       absl::StrAppend(&target, k == 0 ? "" : ",", pod->address());
       processes->push_back(std::move(pod));
     }

@@ -2,19 +2,41 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <string_view>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
 #include "internal/common/status_macros.h"
 #include "internal/scene/scenario.h"
 
 namespace vrc::cli {
 namespace {
 
+// A group_state name rather than numbers: an identifier, for a robot with an SRDF.
+bool IsStateName(const std::string& text, const model::RobotModel& robot) {
+  if (!robot.has_srdf() || text.empty()) return false;
+  if (!absl::ascii_isalpha(text[0]) && text[0] != '_') return false;
+  return std::all_of(text.begin(), text.end(), [](char c) {
+    return absl::ascii_isalnum(c) || c == '_' || c == '-' || c == '.';
+  });
+}
+
+// Numbers "q1,q2,..." or, with an SRDF, the name of a group_state of the robot's group.
 absl::StatusOr<Eigen::VectorXd> ParseJoints(const std::string& text, absl::string_view what,
-                                            int dof) {
+                                            const model::RobotModel& robot) {
+  if (IsStateName(text, robot)) {
+    absl::StatusOr<Eigen::VectorXd> q = robot.NamedConfiguration(text);
+    if (!q.ok()) return absl::InvalidArgumentError(absl::StrCat(what, ": ", q.status().message()));
+    return *q;
+  }
+  const int dof = robot.num_positions();
   VRC_ASSIGN_OR_RETURN(std::vector<double> v, ParseNumberList(text, what));
   if (static_cast<int>(v.size()) != dof) {
     return absl::InvalidArgumentError(
@@ -49,6 +71,72 @@ void ProblemFlags::Register(FlagSet* flags) {
   flags->Add("tool-axis", &tool_axis, "tool axis x,y,z in E that must point up (horizontal)");
   flags->Add("package-path", &package_paths, "directory searched for package:// URIs");
   flags->Add("no-attached", &no_attached, "ignore the scenario's carried objects");
+  RegisterMoveItFlags(flags, &srdf, &group, &held_joints);
+}
+
+void RegisterMoveItFlags(FlagSet* flags, std::string* srdf, std::string* group,
+                         std::string* held_joints) {
+  flags->Add("srdf", srdf,
+             "MoveIt SRDF of the robot: its planning group picks the planned joints, its "
+             "disable_collisions pairs are the allowed-collision matrix (alone, as in MoveIt), its "
+             "group_states name configurations (--start-joints ready)");
+  flags->Add("group", group, "SRDF planning group to plan (needs --srdf; default: its only group)");
+  flags->Add("held-joints", held_joints,
+             "name=value,... positions (rad, m) of joints off the planned chain, taken as given "
+             "(default: 0 clamped to the joint's limits)");
+}
+
+void RobotFlags::RegisterMoveIt(FlagSet* flags) {
+  RegisterMoveItFlags(flags, &srdf, &group, &held_joints);
+}
+
+absl::StatusOr<std::map<std::string, double>> ParseHeldJoints(absl::string_view text,
+                                                              absl::string_view what) {
+  std::map<std::string, double> held;
+  if (text.empty()) return held;
+  for (absl::string_view item : absl::StrSplit(text, ',')) {
+    const absl::string_view trimmed = absl::StripAsciiWhitespace(item);
+    const size_t eq = trimmed.find('=');
+    if (eq == absl::string_view::npos || eq == 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(what, ": '", trimmed, "' is not name=value (in '", text, "')"));
+    }
+    const std::string name(absl::StripAsciiWhitespace(trimmed.substr(0, eq)));
+    VRC_ASSIGN_OR_RETURN(const std::vector<double> value,
+                         ParseNumberList(trimmed.substr(eq + 1), absl::StrCat(what, " ", name)));
+    if (value.size() != 1) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(what, ": joint '", name, "' needs one value, got ", value.size()));
+    }
+    if (!held.emplace(name, value[0]).second) {
+      return absl::InvalidArgumentError(absl::StrCat(what, ": joint '", name, "' given twice"));
+    }
+  }
+  return held;
+}
+
+std::string FormatHeldJoints(const std::map<std::string, double>& held) {
+  std::vector<std::string> items;
+  for (const auto& [name, value] : held) {
+    char buffer[64];
+    const auto result = std::to_chars(buffer, buffer + sizeof(buffer), value);
+    items.push_back(absl::StrCat(name, "=", absl::string_view(buffer, result.ptr - buffer)));
+  }
+  return absl::StrJoin(items, ",");
+}
+
+std::vector<std::string> RobotArgs(const Problem& problem) {
+  std::vector<std::string> args = {"--robot", problem.robot_urdf, "--tip-link", problem.tip_link};
+  for (const std::string& dir : problem.package_paths) {
+    args.insert(args.end(), {"--package-path", dir});
+  }
+  if (!problem.robot_srdf.empty()) {
+    args.insert(args.end(), {"--srdf", problem.robot_srdf, "--group", problem.group});
+  }
+  if (!problem.held_positions.empty()) {
+    args.insert(args.end(), {"--held-joints", FormatHeldJoints(problem.held_positions)});
+  }
+  return args;
 }
 
 std::string ExecutableDir() {
@@ -91,8 +179,27 @@ absl::StatusOr<LoadedRobot> LoadRobot(const RobotFlags& flags) {
   if (!flags.tcp.empty()) {
     VRC_ASSIGN_OR_RETURN(load.X_TipE, ParsePose(flags.tcp, "--tcp"));
   }
+  if (!flags.group.empty() && flags.srdf.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--group ", flags.group, " needs --srdf (the SRDF that defines it)"));
+  }
+  load.srdf_path = flags.srdf;
+  load.group = flags.group;
+  VRC_ASSIGN_OR_RETURN(load.held_positions, ParseHeldJoints(flags.held_joints, "--held-joints"));
+  for (const auto& [name, value] : flags.held_positions) {
+    const auto [it, inserted] = load.held_positions.emplace(name, value);
+    if (!inserted && it->second != value) {
+      return absl::InvalidArgumentError(absl::StrCat("--held-joints: joint '", name,
+                                                     "' = ", it->second,
+                                                     ", but the caller holds it at ", value));
+    }
+  }
   VRC_ASSIGN_OR_RETURN(model::RobotModel robot, model::RobotModel::LoadUrdfFile(out.urdf, load));
   out.tip_link = load.tip_link;
+  out.package_paths = flags.package_paths;
+  out.srdf = flags.srdf;
+  out.group = robot.group();
+  out.held_positions = load.held_positions;
   out.robot = std::make_shared<const model::RobotModel>(std::move(robot));
   return out;
 }
@@ -105,7 +212,11 @@ absl::StatusOr<Problem> LoadProblem(const ProblemFlags& flags) {
                                                       .urdf = flags.robot,
                                                       .tip_link = flags.tip_link,
                                                       .tcp = "",
-                                                      .package_paths = flags.package_paths}));
+                                                      .package_paths = flags.package_paths,
+                                                      .srdf = flags.srdf,
+                                                      .group = flags.group,
+                                                      .held_joints = flags.held_joints,
+                                                      .held_positions = {}}));
   Problem problem;
   const std::optional<scene::Scenario>& scenario = loaded.scenario;
   if (scenario.has_value()) {
@@ -120,11 +231,16 @@ absl::StatusOr<Problem> LoadProblem(const ProblemFlags& flags) {
   if (flags.no_attached) problem.scene.attached.clear();
   problem.robot_urdf = loaded.urdf;
   problem.tip_link = loaded.tip_link;
+  problem.package_paths = loaded.package_paths;
+  problem.robot_srdf = loaded.srdf;
+  problem.group = loaded.group;
+  problem.held_positions = loaded.held_positions;
   problem.robot = loaded.robot;
-  const int dof = problem.robot->num_positions();
+  const model::RobotModel& robot = *problem.robot;
+  const int dof = robot.num_positions();
 
   if (!flags.start_joints.empty()) {
-    VRC_ASSIGN_OR_RETURN(problem.q_start, ParseJoints(flags.start_joints, "--start-joints", dof));
+    VRC_ASSIGN_OR_RETURN(problem.q_start, ParseJoints(flags.start_joints, "--start-joints", robot));
   } else if (scenario.has_value()) {
     problem.q_start = scenario->q_start;
   } else {
@@ -138,7 +254,7 @@ absl::StatusOr<Problem> LoadProblem(const ProblemFlags& flags) {
     return absl::InvalidArgumentError("give only one of --goal-joints and --goal-pose");
   }
   if (!flags.goal_joints.empty()) {
-    VRC_ASSIGN_OR_RETURN(problem.q_goal, ParseJoints(flags.goal_joints, "--goal-joints", dof));
+    VRC_ASSIGN_OR_RETURN(problem.q_goal, ParseJoints(flags.goal_joints, "--goal-joints", robot));
   } else if (!flags.goal_pose.empty()) {
     VRC_ASSIGN_OR_RETURN(problem.X_WE_goal, ParsePose(flags.goal_pose, "--goal-pose"));
   } else if (scenario.has_value()) {

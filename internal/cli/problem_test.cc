@@ -5,6 +5,8 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <map>
+#include <string>
 
 #include "internal/testing/test_robots.h"
 
@@ -89,6 +91,103 @@ TEST_F(LoadRobotTest, BadFlagsAreRefusedNamingThem) {
   loaded = LoadRobot(missing);
   EXPECT_EQ(loaded.status().code(), absl::StatusCode::kNotFound);
   EXPECT_THAT(loaded.status().message(), HasSubstr("no-such-scenario.yaml"));
+}
+
+// ---------------------------------------------------------------------------------------------
+// MoveIt robots: --srdf, --group, --held-joints, named states
+
+TEST(HeldJointsTest, ParsesAndFormatsExactly) {
+  absl::StatusOr<std::map<std::string, double>> held =
+      ParseHeldJoints(" a=0.065, b = -1e-3", "--held-joints");
+  ASSERT_TRUE(held.ok()) << held.status();
+  EXPECT_EQ(*held, (std::map<std::string, double>{{"a", 0.065}, {"b", -1e-3}}));
+  EXPECT_EQ(FormatHeldJoints(*held), "a=0.065,b=-0.001");
+  const std::map<std::string, double> third = {{"c", 1.0 / 3}};
+  EXPECT_EQ(*ParseHeldJoints(FormatHeldJoints(third), "x"), third);
+  EXPECT_TRUE(ParseHeldJoints("", "x")->empty());
+  EXPECT_THAT(ParseHeldJoints("a", "--held-joints").status().message(),
+              HasSubstr("--held-joints: 'a' is not name=value"));
+  EXPECT_THAT(ParseHeldJoints("=1", "--held-joints").status().message(),
+              HasSubstr("'=1' is not name=value"));
+  EXPECT_THAT(ParseHeldJoints("a=x", "--held-joints").status().message(),
+              HasSubstr("--held-joints a: 'x' is not a finite number"));
+  EXPECT_THAT(ParseHeldJoints("a=1,a=2", "--held-joints").status().message(),
+              HasSubstr("joint 'a' given twice"));
+}
+
+class PandaFlagsTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!vrc::testing::HavePanda()) {
+      GTEST_SKIP() << "no Panda at " << vrc::testing::PandaUrdfPath();
+    }
+  }
+  ProblemFlags Flags(const std::string& start, const std::string& goal) {
+    ProblemFlags flags;
+    flags.robot = vrc::testing::PandaUrdfPath();
+    flags.package_paths = {vrc::testing::PandaRobotsDir()};
+    flags.srdf = vrc::testing::PandaSrdfPath();
+    flags.group = "panda_arm";
+    flags.start_joints = start;
+    flags.goal_joints = goal;
+    return flags;
+  }
+};
+
+TEST_F(PandaFlagsTest, NamedStatesAndHeldFingers) {
+  ProblemFlags flags = Flags("ready", "extended");
+  flags.held_joints = "panda_finger_joint1=0.065,panda_finger_joint2=0.065";
+  absl::StatusOr<Problem> problem = LoadProblem(flags);
+  ASSERT_TRUE(problem.ok()) << problem.status();
+  EXPECT_EQ(problem->robot->num_positions(), 7);
+  EXPECT_EQ(problem->group, "panda_arm");
+  EXPECT_TRUE(problem->q_start.isApprox(*problem->robot->NamedConfiguration("ready")));
+  EXPECT_DOUBLE_EQ((*problem->q_goal)[5], 1.571);
+  const model::RobotModel& robot = *problem->robot;
+  EXPECT_DOUBLE_EQ(robot.link(robot.FindLink("panda_rightfinger")).frozen_position, 0.065);
+  EXPECT_THAT(RobotArgs(*problem),
+              ::testing::ElementsAre("--robot", flags.robot, "--tip-link", "", "--package-path",
+                                     flags.package_paths[0], "--srdf", flags.srdf, "--group",
+                                     "panda_arm", "--held-joints",
+                                     "panda_finger_joint1=0.065,panda_finger_joint2=0.065"));
+  // Numbers still work beside names.
+  flags.goal_joints = "0,-0.785,0,-2.356,0,1.571,0.785";
+  problem = LoadProblem(flags);
+  ASSERT_TRUE(problem.ok()) << problem.status();
+  EXPECT_TRUE(problem->q_goal->isApprox(problem->q_start));
+}
+
+TEST_F(PandaFlagsTest, BadMoveItFlagsAreRefusedNamingThem) {
+  ProblemFlags flags = Flags("ready", "sideways");
+  EXPECT_THAT(LoadProblem(flags).status().message(),
+              HasSubstr("--goal-joints: no group_state 'sideways' of group 'panda_arm' (its "
+                        "states: ready, extended, transport)"));
+  flags = Flags("ready", "ready");
+  flags.srdf = "";
+  absl::Status s = LoadProblem(flags).status();
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(s.message(), HasSubstr("--group panda_arm needs --srdf"));
+  flags = Flags("ready", "ready");
+  flags.group = "";
+  s = LoadProblem(flags).status();
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(s.message(), HasSubstr("the SRDF's groups: panda_arm, hand, panda_arm_hand"));
+  flags = Flags("ready", "ready");
+  flags.held_joints = "panda_finger_joint3=0";
+  EXPECT_THAT(LoadProblem(flags).status().message(),
+              HasSubstr("held joint 'panda_finger_joint3' is not a joint of the URDF"));
+  // RobotFlags' map and text must agree.
+  RobotFlags robot;
+  robot.urdf = flags.robot;
+  robot.package_paths = flags.package_paths;
+  robot.srdf = flags.srdf;
+  robot.held_joints = "panda_finger_joint1=0.01";
+  robot.held_positions = {{"panda_finger_joint1", 0.02}};
+  EXPECT_THAT(LoadRobot(robot).status().message(),
+              HasSubstr("joint 'panda_finger_joint1' = 0.01, but the caller holds it at 0.02"));
+  robot.held_positions = {{"panda_finger_joint1", 0.01}};
+  robot.group = "panda_arm";
+  EXPECT_TRUE(LoadRobot(robot).ok());
 }
 
 }  // namespace
