@@ -27,7 +27,7 @@ RUN apt-get update -q && apt-get install -y -q --no-install-recommends \
       libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler grpc-proto \
       libabsl-dev \
       libeigen3-dev libfcl-dev libccd-dev liburdfdom-dev liburdfdom-headers-dev libassimp-dev \
-      libyaml-cpp-dev libnanoflann-dev nlohmann-json3-dev \
+      libyaml-cpp-dev libnanoflann-dev nlohmann-json3-dev libtinyxml-dev \
       libompl-dev libboost-serialization-dev libboost-filesystem-dev libboost-system-dev \
       libboost-program-options-dev \
       prometheus-cpp-dev \

@@ -15,6 +15,8 @@ PACKAGES=(
   # math, model, collision
   libeigen3-dev libfcl-dev libccd-dev liburdfdom-dev liburdfdom-headers-dev libassimp-dev
   libyaml-cpp-dev libnanoflann-dev nlohmann-json3-dev
+  # the SRDF parser: TinyXML, which urdfdom already links (liburdfdom-dev depends on it)
+  libtinyxml-dev
   # peers for the benchmark (OMPL's CMake config needs these Boost parts)
   libompl-dev libboost-serialization-dev libboost-filesystem-dev libboost-system-dev
   libboost-program-options-dev

@@ -15,6 +15,7 @@
 #include "internal/planning/constraint.h"
 #include "internal/scene/scenario.h"
 #include "internal/testing/service_process.h"
+#include "internal/testing/test_robots.h"
 
 namespace vrc {
 namespace {
@@ -142,6 +143,59 @@ TEST(HmiPlanTest, BadInputExitsNonZeroWithAClearMessage) {
     EXPECT_NE(run.exit_code, 0) << c.args;
     EXPECT_THAT(run.out, HasSubstr(c.message)) << c.args;
   }
+}
+
+// MoveIt's Panda (../shared/robots) from its SRDF: ready -> extended in free space with the fingers
+// held open beyond their URDF limit, checked on a checker of our own with the same robot.
+TEST(HmiPlanTest, PandaFromItsSrdfPlansBetweenNamedStates) {
+  if (!testing::HavePanda()) GTEST_SKIP() << "no Panda at " << testing::PandaUrdfPath();
+  const std::string robot_flags = " --robot " + testing::PandaUrdfPath() + " --srdf " +
+                                  testing::PandaSrdfPath() + " --group panda_arm --package-path " +
+                                  testing::PandaRobotsDir();
+  const std::string held = " --held-joints panda_finger_joint1=0.065,panda_finger_joint2=0.065";
+  const ExecResult run = Exec(Hmi() + " plan --local" + robot_flags + held +
+                              " --start-joints ready --goal-joints extended --type ptp --json");
+  ASSERT_EQ(run.exit_code, 0) << run.out;
+  const nlohmann::json j = nlohmann::json::parse(run.out);
+  ASSERT_TRUE(j["success"].get<bool>()) << j.dump();
+  EXPECT_EQ(j["trajectory"]["joint_names"].size(), 7u);
+
+  auto robot = testing::LoadPanda("panda_arm",
+                                  {{"panda_finger_joint1", 0.065}, {"panda_finger_joint2", 0.065}});
+  ASSERT_TRUE(robot.ok()) << robot.status();
+  auto checker = collision::FclCollisionChecker::Create(*robot, scene::Scene{});
+  ASSERT_TRUE(checker.ok()) << checker.status();
+  EXPECT_EQ(j["provenance"]["model_hash"].get<std::string>(), (*checker)->checker_hash());
+  const auto& points = j["trajectory"]["points"];
+  ASSERT_GE(points.size(), 2u);
+  Eigen::VectorXd previous;
+  for (size_t k = 0; k < points.size(); ++k) {
+    const std::vector<double> v = points[k]["positions"].get<std::vector<double>>();
+    const Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(v.data(), v.size());
+    EXPECT_TRUE(robot->CheckConfiguration(q).ok()) << robot->CheckConfiguration(q);
+    if (k == 0) {
+      EXPECT_TRUE(q.isApprox(*robot->NamedConfiguration("ready"), 1e-9));
+    }
+    if (k + 1 == points.size()) {
+      EXPECT_TRUE(q.isApprox(*robot->NamedConfiguration("extended"), 1e-6));
+    }
+    if (k > 0) {
+      EXPECT_TRUE(*(*checker)->IsMotionFree(previous, q, 0.0025)) << "near point " << k;
+    }
+    previous = q;
+  }
+
+  // Held elsewhere (the default: closed), the model hash differs.
+  const ExecResult closed = Exec(Hmi() + " plan --local" + robot_flags +
+                                 " --start-joints ready --goal-joints extended --type ptp --json");
+  ASSERT_EQ(closed.exit_code, 0) << closed.out;
+  EXPECT_NE(nlohmann::json::parse(closed.out)["provenance"]["model_hash"],
+            j["provenance"]["model_hash"]);
+
+  const ExecResult bad = Exec(Hmi() + " plan --local --quiet" + robot_flags +
+                              " --start-joints ready --goal-joints folded 2>&1");
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_THAT(bad.out, HasSubstr("no group_state 'folded' of group 'panda_arm'"));
 }
 
 }  // namespace
