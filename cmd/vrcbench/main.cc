@@ -13,8 +13,9 @@
 //   vrcbench roundtrip [--samples 5000] [--json]
 //       One free configuration checked in-process, by a unary CheckAngles and by a CheckStream
 //       message on one pod: the per-call overhead of each transport.
-//   vrcbench query [--samples 20000] [--json]
-//       The cost of one whole-robot collision query (Service_none), free and in collision.
+//   vrcbench query [--samples 20000] [--json] [problem flags: --robot, --srdf, --scene, ...]
+//       The cost of one whole-robot collision query (Service_none), free and in collision, on
+//       uniform samples and at the problem's start (each on a fresh checker).
 //   vrcbench setpoints [--cycles-ms 25,4,1] [--seconds 10] [--lead-ms 25] [--json]
 //       The machine box's setpoint latency (transport, queueing), cycle jitter and missed cycles
 //       at each cycle time: one `machinebox --can virtual` per cycle on loopback, streamed a
@@ -756,6 +757,19 @@ int Query(const std::vector<std::string>& args) {
         std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
     (free ? free_us : hit_us).push_back(us);
   }
+  // The problem's start (e.g. --start-joints ready), each query on a fresh clone: a checker
+  // remembers self-pair verdicts under their joint values, and the same q asked again would only
+  // time that memory.
+  std::vector<std::unique_ptr<collision::FclCollisionChecker>> clones;
+  for (int k = 0; k < std::min(samples, 2000); ++k) clones.push_back((*checker)->Clone());
+  std::vector<double> start_us;
+  bool start_free = true;
+  for (auto& clone : clones) {
+    const auto t0 = std::chrono::steady_clock::now();
+    start_free = *clone->IsConfigurationFree(problem->q_start);
+    start_us.push_back(
+        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+  }
   std::vector<Eigen::Isometry3d> X_WL;
   const auto t0 = std::chrono::steady_clock::now();
   for (const Eigen::VectorXd& q : qs) robot.CalcLinkPoses(q, &X_WL);
@@ -773,6 +787,11 @@ int Query(const std::vector<std::string>& args) {
                             {{"count", hit_us.size()},
                              {"median_us", statistics::Median(hit_us)},
                              {"mean_us", statistics::MeanAndSd(hit_us).mean}}},
+                           {"start",
+                            {{"free", start_free},
+                             {"count", start_us.size()},
+                             {"median_us", statistics::Median(start_us)},
+                             {"mean_us", statistics::MeanAndSd(start_us).mean}}},
                            {"forward_kinematics_us", fk_us}};
   if (json) {
     std::cout << report.dump(1) << "\n";
@@ -783,6 +802,9 @@ int Query(const std::vector<std::string>& args) {
                 statistics::Median(free_us), statistics::MeanAndSd(free_us).mean);
     std::printf("  in collision  %6zu samples, median %.2f us, mean %.2f us\n", hit_us.size(),
                 statistics::Median(hit_us), statistics::MeanAndSd(hit_us).mean);
+    std::printf("  start (%s)  %6zu fresh checkers, median %.2f us, mean %.2f us\n",
+                start_free ? "free" : "in collision", start_us.size(), statistics::Median(start_us),
+                statistics::MeanAndSd(start_us).mean);
     std::printf("  forward kinematics of all links: %.3f us\n", fk_us);
   }
   return 0;
