@@ -21,7 +21,8 @@ struct FclOptions {
   // Robot links (and attached objects) grow by this much (m, >= 0), see geometry::Padded.
   double padding_m = 0.0;
   // Pairs of robot links never checked against each other. Unset: computed by
-  // ComputeAllowedCollisionMatrix with its defaults (deterministic).
+  // ComputeAllowedCollisionMatrix with its defaults (deterministic; for a robot loaded with an
+  // SRDF, the SRDF's pairs alone).
   std::optional<AllowedCollisionMatrix> acm;
 };
 
