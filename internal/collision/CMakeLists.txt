@@ -1,5 +1,7 @@
-vrc_library(collision SRCS collision_checker.cc allowed_collision_matrix.cc fcl_checker.cc mesh_overlap.cc
+vrc_library(collision SRCS collision_checker.cc allowed_collision_matrix.cc fcl_checker.cc link_spheres.cc
+  mesh_overlap.cc
   DEPS vrc::model vrc::scene vrc::common fcl absl::status absl::statusor absl::strings absl::span
     absl::flat_hash_map absl::inlined_vector)
-vrc_test(collision_test SRCS collision_checker_test.cc fcl_checker_test.cc mesh_overlap_test.cc
-  DEPS vrc::collision vrc::testing)
+vrc_test(collision_test SRCS collision_checker_test.cc fcl_checker_test.cc link_spheres_test.cc
+  mesh_overlap_test.cc
+  DEPS vrc::collision vrc::testing vrc::moveit_scene)

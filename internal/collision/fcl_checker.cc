@@ -310,6 +310,7 @@ struct FclCollisionChecker::Shared {
   std::vector<SceneBody> scene;
   std::string hash;
   std::string collision_model_hash;
+  std::shared_ptr<const SphereModel> spheres;  // null: no sphere prefilter
 };
 
 // The last pair found in contact: a robot body and a workspace object or another body, and the
@@ -353,8 +354,10 @@ struct FclCollisionChecker::State {
   // indices of the objects it found near a body.
   std::unique_ptr<fcl::DynamicAABBTreeCollisionManagerd> manager;
   std::vector<int> near_objects;
+  std::unique_ptr<SpherePrefilter> prefilter;  // when shared.spheres
 
   explicit State(const Shared& shared) {
+    if (shared.spheres != nullptr) prefilter = std::make_unique<SpherePrefilter>(shared.spheres.get());
     q.resize(shared.robot.num_positions());
     X_WL.resize(shared.robot.num_links());
     for (int k = 0; k < static_cast<int>(shared.self_pairs.size()); ++k) self_order.push_back(k);
@@ -416,7 +419,7 @@ absl::StatusOr<std::unique_ptr<FclCollisionChecker>> FclCollisionChecker::Create
     return absl::InvalidArgumentError(
         absl::StrCat("padding_m must be finite and >= 0, got ", options.padding_m));
   }
-  auto shared = std::make_shared<Shared>(Shared{robot, {}, {}, {}, {}, {}, {}, {}, {}});
+  auto shared = std::make_shared<Shared>(Shared{robot, {}, {}, {}, {}, {}, {}, {}, {}, {}});
   auto acm = ResolveAcm(robot, options);
   if (!acm.ok()) return acm.status();
   shared->acm = *std::move(acm);
@@ -483,6 +486,10 @@ absl::StatusOr<std::unique_ptr<FclCollisionChecker>> FclCollisionChecker::Create
   } catch (const std::exception& e) {
     return absl::InternalError(absl::StrCat("FCL failed to build the collision model: ", e.what()));
   }
+  if (options.sphere_prefilter) {
+    shared->spheres =
+        std::make_shared<const SphereModel>(BuildSphereModel(robot, scene, options.padding_m));
+  }
 
   shared->collision_model_hash = CollisionModelHash(robot, options.padding_m, shared->acm);
   shared->hash = CheckerHash(shared->collision_model_hash, scene::SceneHash(scene));
@@ -520,6 +527,9 @@ const std::string& FclCollisionChecker::collision_model_hash() const {
   return shared_->collision_model_hash;
 }
 const AllowedCollisionMatrix& FclCollisionChecker::acm() const { return shared_->acm; }
+SpherePrefilterStats FclCollisionChecker::sphere_prefilter_stats() const {
+  return state_->prefilter != nullptr ? state_->prefilter->stats() : SpherePrefilterStats{};
+}
 
 // The whole check for link poses already in state_->X_WL. Returns true when free; on contact fills
 // `contact` if given. The workspace comes first: in a planner's expansion step most contacts are
@@ -531,6 +541,8 @@ bool FclCollisionChecker::PosesFree(bool self, int only_link, Contact* contact) 
     if (only_link >= 0 && s.bodies[i].link != only_link) continue;
     PlaceBody(s.bodies[i], st.X_WL, st.body_objects[i].get());
   }
+  // The sphere prefilter proves pairs free before their exact test (link_spheres.h).
+  if (st.prefilter != nullptr) st.prefilter->SetLinkPoses(&st.X_WL);
   // A self pair is tested in the frame of its first body's link, with the relative pose composed
   // along the kinematic path between the links (RobotModel::CalcRelativePose), so that its verdict
   // depends on the path's joint values alone and can be remembered under them (SelfKey). Link
@@ -538,6 +550,10 @@ bool FclCollisionChecker::PosesFree(bool self, int only_link, Contact* contact) 
   // equal up to rounding, and nothing is remembered.
   const auto self_pair_in_contact = [&](int k, const Witness* hint, Witness* witness) {
     const SelfPair& pair = s.self_pairs[k];
+    if (st.prefilter != nullptr && st.prefilter->BodiesFree(pair.a, pair.b)) {
+      if (witness != nullptr) *witness = Witness{};
+      return false;
+    }
     SelfKey key;
     if (st.q_valid) {
       key.pair = k;
@@ -582,7 +598,9 @@ bool FclCollisionChecker::PosesFree(bool self, int only_link, Contact* contact) 
   if (use_last_hit && st.last_hit.kind == LastHit::kWorld) {
     const CollisionObjectd* oa = st.body_objects[st.last_hit.body].get();
     const CollisionObjectd* ob = st.scene_objects[st.last_hit.other].get();
-    if (oa->getAABB().overlap(ob->getAABB())) {
+    if (oa->getAABB().overlap(ob->getAABB()) &&
+        (st.prefilter == nullptr ||
+         !st.prefilter->BodyFreeOfObstacle(st.last_hit.body, st.last_hit.other))) {
       if (WitnessTouches(st.last_hit.witness, Of(oa), Of(ob)) ||
           Collide(oa, ob, &st.last_hit.witness)) {
         return false;
@@ -623,6 +641,7 @@ bool FclCollisionChecker::PosesFree(bool self, int only_link, Contact* contact) 
           known_free.other == static_cast<int>(j)) {
         continue;
       }
+      if (st.prefilter != nullptr && st.prefilter->BodyFreeOfObstacle(i, j)) continue;
       Witness witness;
       if (!Collide(&body, &object, &witness)) continue;
       if (contact != nullptr) *contact = Contact{s.owner_names[s.bodies[i].owner], s.scene[j].name};
@@ -748,6 +767,7 @@ AllowedCollisionMatrix ComputeAllowedCollisionMatrix(const model::RobotModel& ro
   // A checker with nothing allowed but adjacency, to see which other pairs touch.
   FclOptions fcl_options;
   fcl_options.acm = acm;
+  fcl_options.sphere_prefilter = false;  // LinkPairsInContact does not use it
   auto checker = FclCollisionChecker::Create(robot, scene::Scene{}, fcl_options);
   VRC_CHECK(checker.ok()) << checker.status();
 

@@ -12,6 +12,7 @@
 #include "absl/status/statusor.h"
 #include "internal/collision/allowed_collision_matrix.h"
 #include "internal/collision/collision_checker.h"
+#include "internal/collision/link_spheres.h"
 #include "internal/model/robot_model.h"
 #include "internal/scene/scene.h"
 
@@ -23,6 +24,9 @@ struct FclOptions {
   // Pairs of robot links never checked against each other. Unset: computed by
   // ComputeAllowedCollisionMatrix with its defaults (deterministic).
   std::optional<AllowedCollisionMatrix> acm;
+  // Tests each pair against conservative bounding spheres first (link_spheres.h) and skips the
+  // exact test when they prove it free. Changes no verdict, only the time (so not in the hash).
+  bool sphere_prefilter = true;
 };
 
 // SHA-256 over what a verdict depends on apart from the scene: the robot's collision hash (its
@@ -71,6 +75,8 @@ class FclCollisionChecker final : public CollisionChecker {
   const AllowedCollisionMatrix& acm() const;
   // The robot part of checker_hash(): CollisionModelHash of this checker's robot, padding and ACM.
   const std::string& collision_model_hash() const;
+  // What the sphere prefilter decided since this checker was made (all 0 when it is off).
+  SpherePrefilterStats sphere_prefilter_stats() const;
 
  protected:
   absl::StatusOr<bool> DoIsConfigurationFree(const ConfigurationRef& q) override;
