@@ -357,7 +357,9 @@ struct FclCollisionChecker::State {
   std::unique_ptr<SpherePrefilter> prefilter;  // when shared.spheres
 
   explicit State(const Shared& shared) {
-    if (shared.spheres != nullptr) prefilter = std::make_unique<SpherePrefilter>(shared.spheres.get());
+    if (shared.spheres != nullptr) {
+      prefilter = std::make_unique<SpherePrefilter>(shared.spheres.get());
+    }
     q.resize(shared.robot.num_positions());
     X_WL.resize(shared.robot.num_links());
     for (int k = 0; k < static_cast<int>(shared.self_pairs.size()); ++k) self_order.push_back(k);

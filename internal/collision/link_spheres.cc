@@ -8,6 +8,8 @@
 #include <variant>
 
 #include "internal/common/check.h"
+#include "internal/common/mutex.h"
+#include "internal/common/sha256.h"
 
 namespace vrc::collision {
 namespace {
@@ -66,33 +68,38 @@ Cover CoverOf(const geometry::TriangleMesh& mesh) {
 
 // A small sphere holding every point listed in `indices`: the centre of their box, moved by
 // Badoiu-Clarkson steps towards the farthest point (which converge to the smallest enclosing
-// sphere), keeping the best centre seen. The radius is the exact farthest distance from it.
+// sphere), keeping the best centre seen. The steps look at an even subset of at most 1024 points
+// (a large mesh's vertices are dense); the radius is the exact farthest distance over all of them.
 BoundingSphere EnclosingSphere(const std::vector<Eigen::Vector3d>& points,
                                const std::vector<int>& indices) {
   Eigen::AlignedBox3d box;
   for (int i : indices) box.extend(points[i]);
-  const auto farthest = [&](const Eigen::Vector3d& c, int* which) {
+  const size_t stride = std::max<size_t>(1, indices.size() / 1024);
+  const auto farthest = [&](const Eigen::Vector3d& c, size_t step, int* which) {
     double best = -1;
-    for (int i : indices) {
-      const double d = (points[i] - c).squaredNorm();
+    for (size_t k = 0; k < indices.size(); k += step) {
+      const double d = (points[indices[k]] - c).squaredNorm();
       if (d > best) {
         best = d;
-        *which = i;
+        *which = indices[k];
       }
     }
     return std::sqrt(std::max(best, 0.0));
   };
   Eigen::Vector3d c = box.center();
   int far = indices.front();
-  BoundingSphere best{c, farthest(c, &far)};
+  Eigen::Vector3d best_c = c;
+  double best_r = farthest(c, stride, &far);
   constexpr int kSteps = 48;
   for (int step = 1; step <= kSteps; ++step) {
     c += (points[far] - c) / (step + 1);
-    const double r = farthest(c, &far);
-    if (r < best.radius) best = BoundingSphere{c, r};
+    const double r = farthest(c, stride, &far);
+    if (r < best_r) {
+      best_r = r;
+      best_c = c;
+    }
   }
-  best.radius = Safe(best.radius);
-  return best;
+  return BoundingSphere{best_c, Safe(farthest(best_c, 1, &far))};
 }
 
 struct Cluster {
@@ -296,22 +303,55 @@ double DistanceToBound(const ObstacleBound& bound, const Eigen::Vector3d& p_W) {
   return 0;
 }
 
-SphereModel BuildSphereModel(const model::RobotModel& robot, const scene::Scene& scene,
-                             double padding_m, const SphereOptions& options) {
-  SphereModel model;
+namespace {
+
+// The spheres of the robot's own links. Building them takes 6-15 ms for an arm of 20,000-100,000
+// triangles and a process makes many checkers of one robot (one per scene), so the last robot's
+// are kept, keyed by its collision content, the padding and the options.
+std::vector<BodySpheres> RobotBodySpheres(const model::RobotModel& robot, double padding_m,
+                                          const SphereOptions& options) {
+  struct Last {
+    Mutex mu;
+    std::string key ABSL_GUARDED_BY(mu);
+    std::vector<BodySpheres> bodies ABSL_GUARDED_BY(mu);
+  };
+  static Last* const last = new Last;  // never destroyed (threads may outlive main)
+  Sha256 key_hash;
+  key_hash.UpdateString(robot.collision_hash());
+  key_hash.UpdateDouble(padding_m);
+  key_hash.UpdateInt(options.max_spheres);
+  key_hash.UpdateDouble(options.min_volume_gain);
+  const std::string key = key_hash.HexDigest();
+  {
+    MutexLock lock(&last->mu);
+    if (last->key == key) return last->bodies;
+  }
+  std::vector<BodySpheres> bodies;
   for (int i = 0; i < robot.num_links(); ++i) {
     for (const geometry::Geometry& g : robot.link(i).collision) {
-      model.bodies.push_back(
+      bodies.push_back(
           BodySpheres{i, BoundShape(geometry::Padded(g.shape, padding_m), g.X_FG, options)});
     }
   }
+  MutexLock lock(&last->mu);
+  last->key = key;
+  last->bodies = bodies;
+  return bodies;
+}
+
+}  // namespace
+
+SphereModel BuildSphereModel(const model::RobotModel& robot, const scene::Scene& scene,
+                             double padding_m, const SphereOptions& options) {
+  SphereModel model;
+  model.bodies = RobotBodySpheres(robot, padding_m, options);
   for (const scene::AttachedObject& object : scene.attached) {
     const int link = robot.FindLink(object.link);
     VRC_CHECK(link >= 0) << "attached object '" << object.name << "' on unknown link '"
                          << object.link << "'";
-    model.bodies.push_back(BodySpheres{
-        link, BoundShape(geometry::Padded(object.geometry.shape, padding_m), object.geometry.X_FG,
-                         options)});
+    model.bodies.push_back(
+        BodySpheres{link, BoundShape(geometry::Padded(object.geometry.shape, padding_m),
+                                     object.geometry.X_FG, options)});
   }
   for (const scene::Object& object : scene.objects) {
     model.obstacles.push_back(BoundObstacle(object.geometry.shape, object.geometry.X_FG));

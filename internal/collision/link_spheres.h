@@ -29,6 +29,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "internal/geometry/geometry.h"
@@ -94,7 +95,9 @@ struct SphereModel {
 // link's collision elements (grown by padding_m, geometry::Padded), link by link and in element
 // order, then the scene's attached objects (padded too); obstacles are the scene's objects in order
 // (unpadded, as the checker keeps them). Precondition: every attached object's link exists
-// (checked, aborts; the checker refuses such a scene before).
+// (checked, aborts; the checker refuses such a scene before). The robot's spheres are remembered
+// for the last robot content, padding and options (a process makes many checkers of one robot).
+// Thread-safe.
 SphereModel BuildSphereModel(const model::RobotModel& robot, const scene::Scene& scene,
                              double padding_m, const SphereOptions& options = {});
 

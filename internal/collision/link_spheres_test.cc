@@ -6,8 +6,8 @@
 #include <cmath>
 #include <filesystem>
 #include <iostream>
-#include <optional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <variant>
 #include <vector>
@@ -40,9 +40,8 @@ std::unique_ptr<model::RobotModel> Panda() {
 
 bool Holds(const SphereSet& set, const Eigen::Vector3d& p_L) {
   if ((p_L - set.bound.center).norm() > set.bound.radius) return false;
-  return std::any_of(set.spheres.begin(), set.spheres.end(), [&](const BoundingSphere& s) {
-    return (p_L - s.center).norm() <= s.radius;
-  });
+  return std::any_of(set.spheres.begin(), set.spheres.end(),
+                     [&](const BoundingSphere& s) { return (p_L - s.center).norm() <= s.radius; });
 }
 
 // Points that must lie in the spheres of a (padded) shape placed at X_LG: every mesh vertex and
@@ -67,20 +66,23 @@ int ExpectContained(const geometry::Shape& shape, const Eigen::Isometry3d& X_LG,
     }
   } else if (const auto* box = std::get_if<geometry::Box>(&shape)) {
     for (int c = 0; c < 8; ++c) {
-      check(0.5 * Eigen::Vector3d((c & 1 ? 1 : -1) * box->size.x(), (c & 2 ? 1 : -1) * box->size.y(),
+      check(0.5 * Eigen::Vector3d((c & 1 ? 1 : -1) * box->size.x(),
+                                  (c & 2 ? 1 : -1) * box->size.y(),
                                   (c & 4 ? 1 : -1) * box->size.z()));
     }
   } else if (const auto* cylinder = std::get_if<geometry::Cylinder>(&shape)) {
     for (int k = 0; k < 64; ++k) {
       const double angle = 2 * M_PI * k / 64;
-      const double z = (k % 2 ? 0.5 : -0.5) * cylinder->length * (k % 4 < 2 ? 1 : rng->Uniform(0, 1));
-      check(Eigen::Vector3d(cylinder->radius * std::cos(angle), cylinder->radius * std::sin(angle), z));
+      const double z =
+          (k % 2 ? 0.5 : -0.5) * cylinder->length * (k % 4 < 2 ? 1 : rng->Uniform(0, 1));
+      check(Eigen::Vector3d(cylinder->radius * std::cos(angle), cylinder->radius * std::sin(angle),
+                            z));
     }
   } else if (const auto* sphere = std::get_if<geometry::Sphere>(&shape)) {
     for (int k = 0; k < 64; ++k) {
-      check(sphere->radius * Eigen::Vector3d(rng->Uniform(-1, 1), rng->Uniform(-1, 1),
-                                             rng->Uniform(-1, 1))
-                                 .normalized());
+      check(sphere->radius *
+            Eigen::Vector3d(rng->Uniform(-1, 1), rng->Uniform(-1, 1), rng->Uniform(-1, 1))
+                .normalized());
     }
   }
   EXPECT_EQ(outside, 0) << what;
@@ -99,9 +101,9 @@ void ExpectRobotContained(const model::RobotModel& robot, double padding_m) {
       ASSERT_LT(body, model.bodies.size());
       EXPECT_EQ(model.bodies[body].link, i);
       EXPECT_LE(model.bodies[body].spheres.spheres.size(), 8u);
-      checked += ExpectContained(geometry::Padded(g.shape, padding_m), g.X_FG,
-                                 model.bodies[body].spheres,
-                                 absl::StrCat(robot.link(i).name, " padding ", padding_m), &rng);
+      checked +=
+          ExpectContained(geometry::Padded(g.shape, padding_m), g.X_FG, model.bodies[body].spheres,
+                          absl::StrCat(robot.link(i).name, " padding ", padding_m), &rng);
       ++body;
     }
   }
@@ -169,12 +171,14 @@ TEST(LinkSpheresTest, DistanceToBoundIsExact) {
   mesh->vertices = {{0.1, 0.1, 0.1}, {0.3, 0.1, 0.1}, {0.1, 0.5, 0.2}};
   mesh->triangles = {{0, 1, 2}};
   const ObstacleBound mesh_box = BoundObstacle(geometry::Mesh{"m", mesh}, X_WB);
-  for (const Eigen::Vector3d& v : mesh->vertices) EXPECT_EQ(DistanceToBound(mesh_box, X_WB * v), 0.0);
+  for (const Eigen::Vector3d& v : mesh->vertices)
+    EXPECT_EQ(DistanceToBound(mesh_box, X_WB * v), 0.0);
   EXPECT_NEAR(DistanceToBound(mesh_box, X_WB * Eigen::Vector3d(0.2, 0.3, 1.2)), 1.0, 1e-9);
 }
 
 std::unique_ptr<FclCollisionChecker> Make(const model::RobotModel& robot, const scene::Scene& scene,
-                                          bool prefilter, const std::optional<AllowedCollisionMatrix>& acm,
+                                          bool prefilter,
+                                          const std::optional<AllowedCollisionMatrix>& acm,
                                           double padding_m = 0.0) {
   FclOptions options;
   options.padding_m = padding_m;
@@ -216,8 +220,8 @@ Tally ExpectSameVerdicts(const model::RobotModel& robot, const scene::Scene& sce
     const SpherePrefilterStats after = fast->sphere_prefilter_stats();
     if (verdict) {
       ++tally.free;
-      const uint64_t asked = after.world_asked + after.self_asked - before.world_asked -
-                             before.self_asked;
+      const uint64_t asked =
+          after.world_asked + after.self_asked - before.world_asked - before.self_asked;
       const uint64_t proven = after.world_proven_free + after.self_proven_free -
                               before.world_proven_free - before.self_proven_free;
       if (asked == proven) ++tally.free_decided_by_spheres;
@@ -231,10 +235,10 @@ Tally ExpectSameVerdicts(const model::RobotModel& robot, const scene::Scene& sce
     if (::testing::Test::HasFailure()) break;
   }
   const SpherePrefilterStats s = fast->sphere_prefilter_stats();
-  std::cout << "free " << tally.free << " colliding " << tally.colliding << " free decided by spheres "
-            << tally.free_decided_by_spheres << "; exact tests skipped: world " << s.world_proven_free
-            << " / " << s.world_asked << ", self " << s.self_proven_free << " / " << s.self_asked
-            << "\n";
+  std::cout << "free " << tally.free << " colliding " << tally.colliding
+            << " free decided by spheres " << tally.free_decided_by_spheres
+            << "; exact tests skipped: world " << s.world_proven_free << " / " << s.world_asked
+            << ", self " << s.self_proven_free << " / " << s.self_asked << "\n";
   return tally;
 }
 
@@ -276,9 +280,8 @@ TEST(SpherePrefilterTest, SameVerdictsOnPandaScenes) {
   }
   scene::Scene by_hand;
   const auto add = [&](const std::string& name, geometry::Shape shape, Eigen::Vector3d p) {
-    by_hand.objects.push_back(
-        scene::Object{name, geometry::Geometry{std::move(shape),
-                                               Eigen::Isometry3d(Eigen::Translation3d(p))}});
+    by_hand.objects.push_back(scene::Object{
+        name, geometry::Geometry{std::move(shape), Eigen::Isometry3d(Eigen::Translation3d(p))}});
   };
   add("table", geometry::Box{Eigen::Vector3d(0.8, 1.2, 0.05)}, {0.6, 0, 0.2});
   add("wall", geometry::Box{Eigen::Vector3d(0.05, 1.2, 0.8)}, {0.9, 0, 0.6});
