@@ -197,7 +197,8 @@ struct Tally {
 
 // Walks `samples` configurations (uniform in the limits, and every other one a small step from the
 // previous one, which lands near contacts) and compares the checker with the prefilter against one
-// without: verdicts, and FindContact where in collision. Both keep their own history.
+// without: verdicts, FindContact where in collision, and every 10th configuration the link-pose
+// entry points. Both keep their own history.
 Tally ExpectSameVerdicts(const model::RobotModel& robot, const scene::Scene& scene,
                          const std::optional<AllowedCollisionMatrix>& acm, int samples,
                          double padding_m = 0.0) {
@@ -231,6 +232,16 @@ Tally ExpectSameVerdicts(const model::RobotModel& robot, const scene::Scene& sce
       const Contact contact = *fast->FindContact(q);
       EXPECT_EQ(contact.a, expected.a) << "sample " << i;
       EXPECT_EQ(contact.b, expected.b) << "sample " << i;
+    }
+    if (i % 10 == 0) {
+      // The paper's link-pose entry points: the same prefilter on caller-given poses.
+      std::vector<Eigen::Isometry3d> X_WL;
+      robot.CalcLinkPoses(q, &X_WL);
+      EXPECT_EQ(*fast->AreLinkPosesFree(X_WL), *exact->AreLinkPosesFree(X_WL)) << "sample " << i;
+      for (int link = 0; link < robot.num_links(); ++link) {
+        EXPECT_EQ(*fast->IsLinkPoseFree(link, X_WL[link]), *exact->IsLinkPoseFree(link, X_WL[link]))
+            << "sample " << i << " link " << link;
+      }
     }
     if (::testing::Test::HasFailure()) break;
   }
