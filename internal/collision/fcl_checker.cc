@@ -600,11 +600,11 @@ bool FclCollisionChecker::PosesFree(bool self, int only_link, Contact* contact) 
   if (use_last_hit && st.last_hit.kind == LastHit::kWorld) {
     const CollisionObjectd* oa = st.body_objects[st.last_hit.body].get();
     const CollisionObjectd* ob = st.scene_objects[st.last_hit.other].get();
-    if (oa->getAABB().overlap(ob->getAABB()) &&
-        (st.prefilter == nullptr ||
-         !st.prefilter->BodyFreeOfObstacle(st.last_hit.body, st.last_hit.other))) {
+    if (oa->getAABB().overlap(ob->getAABB())) {
       if (WitnessTouches(st.last_hit.witness, Of(oa), Of(ob)) ||
-          Collide(oa, ob, &st.last_hit.witness)) {
+          ((st.prefilter == nullptr ||
+            !st.prefilter->BodyFreeOfObstacle(st.last_hit.body, st.last_hit.other)) &&
+           Collide(oa, ob, &st.last_hit.witness))) {
         return false;
       }
       known_free = st.last_hit;
