@@ -6,9 +6,12 @@
 // it) gets a small set of spheres in its link's frame L that together CONTAIN it: every triangle of
 // a mesh (a sphere holding a triangle's three vertices holds the triangle, spheres being convex),
 // the whole solid of a box, cylinder or sphere. A mesh is split top-down along the principal axis
-// of each cluster's triangle centroids; triangles much longer than the body are first cut into
-// smaller ones for bounding only (the pieces cover the triangle, so their spheres hold it). One
-// sphere around the whole set goes first (a two-level hierarchy, as VAMP's per-link sphere).
+// of each cluster's triangle centroids at the median, while the two halves' spheres hold less
+// volume than the whole's; triangles with an edge longer than 1/8 of the mesh's box diagonal are
+// first cut into smaller ones for bounding only (the pieces cover the triangle, so their spheres
+// hold it). Boxes and cylinders are cut into slabs along their longest axis. One sphere around
+// the whole set goes first (a two-level hierarchy, as VAMP's per-link sphere). Attached objects
+// are bounded like links (no fall-through to FCL for them).
 //
 // Workspace objects get an exact solid bound: a box or a cylinder as itself, a sphere as itself, a
 // mesh as the box of its vertices in its own frame (FCL tests the mesh's triangles, which that box
