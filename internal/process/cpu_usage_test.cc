@@ -13,11 +13,14 @@
 namespace vrc::process {
 namespace {
 
-// Spins on this thread for about `seconds` of wall time.
+// Spins on this thread until the process has used `seconds` more CPU time (not wall time: on a
+// loaded machine 0.3 s of wall time gave the process only 0.1 s of CPU).
 void Spin(double seconds) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  const double end = vrc::ProcessCpuSeconds() + seconds;
   volatile double x = 0;
-  while (std::chrono::steady_clock::now() < end) x = std::sqrt(x + 1.0);
+  while (vrc::ProcessCpuSeconds() < end) {
+    for (int i = 0; i < 1000; ++i) x = std::sqrt(x + 1.0);
+  }
 }
 
 TEST(ProcessCpuSecondsTest, OwnProcessAgreesWithTheCpuClock) {
