@@ -58,3 +58,9 @@ add_dependencies(vrcbench_elasticity_test vrcbench collisiond vrc_robot_data vrc
 vrc_test(abuse_test SRCS abuse_test.cc
   DEPS vrc::testing vrc::metrics_client vrc::scene vrc::proto gRPC::grpc++ absl::strings)
 add_dependencies(abuse_test collisiond machinebox vrc_robot_data vrc_data)
+
+# Mutual TLS, identities and roles (issue 14): the real servers with certificates of
+# scripts/make-certs.sh (openssl), made into a temporary directory.
+vrc_test(tls_test SRCS tls_test.cc
+  DEPS vrc::testing vrc::rpc vrc::metrics_client vrc::proto gRPC::grpc++ absl::strings)
+add_dependencies(tls_test collisiond planner machinebox)

@@ -88,8 +88,8 @@ double Refused(const std::string& metrics_address, const std::string& reason) {
 // the channel that was open keeps working, the metrics page answers, and once the flood is gone
 // a new client connects.
 TEST(AbuseTest, CollisiondKeepsAcceptingThroughADescriptorFlood) {
-  auto pod = StartUnderLimit("collisiond", {"--listen", "127.0.0.1:0", "--metrics-listen",
-                                            "127.0.0.1:0", "--threads", "1"});
+  auto pod = StartUnderLimit("collisiond", {"--plaintext", "--listen", "127.0.0.1:0",
+                                            "--metrics-listen", "127.0.0.1:0", "--threads", "1"});
   ASSERT_NE(pod, nullptr);
   ASSERT_TRUE(CheckHealth(NewChannel(pod->address()), 5).ok());
   const std::shared_ptr<grpc::Channel> kept = NewChannel(pod->address());
@@ -129,7 +129,7 @@ TEST(AbuseTest, RequestsThatDoNotParseDoNotFloodTheLog) {
   std::remove(log_path.c_str());
   absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> pod = testing::ServiceProcess::Start(
       "/bin/sh", {"-c", absl::StrCat("exec ", VRC_BINARY_DIR,
-                                     "/bin/collisiond --listen "
+                                     "/bin/collisiond --plaintext --listen "
                                      "127.0.0.1:0 --metrics-listen 127.0.0.1:0 --threads 1 2>",
                                      log_path)});
   ASSERT_TRUE(pod.ok()) << pod.status();
@@ -172,8 +172,8 @@ long ResidentKb(pid_t pid) {
 // the pod's memory for them is bounded, its health is answered within a second, and a client that
 // does read gets its check answered meanwhile.
 TEST(AbuseTest, StreamsThatNeverReadAreBoundedAndHealthAnswers) {
-  auto pod = StartUnderLimit("collisiond", {"--listen", "127.0.0.1:0", "--metrics-listen",
-                                            "127.0.0.1:0", "--threads", "1"});
+  auto pod = StartUnderLimit("collisiond", {"--plaintext", "--listen", "127.0.0.1:0",
+                                            "--metrics-listen", "127.0.0.1:0", "--threads", "1"});
   ASSERT_NE(pod, nullptr);
   auto info_stub = v1::CollisionService::NewStub(
       grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials()));

@@ -92,19 +92,19 @@ class ChainEndToEnd : public ::testing::Test {
         new std::string(absl::StrCat(::testing::TempDir(), "/chain_e2e.", getpid(), ".candump"));
     std::remove(log_path_->c_str());
     auto pod = testing::ServiceProcess::Start(
-        Bin("collisiond"), {"--listen", "127.0.0.1:0", "--metrics-listen", "none"});
+        Bin("collisiond"), {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none"});
     ASSERT_TRUE(pod.ok()) << pod.status();
     pod_ = pod->release();
     auto box = testing::ServiceProcess::Start(
         Bin("machinebox"),
-        {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--can", "virtual", "--can-log",
-         *log_path_, "--stall-cycles", "4", "--initial-joints", kA});
+        {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none", "--can", "virtual",
+         "--can-log", *log_path_, "--stall-cycles", "4", "--initial-joints", kA});
     ASSERT_TRUE(box.ok()) << box.status();
     box_ = box->release();
     auto planner = testing::ServiceProcess::Start(
-        Bin("planner"),
-        {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--collision", "batch",
-         "--collision-target", "ipv4:" + pod_->address(), "--machinebox", box_->address()});
+        Bin("planner"), {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none",
+                         "--collision", "batch", "--collision-target", "ipv4:" + pod_->address(),
+                         "--machinebox", box_->address()});
     ASSERT_TRUE(planner.ok()) << planner.status();
     planner_ = planner->release();
   }

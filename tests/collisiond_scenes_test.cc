@@ -101,8 +101,8 @@ class CollisiondScenesTest : public ::testing::Test {
     ASSERT_TRUE(scenario.ok()) << scenario.status();
     scenario_ = *std::move(scenario);
     absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> pod = testing::ServiceProcess::Start(
-        Collisiond(),
-        {"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads", "1"});
+        Collisiond(), {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0",
+                       "--threads", "1"});
     ASSERT_TRUE(pod.ok()) << pod.status();
     pod_ = *std::move(pod);
     stub_ = v1::CollisionService::NewStub(

@@ -146,8 +146,8 @@ class CollisiondTest : public ::testing::Test {
     model_hash_ = new std::string(local_->collision_model_hash());
     scene_hash_ = new std::string(scene::SceneHash(scenario_->scene));
 
-    pod_ = StartPod({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads", "2",
-                     "--max-batch", std::to_string(kMaxBatch)})
+    pod_ = StartPod({"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0",
+                     "--threads", "2", "--max-batch", std::to_string(kMaxBatch)})
                .release();
     ASSERT_NE(pod_, nullptr);
     channel_ = new std::shared_ptr<grpc::Channel>(
@@ -795,8 +795,8 @@ TEST_F(CollisiondTest, CheckStreamAnswersInOrderAndSurvivesAPerMessageError) {
 // Issue 16: streams beyond --max-streams end at once with RESOURCE_EXHAUSTED, counted, and a stream
 // that ends makes room for the next.
 TEST(CollisiondStreamBoundTest, StreamsBeyondTheBoundAreRefusedAndCounted) {
-  auto pod = StartPod({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
-                       "1", "--max-streams", "2"});
+  auto pod = StartPod({"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0",
+                       "--threads", "1", "--max-streams", "2"});
   ASSERT_NE(pod, nullptr);
   auto stub = v1::CollisionService::NewStub(
       grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials()));
@@ -933,8 +933,8 @@ int64_t Configurations(const v1::CheckBatchRequest& batch) {
 // A second pod: SIGTERM while a long call runs. Health turns NOT_SERVING, the call still
 // finishes within the grace period, and the process exits 0.
 TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
-  auto pod = StartPod({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
-                       "1", "--shutdown-grace-s", "10", "--max-batch", "1000000"});
+  auto pod = StartPod({"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0",
+                       "--threads", "1", "--shutdown-grace-s", "10", "--max-batch", "1000000"});
   ASSERT_NE(pod, nullptr);
   auto channel = grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials());
   auto stub = v1::CollisionService::NewStub(channel);
@@ -999,8 +999,8 @@ TEST(CollisiondShutdownTest, SigtermFinishesInFlightCallsAndExitsZero) {
 // and the pod exits 0 soon after.
 TEST(CollisiondShutdownTest, SigtermAnswersTheStreamMessageInFlightAndEndsIdleStreams) {
   constexpr double kGraceS = 3;
-  auto pod = StartPod({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
-                       "1", "--shutdown-grace-s", "3", "--max-batch", "1000000"});
+  auto pod = StartPod({"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0",
+                       "--threads", "1", "--shutdown-grace-s", "3", "--max-batch", "1000000"});
   ASSERT_NE(pod, nullptr);
   auto stub = v1::CollisionService::NewStub(
       grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials()));
@@ -1048,8 +1048,8 @@ TEST(CollisiondShutdownTest, SigtermAnswersTheStreamMessageInFlightAndEndsIdleSt
 // holds one to its pods): the pod does not wait for that connection through its grace period
 // (gRPC's own drain would, 10 s here): it exits 0 as soon as no call is in flight.
 TEST(CollisiondShutdownTest, SigtermWithAnIdleChannelOpenExitsAtOnce) {
-  auto pod = StartPod({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
-                       "1", "--shutdown-grace-s", "10"});
+  auto pod = StartPod({"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0",
+                       "--threads", "1", "--shutdown-grace-s", "10"});
   ASSERT_NE(pod, nullptr);
   auto channel = grpc::CreateChannel(pod->address(), grpc::InsecureChannelCredentials());
   auto stub = v1::CollisionService::NewStub(channel);

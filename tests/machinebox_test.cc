@@ -100,8 +100,8 @@ class MachineBoxTest : public ::testing::Test {
     log_path_ = ::testing::TempDir() + "/machinebox_" + name + ".log";
     std::remove(log_path_.c_str());
     absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> box = testing::ServiceProcess::Start(
-        Bin("machinebox"), {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--can",
-                            "virtual", "--can-log", log_path_, "--stall-cycles", "4"});
+        Bin("machinebox"), {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none",
+                            "--can", "virtual", "--can-log", log_path_, "--stall-cycles", "4"});
     ASSERT_TRUE(box.ok()) << box.status();
     box_ = *std::move(box);
     channel_ = grpc::CreateChannel(box_->address(), grpc::InsecureChannelCredentials());
@@ -552,7 +552,8 @@ TEST_F(MachineBoxTest, SigtermWithIdleOpenStreamsHaltsAndExitsPromptly) {
 TEST_F(MachineBoxTest, MetricsAreExported) {
   // This fixture's box has metrics off; start one with them on.
   absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> box = testing::ServiceProcess::Start(
-      Bin("machinebox"), {"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0"});
+      Bin("machinebox"),
+      {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0"});
   ASSERT_TRUE(box.ok()) << box.status();
   auto stub = v1::MachineBoxService::NewStub(
       grpc::CreateChannel((*box)->address(), grpc::InsecureChannelCredentials()));
@@ -691,8 +692,9 @@ TEST(MachineBoxStart, HomeSendsHomeToEveryModuleAndWaitsForThem) {
     const std::string log_path =
         ::testing::TempDir() + "/machinebox_home_" + (home ? "on" : "off") + ".log";
     std::remove(log_path.c_str());
-    std::vector<std::string> args = {"--listen",  "127.0.0.1:0", "--metrics-listen", "none",
-                                     "--can-log", log_path,      "--initial-joints", away};
+    std::vector<std::string> args = {"--plaintext", "--listen",  "127.0.0.1:0", "--metrics-listen",
+                                     "none",        "--can-log", log_path,      "--initial-joints",
+                                     away};
     if (home) args.push_back("--home");
     absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> box =
         testing::ServiceProcess::Start(Bin("machinebox"), args);
@@ -727,27 +729,29 @@ TEST(MachineBoxStart, HomeSendsHomeToEveryModuleAndWaitsForThem) {
 // Start refusals: exit code 1 and a message naming the problem.
 TEST(MachineBoxStart, RefusesSilentModulesAndACycleTheBusCannotCarry) {
   const testing::ExecResult silent = testing::Exec(
-      Bin("machinebox") + " --listen 127.0.0.1:0 --metrics-listen none --simulate-silent 2,5 2>&1");
+      Bin("machinebox") +
+      " --plaintext --listen 127.0.0.1:0 --metrics-listen none --simulate-silent 2,5 2>&1");
   EXPECT_EQ(silent.exit_code, 1) << silent.out;
   EXPECT_THAT(silent.out, HasSubstr("cannot start"));
   EXPECT_THAT(silent.out, HasSubstr("2, 5"));
   EXPECT_THAT(silent.out, ::testing::Not(HasSubstr("listening on")));
 
   // The budget is checked before the interface is opened, so this needs no CAN interface.
-  const testing::ExecResult budget = testing::Exec(
-      Bin("machinebox") +
-      " --listen 127.0.0.1:0 --metrics-listen none --can socketcan:vcan0 --cycle-ms 2 2>&1");
+  const testing::ExecResult budget =
+      testing::Exec(Bin("machinebox") +
+                    " --plaintext --listen 127.0.0.1:0 --metrics-listen none --can socketcan:vcan0 "
+                    "--cycle-ms 2 2>&1");
   EXPECT_EQ(budget.exit_code, 1) << budget.out;
   EXPECT_THAT(budget.out, HasSubstr("--cycle-ms 2: 6 modules need 38 frames per cycle"));
 
   const testing::ExecResult range =
-      testing::Exec(Bin("machinebox") + " --metrics-listen none --cycle-ms 60 2>&1");
+      testing::Exec(Bin("machinebox") + " --plaintext --metrics-listen none --cycle-ms 60 2>&1");
   EXPECT_EQ(range.exit_code, 2) << range.out;
   EXPECT_THAT(range.out, HasSubstr("--cycle-ms 60 outside 1..50"));
 
-  const testing::ExecResult modules =
-      testing::Exec(Bin("machinebox") +
-                    " --metrics-listen none --modules 1:0:1,2:0:2,3:0:1,4:0:1,5:0:1,6:0:1 2>&1");
+  const testing::ExecResult modules = testing::Exec(
+      Bin("machinebox") +
+      " --plaintext --metrics-listen none --modules 1:0:1,2:0:2,3:0:1,4:0:1,5:0:1,6:0:1 2>&1");
   EXPECT_EQ(modules.exit_code, 2) << modules.out;
   EXPECT_THAT(modules.out, HasSubstr("'2:0:2': sign 2 must be 1 or -1"));
 }

@@ -28,10 +28,10 @@ inline absl::StatusOr<cli::Problem> LoadPickPlace() {
 // threads, then `extra` flags.
 inline absl::StatusOr<std::unique_ptr<ServiceProcess>> StartPod(
     const cli::Problem& problem, int threads, const std::vector<std::string>& extra = {}) {
-  std::vector<std::string> args = {"--listen",      "127.0.0.1:0",      "--metrics-listen",
-                                   "none",          "--threads",        absl::StrCat(threads),
-                                   "--robot",       problem.robot_urdf, "--tip-link",
-                                   problem.tip_link};
+  std::vector<std::string> args = {"--plaintext",         "--listen",      "127.0.0.1:0",
+                                   "--metrics-listen",    "none",          "--threads",
+                                   absl::StrCat(threads), "--robot",       problem.robot_urdf,
+                                   "--tip-link",          problem.tip_link};
   args.insert(args.end(), extra.begin(), extra.end());
   return ServiceProcess::Start(std::string(VRC_BINARY_DIR) + "/bin/collisiond", args);
 }

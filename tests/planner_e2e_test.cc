@@ -33,8 +33,8 @@ class PlannerEndToEnd : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> planner =
-        testing::ServiceProcess::Start(Bin("planner"),
-                                       {"--listen", "127.0.0.1:0", "--metrics-listen", "none"});
+        testing::ServiceProcess::Start(
+            Bin("planner"), {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none"});
     ASSERT_TRUE(planner.ok()) << planner.status();
     planner_ = planner->release();
   }
@@ -126,8 +126,8 @@ TEST(PlannerProcessTest, ARobotWithAnotherTcpIsRefusedByRobotHash) {
   // The bundled arm with the TCP at the tool flange, not at the carried box's centre: the same
   // links (a pod would not care) but other goal poses and another RRT metric.
   absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> planner = testing::ServiceProcess::Start(
-      Bin("planner"),
-      {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--tcp", "0,0,0,0,0,0"});
+      Bin("planner"), {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none",
+                       "--tcp", "0,0,0,0,0,0"});
   ASSERT_TRUE(planner.ok()) << planner.status();
   const ExecResult run = Exec(Bin("hmi") + " plan --planner " + (*planner)->address() +
                               " --scenario pick-place --type ptp --json");
@@ -190,14 +190,14 @@ TEST(PlannerOnPodsTest, PlansAreTheLocalPlansAndStatusShowsEveryService) {
   for (int i = 0; i < 2; ++i) {
     absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> pod = testing::ServiceProcess::Start(
         Bin("collisiond"),
-        {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--threads", "1"});
+        {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none", "--threads", "1"});
     ASSERT_TRUE(pod.ok()) << pod.status();
     pods.push_back(*std::move(pod));
   }
   const std::string target = "ipv4:" + pods[0]->address() + "," + pods[1]->address();
   absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> planner = testing::ServiceProcess::Start(
-      Bin("planner"), {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--collision",
-                       "batch", "--collision-target", target});
+      Bin("planner"), {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none",
+                       "--collision", "batch", "--collision-target", target});
   ASSERT_TRUE(planner.ok()) << planner.status();
 
   const ExecResult status =
@@ -242,7 +242,8 @@ TEST(PlannerOnPodsTest, PlansAreTheLocalPlansAndStatusShowsEveryService) {
 
 TEST(PlannerProcessTest, SigtermStopsItWithExitCode0) {
   absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> planner = testing::ServiceProcess::Start(
-      Bin("planner"), {"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0"});
+      Bin("planner"),
+      {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0"});
   ASSERT_TRUE(planner.ok()) << planner.status();
   EXPECT_FALSE((*planner)->metrics_address().empty());
   (*planner)->Signal(SIGTERM);
@@ -255,14 +256,14 @@ TEST(PlannerProcessTest, HelpListsEveryFlagAndBadFlagsAreExitCode2) {
   const ExecResult help = Exec(Bin("planner") + " --help");
   EXPECT_EQ(help.exit_code, 0);
   for (const char* flag :
-       {"--listen", "--metrics-listen", "--threads", "--robot", "--scenario", "--tip-link", "--tcp",
-        "--scene", "--collision", "--collision-target", "--padding"}) {
+       {"--plaintext", "--listen", "--metrics-listen", "--threads", "--robot", "--scenario",
+        "--tip-link", "--tcp", "--scene", "--collision", "--collision-target", "--padding"}) {
     EXPECT_THAT(help.out, HasSubstr(std::string(flag) + "\n")) << flag;
   }
-  EXPECT_EQ(Exec(Bin("planner") + " --collision warp 2>&1").exit_code, 2);
-  EXPECT_EQ(Exec(Bin("planner") + " --collision batch 2>&1").exit_code, 2)
+  EXPECT_EQ(Exec(Bin("planner") + " --plaintext --collision warp 2>&1").exit_code, 2);
+  EXPECT_EQ(Exec(Bin("planner") + " --plaintext --collision batch 2>&1").exit_code, 2)
       << "a remote mode needs --collision-target";
-  EXPECT_EQ(Exec(Bin("planner") + " --robot /nonexistent.urdf 2>&1").exit_code, 2);
+  EXPECT_EQ(Exec(Bin("planner") + " --plaintext --robot /nonexistent.urdf 2>&1").exit_code, 2);
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 #include "internal/cli/plan_json.h"
 #include "internal/machinebox_service/machinebox_client.h"
 #include "internal/rpc/convert.h"
+#include "internal/rpc/tls.h"
 
 namespace vrc::hmi {
 namespace {
@@ -40,7 +41,10 @@ int Execute(const std::vector<std::string>& args) {
   flags.Add("client-id", &client_id, "name this client takes control under (default hmi-HOST-PID)");
   flags.Add("timeout-s", &timeout_s, "deadline of the whole execution (s); 0: none");
   flags.Add("quiet", &quiet, "no progress output");
+  rpc::TlsFlags tls;
+  tls.Register(&flags);
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureClientTransport(tls); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;

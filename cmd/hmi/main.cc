@@ -39,6 +39,7 @@
 #include "internal/rpc/channel.h"
 #include "internal/rpc/process.h"
 #include "internal/rpc/status.h"
+#include "internal/rpc/tls.h"
 #include "internal/scene/scene.h"
 #include "vrc/v1/collision.grpc.pb.h"
 #include "vrc/v1/planner.grpc.pb.h"
@@ -158,7 +159,10 @@ int Plan(const std::vector<std::string>& args) {
   flags.Add("json", &json, "print one JSON object instead of the summary");
   flags.Add("out", &out, "also write the JSON object to this file");
   flags.Add("quiet", &quiet, "no progress lines on stderr");
+  rpc::TlsFlags tls;
+  tls.Register(&flags);
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureClientTransport(tls); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;
@@ -319,7 +323,10 @@ int Status(const std::vector<std::string>& args) {
   flags.Add("collisiond", &collisiond, "collisiond address or gRPC target (repeatable)");
   flags.Add("timeout-s", &timeout_s, "deadline of each call (s)");
   flags.Add("json", &json, "print one JSON object");
+  rpc::TlsFlags tls;
+  tls.Register(&flags);
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureClientTransport(tls); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;
@@ -413,7 +420,10 @@ int Move(const std::vector<std::string>& args) {
   planner_flags.Register(&flags);
   flags.Add("out", &out, "write the plan's JSON object (as hmi plan --out) to this file");
   flags.Add("quiet", &quiet, "no progress lines on stderr");
+  rpc::TlsFlags tls;
+  tls.Register(&flags);
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureClientTransport(tls); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;

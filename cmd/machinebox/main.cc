@@ -244,6 +244,7 @@ int Main(const std::vector<std::string>& args) {
   rpc::ServerOptions server_options{
       .name = "machinebox", .flags = server_flags, .services = {}, .registry = registry};
   server_options.max_message_bytes = rpc::kMaxMachineBoxMessageBytes;
+  server_options.guarded_methods = rpc::MachineBoxCommandMethods();
   server_options.services.push_back({&service, v1::MachineBoxService::service_full_name()});
   server_options.before_drain = [&](int signal_number) {
     std::fprintf(stderr, "machinebox: signal %d: halting the arm\n", signal_number);

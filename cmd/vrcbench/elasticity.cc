@@ -203,7 +203,7 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
     for (int k = 0; k < pod_count; ++k) {
       absl::StatusOr<std::unique_ptr<process::ChildProcess>> pod = process::ChildProcess::Start(
           config.collisiond,
-          {"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
+          {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--threads",
            absl::StrCat(config.threads), "--robot", s.problem.robot_urdf, "--tip-link",
            s.problem.tip_link, "--padding", absl::StrCat(s.fcl.padding_m)});
       if (!pod.ok()) return pod.status();

@@ -56,6 +56,7 @@
 #include "internal/planning/rrt.h"
 #include "internal/process/child_process.h"
 #include "internal/rpc/process.h"
+#include "internal/rpc/tls.h"
 #include "internal/statistics/statistics.h"
 
 namespace vrc {
@@ -166,6 +167,15 @@ constexpr RemoteModeEntry kRemoteModes[] = {{rpc::RemoteMode::kLinks},
                                             {rpc::RemoteMode::kAngles},
                                             {rpc::RemoteMode::kBatch}};
 
+// The bench's transport (--tls-cert/--tls-key/--tls-ca, or plaintext): its channels use it, and
+// the pods it starts get the same files (they then present the bench's certificate).
+rpc::TlsFlags g_transport;
+
+std::vector<std::string> PodArgs(std::vector<std::string> args) {
+  for (std::string& arg : g_transport.ServerArgs()) args.push_back(std::move(arg));
+  return args;
+}
+
 // Pods for the remote rows: `target` when given, else `pods` collisiond processes started on
 // loopback with the problem's robot (kept alive in *processes).
 absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> ConnectPods(
@@ -179,9 +189,9 @@ absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> ConnectPods(
       VRC_ASSIGN_OR_RETURN(
           std::unique_ptr<process::ChildProcess> pod,
           process::ChildProcess::Start(
-              collisiond,
-              {"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--robot", problem.robot_urdf,
-               "--tip-link", problem.tip_link, "--padding", absl::StrCat(fcl.padding_m)}));
+              collisiond, PodArgs({"--listen", "127.0.0.1:0", "--metrics-listen", "none", "--robot",
+                                   problem.robot_urdf, "--tip-link", problem.tip_link, "--padding",
+                                   absl::StrCat(fcl.padding_m)})));
       absl::StrAppend(&target, k == 0 ? "" : ",", pod->address());
       processes->push_back(std::move(pod));
     }
@@ -224,8 +234,10 @@ int Paper(const std::vector<std::string>& args) {
   flags.Add("json", &json, "print JSON instead of the table");
   flags.Add("ompl-time-limit", &ompl_time_limit_s, "time limit of one OMPL run (s)");
   problem_flags.Register(&flags);
+  g_transport.Register(&flags);
   planner_flags.Register(&flags);
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureClientTransport(g_transport); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;
@@ -549,8 +561,10 @@ int Concurrent(const std::vector<std::string>& args) {
   flags.Add("collisiond", &collisiond, "collisiond binary (default: beside vrcbench)");
   flags.Add("json", &json, "print JSON");
   problem_flags.Register(&flags);
+  g_transport.Register(&flags);
   planner_flags.Register(&flags);
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureClientTransport(g_transport); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;
@@ -670,7 +684,9 @@ int Roundtrip(const std::vector<std::string>& args) {
   flags.Add("collision-target", &collision_target, "a running pod instead of starting one");
   flags.Add("json", &json, "print JSON");
   problem_flags.Register(&flags);
+  g_transport.Register(&flags);
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureClientTransport(g_transport); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;
@@ -757,7 +773,9 @@ int Query(const std::vector<std::string>& args) {
   flags.Add("samples", &samples, "random configurations to time");
   flags.Add("json", &json, "print JSON");
   problem_flags.Register(&flags);
+  g_transport.Register(&flags);
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureClientTransport(g_transport); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;

@@ -23,6 +23,7 @@
 #include "internal/metrics/http_get.h"
 #include "internal/metrics/prometheus_text.h"
 #include "internal/process/child_process.h"
+#include "internal/rpc/channel.h"
 #include "internal/statistics/statistics.h"
 #include "vrc/v1/machinebox.grpc.pb.h"
 
@@ -67,10 +68,11 @@ absl::StatusOr<nlohmann::json> RunOne(const RunConfig& config) {
       std::max(4, static_cast<int>(std::ceil(config.stall_ms / config.cycle_ms)));
   absl::StatusOr<std::unique_ptr<process::ChildProcess>> box = process::ChildProcess::Start(
       config.machinebox,
-      {"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--can", "virtual",
-       "--cycle-ms", absl::StrCat(config.cycle_ms), "--stall-cycles", absl::StrCat(stall_cycles)});
+      {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--can",
+       "virtual", "--cycle-ms", absl::StrCat(config.cycle_ms), "--stall-cycles",
+       absl::StrCat(stall_cycles)});
   if (!box.ok()) return box.status();
-  auto channel = grpc::CreateChannel((*box)->address(), grpc::InsecureChannelCredentials());
+  auto channel = rpc::MakeChannel((*box)->address());
   auto stub = v1::MachineBoxService::NewStub(channel);
   v1::MachineBoxState state;
   {

@@ -98,15 +98,15 @@ svc() {  # svc NAME ALIAS ARGS...: a detached service container
   podman run -d --name "$name" --network-alias "$alias" "${hard[@]}" "$@" >/dev/null \
     && made+=("$name")
 }
-svc "$P-collisiond-1" collisiond "$IMAGE" collisiond --listen=0.0.0.0:50051 \
+svc "$P-collisiond-1" collisiond "$IMAGE" collisiond --plaintext --listen=0.0.0.0:50051 \
   --metrics-listen=0.0.0.0:9151 --threads=1
-svc "$P-collisiond-2" collisiond "$IMAGE" collisiond --listen=0.0.0.0:50051 \
+svc "$P-collisiond-2" collisiond "$IMAGE" collisiond --plaintext --listen=0.0.0.0:50051 \
   --metrics-listen=0.0.0.0:9151 --threads=1
 # The box's 25 ms cycle must not starve while planner and pods saturate the cores (the simulated
 # modules fault after a 100 ms gap of watchdog frames; seen here under a full build's load): a
 # larger CPU weight, as Kubernetes' Guaranteed QoS and compose's cpu_shares give it.
 svc "$P-machinebox" machinebox --cpu-shares 4096 -v "$P-candump:/var/log/vrc" "$IMAGE" machinebox \
-  --listen=0.0.0.0:50053 --metrics-listen=0.0.0.0:9153 --can=virtual --can-log=/var/log/vrc/box.candump
+  --plaintext --listen=0.0.0.0:50053 --metrics-listen=0.0.0.0:9153 --can=virtual --can-log=/var/log/vrc/box.candump
 hmi() { podman run --rm --network "$P" "$IMAGE" hmi "$@"; }
 # Wait until `hmi status` (run in a container on the network) exits 0, at most $1 seconds.
 wait_status() {
@@ -128,7 +128,7 @@ if out="$(wait_status 60 --collisiond dns:///collisiond:50051)"; then
 else
   fail "collisiond replicas not SERVING within 60 s: $out; logs: $(podman logs "$P-collisiond-1" 2>&1 | tail -5)"
 fi
-svc "$P-planner" planner "$IMAGE" planner --listen=0.0.0.0:50052 --metrics-listen=0.0.0.0:9152 \
+svc "$P-planner" planner "$IMAGE" planner --plaintext --listen=0.0.0.0:50052 --metrics-listen=0.0.0.0:9152 \
   --scenario=pick-place --collision=batch --collision-target=dns:///collisiond:50051 \
   --machinebox=machinebox:50053
 if out="$(wait_status 60 --planner planner:50052 --collisiond dns:///collisiond:50051)"; then

@@ -12,6 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "internal/rpc/convert.h"
 #include "internal/rpc/status.h"
+#include "internal/rpc/tls.h"
 
 namespace vrc::rpc {
 namespace {
@@ -234,7 +235,7 @@ grpc::Status MachineBoxServiceImpl::ExecuteTrajectory(
     grpc::ServerWriter<v1::ExecutionFeedback>* writer) {
   CallScope scope(this);
   if (!scope.status().ok()) return scope.status();
-  const std::string& client = request->client_id();
+  const std::string client = ClientOf(*context, request->client_id());
   if (grpc::Status s = RequireClient(client); !s.ok()) return s;
   absl::StatusOr<interpolation::Trajectory> trajectory = TrajectoryFromProto(request->trajectory());
   if (!trajectory.ok()) return ToGrpcStatus(trajectory.status());
@@ -332,7 +333,7 @@ grpc::Status MachineBoxServiceImpl::StreamSetpoints(
     }
     return grpc::Status::OK;  // nothing sent: nothing to do
   }
-  const std::string client = first.client_id();
+  const std::string client = ClientOf(*context, first.client_id());
   if (grpc::Status s = RequireClient(client); !s.ok()) return s;
   absl::StatusOr<machine::LeaseToken> token = TakeControl(client);
   if (!token.ok()) return ToGrpcStatus(token.status());
@@ -479,60 +480,67 @@ grpc::Status MachineBoxServiceImpl::Stop(grpc::ServerContext*, const v1::StopReq
   return grpc::Status::OK;
 }
 
-grpc::Status MachineBoxServiceImpl::Pause(grpc::ServerContext*, const v1::ControlRequest* request,
+grpc::Status MachineBoxServiceImpl::Pause(grpc::ServerContext* context,
+                                          const v1::ControlRequest* request,
                                           v1::CommandResponse* response) {
   CallScope scope(this);
   if (!scope.status().ok()) return scope.status();
-  if (grpc::Status s = RequireClient(request->client_id()); !s.ok()) return s;
-  absl::StatusOr<machine::LeaseToken> token = TakeControl(request->client_id());
+  const std::string client = ClientOf(*context, request->client_id());
+  if (grpc::Status s = RequireClient(client); !s.ok()) return s;
+  absl::StatusOr<machine::LeaseToken> token = TakeControl(client);
   if (!token.ok()) return ToGrpcStatus(token.status());
   const absl::Status s = controller_.Pause(*token);
-  GiveBack(request->client_id());
+  GiveBack(client);
   if (!s.ok()) return ToGrpcStatus(s);
   FillState(response->mutable_state());
   return grpc::Status::OK;
 }
 
-grpc::Status MachineBoxServiceImpl::Resume(grpc::ServerContext*, const v1::ControlRequest* request,
+grpc::Status MachineBoxServiceImpl::Resume(grpc::ServerContext* context,
+                                           const v1::ControlRequest* request,
                                            v1::CommandResponse* response) {
   CallScope scope(this);
   if (!scope.status().ok()) return scope.status();
-  if (grpc::Status s = RequireClient(request->client_id()); !s.ok()) return s;
-  absl::StatusOr<machine::LeaseToken> token = TakeControl(request->client_id());
+  const std::string client = ClientOf(*context, request->client_id());
+  if (grpc::Status s = RequireClient(client); !s.ok()) return s;
+  absl::StatusOr<machine::LeaseToken> token = TakeControl(client);
   if (!token.ok()) return ToGrpcStatus(token.status());
   const absl::Status s = controller_.Resume(*token);
-  GiveBack(request->client_id());
+  GiveBack(client);
   if (!s.ok()) return ToGrpcStatus(s);
   FillState(response->mutable_state());
   return grpc::Status::OK;
 }
 
-grpc::Status MachineBoxServiceImpl::SetSpeedOverride(grpc::ServerContext*,
+grpc::Status MachineBoxServiceImpl::SetSpeedOverride(grpc::ServerContext* context,
                                                      const v1::SetSpeedOverrideRequest* request,
                                                      v1::CommandResponse* response) {
   CallScope scope(this);
   if (!scope.status().ok()) return scope.status();
-  if (grpc::Status s = RequireClient(request->client_id()); !s.ok()) return s;
-  absl::StatusOr<machine::LeaseToken> token = TakeControl(request->client_id());
+  const std::string client = ClientOf(*context, request->client_id());
+  if (grpc::Status s = RequireClient(client); !s.ok()) return s;
+  absl::StatusOr<machine::LeaseToken> token = TakeControl(client);
   if (!token.ok()) return ToGrpcStatus(token.status());
   const absl::Status s = controller_.SetSpeedOverride(*token, request->percent());
-  GiveBack(request->client_id());
+  GiveBack(client);
   if (!s.ok()) return ToGrpcStatus(s);
   FillState(response->mutable_state());
   return grpc::Status::OK;
 }
 
-grpc::Status MachineBoxServiceImpl::Reset(grpc::ServerContext*, const v1::ControlRequest* request,
+grpc::Status MachineBoxServiceImpl::Reset(grpc::ServerContext* context,
+                                          const v1::ControlRequest* request,
                                           v1::CommandResponse* response) {
   CallScope scope(this);
   if (!scope.status().ok()) return scope.status();
-  if (grpc::Status s = RequireClient(request->client_id()); !s.ok()) return s;
-  absl::StatusOr<machine::LeaseToken> token = TakeControl(request->client_id());
+  const std::string client = ClientOf(*context, request->client_id());
+  if (grpc::Status s = RequireClient(client); !s.ok()) return s;
+  absl::StatusOr<machine::LeaseToken> token = TakeControl(client);
   if (!token.ok()) return ToGrpcStatus(token.status());
   EventQueue events(controller_, options_.max_queued_feedback);
   const int64_t cycle_at_command = controller_.status().cycle;
   const absl::Status s = controller_.Reset(*token);
-  GiveBack(request->client_id());
+  GiveBack(client);
   if (!s.ok()) return ToGrpcStatus(s);
   // The reset runs in the next cycle; its outcome shows in the cycle after the command's.
   const auto deadline =

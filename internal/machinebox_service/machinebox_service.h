@@ -28,6 +28,7 @@
 #include <map>
 #include <set>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
@@ -43,6 +44,25 @@ namespace vrc::rpc {
 // so 8 MiB carries about 49,000 points, 20 minutes at the 25 ms cycle, far more than a cell's
 // motion; and a box in a 256 MiB container survives several such messages parsed at once.
 inline constexpr int kMaxMachineBoxMessageBytes = 8 << 20;
+
+// The methods that move the arm or change its state (every one but GetState): under TLS the
+// server refuses them to everyone until an --authz-policy names who may (rpc::ServerOptions::
+// guarded_methods, authz.h).
+inline const std::vector<std::string>& MachineBoxCommandMethods() {
+  static const auto* methods =
+      new std::vector<std::string>{"/vrc.v1.MachineBoxService/ExecuteTrajectory",
+                                   "/vrc.v1.MachineBoxService/StreamSetpoints",
+                                   "/vrc.v1.MachineBoxService/Stop",
+                                   "/vrc.v1.MachineBoxService/Pause",
+                                   "/vrc.v1.MachineBoxService/Resume",
+                                   "/vrc.v1.MachineBoxService/SetSpeedOverride",
+                                   "/vrc.v1.MachineBoxService/Reset"};
+  return *methods;
+}
+
+// Who a command comes from (the control lease's holder, controlled_by, the log): under TLS the
+// caller's certificate identity (rpc::ClientOf, tls.h), and the request's client_id is ignored;
+// in plaintext (no identities) the request's client_id, free text as before.
 
 struct MachineBoxServiceOptions {
   // Reset: how long the call waits for the cycles that run the reset.

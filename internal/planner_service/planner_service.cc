@@ -6,8 +6,10 @@
 #include "absl/strings/str_cat.h"
 #include "internal/planner_service/machinebox_adapter.h"
 #include "internal/planner_service/plan_convert.h"
+#include "internal/rpc/authz.h"
 #include "internal/rpc/convert.h"
 #include "internal/rpc/status.h"
+#include "internal/rpc/tls.h"
 
 namespace vrc::rpc {
 namespace {
@@ -32,6 +34,13 @@ planner::CallHooks HooksOf(grpc::ServerContext* context) {
   return hooks;
 }
 
+// A request that executes needs the right to "/vrc.v1.PlannerService/Execute" (authz.h): a viewer
+// may plan, never move. Refused before any planning.
+grpc::Status AuthorizeExecution(const grpc::ServerContext& context, const planner::PlanCall& call) {
+  if (call.execute == planner::ExecuteMode::kNone) return grpc::Status::OK;
+  return AuthorizeAction(context, kExecuteAction);
+}
+
 }  // namespace
 
 absl::Status ValidatePlannerServiceOptions(const PlannerServiceOptions& options) {
@@ -49,7 +58,8 @@ PlannerServiceImpl::PlannerServiceImpl(PlannerServiceOptions options)
       pod_model_hashes_(options.pod_model_hashes),
       session_(std::move(options)) {}
 
-planner::PlanCall PlannerServiceImpl::CallOf(const v1::PlanRequest& request) const {
+planner::PlanCall PlannerServiceImpl::CallOf(const grpc::ServerContext& context,
+                                             const v1::PlanRequest& request) const {
   planner::PlanCall call;
   call.execute = ExecuteModeFromProto(request.execute());
   call.execute_name = v1::ExecuteMode_Name(request.execute());
@@ -57,7 +67,8 @@ planner::PlanCall PlannerServiceImpl::CallOf(const v1::PlanRequest& request) con
   call.cycle_s = request.cycle_s();
   call.robot_hash = request.robot_hash();
   call.model_hash = request.model_hash();
-  call.client_id = request.client_id();
+  // Under TLS the box's log and lease name the caller's identity, not the request's free text.
+  call.client_id = ClientOf(context, request.client_id());
   const int num_joints = session_.options().robot->num_positions();
   call.decode = [&request, num_joints](
                     const planner::ExecutionStart* start) -> absl::StatusOr<planner::PlanInput> {
@@ -103,7 +114,8 @@ void PlannerServiceImpl::EncodeExecution(const v1::PlanRequest& request,
 
 grpc::Status PlannerServiceImpl::Plan(grpc::ServerContext* context, const v1::PlanRequest* request,
                                       v1::PlanResponse* response) {
-  const planner::PlanCall call = CallOf(*request);
+  const planner::PlanCall call = CallOf(*context, *request);
+  if (grpc::Status s = AuthorizeExecution(*context, call); !s.ok()) return s;
   const planner::CallHooks hooks = HooksOf(context);
   absl::StatusOr<planner::PlanReport> plan = session_.Plan(call, hooks, nullptr);
   if (!plan.ok()) return ToGrpcStatus(plan.status());
@@ -118,7 +130,8 @@ grpc::Status PlannerServiceImpl::Plan(grpc::ServerContext* context, const v1::Pl
 grpc::Status PlannerServiceImpl::PlanStream(grpc::ServerContext* context,
                                             const v1::PlanRequest* request,
                                             grpc::ServerWriter<v1::PlanEvent>* writer) {
-  const planner::PlanCall call = CallOf(*request);
+  const planner::PlanCall call = CallOf(*context, *request);
+  if (grpc::Status s = AuthorizeExecution(*context, call); !s.ok()) return s;
   const planner::CallHooks hooks = HooksOf(context);
   absl::StatusOr<planner::PlanReport> plan =
       session_.Plan(call, hooks, [writer](const planning::RrtProgress& progress, double elapsed_s) {

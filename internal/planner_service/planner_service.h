@@ -67,8 +67,10 @@ class PlannerServiceImpl final : public v1::PlannerService::Service {
                               v1::PlannerInfo* response) override;
 
  private:
-  // The session's view of `request` (which must outlive the call).
-  planner::PlanCall CallOf(const v1::PlanRequest& request) const;
+  // The session's view of `request` (which must outlive the call); its client_id the caller's
+  // identity under TLS (rpc::ClientOf).
+  planner::PlanCall CallOf(const grpc::ServerContext& context,
+                           const v1::PlanRequest& request) const;
   // The response's plan fields from the session's report.
   void EncodePlan(const planner::PlanReport& plan, v1::PlanResponse* response) const;
   void EncodeExecution(const v1::PlanRequest& request, const planner::PlanReport& plan,

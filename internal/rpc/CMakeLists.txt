@@ -3,9 +3,9 @@
 # limits (channel.h). With the service folders (collision_service, planner_service,
 # machinebox_service) and cmd/, the only code that sees gRPC and the generated protos.
 vrc_library(rpc
-  SRCS convert.cc status.cc channel.cc process.cc
-  DEPS vrc::proto vrc::scene vrc::model vrc::interpolation vrc::geometry vrc::common gRPC::grpc++
-       absl::status absl::statusor absl::strings absl::synchronization)
+  SRCS convert.cc status.cc channel.cc process.cc tls.cc authz.cc
+  DEPS vrc::proto vrc::cli vrc::scene vrc::model vrc::interpolation vrc::geometry vrc::common gRPC::grpc++
+       prometheus-cpp::core yaml-cpp absl::status absl::statusor absl::strings absl::synchronization)
 vrc_test(rpc_convert_test SRCS convert_test.cc DEPS vrc::rpc vrc::scene vrc::testing)
 add_dependencies(rpc_convert_test vrc_data)
 vrc_test(rpc_status_test SRCS status_test.cc DEPS vrc::rpc)

@@ -27,11 +27,16 @@ struct ChannelOptions {
   bool round_robin = false;
   // Send keepalive pings (kKeepaliveTimeMs, kKeepaliveTimeoutMs).
   bool keepalive = false;
+  // The channel's transport security; null: the process's default (DefaultChannelCredentials in
+  // tls.h: what the main set with ConfigureClientTransport from --tls-*/--plaintext, else
+  // plaintext).
+  std::shared_ptr<grpc::ChannelCredentials> credentials = nullptr;
 };
 
 // A channel to `target` (any gRPC target: "127.0.0.1:50051", "dns:///collisiond:50051",
-// "ipv4:127.0.0.1:50061,127.0.0.1:50062") with kMaxMessageBytes both ways, without transport
-// security. Connects lazily: errors surface as UNAVAILABLE on the first call.
+// "ipv4:127.0.0.1:50061,127.0.0.1:50062") with kMaxMessageBytes both ways, with the transport
+// security of options.credentials (see there). Connects lazily: errors surface as UNAVAILABLE on
+// the first call.
 std::shared_ptr<grpc::Channel> MakeChannel(const std::string& target,
                                            const ChannelOptions& options = {});
 

@@ -25,6 +25,7 @@
 #include "internal/common/mutex.h"
 #include "internal/metrics/metrics.h"
 #include "internal/rpc/accept_guard.h"
+#include "internal/rpc/authz.h"
 #include "internal/rpc/process.h"
 #include "prometheus/counter.h"
 
@@ -183,6 +184,9 @@ void ServerFlags::Register(cli::FlagSet* flags) {
              "gRPC polling engine: poll, epoll1, or empty for gRPC's default (GRPC_POLL_STRATEGY)");
   flags->Add("memory-quota-mib", &memory_quota_mib,
              "gRPC transport memory bound (MiB, >= twice the largest message)");
+  tls.Register(flags);
+  flags->Add("authz-policy", &authz_policy,
+             "authorization policy file (YAML rules: identities -> methods; reloaded on change)");
 }
 
 std::optional<int> ParseServerArgs(absl::string_view program, cli::FlagSet* flags,
@@ -195,6 +199,14 @@ std::optional<int> ParseServerArgs(absl::string_view program, cli::FlagSet* flag
     return 0;
   }
   if (s.ok()) s = flags->ExpectNoPositional();
+  if (s.ok()) s = server_flags.tls.Validate(/*server=*/true);
+  if (s.ok() && server_flags.tls.plaintext && !server_flags.authz_policy.empty()) {
+    s = absl::InvalidArgumentError(
+        "--authz-policy needs TLS: in --plaintext there are no identities");
+  }
+  // The server's certificate is also its identity as a client (the planner's channels to its
+  // pods and the machine box).
+  if (s.ok()) s = ConfigureClientTransport(server_flags.tls);
   if (!s.ok()) {
     std::fprintf(stderr, "%s: %s\n", std::string(program).c_str(),
                  std::string(s.message()).c_str());
@@ -284,7 +296,38 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
                      "] (at least twice the largest message, ", options.max_message_bytes,
                      " bytes), got ", f.memory_quota_mib));
   }
+  if (absl::Status s = f.tls.Validate(/*server=*/true); !s.ok()) return s;
+  if (f.tls.plaintext && !f.authz_policy.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "--authz-policy ", f.authz_policy,
+        " needs TLS (--tls-cert, --tls-key, --tls-ca): in --plaintext there are no identities"));
+  }
   if (options.registry == nullptr) options.registry = std::make_shared<prometheus::Registry>();
+  std::shared_ptr<grpc::ServerCredentials> credentials;
+  if (f.tls.plaintext) {
+    credentials = grpc::InsecureServerCredentials();
+  } else {
+    absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> tls = MakeServerCredentials(f.tls);
+    if (!tls.ok()) return tls.status();
+    auto& refused = prometheus::BuildCounter()
+                        .Name("vrc_server_calls_refused_total")
+                        .Help(
+                            "Calls refused before their handler: reason unauthenticated (the "
+                            "client certificate names no identity) or permission_denied (the "
+                            "authorization policy does not allow the identity the method)")
+                        .Register(*options.registry);
+    absl::StatusOr<std::shared_ptr<Authorizer>> authorizer = Authorizer::Create({
+        .name = options.name,
+        .policy_path = f.authz_policy,
+        .guarded_methods = options.guarded_methods,
+        .refused_unauthenticated = &refused.Add({{"reason", "unauthenticated"}}),
+        .refused_permission_denied = &refused.Add({{"reason", "permission_denied"}}),
+    });
+    if (!authorizer.ok()) return authorizer.status();
+    credentials = *std::move(tls);
+    SetProcessAuthorizer(*authorizer);
+    credentials->SetAuthMetadataProcessor(*std::move(authorizer));
+  }
 
   if (absl::Status s = InstallAcceptGuard(); !s.ok()) return s;
 
@@ -312,7 +355,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   int bound_port = 0;
-  builder.AddListeningPort(o.flags.listen, grpc::InsecureServerCredentials(), &bound_port);
+  builder.AddListeningPort(o.flags.listen, credentials, &bound_port);
   for (const ServiceEntry& entry : o.services) {
     VRC_CHECK(entry.service != nullptr) << "ServerOptions.services: null service";
     builder.RegisterService(entry.service);
@@ -421,6 +464,20 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
     });
   }
 
+  if (o.flags.tls.plaintext) {
+    std::fprintf(stderr,
+                 "%s: plaintext (--plaintext): no transport security, no client identities\n",
+                 o.name.c_str());
+  } else {
+    std::fprintf(stderr, "%s: mutual TLS (certificate %s, clients of CA %s), %s\n", o.name.c_str(),
+                 o.flags.tls.cert.c_str(), o.flags.tls.ca.c_str(),
+                 !o.flags.authz_policy.empty()
+                     ? absl::StrCat("authorization policy ", o.flags.authz_policy).c_str()
+                 : o.guarded_methods.empty()
+                     ? "no authorization policy: every client of the CA may call every method"
+                     : "no authorization policy: every client of the CA may call every method but "
+                       "the guarded ones, which no one may");
+  }
   if (o.print_addresses) {
     std::printf("%s listening on %s\n", o.name.c_str(), server->address_.c_str());
     if (server->impl_->exposer->enabled()) {

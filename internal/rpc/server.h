@@ -16,6 +16,9 @@
 // On start it prints one line per bound address to stdout and flushes, for scripts and tests:
 //   collisiond listening on 127.0.0.1:50051
 //   collisiond metrics on 127.0.0.1:9151          (no line with --metrics-listen none)
+// and on stderr one line on its transport: "collisiond: mutual TLS (...)" or, with --plaintext,
+// "collisiond: plaintext (--plaintext): no transport security, no client identities".
+// Refused calls (authz.h) are counted in vrc_server_calls_refused_total{reason}.
 // then serves until SIGTERM or SIGINT (or Server::Stop()): health turns NOT_SERVING, the gRPC
 // server stops accepting calls and gives those in flight the grace period to finish; calls still
 // running then are cancelled (handlers see ServerContext::IsCancelled()). The stop ends as soon as
@@ -40,6 +43,7 @@
 #include "internal/cli/flags.h"
 #include "internal/rpc/async_method.h"
 #include "internal/rpc/channel.h"
+#include "internal/rpc/tls.h"
 #include "prometheus/registry.h"
 
 namespace vrc::rpc {
@@ -76,9 +80,17 @@ struct ServerFlags {
   // message the server takes, so that one fits whatever else is held). Under pressure gRPC shrinks
   // the HTTP/2 windows it offers and stops reading from connections until memory is returned.
   int memory_quota_mib = 128;
+  // Transport security (tls.h): --tls-cert, --tls-key, --tls-ca (mutual TLS: every client needs a
+  // certificate from the CA), or --plaintext. Start refuses a server with neither
+  // (INVALID_ARGUMENT naming the flags). A server that is also a client (the planner) uses the
+  // same files for its own channels (ConfigureClientTransport).
+  TlsFlags tls = {};
+  // --authz-policy: the authorization policy file (authz.h), reloaded on change; "": every client
+  // of --tls-ca may call every method but ServerOptions::guarded_methods. Needs TLS.
+  std::string authz_policy = "";
 
-  // Registers --listen, --metrics-listen, --threads, --shutdown-grace-s, --poll-strategy and
-  // --memory-quota-mib, with
+  // Registers --listen, --metrics-listen, --threads, --shutdown-grace-s, --poll-strategy,
+  // --memory-quota-mib, the TLS flags (TlsFlags::Register) and --authz-policy, with
   // the values above as the defaults shown by --help.
   void Register(cli::FlagSet* flags);
   // threads, or the number of cores when 0 (at least 1).
@@ -87,7 +99,10 @@ struct ServerFlags {
 
 // The start of every server's main: parses `args` into `flags` (where server_flags is
 // registered), applies the process-wide settings (ConfigureProcess with server_flags'
-// poll strategy) and answers --help. Returns the exit code when the program ends here (0 after
+// poll strategy), checks the transport flags (TlsFlags::Validate for a server; --authz-policy
+// only with TLS), makes the server's TLS files the process's client credentials too
+// (ConfigureClientTransport: the planner's channels present the planner's certificate) and
+// answers --help. Returns the exit code when the program ends here (0 after
 // --help; 2 for bad usage, its message printed as "PROGRAM: MESSAGE"), else nullopt.
 std::optional<int> ParseServerArgs(absl::string_view program, cli::FlagSet* flags,
                                    const ServerFlags& server_flags,
@@ -132,11 +147,15 @@ struct ServerOptions {
   // are any, the server runs one completion queue and one thread per --threads for them (see
   // async_method.h); the sync methods keep the sync pool.
   std::vector<AsyncMethod*> async_methods = {};
+  // Full method names ("/vrc.v1.MachineBoxService/Stop") that under TLS no client may call until
+  // an --authz-policy names who may (authz.h): the machine box's commands that move the arm.
+  std::vector<std::string> guarded_methods = {};
 };
 
 class Server {
  public:
-  // Validates the flags (INVALID_ARGUMENT naming the flag), starts the exposer and the gRPC
+  // Validates the flags (INVALID_ARGUMENT naming the flag; NOT_FOUND naming a TLS or policy file
+  // that cannot be read), starts the exposer and the gRPC
   // server (UNAVAILABLE naming the address when it cannot bind), sets health SERVING for every
   // service and overall, prints the address lines.
   static absl::StatusOr<std::unique_ptr<Server>> Start(ServerOptions options);

@@ -197,6 +197,7 @@ ServerOptions TestOptions() {
   options.flags.metrics_listen = "none";
   options.flags.threads = 2;
   options.flags.shutdown_grace_s = 1;
+  options.flags.tls.plaintext = true;
   options.handle_signals = false;
   options.print_addresses = false;
   return options;
@@ -508,6 +509,28 @@ TEST(ServerTest, MemoryQuotaMustHoldTwiceTheLargestMessage) {
   EXPECT_TRUE(server.ok()) << server.status();
 }
 
+TEST(ServerTest, StartRefusesAServerWithoutTransportSecurityChosen) {
+  ServerOptions options = TestOptions();
+  options.flags.tls.plaintext = false;
+  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
+  ASSERT_FALSE(server.ok());
+  EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(server.status().message(), HasSubstr("--tls-cert, --tls-key and --tls-ca"));
+  EXPECT_THAT(server.status().message(), HasSubstr("--plaintext"));
+  options.flags.tls.cert = "/nonexistent/cert.pem";
+  server = Server::Start(options);
+  ASSERT_FALSE(server.ok());
+  EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(server.status().message(), HasSubstr("missing: --tls-key --tls-ca"));
+  options.flags.tls.key = "/nonexistent/key.pem";
+  options.flags.tls.ca = "/nonexistent/ca.pem";
+  server = Server::Start(options);
+  ASSERT_FALSE(server.ok());
+  EXPECT_EQ(server.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_THAT(server.status().message(),
+              HasSubstr("--tls-cert: cannot read '/nonexistent/cert.pem'"));
+}
+
 TEST(ServerTest, PollStrategyAfterGrpcStartedIsFailedPrecondition) {
   grpc_init();
   const absl::Status s = ConfigureProcess("poll");
@@ -529,7 +552,11 @@ TEST(ParseServerArgsTest, EndsTheProgramOnHelpAndOnBadUsageOnly) {
     server_flags.Register(&flags);
     return ParseServerArgs("test", &flags, server_flags, args);
   };
-  EXPECT_EQ(parse({"--listen", "127.0.0.1:0"}), std::nullopt);
+  EXPECT_EQ(parse({"--listen", "127.0.0.1:0", "--plaintext"}), std::nullopt);
+  // Plaintext only by the explicit flag: neither TLS files nor --plaintext is bad usage.
+  EXPECT_EQ(parse({"--listen", "127.0.0.1:0"}), 2);
+  EXPECT_EQ(parse({"--plaintext", "--authz-policy", "policy.yaml"}), 2);
+  EXPECT_EQ(parse({"--plaintext", "--tls-ca", "ca.pem"}), 2);
   EXPECT_EQ(parse({"--help"}), 0);
   EXPECT_EQ(parse({"--no-such-flag"}), 2);
   EXPECT_EQ(parse({"positional"}), 2);

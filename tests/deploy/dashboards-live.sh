@@ -29,7 +29,7 @@ start() {
   echo "FAIL $name did not start: $(tail -3 "$TMP/$log.err")"
   exit 1
 }
-L=(--listen=127.0.0.1:0 --metrics-listen=127.0.0.1:0)
+L=(--plaintext --listen=127.0.0.1:0 --metrics-listen=127.0.0.1:0)
 start collisiond pod1 "${L[@]}" --threads=1
 c1=$PORT m1=$MPORT
 start collisiond pod2 "${L[@]}" --threads=1
