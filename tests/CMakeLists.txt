@@ -62,5 +62,6 @@ add_dependencies(abuse_test collisiond machinebox vrc_robot_data vrc_data)
 # Mutual TLS, identities and roles (issue 14): the real servers with certificates of
 # scripts/make-certs.sh (openssl), made into a temporary directory.
 vrc_test(tls_test SRCS tls_test.cc
-  DEPS vrc::testing vrc::rpc vrc::metrics_client vrc::proto gRPC::grpc++ absl::strings)
+  DEPS vrc::testing vrc::rpc vrc::metrics_client vrc::proto gRPC::grpc++ absl::strings
+       nlohmann_json::nlohmann_json)
 add_dependencies(tls_test collisiond planner machinebox)

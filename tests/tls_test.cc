@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -26,6 +27,7 @@
 #include "internal/metrics/http_get.h"
 #include "internal/rpc/tls.h"
 #include "internal/testing/service_process.h"
+#include "nlohmann/json.hpp"
 #include "vrc/v1/collision.grpc.pb.h"
 #include "vrc/v1/machinebox.grpc.pb.h"
 #include "vrc/v1/planner.grpc.pb.h"
@@ -276,6 +278,53 @@ TEST_F(TlsTest, MachineBoxMovesForNoOneWithoutAPolicy) {
     EXPECT_TRUE(BoxState(As(box->address(), who)).ok()) << who;
   }
   EXPECT_EQ(Metric(*box, "vrc_server_calls_refused_total{reason=\"permission_denied\"}"), 6);
+}
+
+// Issue 14 item 3: each command is one JSON line with time, identity, method and outcome, the
+// refused ones too, and counted.
+TEST_F(TlsTest, MachineBoxAuditsEveryCommandWithTheCallersIdentity) {
+  const std::string policy = g_dir + "/../audit-policy.yaml";
+  const std::string audit = g_dir + "/../audit.jsonl";
+  WriteFile(policy,
+            "rules:\n"
+            "  - identities: [spiffe://vrc/planner]\n"
+            "    methods: [vrc.v1.MachineBoxService/*]\n"
+            "  - identities: ['*']\n"
+            "    methods: [vrc.v1.MachineBoxService/GetState]\n");
+  std::vector<std::string> args = ServerTls("machinebox");
+  for (const char* a : {"--authz-policy", policy.c_str(), "--audit-log", audit.c_str(),
+                        "--metrics-listen", "127.0.0.1:0", "--can", "virtual"}) {
+    args.push_back(a);
+  }
+  auto box = Start("machinebox", args);
+  ASSERT_NE(box, nullptr);
+  EXPECT_TRUE(BoxStop(As(box->address(), "planner")).ok());
+  EXPECT_EQ(BoxStop(As(box->address(), "viewer")).error_code(),
+            grpc::StatusCode::PERMISSION_DENIED);
+  v1::ControlRequest pause;
+  pause.set_client_id("someone else");  // ignored under TLS: the lease is the planner's
+  v1::CommandResponse response;
+  grpc::Status s = v1::MachineBoxService::NewStub(As(box->address(), "planner"))
+                       ->Pause(Context().get(), pause, &response);
+  EXPECT_TRUE(BoxState(As(box->address(), "viewer")).ok());  // not a command: not audited
+  std::vector<nlohmann::json> lines;
+  std::istringstream in(testing::ReadFile(audit));
+  for (std::string line; std::getline(in, line);) lines.push_back(nlohmann::json::parse(line));
+  ASSERT_EQ(lines.size(), 3u) << testing::ReadFile(audit);
+  EXPECT_EQ(lines[0]["identity"], "spiffe://vrc/planner");
+  EXPECT_EQ(lines[0]["method"], "/vrc.v1.MachineBoxService/Stop");
+  EXPECT_EQ(lines[0]["outcome"], "OK");
+  EXPECT_EQ(lines[0]["server"], "machinebox");
+  EXPECT_THAT(lines[0]["time"].get<std::string>(), ::testing::MatchesRegex("20[0-9-]+T[0-9:.]+Z"));
+  EXPECT_EQ(lines[1]["identity"], "spiffe://vrc/viewer");
+  EXPECT_EQ(lines[1]["outcome"], "PERMISSION_DENIED");
+  EXPECT_THAT(lines[1]["message"].get<std::string>(), HasSubstr("may not call"));
+  EXPECT_EQ(lines[2]["method"], "/vrc.v1.MachineBoxService/Pause");
+  EXPECT_EQ(lines[2]["identity"], "spiffe://vrc/planner");
+  EXPECT_EQ(lines[2]["outcome"], (s.ok() ? "OK" : "FAILED_PRECONDITION")) << s.error_message();
+  EXPECT_EQ(Metric(*box, "vrc_audit_commands_total{method=\"Stop\",outcome=\"OK\"}"), 1);
+  EXPECT_EQ(Metric(*box, "vrc_audit_commands_total{method=\"Stop\",outcome=\"PERMISSION_DENIED\"}"),
+            1);
 }
 
 // Debian's python3-grpcio (its own TLS stack's settings, our server): the same answers.

@@ -83,6 +83,10 @@ int Main(const std::vector<std::string>& args) {
   std::string simulate_silent, initial_joints;
   flags.Add("can", &can, "CAN bus: virtual (simulated arm) or socketcan:IFNAME");
   flags.Add("can-log", &can_log, "write every frame to this file in candump -l format");
+  std::string audit_log;
+  flags.Add("audit-log", &audit_log,
+            "append one JSON line per command that moves the arm or changes its state (and per "
+            "refusal of one) to this file; empty: stderr");
   flags.Add("cycle-ms", &cycle_ms, "interpolation cycle (ms), 1..50");
   flags.Add("robot", &robot_urdf, "URDF of the robot; empty: the bundled powercube6");
   flags.Add("modules", &modules_spec, "joint-to-module mapping ID:OFFSET:SIGN,... (see above)");
@@ -245,6 +249,8 @@ int Main(const std::vector<std::string>& args) {
       .name = "machinebox", .flags = server_flags, .services = {}, .registry = registry};
   server_options.max_message_bytes = rpc::kMaxMachineBoxMessageBytes;
   server_options.guarded_methods = rpc::MachineBoxCommandMethods();
+  server_options.audited_methods = rpc::MachineBoxCommandMethods();
+  server_options.audit_log_path = audit_log;
   server_options.services.push_back({&service, v1::MachineBoxService::service_full_name()});
   server_options.before_drain = [&](int signal_number) {
     std::fprintf(stderr, "machinebox: signal %d: halting the arm\n", signal_number);

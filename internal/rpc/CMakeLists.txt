@@ -13,8 +13,9 @@ vrc_test(rpc_status_test SRCS status_test.cc DEPS vrc::rpc)
 # vrc::rpc_server: the bootstrap every server shares (flags, health, reflection, limits, metrics,
 # graceful SIGTERM, the accept guard). Links gRPC's reflection plugin, so test clients of
 # reflection stay apart.
-vrc_library(rpc_server SRCS server.cc accept_guard.cc
+vrc_library(rpc_server SRCS server.cc accept_guard.cc audit.cc
   DEPS vrc::rpc vrc::cli vrc::metrics vrc::common vrc::proto gRPC::grpc++ gRPC::grpc++_reflection
-       prometheus-cpp::core absl::status absl::statusor absl::strings ${CMAKE_DL_LIBS})
+       prometheus-cpp::core nlohmann_json::nlohmann_json absl::status absl::statusor absl::strings
+       absl::time ${CMAKE_DL_LIBS})
 vrc_test(rpc_server_test SRCS server_test.cc DEPS vrc::rpc_server vrc::proto)
 vrc_test(accept_guard_test SRCS accept_guard_test.cc DEPS vrc::rpc_server vrc::process)

@@ -201,10 +201,12 @@ grpc::Status Authorizer::Decide(const std::string& identity, absl::string_view m
   }
   if (identity.empty()) {
     if (options_.refused_unauthenticated != nullptr) options_.refused_unauthenticated->Increment();
-    return grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
-                        absl::StrCat("the client's certificate names no identity (no URI or DNS "
-                                     "SAN): may not call ",
-                                     method));
+    grpc::Status refusal(grpc::StatusCode::UNAUTHENTICATED,
+                         absl::StrCat("the client's certificate names no identity (no URI or DNS "
+                                      "SAN): may not call ",
+                                      method));
+    if (options_.on_refused) options_.on_refused(identity, method, refusal);
+    return refusal;
   }
   MaybeReload();
   const std::shared_ptr<const AuthzPolicy> in_force = policy();
@@ -219,8 +221,10 @@ grpc::Status Authorizer::Decide(const std::string& identity, absl::string_view m
   if (options_.refused_permission_denied != nullptr) {
     options_.refused_permission_denied->Increment();
   }
-  return grpc::Status(grpc::StatusCode::PERMISSION_DENIED,
-                      absl::StrCat("'", identity, "' may not call ", method, " (", why, ")"));
+  grpc::Status refusal(grpc::StatusCode::PERMISSION_DENIED,
+                       absl::StrCat("'", identity, "' may not call ", method, " (", why, ")"));
+  if (options_.on_refused) options_.on_refused(identity, method, refusal);
+  return refusal;
 }
 
 grpc::Status Authorizer::Process(const InputMetadata& auth_metadata, grpc::AuthContext* context,

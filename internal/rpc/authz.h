@@ -28,6 +28,7 @@
 #include <grpcpp/server_context.h>
 
 #include <atomic>
+#include <functional>
 #include <memory>
 #include <set>
 #include <string>
@@ -72,6 +73,9 @@ struct AuthorizerOptions {
   std::vector<std::string> guarded_methods;
   prometheus::Counter* refused_unauthenticated = nullptr;  // not owned; may be null
   prometheus::Counter* refused_permission_denied = nullptr;
+  // Called with each refusal (the audit trail, audit.h); may be null.
+  std::function<void(const std::string& identity, absl::string_view method, const grpc::Status&)>
+      on_refused = nullptr;
 };
 
 // gRPC's hook on a secure server's calls (grpc::ServerCredentials::SetAuthMetadataProcessor):

@@ -25,6 +25,7 @@
 #include "internal/common/mutex.h"
 #include "internal/metrics/metrics.h"
 #include "internal/rpc/accept_guard.h"
+#include "internal/rpc/audit.h"
 #include "internal/rpc/authz.h"
 #include "internal/rpc/process.h"
 #include "prometheus/counter.h"
@@ -227,6 +228,7 @@ struct Server::Impl {
   prometheus::Counter* refused_out_of_descriptors = nullptr;
   HealthService health;
   CallCount calls;  // outlives the gRPC server (server_ is destroyed before impl_)
+  std::shared_ptr<AuditLog> audit;  // the same (its authorizer hook holds it too)
   Mutex mu;
   CondVar cv;
   bool stop_requested ABSL_GUARDED_BY(mu) = false;
@@ -303,6 +305,13 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
         " needs TLS (--tls-cert, --tls-key, --tls-ca): in --plaintext there are no identities"));
   }
   if (options.registry == nullptr) options.registry = std::make_shared<prometheus::Registry>();
+  std::shared_ptr<AuditLog> audit;
+  if (!options.audited_methods.empty()) {
+    absl::StatusOr<std::unique_ptr<AuditLog>> opened = AuditLog::Open(
+        options.name, options.audit_log_path, options.audited_methods, *options.registry);
+    if (!opened.ok()) return opened.status();
+    audit = *std::move(opened);
+  }
   std::shared_ptr<grpc::ServerCredentials> credentials;
   if (f.tls.plaintext) {
     credentials = grpc::InsecureServerCredentials();
@@ -322,6 +331,14 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
         .guarded_methods = options.guarded_methods,
         .refused_unauthenticated = &refused.Add({{"reason", "unauthenticated"}}),
         .refused_permission_denied = &refused.Add({{"reason", "permission_denied"}}),
+        .on_refused =
+            audit == nullptr
+                ? nullptr
+                : std::function<void(const std::string&, absl::string_view, const grpc::Status&)>(
+                      [audit](const std::string& identity, absl::string_view method,
+                              const grpc::Status& status) {
+                        if (audit->Audits(method)) audit->Record(identity, method, status);
+                      }),
     });
     if (!authorizer.ok()) return authorizer.status();
     credentials = *std::move(tls);
@@ -391,6 +408,8 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   // pod: 44.1 k -> 48.5 k at 1 configuration per message, 310 k -> 315 k at 26).
   std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> creators;
   creators.push_back(std::make_unique<CountingInterceptorFactory>(&server->impl_->calls));
+  if (audit != nullptr) creators.push_back(audit->InterceptorFactory());
+  server->impl_->audit = std::move(audit);
   builder.experimental().SetInterceptorCreators(std::move(creators));
   // One queue per thread (not one queue for all threads): a call's operations then complete on
   // the thread that holds its state, and an idle thread is not woken for another's message.

@@ -150,6 +150,10 @@ struct ServerOptions {
   // Full method names ("/vrc.v1.MachineBoxService/Stop") that under TLS no client may call until
   // an --authz-policy names who may (authz.h): the machine box's commands that move the arm.
   std::vector<std::string> guarded_methods = {};
+  // Full method names whose every call (and every refusal of one) is written to the audit log,
+  // one JSON line each, and counted (audit.h); empty: no audit log.
+  std::vector<std::string> audited_methods = {};
+  std::string audit_log_path = "";  // the audit log's file (appended to); "": stderr
 };
 
 class Server {
