@@ -24,6 +24,7 @@
 #include "internal/metrics/prometheus_text.h"
 #include "internal/process/child_process.h"
 #include "internal/rpc/channel.h"
+#include "internal/rpc/tls.h"
 #include "internal/statistics/statistics.h"
 #include "vrc/v1/machinebox.grpc.pb.h"
 
@@ -59,6 +60,10 @@ struct RunConfig {
   double stall_ms = 200;
   double amplitude_rad = 0.05;
   std::string machinebox;
+  // The box's and the bench's transport: the bench's certificate is also the box's (--tls-*),
+  // and under TLS the box needs a policy that lets that identity stream (--authz-policy).
+  rpc::TlsFlags tls;
+  std::string authz_policy;
 };
 
 // One machinebox at one cycle time: the stream, then the box's figures. An error is returned
@@ -66,11 +71,21 @@ struct RunConfig {
 absl::StatusOr<nlohmann::json> RunOne(const RunConfig& config) {
   const int stall_cycles =
       std::max(4, static_cast<int>(std::ceil(config.stall_ms / config.cycle_ms)));
-  absl::StatusOr<std::unique_ptr<process::ChildProcess>> box = process::ChildProcess::Start(
-      config.machinebox,
-      {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--can",
-       "virtual", "--cycle-ms", absl::StrCat(config.cycle_ms), "--stall-cycles",
-       absl::StrCat(stall_cycles)});
+  std::vector<std::string> box_args = config.tls.ServerArgs();
+  if (!config.authz_policy.empty()) {
+    for (const std::string& a : {std::string("--authz-policy"), config.authz_policy}) {
+      box_args.push_back(a);
+    }
+  }
+  for (const std::string& a :
+       {std::string("--listen"), std::string("127.0.0.1:0"), std::string("--metrics-listen"),
+        std::string("127.0.0.1:0"), std::string("--can"), std::string("virtual"),
+        std::string("--cycle-ms"), absl::StrCat(config.cycle_ms), std::string("--stall-cycles"),
+        absl::StrCat(stall_cycles)}) {
+    box_args.push_back(a);
+  }
+  absl::StatusOr<std::unique_ptr<process::ChildProcess>> box =
+      process::ChildProcess::Start(config.machinebox, std::move(box_args));
   if (!box.ok()) return box.status();
   auto channel = rpc::MakeChannel((*box)->address());
   auto stub = v1::MachineBoxService::NewStub(channel);
@@ -241,7 +256,16 @@ int Setpoints(const std::vector<std::string>& args) {
             "peak excursion of every joint from its start (rad or m; shrunk to fit its limits)");
   flags.Add("machinebox", &config.machinebox, "machinebox binary (default: beside vrcbench)");
   flags.Add("json", &json, "print all figures as one JSON object");
+  config.tls.Register(&flags);
+  flags.Add("authz-policy", &config.authz_policy,
+            "the box's authorization policy (needed with TLS: it must let the bench's identity "
+            "call StreamSetpoints)");
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureClientTransport(config.tls); !s.ok()) return Fail(2, s);
+  if (config.tls.tls() && config.authz_policy.empty()) {
+    return Fail(2, absl::InvalidArgumentError(
+                       "with --tls-cert the box moves for no one without --authz-policy"));
+  }
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;
