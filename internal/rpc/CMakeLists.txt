@@ -9,6 +9,7 @@ vrc_library(rpc
 vrc_test(rpc_convert_test SRCS convert_test.cc DEPS vrc::rpc vrc::scene vrc::testing)
 add_dependencies(rpc_convert_test vrc_data)
 vrc_test(rpc_status_test SRCS status_test.cc DEPS vrc::rpc)
+vrc_test(rpc_authz_test SRCS authz_test.cc DEPS vrc::rpc)
 
 # vrc::rpc_server: the bootstrap every server shares (flags, health, reflection, limits, metrics,
 # graceful SIGTERM, the accept guard). Links gRPC's reflection plugin, so test clients of
