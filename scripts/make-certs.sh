@@ -29,12 +29,24 @@ done
 command -v openssl >/dev/null || { echo "$0: openssl not found" >&2; exit 1; }
 mkdir -p "$dir"
 umask 077
+# ossl ARGS...: openssl, quiet unless it fails (then its messages and exit 1).
+ossl() {
+  local log
+  log=$(mktemp)
+  if ! openssl "$@" 2>"$log" >/dev/null; then
+    echo "$0: openssl $1 failed:" >&2
+    cat "$log" >&2
+    rm -f "$log"
+    exit 1
+  fi
+  rm -f "$log"
+}
+[[ $days =~ ^[1-9][0-9]*$ ]] || { echo "$0: --days must be a positive integer, got '$days'" >&2; exit 2; }
 
 if [[ ! -f $dir/ca.pem || ! -f $dir/ca.key ]]; then
-  openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -sha256 -days "$days" \
+  ossl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -sha256 -days "$days" \
     -subj "$ca_subject" -keyout "$dir/ca.key" -out "$dir/ca.pem" \
-    -addext "basicConstraints=critical,CA:TRUE" -addext "keyUsage=critical,keyCertSign,cRLSign" \
-    2>/dev/null
+    -addext "basicConstraints=critical,CA:TRUE" -addext "keyUsage=critical,keyCertSign,cRLSign"
 fi
 
 for name in $names; do
@@ -47,11 +59,11 @@ subjectAltName=URI:spiffe://vrc/$name,DNS:localhost,DNS:$name,DNS:$name.vrc.svc,
 EXT
   # Written beside and renamed into place, key before certificate: a server watching the files
   # (--tls-cert, --tls-key) never reads a half-written file.
-  openssl req -new -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -subj "/CN=$name" \
-    -keyout "$dir/.$name.key.new" -out "$dir/.$name.csr" 2>/dev/null
-  openssl x509 -req -in "$dir/.$name.csr" -CA "$dir/ca.pem" -CAkey "$dir/ca.key" \
+  ossl req -new -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -subj "/CN=$name" \
+    -keyout "$dir/.$name.key.new" -out "$dir/.$name.csr"
+  ossl x509 -req -in "$dir/.$name.csr" -CA "$dir/ca.pem" -CAkey "$dir/ca.key" \
     -set_serial "0x$(openssl rand -hex 16)" -days "$days" -sha256 -extfile "$ext" \
-    -out "$dir/.$name.pem.new" 2>/dev/null
+    -out "$dir/.$name.pem.new"
   rm -f "$ext" "$dir/.$name.csr"
   mv -f "$dir/.$name.key.new" "$dir/$name.key"
   mv -f "$dir/.$name.pem.new" "$dir/$name.pem"
