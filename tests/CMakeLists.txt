@@ -64,4 +64,4 @@ add_dependencies(abuse_test collisiond machinebox vrc_robot_data vrc_data)
 vrc_test(tls_test SRCS tls_test.cc
   DEPS vrc::testing vrc::rpc vrc::metrics_client vrc::proto gRPC::grpc++ absl::strings
        nlohmann_json::nlohmann_json)
-add_dependencies(tls_test collisiond planner machinebox)
+add_dependencies(tls_test collisiond planner machinebox hmi)

@@ -141,6 +141,13 @@ TEST_F(TlsTest, ServerRefusesClientsWithoutACertificateOfItsCa) {
   // Its CA's planner (no policy: every identity of the CA).
   EXPECT_TRUE(ModelInfo(As(address, "planner")).ok());
   EXPECT_TRUE(ModelInfo(As(address, "viewer")).ok());
+  // The pod tells how the call came (GetModelInfo's transport), and hmi presents a certificate.
+  const testing::ExecResult status = Exec(
+      absl::StrCat(Bin("hmi"), " status --collisiond ", address, " --tls-cert ", g_dir,
+                   "/operator.pem --tls-key ", g_dir, "/operator.key --tls-ca ", g_dir, "/ca.pem"));
+  EXPECT_EQ(status.exit_code, 0) << status.out;
+  EXPECT_THAT(status.out, HasSubstr("SERVING  robot powercube6"));
+  EXPECT_THAT(status.out, HasSubstr("(mutual TLS, caller 'spiffe://vrc/operator')"));
   // No client certificate: the handshake fails.
   grpc::Status none = ModelInfo(Channel(
       address,
@@ -414,6 +421,12 @@ TEST_F(TlsTest, PlaintextOnlyByTheExplicitFlag) {
   }
   EXPECT_THAT(text, HasSubstr("plaintext (--plaintext): no transport security, no client "
                               "identities"));
+  // ... and its GetModelInfo too.
+  const size_t at = text.find("listening on ");
+  ASSERT_NE(at, std::string::npos);
+  const std::string address = text.substr(at + 13, text.find('\n', at) - at - 13);
+  const testing::ExecResult status = Exec(Bin("hmi") + " status --collisiond " + address);
+  EXPECT_THAT(status.out, HasSubstr("(plaintext (--plaintext): no identities)")) << status.out;
 }
 
 }  // namespace

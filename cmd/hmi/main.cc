@@ -283,6 +283,7 @@ ServiceStatus PlannerStatus(const std::string& target, double timeout_s) {
                 {"collision", info.collision()},
                 {"collision_target", info.collision_target()},
                 {"machinebox", info.machinebox()},
+                {"transport", info.transport()},
                 {"pod_model_hashes", std::vector<std::string>(info.pod_model_hashes().begin(),
                                                               info.pod_model_hashes().end())}};
   return st;
@@ -309,7 +310,8 @@ ServiceStatus CollisiondStatus(const std::string& target, double timeout_s) {
   st.details = {{"joints", info.joints_size()},
                 {"padding_m", info.padding_m()},
                 {"triangles", info.triangles()},
-                {"max_batch_configurations", info.max_batch_configurations()}};
+                {"max_batch_configurations", info.max_batch_configurations()},
+                {"transport", info.transport()}};
   return st;
 }
 
@@ -381,6 +383,9 @@ int Status(const std::vector<std::string>& args) {
         if (!target.empty()) absl::StrAppend(&line, " via ", target);
         const std::string box = s.details["machinebox"].get<std::string>();
         if (!box.empty()) absl::StrAppend(&line, "  machine box ", box);
+      }
+      if (s.details.contains("transport")) {
+        absl::StrAppend(&line, "  (", s.details["transport"].get<std::string>(), ")");
       }
       std::cout << line << "\n";
       if (!s.error.empty()) std::cout << "           " << s.error << "\n";

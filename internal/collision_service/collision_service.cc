@@ -19,6 +19,7 @@
 #include "internal/metrics/metrics.h"
 #include "internal/rpc/convert.h"
 #include "internal/rpc/status.h"
+#include "internal/rpc/tls.h"
 #include "internal/scene/scene.h"
 #include "prometheus/counter.h"
 #include "prometheus/gauge.h"
@@ -542,6 +543,7 @@ grpc::Status CollisionServiceImpl::GetModelInfo(grpc::ServerContext* context,
     out->set_triangles(impl_->triangles);
     out->set_max_batch_configurations(
         static_cast<uint32_t>(impl_->options.max_batch_configurations));
+    out->set_transport(TransportOf(*context));
     return absl::OkStatus();
   }));
 }

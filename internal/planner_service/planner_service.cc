@@ -164,7 +164,7 @@ grpc::Status PlannerServiceImpl::PlanStream(grpc::ServerContext* context,
   return grpc::Status::OK;
 }
 
-grpc::Status PlannerServiceImpl::GetPlannerInfo(grpc::ServerContext* /*context*/,
+grpc::Status PlannerServiceImpl::GetPlannerInfo(grpc::ServerContext* context,
                                                 const v1::GetPlannerInfoRequest* /*request*/,
                                                 v1::PlannerInfo* response) {
   const planner::PlanningSessionOptions& options = session_.options();
@@ -176,6 +176,7 @@ grpc::Status PlannerServiceImpl::GetPlannerInfo(grpc::ServerContext* /*context*/
   response->set_collision_target(collision_target_);
   for (const std::string& h : pod_model_hashes_) response->add_pod_model_hashes(h);
   if (options.machinebox != nullptr) response->set_machinebox(options.machinebox->address());
+  response->set_transport(TransportOf(*context));
   return grpc::Status::OK;
 }
 

@@ -157,6 +157,19 @@ std::string CallerIdentity(const grpc::ServerContextBase& context) {
   return auth != nullptr ? PeerIdentity(*auth) : "";
 }
 
+std::string TransportOf(const grpc::ServerContextBase& context) {
+  std::shared_ptr<const grpc::AuthContext> auth = context.auth_context();
+  if (auth != nullptr) {
+    const std::string identity = PeerIdentity(*auth);
+    if (!identity.empty()) return absl::StrCat("mutual TLS, caller '", identity, "'");
+    for (const grpc::string_ref& type :
+         auth->FindPropertyValues(GRPC_TRANSPORT_SECURITY_TYPE_PROPERTY_NAME)) {
+      if (type == "ssl") return "TLS, caller without identity";
+    }
+  }
+  return "plaintext (--plaintext): no identities";
+}
+
 std::string ClientOf(const grpc::ServerContextBase& context, const std::string& claimed) {
   std::string identity = CallerIdentity(context);
   return identity.empty() ? claimed : identity;

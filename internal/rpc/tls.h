@@ -80,6 +80,10 @@ std::shared_ptr<grpc::ChannelCredentials> DefaultChannelCredentials();
 std::string PeerIdentity(const grpc::AuthContext& auth);
 // The caller's identity on a server call; "" in plaintext.
 std::string CallerIdentity(const grpc::ServerContextBase& context);
+// How the call came, for the services' info answers (ModelInfo.transport, PlannerInfo.transport):
+// "mutual TLS, caller 'IDENTITY'", "TLS, caller without identity", or
+// "plaintext (--plaintext): no identities".
+std::string TransportOf(const grpc::ServerContextBase& context);
 // Who a command comes from, for the machine box's control lease and its log: the caller's
 // identity when it has one (then `claimed`, the request's free-text client_id, is ignored), else
 // `claimed` (plaintext: the free text, as before identities existed).
