@@ -57,6 +57,7 @@
 #include "internal/planning/rrt.h"
 #include "internal/process/child_process.h"
 #include "internal/rpc/process.h"
+#include "internal/rpc/tls.h"
 #include "internal/statistics/statistics.h"
 
 namespace vrc {
@@ -167,9 +168,15 @@ constexpr RemoteModeEntry kRemoteModes[] = {{rpc::RemoteMode::kLinks},
                                             {rpc::RemoteMode::kAngles},
                                             {rpc::RemoteMode::kBatch}};
 
-// A loopback collisiond's flags: the problem's robot (cli::RobotArgs) and the padding.
+// The bench's transport (--tls-cert/--tls-key/--tls-ca, or plaintext): its channels use it, and
+// the pods it starts get the same files (they then present the bench's certificate).
+rpc::TlsFlags g_transport;
+
+// A loopback collisiond's flags: the bench's transport, the problem's robot (cli::RobotArgs) and
+// the padding.
 std::vector<std::string> PodArgs(const cli::Problem& problem, const collision::FclOptions& fcl) {
   std::vector<std::string> args = {"--listen", "127.0.0.1:0", "--metrics-listen", "none"};
+  for (std::string& arg : g_transport.ServerArgs()) args.push_back(std::move(arg));
   for (std::string& arg : cli::RobotArgs(problem)) args.push_back(std::move(arg));
   args.insert(args.end(), {"--padding", absl::StrCat(fcl.padding_m)});
   return args;
@@ -229,8 +236,10 @@ int Paper(const std::vector<std::string>& args) {
   flags.Add("json", &json, "print JSON instead of the table");
   flags.Add("ompl-time-limit", &ompl_time_limit_s, "time limit of one OMPL run (s)");
   problem_flags.Register(&flags);
+  g_transport.Register(&flags);
   planner_flags.Register(&flags);
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureClientTransport(g_transport); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;
@@ -554,8 +563,10 @@ int Concurrent(const std::vector<std::string>& args) {
   flags.Add("collisiond", &collisiond, "collisiond binary (default: beside vrcbench)");
   flags.Add("json", &json, "print JSON");
   problem_flags.Register(&flags);
+  g_transport.Register(&flags);
   planner_flags.Register(&flags);
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureClientTransport(g_transport); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;
@@ -675,7 +686,9 @@ int Roundtrip(const std::vector<std::string>& args) {
   flags.Add("collision-target", &collision_target, "a running pod instead of starting one");
   flags.Add("json", &json, "print JSON");
   problem_flags.Register(&flags);
+  g_transport.Register(&flags);
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureClientTransport(g_transport); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;
@@ -762,7 +775,9 @@ int Query(const std::vector<std::string>& args) {
   flags.Add("samples", &samples, "random configurations to time");
   flags.Add("json", &json, "print JSON");
   problem_flags.Register(&flags);
+  g_transport.Register(&flags);
   if (absl::Status s = flags.Parse(args); !s.ok()) return Fail(2, s);
+  if (absl::Status s = rpc::ConfigureClientTransport(g_transport); !s.ok()) return Fail(2, s);
   if (flags.help_requested()) {
     std::cout << flags.Help();
     return 0;
