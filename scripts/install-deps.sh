@@ -23,8 +23,9 @@ PACKAGES=(
   # observability: prometheus-cpp's registry and text format; libmicrohttpd serves /metrics
   # (one event-driven thread, so idle or slow clients cannot hold the scrape's workers)
   prometheus-cpp-dev libmicrohttpd-dev
-  # tests and benchmarks
-  libgtest-dev libgmock-dev libbenchmark-dev
+  # tests and benchmarks; openssl makes the test certificates (scripts/make-certs.sh), and
+  # Debian's python3-grpcio is a TLS client nobody here wrote (tests/tls_test.cc)
+  libgtest-dev libgmock-dev libbenchmark-dev openssl python3-grpcio
   # deployment checks (tests/deploy/validate.sh): promtool, docker-compose 1.29, nginx -t
   # (on a host with systemd, Debian starts the installed nginx; these machines have none)
   prometheus docker-compose nginx-light
