@@ -58,3 +58,8 @@ add_dependencies(vrcbench_elasticity_test vrcbench collisiond vrc_robot_data vrc
 vrc_test(abuse_test SRCS abuse_test.cc
   DEPS vrc::testing vrc::metrics_client vrc::scene vrc::proto gRPC::grpc++ absl::strings)
 add_dependencies(abuse_test collisiond machinebox vrc_robot_data vrc_data)
+
+# MotionBenchMaker's problems (MoveIt YAML) through the real hmi, --local and --planner.
+vrc_test(mbm_plan_test SRCS mbm_plan_test.cc
+  DEPS vrc::testing vrc::collision vrc::moveit_scene vrc::model nlohmann_json::nlohmann_json)
+add_dependencies(mbm_plan_test planner hmi vrc_robot_data vrc_data)

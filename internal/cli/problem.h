@@ -21,15 +21,15 @@
 namespace vrc::cli {
 
 struct ProblemFlags {
-  std::string scenario;      // a bundled name ("pick-place") or a scenario YAML path
-  std::string robot;         // URDF path (instead of a scenario)
-  std::string scene;         // scene YAML path (optional with --robot)
+  std::string scenario;  // a bundled name ("pick-place") or a scenario YAML path
+  std::string robot;     // URDF path (instead of a scenario)
+  std::string scene;     // scene YAML path (optional with --robot)
   // "q1,q2,..." (rad / m), or the name of a group_state of the SRDF's group ("ready"); overrides
   // the scenario's start
   std::string start_joints;
   std::string goal_joints;  // as start_joints
-  std::string goal_pose;  // "x,y,z,rx,ry,rz" (m, rad; URDF roll-pitch-yaw) of E in the world
-  std::string via_pose;   // CIRC: "x,y,z[,rx,ry,rz]"; the position is the arc's via point
+  std::string goal_pose;    // "x,y,z,rx,ry,rz" (m, rad; URDF roll-pitch-yaw) of E in the world
+  std::string via_pose;     // CIRC: "x,y,z[,rx,ry,rz]"; the position is the arc's via point
   std::string constraint = "none";      // none | horizontal
   double constraint_tolerance_deg = 0;  // 0: the scenario's, else 10
   std::string tip_link;
@@ -40,10 +40,15 @@ struct ProblemFlags {
   std::string srdf;          // MoveIt SRDF (see RobotFlags)
   std::string group;         // its planning group
   std::string held_joints;   // "name=value,..." for joints off the planned chain
+  // A MoveIt problem (with --robot, instead of --scene, --start-joints and the goal flags): a
+  // moveit_msgs/PlanningScene YAML and a moveit_msgs/MotionPlanRequest YAML (see LoadProblem).
+  std::string moveit_scene;
+  std::string moveit_request;
 
   // Registers --scenario, --robot, --scene, --start-joints, --goal-joints, --goal-pose,
   // --via-pose, --constraint, --constraint-tolerance-deg, --tip-link, --tool-axis,
-  // --package-path, --no-attached and (RegisterMoveItFlags) --srdf, --group, --held-joints.
+  // --package-path, --no-attached, --moveit-scene, --moveit-request and (RegisterMoveItFlags)
+  // --srdf, --group, --held-joints.
   void Register(FlagSet* flags);
 };
 
@@ -139,6 +144,36 @@ std::vector<std::string> RobotArgs(const Problem& problem);
 // Errors as the loaders report them (naming the file and element), plus INVALID_ARGUMENT for
 // conflicting or missing flags ("--robot needs --start-joints"), a wrong joint count, and
 // malformed number lists.
+//
+// A MoveIt problem (flags.moveit_scene and flags.moveit_request, both needed, with --robot; not
+// with --scenario, --scene, --start-joints, --goal-joints or --goal-pose), as MoveIt would plan it:
+//  - the group: the request's group_name; --group defaults to it when --srdf is given, and a
+//    --group naming another group is refused (naming both). A request needs --srdf.
+//  - the start: the scene's robot state overridden by the request's start state
+//    (scene::StartJointValues). Its values for the planned joints are q_start; its values for the
+//    other joints are where the robot is loaded holding them (RobotFlags::held_positions, so a
+//    --held-joints value that differs is refused by LoadRobot) and become Problem::held_positions
+//    (only those joints). Multi-DOF joints (MoveIt's virtual_joint) must be at the identity.
+//  - the goal: goal_constraints[0] (MoveIt plans to any one of them; vrc to the first). Joint
+//    constraints: the planned joints' values are q_goal, and every held joint they name must be
+//    held within that constraint's tolerances (else refused, naming the joint). Without joint
+//    constraints: exactly one position and one orientation constraint, both of the tip link
+//    (another link is refused, naming it) in W, become X_WE_goal (the region's centre, less the
+//    target point offset; the tolerances are not used: the pose is reached exactly). Both kinds
+//    in one goal are refused.
+//  - the workspace: the world objects become Problem::scene's objects, posed in W; an object whose
+//    header.frame_id is neither empty, nor the robot's root link, nor "world" is refused (naming
+//    the object and the frame). Attached objects (the scene's robot state, and the request's start
+//    state: replacing the scene's, or added to them when its is_diff is set, as MoveIt does)
+//    become Problem::scene's attached objects.
+//  - the allowed-collision matrix: vrc's checkers use the robot's own (the SRDF's
+//    disable_collisions pairs, see collision::ComputeAllowedCollisionMatrix), which every service
+//    derives from the robot alone. A scene's non-empty allowed_collision_matrix, which MoveIt would
+//    use instead, must therefore agree with it for every pair of robot links with collision
+//    geometry (MotionBenchMaker's scenes list exactly the SRDF's pairs); a pair where they differ,
+//    and any entry that allows a collision with a world or attached object, are refused (naming
+//    the pair), rather than planned under a different matrix.
+// Every error names the file and the key ("moveit request file 'r.yaml': group_name ...").
 absl::StatusOr<Problem> LoadProblem(const ProblemFlags& flags);
 
 }  // namespace vrc::cli

@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <string>
 
@@ -188,6 +190,194 @@ TEST_F(PandaFlagsTest, BadMoveItFlagsAreRefusedNamingThem) {
   robot.held_positions = {{"panda_finger_joint1", 0.01}};
   robot.group = "panda_arm";
   EXPECT_TRUE(LoadRobot(robot).ok());
+}
+
+// ---------------------------------------------------------------------------------------------
+// MoveIt problems: --moveit-scene, --moveit-request (MotionBenchMaker's)
+
+class MoveItProblemTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!vrc::testing::HavePanda()) {
+      GTEST_SKIP() << "no Panda at " << vrc::testing::PandaUrdfPath();
+    }
+    dir_ = vrc::testing::MotionBenchMakerPandaDir();
+    if (!std::filesystem::is_directory(dir_ + "/box")) {
+      GTEST_SKIP() << "no MotionBenchMaker problems at " << dir_;
+    }
+  }
+  ProblemFlags Flags(const std::string& family, const std::string& number) {
+    ProblemFlags flags;
+    flags.robot = vrc::testing::PandaUrdfPath();
+    flags.package_paths = {vrc::testing::PandaRobotsDir()};
+    flags.srdf = vrc::testing::PandaSrdfPath();
+    flags.moveit_scene = dir_ + "/" + family + "/scene" + number + ".yaml";
+    flags.moveit_request = dir_ + "/" + family + "/request" + number + ".yaml";
+    return flags;
+  }
+  // A copy of `from` with `old_text` replaced by `new_text` (once), in the test's temp dir.
+  std::string Edited(const std::string& from, const std::string& old_text,
+                     const std::string& new_text, const std::string& name) {
+    std::ifstream in(from);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const size_t at = text.find(old_text);
+    EXPECT_NE(at, std::string::npos) << old_text << " not in " << from;
+    if (at != std::string::npos) text.replace(at, old_text.size(), new_text);
+    const std::string path = ::testing::TempDir() + "/" + name;
+    std::ofstream(path) << text;
+    return path;
+  }
+  std::string dir_;
+};
+
+TEST_F(MoveItProblemTest, BoxProblemGivesStartGoalSceneAndHeldFingers) {
+  absl::StatusOr<Problem> problem = LoadProblem(Flags("box", "0001"));
+  ASSERT_TRUE(problem.ok()) << problem.status();
+  EXPECT_EQ(problem->name, "box/request0001");
+  EXPECT_EQ(problem->group, "panda_arm");  // --group defaults to the request's
+  const model::RobotModel& robot = *problem->robot;
+  ASSERT_EQ(robot.num_positions(), 7);
+  Eigen::VectorXd start(7);
+  start << 0, -0.785, 0, -2.356, 0, 1.571, 0.785;
+  EXPECT_EQ(problem->q_start, start);
+  ASSERT_TRUE(problem->q_goal.has_value());
+  EXPECT_DOUBLE_EQ((*problem->q_goal)[0], 0.4534448383669427);
+  EXPECT_DOUBLE_EQ((*problem->q_goal)[6], -0.1898611792470702);
+  // The fingers are held where the request's start state puts them (beyond the URDF's 0.04).
+  EXPECT_DOUBLE_EQ(robot.link(robot.FindLink("panda_leftfinger")).frozen_position, 0.065);
+  EXPECT_DOUBLE_EQ(robot.link(robot.FindLink("panda_rightfinger")).frozen_position, 0.065);
+  EXPECT_EQ(problem->held_positions,
+            (std::map<std::string, double>{{"panda_finger_joint1", 0.065},
+                                           {"panda_finger_joint2", 0.065}}));
+  ASSERT_FALSE(problem->scene.objects.empty());
+  EXPECT_EQ(problem->scene.objects[0].name, "Can1");
+  EXPECT_TRUE(problem->scene.attached.empty());
+  // Services load the same robot from RobotArgs.
+  EXPECT_THAT(RobotArgs(*problem),
+              ::testing::Contains("panda_finger_joint1=0.065,panda_finger_joint2=0.065"));
+
+  // --held-joints agreeing with the request is fine; disagreeing is refused by LoadRobot.
+  ProblemFlags flags = Flags("box", "0001");
+  flags.held_joints = "panda_finger_joint1=0.065";
+  EXPECT_TRUE(LoadProblem(flags).ok());
+  flags.held_joints = "panda_finger_joint1=0.04";
+  EXPECT_THAT(LoadProblem(flags).status().message(),
+              HasSubstr("joint 'panda_finger_joint1' = 0.04, but the caller holds it at 0.065"));
+}
+
+TEST_F(MoveItProblemTest, BadFlagsAndFilesAreRefusedNamingThem) {
+  ProblemFlags flags = Flags("box", "0001");
+  flags.group = "hand";
+  absl::Status s = LoadProblem(flags).status();
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(s.message(), HasSubstr("moveit request file '" + flags.moveit_request +
+                                     "': group_name 'panda_arm' is not the --group 'hand'"));
+  flags = Flags("box", "0001");
+  flags.moveit_request = Edited(flags.moveit_request, "group_name: panda_arm",
+                                "group_name: panda_arm_hand", "mbm_group_request.yaml");
+  flags.group = "panda_arm";
+  EXPECT_THAT(LoadProblem(flags).status().message(),
+              HasSubstr("group_name 'panda_arm_hand' is not the --group 'panda_arm'"));
+  flags = Flags("box", "0001");
+  flags.srdf = "";
+  EXPECT_THAT(LoadProblem(flags).status().message(),
+              HasSubstr("group_name 'panda_arm' needs --srdf"));
+  flags = Flags("box", "0001");
+  flags.start_joints = "ready";
+  EXPECT_THAT(LoadProblem(flags).status().message(),
+              HasSubstr("give --start-joints or --moveit-scene/--moveit-request, not both"));
+  flags = Flags("box", "0001");
+  flags.moveit_scene = "";
+  EXPECT_THAT(LoadProblem(flags).status().message(),
+              HasSubstr("--moveit-scene and --moveit-request go together"));
+
+  // A malformed value: the file, the key and the value.
+  flags = Flags("box", "0001");
+  flags.moveit_request =
+      Edited(flags.moveit_request, "position: 1.7628", "position: abc", "mbm_bad_request.yaml");
+  s = LoadProblem(flags).status();
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(s.message(), HasSubstr("moveit request file '" + flags.moveit_request + "'"));
+  EXPECT_THAT(s.message(), HasSubstr("goal_constraints[0].joint_constraints[1].position"));
+  EXPECT_THAT(s.message(), HasSubstr("abc"));
+  // A goal that leaves out a planned joint.
+  flags = Flags("box", "0001");
+  flags.moveit_request = Edited(flags.moveit_request, "joint_name: panda_joint1",
+                                "joint_name: panda_finger_joint1", "mbm_missing_joint.yaml");
+  s = LoadProblem(flags).status();
+  EXPECT_THAT(s.message(), HasSubstr("goal_constraints[0]: no value for planned joint "
+                                     "'panda_joint1'"));
+  // A finger goal away from where the start holds it (0.065, with no tolerance).
+  flags = Flags("box", "0001");
+  flags.moveit_request =
+      Edited(flags.moveit_request, "goal_constraints:\n  - joint_constraints:\n",
+             "goal_constraints:\n  - joint_constraints:\n      - joint_name: panda_finger_joint1\n"
+             "        position: 0.01\n",
+             "mbm_finger_goal.yaml");
+  s = LoadProblem(flags).status();
+  EXPECT_THAT(s.message(), HasSubstr("joint 'panda_finger_joint1' = 0.01"));
+  EXPECT_THAT(s.message(), HasSubstr("but it is held at 0.065"));
+  // An object in another frame.
+  flags = Flags("box", "0001");
+  flags.moveit_scene =
+      Edited(flags.moveit_scene, "    - id: Can1\n",
+             "    - id: Can1\n      header: {frame_id: panda_hand}\n", "mbm_frame_scene.yaml");
+  s = LoadProblem(flags).status();
+  EXPECT_THAT(s.message(), HasSubstr("world.collision_objects[0] 'Can1': header.frame_id "
+                                     "'panda_hand' is neither the robot's root 'panda_link0'"));
+  // A scene matrix that differs from the SRDF's (panda_hand vs panda_link0 allowed, both ways).
+  flags = Flags("box", "0001");
+  flags.moveit_scene = Edited(flags.moveit_scene,
+                              "    - [false, true, false, false, false, true, true, false, true, "
+                              "true, true]\n",
+                              "    - [false, true, true, false, false, true, true, false, true, "
+                              "true, true]\n",
+                              "mbm_acm_scene.yaml");
+  flags.moveit_scene = Edited(flags.moveit_scene,
+                              "    - [false, false, false, true, true, true, true, false, false, "
+                              "false, false]\n",
+                              "    - [true, false, false, true, true, true, true, false, false, "
+                              "false, false]\n",
+                              "mbm_acm_scene.yaml");
+  s = LoadProblem(flags).status();
+  EXPECT_THAT(s.message(), HasSubstr("allowed_collision_matrix: allows 'panda_link0' vs "
+                                     "'panda_hand', which the robot's matrix (its SRDF's "
+                                     "disable_collisions) checks"));
+}
+
+TEST_F(MoveItProblemTest, PoseGoalOfTheTipLink) {
+  ProblemFlags flags = Flags("box", "0001");
+  const std::string pose_goal =
+      "goal_constraints:\n"
+      "  - position_constraints:\n"
+      "      - link_name: panda_link8\n"
+      "        target_point_offset: {x: 0, y: 0, z: 0.1}\n"
+      "        constraint_region:\n"
+      "          primitives: [{type: sphere, dimensions: [0.01]}]\n"
+      "          primitive_poses: [{position: [0.4, 0.1, 0.5], orientation: [0, 0, 0, 1]}]\n"
+      "    orientation_constraints:\n"
+      "      - link_name: panda_link8\n"
+      "        orientation: [1, 0, 0, 0]\n"
+      "        absolute_x_axis_tolerance: 0.01\n"
+      "        absolute_y_axis_tolerance: 0.01\n"
+      "        absolute_z_axis_tolerance: 0.01\n"
+      "  - joint_constraints:\n";
+  flags.moveit_request = Edited(flags.moveit_request, "goal_constraints:\n  - joint_constraints:\n",
+                                pose_goal, "mbm_pose_goal.yaml");
+  absl::StatusOr<Problem> problem = LoadProblem(flags);
+  ASSERT_TRUE(problem.ok()) << problem.status();
+  EXPECT_FALSE(problem->q_goal.has_value());
+  ASSERT_TRUE(problem->X_WE_goal.has_value());
+  // Rotated by pi about x, the offset (0, 0, 0.1) points down: the flange is 0.1 m above.
+  EXPECT_TRUE(problem->X_WE_goal->translation().isApprox(Eigen::Vector3d(0.4, 0.1, 0.6)))
+      << problem->X_WE_goal->translation().transpose();
+  EXPECT_NEAR(problem->X_WE_goal->linear()(2, 2), -1, 1e-12);
+
+  flags.moveit_request = Edited(flags.moveit_request, "link_name: panda_link8",
+                                "link_name: panda_hand", "mbm_pose_goal_hand.yaml");
+  EXPECT_THAT(LoadProblem(flags).status().message(),
+              HasSubstr("goal_constraints[0].position_constraints[0].link_name 'panda_hand' is "
+                        "not the tip link 'panda_link8'"));
 }
 
 }  // namespace

@@ -68,6 +68,9 @@ std::string PandaUrdfPath() {
 std::string PandaSrdfPath() {
   return PandaRobotsDir() + "/moveit_resources_panda_moveit_config/config/panda.srdf";
 }
+std::string MotionBenchMakerPandaDir() {
+  return std::string(VRC_SOURCE_DIR) + "/../shared/benchmarks/motionbenchmaker/panda";
+}
 bool HavePanda() { return std::filesystem::is_regular_file(PandaUrdfPath()); }
 
 absl::StatusOr<model::RobotModel> LoadPanda(const std::string& group,

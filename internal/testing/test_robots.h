@@ -37,6 +37,10 @@ std::string PandaRobotsDir();
 std::string PandaUrdfPath();
 std::string PandaSrdfPath();
 bool HavePanda();
+// MotionBenchMaker's Panda problems (../shared/benchmarks/motionbenchmaker/panda beside the
+// source tree): one folder per family, sceneNNNN.yaml + requestNNNN.yaml.
+std::string MotionBenchMakerPandaDir();
+
 // The Panda loaded with its SRDF, planning `group`, the other joints held at `held` (see
 // model::LoadOptions::held_positions).
 absl::StatusOr<model::RobotModel> LoadPanda(const std::string& group = "panda_arm",
