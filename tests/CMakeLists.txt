@@ -63,3 +63,8 @@ add_dependencies(abuse_test collisiond machinebox vrc_robot_data vrc_data)
 vrc_test(mbm_plan_test SRCS mbm_plan_test.cc
   DEPS vrc::testing vrc::collision vrc::moveit_scene vrc::model nlohmann_json::nlohmann_json)
 add_dependencies(mbm_plan_test planner hmi vrc_robot_data vrc_data)
+
+# vrcbench mbm on two shared MotionBenchMaker problems: its JSON rows and OMPL log.
+vrc_test(vrcbench_mbm_test SRCS vrcbench_mbm_test.cc
+  DEPS vrc::testing nlohmann_json::nlohmann_json absl::strings)
+add_dependencies(vrcbench_mbm_test vrcbench vrc_robot_data vrc_data)

@@ -1,4 +1,4 @@
-add_executable(vrcbench main.cc setpoints.cc elasticity.cc)
+add_executable(vrcbench main.cc setpoints.cc elasticity.cc mbm.cc)
 target_link_libraries(vrcbench PRIVATE vrc::cli vrc::collision vrc::planning vrc::peers vrc::rpc
                       vrc::remote_collision vrc::metrics_client vrc::plot vrc::process
                       vrc::statistics vrc::proto gRPC::grpc++ absl::time)

@@ -25,6 +25,10 @@
 //       Checks per second, p50/p99 query latency and planning time against the number of
 //       collisiond pods, read back from a real Prometheus server scraping them and cross-checked
 //       against the bench's own counts; an SVG plot (see elasticity.h).
+//   vrcbench mbm --robot URDF --srdf SRDF --group GROUP --package-path DIR --problems DIR
+//                [--families a,b] [--problems-per-family N] [--planners connect,ompl-rrtconnect]
+//                [--time-limit S] [--json] [--ompl-log FILE]
+//       MotionBenchMaker's problems planned by CONNECT and OMPL on the same checker (see mbm.h).
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -43,6 +47,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "cmd/vrcbench/elasticity.h"
+#include "cmd/vrcbench/mbm.h"
 #include "cmd/vrcbench/setpoints.h"
 #include "internal/cli/flags.h"
 #include "internal/cli/plan_command.h"
@@ -69,7 +74,9 @@ constexpr char kUsage[] =
     "  concurrent  several plans at once, in-process and against 1..K collisiond pods\n"
     "  roundtrip   one check: in-process, unary call, stream message (per-call overhead)\n"
     "  setpoints   machine box setpoint latency, cycle jitter, missed cycles at 25/4/1 ms\n"
-    "  elasticity  checks/s and latency against 1..K pods, read back from a real Prometheus\n";
+    "  elasticity  checks/s and latency against 1..K pods, read back from a real Prometheus\n"
+    "  mbm         MotionBenchMaker problems: CONNECT beside OMPL on the same checker (see "
+    "mbm.h)\n";
 
 // Forwards to a checker and adds the wall-clock time spent inside it to *seconds: for the split of
 // a run's real time into the planner's own work and its collision checks (local or remote). Two
@@ -859,6 +866,7 @@ int main(int argc, char** argv) {
   if (experiment == "roundtrip") return vrc::Roundtrip(args);
   if (experiment == "setpoints") return vrc::bench::Setpoints(args);
   if (experiment == "elasticity") return vrc::bench::Elasticity(args);
+  if (experiment == "mbm") return vrc::bench::Mbm(args);
   std::fprintf(stderr, "vrcbench: unknown experiment '%s'\n%s", experiment.c_str(), vrc::kUsage);
   return 2;
 }
