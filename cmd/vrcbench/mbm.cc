@@ -83,6 +83,7 @@ struct Run {
   int waypoints = 0;
   int tree_size = 0;
   uint64_t cd_queries = 0;
+  uint64_t search_cd_queries = 0;  // of which the search (CONNECT's rrt_cd_queries; OMPL: all)
 };
 
 double PathLength(const std::vector<Eigen::VectorXd>& path) {
@@ -112,17 +113,18 @@ absl::StatusOr<std::string> PathProblem(const cli::Problem& problem,
 struct Summary {
   int problems = 0, solved = 0;
   double time_median = 0, time_mean = 0, time_p95 = 0, search_median = 0;
-  double length_median = 0, duration_median = 0, cd_median = 0;
+  double length_median = 0, duration_median = 0, cd_median = 0, search_cd_median = 0;
 };
 
 Summary Summarise(const std::vector<const Run*>& runs) {
-  std::vector<double> times, search, lengths, durations, cd;
+  std::vector<double> times, search, lengths, durations, cd, search_cd;
   Summary s;
   for (const Run* r : runs) {
     ++s.problems;
     times.push_back(r->time_s);
     search.push_back(r->search_time_s);
     cd.push_back(static_cast<double>(r->cd_queries));
+    search_cd.push_back(static_cast<double>(r->search_cd_queries));
     if (r->solved) {
       ++s.solved;
       lengths.push_back(r->path_length);
@@ -136,6 +138,7 @@ Summary Summarise(const std::vector<const Run*>& runs) {
   s.length_median = statistics::Median(lengths);
   s.duration_median = statistics::Median(durations);
   s.cd_median = statistics::Median(cd);
+  s.search_cd_median = statistics::Median(search_cd);
   return s;
 }
 
@@ -148,7 +151,8 @@ nlohmann::json RowJson(const std::string& family, const std::string& planner, co
           {"search_time_s", {{"median", s.search_median}}},
           {"path_length", {{"median", s.length_median}}},
           {"duration_s", {{"median", s.duration_median}}},
-          {"cd_queries", {{"median", s.cd_median}}}};
+          {"cd_queries", {{"median", s.cd_median}}},
+          {"search_cd_queries", {{"median", s.search_cd_median}}}};
 }
 
 std::string Hostname() {
@@ -371,6 +375,7 @@ int Mbm(const std::vector<std::string>& args) {
             run.planner_solved = true;
             run.search_time_s = result->stats.rrt_time_s;
             run.cd_queries = result->stats.cd_queries;
+            run.search_cd_queries = result->stats.rrt_cd_queries;
             run.tree_size = result->stats.tree_size;
             run.duration_s = result->trajectory.duration_s();
             path = result->waypoints;
@@ -395,6 +400,7 @@ int Mbm(const std::vector<std::string>& args) {
             run.reason = std::string(result.status().message());
           } else {
             run.cd_queries = result->cd_queries;
+            run.search_cd_queries = result->cd_queries;
             run.tree_size = result->tree_size;
             if (result->solved) {
               run.planner_solved = true;
@@ -436,9 +442,9 @@ int Mbm(const std::vector<std::string>& args) {
   std::vector<std::string> row_families = families;
   if (families.size() > 1) row_families.push_back("all");
   nlohmann::json rows = nlohmann::json::array();
-  std::string table = absl::StrFormat("%-16s %-16s %9s %10s %10s %10s %10s %9s %9s %10s\n",
-                                      "family", "planner", "solved", "median ms", "mean ms",
-                                      "p95 ms", "search ms", "length", "dur. s", "CD queries");
+  std::string table = absl::StrFormat(
+      "%-16s %-16s %9s %10s %10s %10s %10s %9s %9s %10s %10s\n", "family", "planner", "solved",
+      "median ms", "mean ms", "p95 ms", "search ms", "length", "dur. s", "CD queries", "search CD");
   for (const std::string& family : row_families) {
     for (const PlannerSpec& planner : *planners) {
       std::vector<const Run*> mine;
@@ -450,9 +456,10 @@ int Mbm(const std::vector<std::string>& args) {
       const Summary s = Summarise(mine);
       rows.push_back(RowJson(family, planner.name, s));
       absl::StrAppendFormat(
-          &table, "%-16s %-16s %4d/%-4d %10.3f %10.3f %10.3f %10.3f %9.3f %9.3f %10.0f\n", family,
-          planner.name, s.solved, s.problems, s.time_median * 1e3, s.time_mean * 1e3,
-          s.time_p95 * 1e3, s.search_median * 1e3, s.length_median, s.duration_median, s.cd_median);
+          &table, "%-16s %-16s %4d/%-4d %10.3f %10.3f %10.3f %10.3f %9.3f %9.3f %10.0f %10.0f\n",
+          family, planner.name, s.solved, s.problems, s.time_median * 1e3, s.time_mean * 1e3,
+          s.time_p95 * 1e3, s.search_median * 1e3, s.length_median, s.duration_median, s.cd_median,
+          s.search_cd_median);
     }
   }
   nlohmann::json unsolved = nlohmann::json::array();

@@ -21,7 +21,8 @@
 // not; path length (joint-space L2, summed over segments), trajectory duration median over the
 // solved runs; CD queries (configurations the checker examined) median over every run. --json
 // prints the rows as {family, planner, problems, solved, time_s: {median, mean, p95},
-// path_length: {median}, duration_s: {median}, cd_queries: {median}, search_time_s: {median}}
+// path_length: {median}, duration_s: {median}, cd_queries: {median}, search_time_s: {median},
+// search_cd_queries: {median}} (the search alone: CONNECT without its shortcut and checks)
 // and the unsolved runs with their reason. --ompl-log FILE writes OMPL's benchmark log format
 // (ompl::tools::Benchmark::saveResultsToStream's), which ompl_benchmark_statistics.py and
 // Planner Arena read.
