@@ -12,6 +12,7 @@
 #include <iostream>
 #include <limits>
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -73,6 +74,7 @@ struct Run {
   std::string problem;  // "request0001"
   int number = 0;       // 1
   std::string planner;
+  bool planned = true;          // false: the problem could not be read (see reason)
   bool planner_solved = false;  // the planner says so
   bool solved = false;          // and the path checks out on the second checker
   std::string reason;           // why not solved
@@ -121,6 +123,7 @@ Summary Summarise(const std::vector<const Run*>& runs) {
   Summary s;
   for (const Run* r : runs) {
     ++s.problems;
+    if (!r->planned) continue;  // counted unsolved, but it has no time or queries
     times.push_back(r->time_s);
     search.push_back(r->search_time_s);
     cd.push_back(static_cast<double>(r->cd_queries));
@@ -242,8 +245,8 @@ absl::Status WriteOmplLog(const std::string& path, const std::vector<PlannerSpec
       const std::string duration = r->solved ? absl::StrCat(r->duration_s) : "";
       out << 0 << "; " << r->cd_queries << "; " << (r->solved ? 1 : 0) << "; " << family << "; "
           << r->tree_size << "; " << r->number << "; " << length << "; " << segments << "; "
-          << (r->planner_solved ? 1 : 0) << "; " << status << "; " << r->time_s << "; " << duration
-          << "; \n";
+          << (r->planner_solved ? 1 : 0) << "; " << status << "; "
+          << (r->planned ? absl::StrCat(r->time_s) : "") << "; " << duration << "; \n";
     }
     out << ".\n";
   }
@@ -341,19 +344,40 @@ int Mbm(const std::vector<std::string>& args) {
       const std::filesystem::path dir = std::filesystem::path(problems_dir) / family;
       f.moveit_scene = (dir / ("scene" + number + ".yaml")).string();
       f.moveit_request = (dir / ("request" + number + ".yaml")).string();
+      // A problem that cannot be read or checked (a pose goal, an unsupported scene) is counted
+      // unsolved for every planner, with the reason, and the bench goes on.
       absl::StatusOr<cli::Problem> problem = cli::LoadProblem(f);
-      if (!problem.ok()) return Fail(1, problem.status());
-      if (!problem->q_goal.has_value()) {
-        return Fail(1, absl::InvalidArgumentError(
-                           absl::StrCat(f.moveit_request, ": vrcbench mbm needs a joint goal")));
+      absl::Status refused = problem.status();
+      if (refused.ok() && !problem->q_goal.has_value()) {
+        refused = absl::InvalidArgumentError(
+            absl::StrCat(f.moveit_request, ": vrcbench mbm needs a joint goal"));
       }
-      absl::StatusOr<planning::PlanRequest> request = cli::BuildRequest(*problem, planner_flags);
-      if (!request.ok()) return Fail(2, request.status());
-      // The planners' checker, and a second one, built apart, that validates their paths.
-      auto checker = collision::FclCollisionChecker::Create(*problem->robot, problem->scene);
-      if (!checker.ok()) return Fail(1, checker.status());
-      auto validator = collision::FclCollisionChecker::Create(*problem->robot, problem->scene);
-      if (!validator.ok()) return Fail(1, validator.status());
+      absl::StatusOr<planning::PlanRequest> request = absl::UnknownError("not built");
+      absl::StatusOr<std::unique_ptr<collision::FclCollisionChecker>> checker = request.status(),
+                                                                      validator = request.status();
+      if (refused.ok()) {
+        request = cli::BuildRequest(*problem, planner_flags);
+        if (!request.ok()) return Fail(2, request.status());
+        // The planners' checker, and a second one, built apart, that validates their paths.
+        checker = collision::FclCollisionChecker::Create(*problem->robot, problem->scene);
+        validator = collision::FclCollisionChecker::Create(*problem->robot, problem->scene);
+        refused = checker.ok() ? validator.status() : checker.status();
+      }
+      if (!refused.ok()) {
+        for (const PlannerSpec& planner : *planners) {
+          Run run;
+          run.family = family;
+          run.problem = "request" + number;
+          run.number = std::atoi(number.c_str());
+          run.planner = planner.name;
+          run.planned = false;
+          run.reason = absl::StrCat("not planned: ", refused.message());
+          std::fprintf(stderr, "vrcbench mbm: %s/%s %s unsolved: %s\n", family.c_str(),
+                       run.problem.c_str(), planner.name.c_str(), run.reason.c_str());
+          runs.push_back(std::move(run));
+        }
+        continue;
+      }
       const double resolution = request->check_resolution;
       for (const PlannerSpec& planner : *planners) {
         Run run;

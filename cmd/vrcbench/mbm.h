@@ -12,6 +12,9 @@
 //    resolution, no simplification, as the paper rows run it) with --time-limit; its path is then
 //    time-parameterised (outside the timing) by interpolation::TimeParameterizePath with the same
 //    timing options Plan uses, for the duration column.
+// A problem that cannot be read or checked (a pose goal, a group vrc cannot plan, an unsupported
+// scene) counts as unsolved for every planner, with the reason, and leaves the time and query
+// statistics alone; the bench goes on.
 // A run counts as solved only when its joint path starts at the start, ends at the goal and
 // every segment checks free at the motion resolution on a second checker built apart for the
 // problem (whose queries are not counted).
