@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -87,6 +88,20 @@ struct Run {
   uint64_t cd_queries = 0;
   uint64_t search_cd_queries = 0;  // of which the search (CONNECT's rrt_cd_queries; OMPL: all)
 };
+
+Run NewRun(const std::string& family, const std::string& number, const PlannerSpec& planner) {
+  Run run;
+  run.family = family;
+  run.problem = "request" + number;
+  run.number = std::atoi(number.c_str());
+  run.planner = planner.name;
+  return run;
+}
+
+void ReportUnsolved(const Run& run) {
+  std::fprintf(stderr, "vrcbench mbm: %s/%s %s unsolved: %s\n", run.family.c_str(),
+               run.problem.c_str(), run.planner.c_str(), run.reason.c_str());
+}
 
 double PathLength(const std::vector<Eigen::VectorXd>& path) {
   double length = 0;
@@ -365,26 +380,17 @@ int Mbm(const std::vector<std::string>& args) {
       }
       if (!refused.ok()) {
         for (const PlannerSpec& planner : *planners) {
-          Run run;
-          run.family = family;
-          run.problem = "request" + number;
-          run.number = std::atoi(number.c_str());
-          run.planner = planner.name;
+          Run run = NewRun(family, number, planner);
           run.planned = false;
           run.reason = absl::StrCat("not planned: ", refused.message());
-          std::fprintf(stderr, "vrcbench mbm: %s/%s %s unsolved: %s\n", family.c_str(),
-                       run.problem.c_str(), planner.name.c_str(), run.reason.c_str());
+          ReportUnsolved(run);
           runs.push_back(std::move(run));
         }
         continue;
       }
       const double resolution = request->check_resolution;
       for (const PlannerSpec& planner : *planners) {
-        Run run;
-        run.family = family;
-        run.problem = "request" + number;
-        run.number = std::atoi(number.c_str());
-        run.planner = planner.name;
+        Run run = NewRun(family, number, planner);
         std::vector<Eigen::VectorXd> path;
         if (!planner.ompl.has_value()) {
           planning::PlanRequest r = *request;
@@ -451,10 +457,7 @@ int Mbm(const std::vector<std::string>& args) {
           run.path_length = PathLength(path);
           run.waypoints = static_cast<int>(path.size());
         }
-        if (!run.solved) {
-          std::fprintf(stderr, "vrcbench mbm: %s/%s %s unsolved: %s\n", family.c_str(),
-                       run.problem.c_str(), planner.name.c_str(), run.reason.c_str());
-        }
+        if (!run.solved) ReportUnsolved(run);
         runs.push_back(std::move(run));
       }
     }
