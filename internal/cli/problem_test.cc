@@ -345,6 +345,35 @@ TEST_F(MoveItProblemTest, BadFlagsAndFilesAreRefusedNamingThem) {
                                      "disable_collisions) checks"));
 }
 
+TEST_F(MoveItProblemTest, StartStateAttachedObjectsAreCarried) {
+  ProblemFlags flags = Flags("box", "0001");
+  flags.moveit_request =
+      Edited(flags.moveit_request, "start_state:\n",
+             "start_state:\n"
+             "  attached_collision_objects:\n"
+             "    - link_name: panda_hand\n"
+             "      touch_links: [panda_leftfinger, panda_rightfinger]\n"
+             "      object:\n"
+             "        id: tool\n"
+             "        primitives: [{type: box, dimensions: [0.02, 0.02, 0.02]}]\n"
+             "        primitive_poses: [{position: [0, 0, 0.1]}]\n",
+             "mbm_attached_request.yaml");
+  absl::StatusOr<Problem> problem = LoadProblem(flags);
+  ASSERT_TRUE(problem.ok()) << problem.status();
+  ASSERT_EQ(problem->scene.attached.size(), 1u);
+  const scene::AttachedObject& tool = problem->scene.attached[0];
+  EXPECT_EQ(tool.name, "tool");
+  EXPECT_EQ(tool.link, "panda_hand");
+  EXPECT_THAT(tool.touch_links, ::testing::Contains("panda_leftfinger"));
+  EXPECT_THAT(tool.touch_links, ::testing::Contains("panda_hand"));
+  EXPECT_FALSE(problem->scene.objects.empty());
+  // --no-attached drops it, as for a scenario's.
+  flags.no_attached = true;
+  problem = LoadProblem(flags);
+  ASSERT_TRUE(problem.ok()) << problem.status();
+  EXPECT_TRUE(problem->scene.attached.empty());
+}
+
 TEST_F(MoveItProblemTest, PoseGoalOfTheTipLink) {
   ProblemFlags flags = Flags("box", "0001");
   const std::string pose_goal =
