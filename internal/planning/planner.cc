@@ -192,17 +192,26 @@ absl::StatusOr<std::vector<Eigen::VectorXd>> ShortcutPath(
     std::vector<Eigen::VectorXd> path, const std::optional<HorizontalConstraint>& constraint,
     int iterations, double resolution, uint64_t seed) {
   Rng rng(seed);
+  // Pairs (i, j) of the current path whose shortcut was found blocked: on a short path the same
+  // pair is drawn again and again (a 3-waypoint path from CONNECT: about 44 of 200 draws), and the
+  // checker is deterministic, so asking again would only repeat its answer. Forgotten when the
+  // path changes. The draws, and so the path, are the same as without it.
+  std::vector<bool> blocked(path.size() * path.size(), false);
   for (int it = 0; it < iterations && path.size() > 2; ++it) {
     size_t i = rng.UniformIndex(path.size());
     size_t j = rng.UniformIndex(path.size());
     if (i > j) std::swap(i, j);
-    if (j - i < 2) continue;
+    if (j - i < 2 || blocked[i * path.size() + j]) continue;
     absl::StatusOr<bool> free =
         IsMotionFeasible(robot, checker, path[i], path[j], constraint, resolution);
     if (!free.ok()) return free.status();
-    if (*free)
+    if (*free) {
       path.erase(path.begin() + static_cast<std::ptrdiff_t>(i) + 1,
                  path.begin() + static_cast<std::ptrdiff_t>(j));
+      blocked.assign(path.size() * path.size(), false);
+    } else {
+      blocked[i * path.size() + j] = true;
+    }
   }
   return path;
 }

@@ -98,8 +98,9 @@ absl::StatusOr<PlanResult> Plan(const model::RobotModel& robot,
                                 collision::CollisionChecker& checker, const PlanRequest& request);
 
 // Random shortcutting (as OMPL's PathSimplifier does): `iterations` times, pick two waypoints at
-// random and, when the straight motion between them is feasible, drop those in between.
-// Deterministic for a given seed.
+// random and, when the straight motion between them is feasible, drop those in between. A pair
+// found blocked is not checked again until the path changes (the checker would give the same
+// answer). Deterministic for a given seed.
 absl::StatusOr<std::vector<Eigen::VectorXd>> ShortcutPath(
     const model::RobotModel& robot, collision::CollisionChecker& checker,
     std::vector<Eigen::VectorXd> path, const std::optional<HorizontalConstraint>& constraint,
