@@ -19,6 +19,7 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "internal/collision/allowed_collision_matrix.h"
+#include "internal/common/check.h"
 #include "internal/common/status_macros.h"
 #include "internal/scene/moveit_scene.h"
 #include "internal/scene/scenario.h"
@@ -140,6 +141,11 @@ absl::StatusOr<MoveItInput> ReadMoveItProblem(const ProblemFlags& flags, RobotFl
   return in;
 }
 
+// Whether MoveIt's frame_id names vrc's planning frame W: empty, the robot's root link or "world".
+bool IsPlanningFrame(const std::string& frame_id, const model::RobotModel& robot) {
+  return frame_id.empty() || frame_id == robot.link(0).name || frame_id == "world";
+}
+
 // Where the model holds joint `name` (a movable joint off the chain), if it is one.
 std::optional<double> HeldPosition(const model::RobotModel& robot, const std::string& name) {
   for (const model::Link& link : robot.links()) {
@@ -200,11 +206,10 @@ absl::Status CheckAllowedCollisions(const scene::MoveItScene& moveit, const scen
 absl::Status ApplyMoveItProblem(const MoveItInput& in, Problem* problem) {
   const model::RobotModel& robot = *problem->robot;
   const std::string request_what = RequestWhat(in.request);
-  if (robot.group() != in.request.group_name) {
-    return absl::InvalidArgumentError(absl::StrCat(request_what, ": group_name '",
-                                                   in.request.group_name, "' is not the group '",
-                                                   robot.group(), "' the robot is loaded with"));
-  }
+  // ReadMoveItProblem gave the robot the request's group (or refused another --group).
+  VRC_CHECK(robot.group() == in.request.group_name)
+      << "robot loaded with group '" << robot.group() << "' for a request of group '"
+      << in.request.group_name << "'";
   VRC_ASSIGN_OR_RETURN(const scene::SplitJoints start,
                        scene::SplitJointValues(robot, in.start,
                                                absl::StrCat(request_what,
@@ -264,7 +269,7 @@ absl::Status ApplyMoveItProblem(const MoveItInput& in, Problem* problem) {
             absl::StrCat(request_what, ": goal_constraints[0].", key, ".link_name '", *link,
                          "' is not the tip link '", tip, "' that vrc plans the pose of"));
       }
-      if (!frame->empty() && *frame != root && *frame != "world") {
+      if (!IsPlanningFrame(*frame, robot)) {
         return absl::InvalidArgumentError(
             absl::StrCat(request_what, ": goal_constraints[0].", key, ".header.frame_id '", *frame,
                          "' is neither the robot's root '", root, "' nor world"));
@@ -282,7 +287,7 @@ absl::Status ApplyMoveItProblem(const MoveItInput& in, Problem* problem) {
   size_t world_index = 0;
   for (const scene::MoveItObject& o : in.scene.objects) {
     if (o.attached) continue;
-    if (!o.frame_id.empty() && o.frame_id != root && o.frame_id != "world") {
+    if (!IsPlanningFrame(o.frame_id, robot)) {
       return absl::InvalidArgumentError(
           absl::StrCat(SceneWhat(in.scene), ": world.collision_objects[", world_index, "] '", o.id,
                        "': header.frame_id '", o.frame_id, "' is neither the robot's root '", root,
