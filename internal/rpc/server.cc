@@ -227,7 +227,7 @@ struct Server::Impl {
   prometheus::Counter* refused_for_headroom = nullptr;
   prometheus::Counter* refused_out_of_descriptors = nullptr;
   HealthService health;
-  CallCount calls;  // outlives the gRPC server (server_ is destroyed before impl_)
+  CallCount calls;                  // outlives the gRPC server (server_ is destroyed before impl_)
   std::shared_ptr<AuditLog> audit;  // the same (its authorizer hook holds it too)
   Mutex mu;
   CondVar cv;
