@@ -29,6 +29,14 @@ int64_t SteadyNowNs() {
       .count();
 }
 
+// What tells a changed policy file apart: its modification time (ns) and size; {-1, -2} when the
+// file cannot be stat'ed, which no readable file matches.
+std::pair<int64_t, int64_t> FileStamp(const std::string& path) {
+  struct stat st {};
+  if (stat(path.c_str(), &st) != 0) return {-1, -2};
+  return {st.st_mtim.tv_sec * 1'000'000'000LL + st.st_mtim.tv_nsec, st.st_size};
+}
+
 absl::StatusOr<std::vector<std::string>> StringList(const YAML::Node& node,
                                                     const std::string& where, const char* key) {
   const YAML::Node list = node[key];
@@ -148,11 +156,11 @@ absl::StatusOr<std::shared_ptr<Authorizer>> Authorizer::Create(AuthorizerOptions
   if (!authorizer->options_.policy_path.empty()) {
     absl::StatusOr<AuthzPolicy> policy = AuthzPolicy::Load(authorizer->options_.policy_path);
     if (!policy.ok()) return policy.status();
-    struct stat st {};
+    const auto [mtime_ns, size] = FileStamp(authorizer->options_.policy_path);
     MutexLock lock(&authorizer->mu_);
-    if (stat(authorizer->options_.policy_path.c_str(), &st) == 0) {
-      authorizer->file_mtime_ns_ = st.st_mtim.tv_sec * 1'000'000'000LL + st.st_mtim.tv_nsec;
-      authorizer->file_size_ = st.st_size;
+    if (mtime_ns >= 0) {
+      authorizer->file_mtime_ns_ = mtime_ns;
+      authorizer->file_size_ = size;
     }
     authorizer->policy_ = std::make_shared<const AuthzPolicy>(*std::move(policy));
   }
@@ -172,10 +180,7 @@ void Authorizer::MaybeReload() {
   if (now < next) return;
   // One caller per second looks; the others go on with the policy in force.
   if (!next_check_ns_.compare_exchange_strong(next, now + 1'000'000'000LL)) return;
-  struct stat st {};
-  const bool exists = stat(options_.policy_path.c_str(), &st) == 0;
-  const int64_t mtime_ns = exists ? st.st_mtim.tv_sec * 1'000'000'000LL + st.st_mtim.tv_nsec : -1;
-  const int64_t size = exists ? st.st_size : -2;
+  const auto [mtime_ns, size] = FileStamp(options_.policy_path);
   {
     MutexLock lock(&mu_);
     if (mtime_ns == file_mtime_ns_ && size == file_size_) return;
