@@ -73,10 +73,10 @@ struct CollisionServiceOptions {
   uint64_t max_scene_triangles = SceneCacheOptions().max_scene_triangles;  // one scene, >= 1
   int max_batch_configurations = 65536;  // per CheckBatch, and per motion (its samples), >= 1
   int max_concurrent_checks = 1;         // checks computing at once (collisiond: --threads), >= 1
-  // CheckStreams open at once; one more is ended at once with RESOURCE_EXHAUSTED. Each open
-  // stream may hold about 180 KiB of transport buffers and messages when its client writes and
-  // never reads (abuse_test), so this bounds what streams can take of the pod's memory (512:
-  // about 90 MiB). A planner holds one stream per plan in progress per pod.
+  // CheckStreams open at once; one more is ended at once with RESOURCE_EXHAUSTED. An open stream
+  // whose client writes and never reads still holds its transport buffers and a message, so this
+  // bounds what streams can take of the pod's memory (the README's "Under abuse" table has the
+  // cost per stream). A planner holds one stream per plan in progress per pod.
   int max_open_streams = 512;  // >= 1
 };
 

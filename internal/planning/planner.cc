@@ -193,9 +193,9 @@ absl::StatusOr<std::vector<Eigen::VectorXd>> ShortcutPath(
     int iterations, double resolution, uint64_t seed) {
   Rng rng(seed);
   // Pairs (i, j) of the current path whose shortcut was found blocked: on a short path the same
-  // pair is drawn again and again (a 3-waypoint path from CONNECT: about 44 of 200 draws), and the
-  // checker is deterministic, so asking again would only repeat its answer. Forgotten when the
-  // path changes. The draws, and so the path, are the same as without it.
+  // pair is drawn again and again, and the checker is deterministic, so asking again would only
+  // repeat its answer. Forgotten when the path changes. The draws, and so the path, are the same
+  // as without it.
   std::vector<bool> blocked(path.size() * path.size(), false);
   for (int it = 0; it < iterations && path.size() > 2; ++it) {
     size_t i = rng.UniformIndex(path.size());

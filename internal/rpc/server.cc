@@ -394,11 +394,11 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   quota.Resize(static_cast<size_t>(o.flags.memory_quota_mib) << 20);
   builder.SetResourceQuota(quota);
   // Memory per client. gRPC's BDP probe grows a connection's receive windows to what the link
-  // carries, and on loopback that let 100 streams whose clients write and never read their answers
-  // hold 145 MB of the pod (health then took 2-4 s). With the probe off each stream's window stays
-  // at 64 KiB, and the stream handlers read a stream's next message only after its answer is
-  // written: 300 such streams cost 19 MB (abuse_test). The check streams carry one step (a few
-  // KiB) per round trip, so the probe gained them nothing measurable (vrcbench paper, batch row).
+  // carries, so a client that writes on streams and never reads the answers could make the server
+  // hold as much as it sent. With the probe off each stream's window stays at 64 KiB, and the
+  // stream handlers read a stream's next message only after its answer is written. The check
+  // streams carry one step (a few KiB) per round trip and gain nothing from larger windows. The
+  // README's "Under abuse" table has the measurements.
   builder.AddChannelArgument(GRPC_ARG_HTTP2_BDP_PROBE, 0);
   builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, kMaxConcurrentStreamsPerConnection);
   // The count Wait ends the stop on. With an interceptor, each operation's completion makes one
