@@ -236,8 +236,8 @@ TEST(AbuseTest, StreamsThatNeverReadAreBoundedAndHealthAnswers) {
   EXPECT_TRUE(health.ok()) << health.error_message();
   EXPECT_LT(health_s, 1.0);
   EXPECT_TRUE(checked.ok()) << checked.error_message();
-  // 300 such streams cost the pod at most 64 MB (measured: about 20 MB; before the BDP probe was
-  // turned off, 100 took 145 MB and health 2-4 s).
+  // 300 such streams cost the pod at most 64 MB (the README's "Under abuse" table has what they
+  // cost).
   EXPECT_LT(rss_during - rss_before, 64 * 1024) << "kB";
 }
 

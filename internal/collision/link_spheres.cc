@@ -305,9 +305,9 @@ double DistanceToBound(const ObstacleBound& bound, const Eigen::Vector3d& p_W) {
 
 namespace {
 
-// The spheres of the robot's own links. Building them takes 6-15 ms for an arm of 20,000-100,000
-// triangles and a process makes many checkers of one robot (one per scene), so the last robot's
-// are kept, keyed by its collision content, the padding and the options.
+// The spheres of the robot's own links. Building them walks every triangle of the robot, and a
+// process makes many checkers of one robot (one per scene), so the last robot's are kept, keyed by
+// its collision content, the padding and the options.
 std::vector<BodySpheres> RobotBodySpheres(const model::RobotModel& robot, double padding_m,
                                           const SphereOptions& options) {
   struct Last {
