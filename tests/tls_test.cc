@@ -167,6 +167,46 @@ TEST_F(TlsTest, ServerRefusesClientsWithoutACertificateOfItsCa) {
   EXPECT_EQ(fake.error_code(), grpc::StatusCode::UNAVAILABLE) << fake.error_message();
 }
 
+// The kubelet's gRPC probe presents no certificate: --health-listen serves it health on a
+// plaintext port of its own, and nothing else, while the main port still wants mutual TLS.
+TEST_F(TlsTest, HealthPortAnswersProbesWithoutACertificateAndServesNothingElse) {
+  auto pod = Start("collisiond", [] {
+    std::vector<std::string> args = ServerTls("collisiond");
+    for (const char* a : {"--health-listen", "127.0.0.1:0"}) args.push_back(a);
+    return args;
+  }());
+  ASSERT_NE(pod, nullptr);
+  ASSERT_FALSE(pod->health_address().empty());
+  ASSERT_NE(pod->health_address(), pod->address());
+  const auto probe = Channel(pod->health_address(),
+                             {.cert = "", .key = "", .ca = "", .plaintext = true, .reload_s = 10});
+  EXPECT_TRUE(Health(probe).ok());
+  grpc::health::v1::HealthCheckRequest request;
+  request.set_service("vrc.v1.CollisionService");
+  grpc::health::v1::HealthCheckResponse response;
+  ASSERT_TRUE(
+      grpc::health::v1::Health::NewStub(probe)->Check(Context().get(), request, &response).ok());
+  EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
+  // Only health is registered there: the collision service is not reachable without a
+  // certificate, on either port.
+  const grpc::Status on_health_port = ModelInfo(probe);
+  EXPECT_EQ(on_health_port.error_code(), grpc::StatusCode::UNIMPLEMENTED)
+      << on_health_port.error_message();
+  const grpc::Status plain_main = ModelInfo(Channel(
+      pod->address(), {.cert = "", .key = "", .ca = "", .plaintext = true, .reload_s = 10}));
+  EXPECT_EQ(plain_main.error_code(), grpc::StatusCode::UNAVAILABLE) << plain_main.error_message();
+  EXPECT_TRUE(ModelInfo(As(pod->address(), "planner")).ok());
+  // On SIGTERM the health port reports NOT_SERVING (or is gone once the pod drained): a probe
+  // never sees SERVING from a stopping pod.
+  pod->Signal(SIGTERM);
+  const grpc::Status after = grpc::health::v1::Health::NewStub(probe)->Check(
+      Context().get(), grpc::health::v1::HealthCheckRequest(), &response);
+  EXPECT_TRUE(!after.ok() ||
+              response.status() == grpc::health::v1::HealthCheckResponse::NOT_SERVING)
+      << after.error_message();
+  EXPECT_EQ(pod->Wait(10).value_or(-1), 0);
+}
+
 TEST_F(TlsTest, RotatedCertificateIsPresentedWithoutRestart) {
   const std::string dir = g_dir + "-rotate";
   std::filesystem::remove_all(dir);

@@ -33,12 +33,16 @@ std::string AddressAfter(const std::string& line, const std::string& marker) {
   return rest;
 }
 
-bool MetricsOff(const std::vector<std::string>& args) {
+// The value of --FLAG in `args` (as "--FLAG V" or "--FLAG=V"; the last one wins), or `absent`.
+std::string FlagValue(const std::vector<std::string>& args, const std::string& flag,
+                      const std::string& absent) {
+  std::string value = absent;
+  const std::string dashed = "--" + flag;
   for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--metrics-listen=none") return true;
-    if (args[i] == "--metrics-listen" && i + 1 < args.size() && args[i + 1] == "none") return true;
+    if (args[i].rfind(dashed + "=", 0) == 0) value = args[i].substr(dashed.size() + 1);
+    if (args[i] == dashed && i + 1 < args.size()) value = args[i + 1];
   }
-  return false;
+  return value;
 }
 
 }  // namespace
@@ -112,7 +116,8 @@ absl::StatusOr<std::unique_ptr<ChildProcess>> ChildProcess::Start(const std::str
   if (access(binary.c_str(), X_OK) != 0) {
     return absl::InternalError(absl::StrCat("'", binary, "' is not executable"));
   }
-  const bool want_metrics = await_lines && !MetricsOff(args);
+  const bool want_metrics = await_lines && FlagValue(args, "metrics-listen", "") != "none";
+  const bool want_health = await_lines && FlagValue(args, "health-listen", "none") != "none";
   // Everything the child needs is built before fork: this process may run other threads, so the
   // child makes only async-signal-safe calls until exec.
   std::vector<char*> argv;
@@ -164,8 +169,8 @@ absl::StatusOr<std::unique_ptr<ChildProcess>> ChildProcess::Start(const std::str
 
   std::string buffer, seen;
   const double deadline = Now() + options.timeout_s;
-  while (await_lines &&
-         (process->address_.empty() || (want_metrics && process->metrics_.empty()))) {
+  while (await_lines && (process->address_.empty() || (want_metrics && process->metrics_.empty()) ||
+                         (want_health && process->health_.empty()))) {
     const double left = deadline - Now();
     pollfd p{process->stdout_fd_, POLLIN, 0};
     if (left <= 0 || poll(&p, 1, static_cast<int>(left * 1000) + 1) <= 0) {
@@ -186,6 +191,7 @@ absl::StatusOr<std::unique_ptr<ChildProcess>> ChildProcess::Start(const std::str
       buffer.erase(0, eol + 1);
       if (std::string a = AddressAfter(line, "listening on "); !a.empty()) process->address_ = a;
       if (std::string m = AddressAfter(line, "metrics on "); !m.empty()) process->metrics_ = m;
+      if (std::string h = AddressAfter(line, "health on "); !h.empty()) process->health_ = h;
     }
   }
   if (read_fd >= 0) {

@@ -46,8 +46,9 @@ absl::StatusOr<std::string> FindOnPath(const std::string& name);
 
 struct StartOptions {
   enum class Await {
-    // The "listening on " line, and the "metrics on " line unless the arguments hold
-    // --metrics-listen none (or --metrics-listen=none).
+    // The "listening on " line, the "metrics on " line unless the arguments hold
+    // --metrics-listen none (or --metrics-listen=none), and the "health on " line when they hold
+    // a --health-listen other than none.
     kServiceLines,
     // Nothing: Start returns once the child is forked (the caller probes its readiness).
     kNothing,
@@ -83,6 +84,8 @@ class ChildProcess {
   const std::string& address() const { return address_; }
   // The address of the "metrics on" line; "" with metrics off or not awaited.
   const std::string& metrics_address() const { return metrics_; }
+  // The address of the "health on" line (--health-listen); "" without one or not awaited.
+  const std::string& health_address() const { return health_; }
   pid_t pid() const { return pid_; }
 
   // Sends a signal (SIGTERM, SIGKILL, SIGSTOP ...); nothing once the child was reaped.
@@ -102,6 +105,7 @@ class ChildProcess {
   std::thread drain_;
   std::string address_;
   std::string metrics_;
+  std::string health_;
 };
 
 }  // namespace vrc::process

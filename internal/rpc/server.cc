@@ -178,6 +178,9 @@ void ServerFlags::Register(cli::FlagSet* flags) {
   flags->Add("listen", &listen, "gRPC address HOST:PORT (port 0: pick a free port, printed)");
   flags->Add("metrics-listen", &metrics_listen,
              "Prometheus /metrics address HOST:PORT (port 0: pick one, printed), or none");
+  flags->Add("health-listen", &health_listen,
+             "plaintext port serving only grpc.health.v1 HOST:PORT (for probes without a client "
+             "certificate; port 0: pick one, printed), or none");
   flags->Add("threads", &threads, "worker threads (0: one per core)");
   flags->Add("shutdown-grace-s", &shutdown_grace_s,
              "on SIGTERM, seconds in-flight calls get before they are cancelled");
@@ -227,6 +230,10 @@ struct Server::Impl {
   prometheus::Counter* refused_for_headroom = nullptr;
   prometheus::Counter* refused_out_of_descriptors = nullptr;
   HealthService health;
+  // --health-listen: a plaintext server with `health` alone (null without). Declared after
+  // `health`, which it serves, so that it is destroyed first.
+  std::unique_ptr<grpc::Server> health_server;
+  int health_port = 0;
   CallCount calls;                  // outlives the gRPC server (server_ is destroyed before impl_)
   std::shared_ptr<AuditLog> audit;  // the same (its authorizer hook holds it too)
   Mutex mu;
@@ -282,6 +289,15 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   if (absl::Status s = metrics::ParseHostPort(f.listen, "--listen", &host, &requested_port);
       !s.ok()) {
     return s;
+  }
+  std::string health_host;
+  if (f.health_listen != "none") {
+    int health_requested_port = 0;
+    if (absl::Status s = metrics::ParseHostPort(f.health_listen, "--health-listen", &health_host,
+                                                &health_requested_port);
+        !s.ok()) {
+      return s;
+    }
   }
   if (f.threads < 0) {
     return absl::InvalidArgumentError(absl::StrCat("--threads must be >= 0, got ", f.threads));
@@ -437,6 +453,29 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
   }
   server->port_ = bound_port;
   server->address_ = absl::StrCat(host, ":", bound_port);
+  if (o.flags.health_listen != "none") {
+    // Plaintext on purpose: it answers probes that present no certificate, and serves nothing
+    // but the health statuses (no interceptor, no authorizer: there is no other method to guard).
+    // Few threads: a probe's Check takes microseconds.
+    grpc::ServerBuilder health_builder;
+    int health_port = 0;
+    health_builder.AddListeningPort(o.flags.health_listen, grpc::InsecureServerCredentials(),
+                                    &health_port);
+    health_builder.RegisterService(&impl.health);
+    health_builder.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MAX_POLLERS, 2);
+    impl.health_server = health_builder.BuildAndStart();
+    if (impl.health_server == nullptr || health_port == 0) {
+      if (impl.health_server != nullptr) impl.health_server->Shutdown();
+      server->server_->Shutdown();
+      impl.StopQueues();
+      return absl::UnavailableError(absl::StrCat("--health-listen: cannot listen on ",
+                                                 o.flags.health_listen, " (address in use?)"));
+    }
+    impl.health_port = health_port;
+    if (absl::Status s = BoundConnectionsOn(health_port); !s.ok()) {
+      std::fprintf(stderr, "%s: %s\n", o.name.c_str(), std::string(s.message()).c_str());
+    }
+  }
 
   for (const ServiceEntry& entry : o.services) server->impl_->health.Set(entry.full_name, true);
   server->impl_->health.Set("", true);
@@ -502,12 +541,18 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(ServerOptions options) {
     if (server->impl_->exposer->enabled()) {
       std::printf("%s metrics on %s\n", o.name.c_str(), server->impl_->exposer->address().c_str());
     }
+    if (server->impl_->health_server != nullptr) {
+      std::printf("%s health on %s:%d\n", o.name.c_str(), health_host.c_str(),
+                  server->impl_->health_port);
+    }
     std::fflush(stdout);
   }
   return server;
 }
 
 int Server::metrics_port() const { return impl_->exposer != nullptr ? impl_->exposer->port() : 0; }
+
+int Server::health_port() const { return impl_->health_port; }
 
 int64_t Server::calls_in_flight() const { return impl_->calls.in_flight.load(); }
 
@@ -558,6 +603,12 @@ absl::Status Server::Wait() {
       server_->Shutdown(deadline);
       server_->Wait();
       impl_->StopQueues();
+      // The health port said NOT_SERVING through the drain (a probe then sees the pod leave,
+      // not a refused connection); it closes with the rest.
+      if (impl_->health_server != nullptr) {
+        impl_->health_server->Shutdown(std::chrono::system_clock::now());
+        impl_->health_server->Wait();
+      }
       MutexLock l(&impl_->mu);
       impl_->drained = true;
       impl_->cv.NotifyAll();

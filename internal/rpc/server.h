@@ -16,6 +16,7 @@
 // On start it prints one line per bound address to stdout and flushes, for scripts and tests:
 //   collisiond listening on 127.0.0.1:50051
 //   collisiond metrics on 127.0.0.1:9151          (no line with --metrics-listen none)
+//   collisiond health on 127.0.0.1:8086           (only with --health-listen)
 // and on stderr one line on its transport: "collisiond: mutual TLS (...)" or, with --plaintext,
 // "collisiond: plaintext (--plaintext): no transport security, no client identities".
 // Refused calls (authz.h) are counted in vrc_server_calls_refused_total{reason}.
@@ -66,6 +67,11 @@ inline constexpr int kMaxConcurrentStreamsPerConnection = 256;
 struct ServerFlags {
   std::string listen = "127.0.0.1:50051";         // HOST:PORT; port 0 picks a free port
   std::string metrics_listen = "127.0.0.1:9151";  // HOST:PORT, port 0 picks one; "none": off
+  // A second gRPC port, always plaintext, that serves grpc.health.v1.Health alone (the same
+  // statuses as the main port; no other service is registered on it, so a call to one is
+  // UNIMPLEMENTED). For probes that present no client certificate (the kubelet's gRPC probe)
+  // when the main port requires mutual TLS. "none": off. Port 0 picks a free port (printed).
+  std::string health_listen = "none";
   // Worker threads; 0: the machine's cores. The sync pool keeps up to threads + 1 idle pollers
   // (a call runs on the thread that picked it up; more concurrent calls get more threads, up to
   // threads + 256 so that long-lived streams never exhaust it), and a service may bound its
@@ -171,6 +177,8 @@ class Server {
   int port() const { return port_; }
   // The metrics port; 0 with --metrics-listen none.
   int metrics_port() const;
+  // The health-only port (ServerFlags::health_listen); 0 with --health-listen none.
+  int health_port() const;
   const std::shared_ptr<prometheus::Registry>& registry() const { return options_.registry; }
 
   // Calls in flight across every service of the server (sync and async methods, health and
