@@ -21,7 +21,7 @@ services:
     <<: *vrc
     command:
       - collisiond
-      - --plaintext  # until the TLS overlay (issue 14, item 4)
+      - --plaintext  # compose.tls.yml: mutual TLS
       - --listen=0.0.0.0:50051
       - --metrics-listen=0.0.0.0:9151
       - --threads=1
@@ -34,7 +34,7 @@ services:
     # restart: on-failure retries until the pods are up.
     command:
       - planner
-      - --plaintext  # until the TLS overlay (issue 14, item 4)
+      - --plaintext  # compose.tls.yml: mutual TLS
       - --listen=0.0.0.0:50052
       - --metrics-listen=0.0.0.0:9152
       - --scenario=pick-place
@@ -49,7 +49,7 @@ services:
     <<: *vrc
     command:
       - machinebox
-      - --plaintext  # until the TLS overlay (issue 14, item 4)
+      - --plaintext  # compose.tls.yml: mutual TLS
       - --listen=0.0.0.0:50053
       - --metrics-listen=0.0.0.0:9153
       - --can=virtual

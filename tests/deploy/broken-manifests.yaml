@@ -62,3 +62,24 @@ spec:
 apiVersion: example.com/v1
 kind: Unknown
 metadata: {name: no-schema}
+---
+apiVersion: cert-manager.io/v1
+kind: Certificate
+metadata: {name: cert-issuer-not-rendered}
+spec:
+  secretName: tls-a
+  uris: [spiffe://vrc/a]
+  issuerRef: {name: nowhere, kind: Issuer}
+---
+apiVersion: apps/v1
+kind: Deployment
+metadata: {name: secret-with-subpath}
+spec:
+  selector: {matchLabels: {a: b}}
+  template:
+    metadata: {labels: {a: b}}
+    spec:
+      securityContext: {runAsNonRoot: true}
+      volumes: [{name: tls, secret: {secretName: tls-a}}]
+      containers:
+        - {name: c, image: "vrc:latest", ports: [{containerPort: 50051}], resources: {requests: {cpu: "1", memory: 1Gi}, limits: {cpu: "1", memory: 1Gi}}, readinessProbe: {grpc: {port: 50051}}, livenessProbe: {grpc: {port: 50051}}, securityContext: {allowPrivilegeEscalation: false}, volumeMounts: [{name: tls, mountPath: /etc/vrc/tls/tls.crt, subPath: tls.crt}]}

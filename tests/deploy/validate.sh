@@ -67,7 +67,8 @@ if [ ${#overlays[@]} -gt 0 ]; then
 fi
 # The validator's self-test: every object of broken-manifests.yaml has one mistake (wrong type,
 # bad enum, misspelt field, selector mismatch, missing required field, CRD field of the wrong
-# type, unknown kind) and must be rejected.
+# type, unknown kind, a Certificate whose Issuer is not rendered, a Secret mounted by subPath) and
+# must be rejected.
 broken="$ROOT/tests/deploy/broken-manifests.yaml"
 node "$TOOLS/validate-k8s.mjs" "broken=$broken" >"$TMP/broken.out" 2>&1
 rc=$?
@@ -115,6 +116,48 @@ for o in "${overlays[@]}"; do
     || fail "overlay $name: $(cat "$TMP/req.out")"
 done
 
+# The TLS overlays (those that render cert-manager Certificates): what mutual TLS needs of them.
+for o in "${overlays[@]}"; do
+  name="${o%%=*}"
+  f="${o#*=}"
+  grep -q '^kind: Certificate' "$f" || continue
+  node --input-type=module -e '
+    import { readFileSync } from "node:fs";
+    import { parseAllDocuments } from "yaml";
+    const objs = parseAllDocuments(readFileSync(process.argv[1], "utf8")).map((d) => d.toJS()).filter(Boolean);
+    const certs = objs.filter((o) => o.kind === "Certificate");
+    const errs = [];
+    for (const id of ["operator", "viewer"])
+      if (!certs.some((c) => (c.spec.uris || []).includes(`spiffe://vrc/${id}`))) errs.push(`no certificate for spiffe://vrc/${id}`);
+    for (const name of ["collisiond", "planner", "machinebox"]) {
+      const d = objs.find((o) => o.kind === "Deployment" && o.metadata.name === name);
+      const pod = d.spec.template.spec, c = pod.containers[0], args = c.args || [];
+      const flag = (f) => args.find((a) => a.startsWith(`--${f}=`));
+      if (args.includes("--plaintext")) errs.push(`${name}: still --plaintext`);
+      for (const f of ["tls-cert", "tls-key", "tls-ca", "authz-policy", "health-listen"])
+        if (!flag(f)) errs.push(`${name}: no --${f}`);
+      const health = Number((flag("health-listen") || "").split(":").pop());
+      for (const p of ["startupProbe", "readinessProbe", "livenessProbe"])
+        if (c[p]?.grpc?.port !== health) errs.push(`${name}: ${p} is not on the health port ${health}`);
+      // The Secret mounted where --tls-cert points must be a Certificate naming this service.
+      const dir = (flag("tls-cert") || "").replace(/^--tls-cert=/, "").replace(/\/[^/]*$/, "");
+      const mount = (c.volumeMounts || []).find((m) => m.mountPath === dir);
+      const vol = (pod.volumes || []).find((v) => v.name === mount?.name);
+      const cert = certs.find((x) => x.spec.secretName === vol?.secret?.secretName);
+      if (!cert) errs.push(`${name}: no Certificate Secret mounted at ${dir}`);
+      else if (!(cert.spec.uris || []).includes(`spiffe://vrc/${name}`)) errs.push(`${name}: mounted certificate is not spiffe://vrc/${name}`);
+      else if (!(cert.spec.dnsNames || []).includes(`${name}.vrc.svc.cluster.local`)) errs.push(`${name}: certificate lacks DNS ${name}.vrc.svc.cluster.local`);
+    }
+    if (!objs.some((o) => o.kind === "NetworkPolicy" && o.metadata.name === "machinebox")) errs.push("machinebox NetworkPolicy dropped");
+    if (errs.length) { console.log(errs.join("; ")); process.exit(1); }
+  ' "$f" >"$TMP/req.out" 2>&1 \
+    && pass "overlay $name: mutual TLS on every service, identities for operator and viewer, probes on the plaintext health port, certificates mounted whole" \
+    || fail "overlay $name: $(cat "$TMP/req.out")"
+done
+cmp -s "$ROOT/deploy/k8s/components/tls/files/authz-policy.yaml" "$ROOT/deploy/security/authz-policy.yaml" \
+  && pass "components/tls/files/authz-policy.yaml equals deploy/security/authz-policy.yaml" \
+  || fail "deploy/k8s/components/tls/files/authz-policy.yaml differs from deploy/security/authz-policy.yaml (copy it)"
+
 step "kubernetes: ConfigMap copies of the robot and the scene"
 files="$ROOT/deploy/k8s/base/files"
 cmp -s "$files/scene-pick-place.yaml" "$ROOT/data/scenes/pick-place.yaml" \
@@ -147,6 +190,12 @@ if [ -n "$bins" ] && [ -x "$bins/collisiond" ] && [ -x "$bins/planner" ] && [ -x
   bash "$ROOT/tests/deploy/smoke-args.sh" compose "$ROOT/deploy/compose/docker-compose.yml" "$bins" \
     "$BUILD_DIR/share/vrc" >"$TMP/smoke-compose.out" 2>&1 &
   smokes+=("$!:compose:$TMP/smoke-compose.out")
+  compose_tls="$TMP/compose-tls.yml"
+  docker-compose -f "$ROOT/deploy/compose/docker-compose.yml" -f "$ROOT/deploy/compose/compose.tls.yml" \
+    config >"$compose_tls" 2>"$TMP/compose-tls.err" || cp "$TMP/compose-tls.err" "$compose_tls"
+  bash "$ROOT/tests/deploy/smoke-args.sh" compose "$compose_tls" "$bins" \
+    "$BUILD_DIR/share/vrc" >"$TMP/smoke-compose-tls.out" 2>&1 &
+  smokes+=("$!:compose with compose.tls.yml:$TMP/smoke-compose-tls.out")
   for s in "${smokes[@]}"; do
     IFS=: read -r pid what out <<<"$s"
     if wait "$pid"; then
@@ -189,6 +238,9 @@ if docker-compose -f "$compose" --profile front config >"$TMP/compose-full.yml" 
 else
   fail "docker-compose --profile front config: $(cat "$TMP/compose.err")"
 fi
+docker-compose -f "$compose" -f "$ROOT/deploy/compose/compose.tls.yml" config -q 2>"$TMP/compose.err" \
+  && pass "docker-compose config -q with deploy/compose/compose.tls.yml (mutual TLS)" \
+  || fail "docker-compose config -q with compose.tls.yml: $(cat "$TMP/compose.err")"
 live="$ROOT/deploy/compose/live/compose.live.yml"
 docker-compose -f "$compose" -f "$live" config -q 2>"$TMP/compose.err" \
   && pass "docker-compose config -q with deploy/compose/live/compose.live.yml (run-live.sh's override)" \

@@ -2,7 +2,7 @@
 // offline:
 //  1. every object against its Kubernetes OpenAPI schema (kubernetes-models: ajv validators
 //     generated from the Kubernetes OpenAPI spec), CRDs (ServiceMonitor) against the CRD's
-//     openAPIV3Schema (@kubernetes-models/prometheus-operator). An object of a kind with no
+//     openAPIV3Schema (@kubernetes-models/prometheus-operator, @kubernetes-models/cert-manager). An object of a kind with no
 //     schema here is an error, never skipped silently.
 //  2. what the API server or the cluster would refuse or get wrong but a schema cannot say:
 //     selectors that match no pod template, references to objects that are not rendered,
@@ -21,6 +21,7 @@ const kModules = {
   "batch/v1": "kubernetes-models/batch/v1",
   "rbac.authorization.k8s.io/v1": "kubernetes-models/rbac.authorization.k8s.io/v1",
   "monitoring.coreos.com/v1": "@kubernetes-models/prometheus-operator/monitoring.coreos.com/v1",
+  "cert-manager.io/v1": "@kubernetes-models/cert-manager/cert-manager.io/v1",
 };
 
 const strictSkipped = new Set();
@@ -77,6 +78,12 @@ function podSpecChecks(obj, errs) {
     }
     for (const m of c.volumeMounts || []) {
       if (!volumes.has(m.name)) errs.push(`${where}: mounts volume '${m.name}' the pod lacks`);
+      // The kubelet updates a Secret's files by swapping the mounted directory; a subPath mount
+      // keeps the old file for the pod's life, so a renewed certificate would never arrive.
+      const v = (pod.volumes || []).find((x) => x.name === m.name);
+      if (v?.secret && m.subPath !== undefined) {
+        errs.push(`${where}: mounts Secret volume '${m.name}' with subPath: rotations never reach it`);
+      }
     }
   }
 }
@@ -105,6 +112,9 @@ for (const arg of files) {
   const templates = [...byKind("Deployment"), ...byKind("StatefulSet"), ...byKind("DaemonSet")];
   const podLabels = templates.map((o) => o.spec?.template?.metadata?.labels || {});
   const configMaps = names("ConfigMap");
+  // Secrets a pod may mount: rendered ones and those cert-manager makes from a Certificate.
+  const secrets = new Set([...names("Secret"), ...byKind("Certificate").map((c) => c.spec?.secretName)]);
+  const issuers = names("Issuer");
   const deployments = names("Deployment");
   for (const o of objs) {
     const id = `${o.apiVersion} ${o.kind} ${o.metadata?.namespace ?? "-"}/${o.metadata?.name}`;
@@ -122,6 +132,15 @@ for (const arg of files) {
           errs.push(`selector ${JSON.stringify(sel)} matches no pod template`);
         }
       }
+      if (o.kind === "Certificate") {
+        const r = o.spec.issuerRef;
+        if ((r.kind ?? "Issuer") === "Issuer" && !issuers.has(r.name)) {
+          errs.push(`issuerRef Issuer/${r.name} is not rendered`);
+        }
+      }
+      if (o.kind === "Issuer" && o.spec?.ca && !secrets.has(o.spec.ca.secretName)) {
+        errs.push(`ca.secretName ${o.spec.ca.secretName} is no Certificate's secret`);
+      }
       if (o.kind === "HorizontalPodAutoscaler") {
         const t = o.spec.scaleTargetRef;
         if (t.kind !== "Deployment" || !deployments.has(t.name)) {
@@ -134,6 +153,9 @@ for (const arg of files) {
       for (const v of o.spec?.template?.spec?.volumes || []) {
         if (v.configMap && !configMaps.has(v.configMap.name)) {
           errs.push(`volume ${v.name}: ConfigMap ${v.configMap.name} is not rendered`);
+        }
+        if (v.secret && !secrets.has(v.secret.secretName)) {
+          errs.push(`volume ${v.name}: Secret ${v.secret.secretName} is neither rendered nor a Certificate's`);
         }
       }
     }

@@ -42,7 +42,7 @@ spec:
           imagePullPolicy: IfNotPresent
           command: [collisiond]
           args:
-            - --plaintext  # until the TLS overlay (issue 14, item 4)
+            - --plaintext  # components/tls (overlay small-tls) turns this into mutual TLS
             - --listen=0.0.0.0:50051
             - --metrics-listen=0.0.0.0:9151
             # One worker per requested core: more would only queue inside the pod.

@@ -52,7 +52,7 @@ spec:
             - name: ROS_PACKAGE_PATH
               value: /opt/vrc/share/vrc/robots
           args:
-            - --plaintext  # until the TLS overlay (issue 14, item 4)
+            - --plaintext  # components/tls (overlay small-tls) turns this into mutual TLS
             - --listen=$(NODE_IP):50053
             - --metrics-listen=$(NODE_IP):9153
             - --can=socketcan:can0

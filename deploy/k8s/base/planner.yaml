@@ -34,7 +34,7 @@ spec:
           imagePullPolicy: IfNotPresent
           command: [planner]
           args:
-            - --plaintext  # until the TLS overlay (issue 14, item 4)
+            - --plaintext  # components/tls (overlay small-tls) turns this into mutual TLS
             - --listen=0.0.0.0:50052
             - --metrics-listen=0.0.0.0:9152
             - --scenario=/etc/vrc/scenarios/pick-place.yaml
