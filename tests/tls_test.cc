@@ -1,6 +1,8 @@
 // Mutual TLS, identities and roles (issue 14, items 1-2) on the real binaries over loopback, with
 // certificates made by scripts/make-certs.sh into a temporary directory: a TLS server refuses a
-// client without a certificate, with one of another CA, and a plaintext one; accepts its CA's; a
+// client without a certificate, with one of another CA, an expired one (and a client refuses an
+// expired server certificate), and a plaintext one; accepts its CA's; --health-listen answers
+// probes without a certificate and serves nothing else; a
 // certificate replaced on disk is presented by the next connection without a restart; the
 // authorization policy allows and refuses per identity and method (PERMISSION_DENIED naming both,
 // counted in vrc_server_calls_refused_total), and a changed policy file is picked up; the machine
@@ -205,6 +207,52 @@ TEST_F(TlsTest, HealthPortAnswersProbesWithoutACertificateAndServesNothingElse) 
               response.status() == grpc::health::v1::HealthCheckResponse::NOT_SERVING)
       << after.error_message();
   EXPECT_EQ(pod->Wait(10).value_or(-1), 0);
+}
+
+// A planner certificate of the test CA that expired in 2020 (openssl ca can backdate; make-certs.sh
+// cannot). Returns its directory (planner.pem, planner.key), "" when openssl fails.
+std::string MakeExpiredPlannerCertificate() {
+  const std::string dir = std::filesystem::path(g_dir).parent_path().string() + "/expired";
+  std::filesystem::create_directories(dir + "/db");
+  std::ofstream(dir + "/db/index.txt").close();
+  std::ofstream(dir + "/db/serial") << "01\n";
+  std::ofstream(dir + "/ca.cnf") << "[ca]\ndefault_ca = x\n[x]\ndatabase = " << dir
+                                 << "/db/index.txt\nnew_certs_dir = " << dir
+                                 << "/db\nserial = " << dir
+                                 << "/db/serial\ndefault_md = sha256\npolicy = p\n[p]\n"
+                                    "commonName = supplied\n[ext]\n"
+                                    "basicConstraints = critical,CA:FALSE\n"
+                                    "keyUsage = critical,digitalSignature\n"
+                                    "extendedKeyUsage = serverAuth,clientAuth\n"
+                                    "subjectAltName = URI:spiffe://vrc/planner,DNS:localhost,"
+                                    "IP:127.0.0.1\n";
+  const std::string command = absl::StrCat(
+      "openssl req -new -newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes -subj /CN=planner ",
+      "-keyout ", dir, "/planner.key -out ", dir, "/planner.csr 2>&1 && ",
+      "openssl ca -batch -config ", dir, "/ca.cnf -cert ", g_dir, "/ca.pem -keyfile ", g_dir,
+      "/ca.key -in ", dir, "/planner.csr -out ", dir, "/planner.pem -extensions ext ",
+      "-startdate 20200101000000Z -enddate 20200102000000Z 2>&1");
+  const testing::ExecResult made = Exec(command);
+  EXPECT_EQ(made.exit_code, 0) << made.out;
+  return made.exit_code == 0 ? dir : "";
+}
+
+// An expired certificate is refused both ways: a client presenting one fails the handshake, and a
+// client refuses a server presenting one.
+TEST_F(TlsTest, ExpiredCertificatesAreRefusedOnBothEnds) {
+  const std::string expired = MakeExpiredPlannerCertificate();
+  ASSERT_FALSE(expired.empty());
+  auto pod = Start("collisiond", ServerTls("collisiond"));
+  ASSERT_NE(pod, nullptr);
+  ASSERT_TRUE(ModelInfo(As(pod->address(), "planner")).ok());  // the same identity, valid
+  const grpc::Status client_expired = ModelInfo(As(pod->address(), "planner", expired));
+  EXPECT_EQ(client_expired.error_code(), grpc::StatusCode::UNAVAILABLE)
+      << client_expired.error_message();
+  auto stale = Start("collisiond", ServerTls("planner", expired));
+  ASSERT_NE(stale, nullptr);
+  const grpc::Status server_expired = ModelInfo(As(stale->address(), "planner"));
+  EXPECT_EQ(server_expired.error_code(), grpc::StatusCode::UNAVAILABLE)
+      << server_expired.error_message();
 }
 
 TEST_F(TlsTest, RotatedCertificateIsPresentedWithoutRestart) {
