@@ -36,16 +36,20 @@ if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
   PACKAGES+=(nodejs npm)
 fi
 
-# The manifest validator's npm packages, pinned by package-lock.json, into the project tree.
+# The project's npm tools, pinned by their package-lock.json, into the project tree: the manifest
+# validator (tools/deploy-validate) and buf curl, a reflection client nobody here wrote
+# (tools/grpc-clients, for tests/readme_calls_test.py).
 install_deploy_validate() {
-  local dir
-  dir="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)/tools/deploy-validate"
-  if cmp -s "$dir/package-lock.json" "$dir/node_modules/.vrc-installed-lock" 2>/dev/null; then
-    return 0
-  fi
-  echo "install-deps: npm ci in tools/deploy-validate"
-  (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error &&
-    cp package-lock.json node_modules/.vrc-installed-lock)
+  local root dir
+  root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)/tools"
+  for dir in "$root/deploy-validate" "$root/grpc-clients"; do
+    if cmp -s "$dir/package-lock.json" "$dir/node_modules/.vrc-installed-lock" 2>/dev/null; then
+      continue
+    fi
+    echo "install-deps: npm ci in tools/$(basename "$dir")"
+    (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error &&
+      cp package-lock.json node_modules/.vrc-installed-lock)
+  done
 }
 
 missing=()

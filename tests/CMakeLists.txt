@@ -48,6 +48,13 @@ add_test(NAME deploy_manifests
   COMMAND bash ${PROJECT_SOURCE_DIR}/tests/deploy/validate.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(deploy_manifests PROPERTIES TIMEOUT 120 LABELS deploy)
 
+# Every `buf curl` line of README.md run against the real services (plaintext and mutual TLS),
+# each answer checked against the README's `#=>` lines (tests/readme_calls_test.py says how).
+add_test(NAME readme_calls
+  COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tests/readme_calls_test.py ${PROJECT_SOURCE_DIR}
+          ${PROJECT_BINARY_DIR})
+set_tests_properties(readme_calls PROPERTIES TIMEOUT 180)
+
 # vrcbench elasticity against a real Prometheus and real collisiond pods (1 and 2): its JSON,
 # Prometheus's count against the bench's, the plot, bad flags. Skips without prometheus.
 vrc_test(vrcbench_elasticity_test SRCS vrcbench_elasticity_test.cc
