@@ -16,6 +16,11 @@ vrc_test(planner_e2e_test SRCS planner_e2e_test.cc
   DEPS vrc::testing vrc::cli vrc::collision vrc::scene vrc::model nlohmann_json::nlohmann_json)
 add_dependencies(planner_e2e_test planner hmi vrc_robot_data vrc_data)
 
+# Network faults (testing::FaultProxy) between planner and pod and between client and machine box.
+vrc_test(network_fault_test SRCS network_fault_test.cc
+  DEPS vrc::testing vrc::cli vrc::collision nlohmann_json::nlohmann_json vrc::proto gRPC::grpc++)
+add_dependencies(network_fault_test collisiond planner machinebox hmi vrc_robot_data vrc_data)
+
 vrc_test(collisiond_test SRCS collisiond_test.cc
   DEPS vrc::rpc vrc::collision vrc::scene vrc::model vrc::reflection_client_proto vrc::testing
        vrc::metrics_client)

@@ -187,6 +187,11 @@ void FaultProxy::AcceptLoop() {
 void FaultProxy::Pump(Connection* c, int from, int to) {
   std::vector<char> buffer(kChunkBytes);
   while (!c->closing.load()) {
+    if (faults().blackhole) {
+      // Not read: the bytes stay in the kernel's buffers until the blackhole is lifted.
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      continue;
+    }
     pollfd p{from, POLLIN, 0};
     const int ready = poll(&p, 1, 50);  // also sees `closing` within 50 ms
     if (ready == 0 || (ready < 0 && errno == EINTR)) continue;
@@ -200,11 +205,8 @@ void FaultProxy::Pump(Connection* c, int from, int to) {
       if (!c->closing.load()) shutdown(to, SHUT_WR);
       break;
     }
+    // A blackhole set from here on holds the next reads; this chunk was read before it.
     const Faults f = faults();
-    if (f.blackhole) {
-      dropped_.fetch_add(n);
-      continue;
-    }
     if (f.delay_ms > 0) std::this_thread::sleep_for(std::chrono::milliseconds(f.delay_ms));
     if (f.bytes_per_s > 0) {
       std::this_thread::sleep_for(std::chrono::microseconds(n * 1'000'000 / f.bytes_per_s));

@@ -1,7 +1,7 @@
 // A TCP proxy on loopback that injects network faults between two real processes, for tests:
 // placed between a planner and its pods, or a client and the machine box, it forwards every byte
 // unless told to delay it, cap the bandwidth, cut a connection after so many bytes, reset the
-// connections (RST), or swallow everything (a blackhole: connections stay open, nothing arrives).
+// connections (RST), or hold everything (a blackhole: connections stay open, nothing arrives).
 //
 //   auto proxy = FaultProxy::Start(pod_port);              // listens on 127.0.0.1:<free port>
 //   planner --collision-target ipv4:<proxy->address()>
@@ -37,7 +37,11 @@ struct Faults {
   // summed; the chunk that crosses the bound is forwarded up to it). -1: never. New connections
   // start from 0.
   int64_t cut_after_bytes = -1;
-  bool blackhole = false;  // read and drop everything; forward nothing, close nothing
+  // Forward nothing, close nothing: the proxy stops reading, so what is sent waits in the
+  // sockets' buffers (and then the sender's), as on a partitioned network where TCP keeps
+  // retransmitting. Lifted, the held bytes arrive in order, as when the partition heals. (A
+  // proxy that dropped bytes would corrupt the stream, which TCP never does.)
+  bool blackhole = false;
 };
 
 class FaultProxy {
@@ -65,7 +69,6 @@ class FaultProxy {
   int64_t connections_accepted() const { return accepted_.load(); }
   int64_t connections_refused() const { return refused_.load(); }
   int64_t bytes_forwarded() const { return forwarded_.load(); }
-  int64_t bytes_dropped() const { return dropped_.load(); }  // by the blackhole
   int open_connections() const;
 
  private:
@@ -82,7 +85,6 @@ class FaultProxy {
   std::atomic<int64_t> accepted_{0};
   std::atomic<int64_t> refused_{0};
   std::atomic<int64_t> forwarded_{0};
-  std::atomic<int64_t> dropped_{0};
   std::atomic<bool> stopping_{false};
   mutable Mutex mu_;
   Faults faults_ ABSL_GUARDED_BY(mu_);

@@ -161,21 +161,20 @@ TEST_F(FaultProxyTest, ResetAllSendsAReset) {
   close(again);
 }
 
-TEST_F(FaultProxyTest, BlackholeSwallowsEverythingAndKeepsTheConnection) {
+TEST_F(FaultProxyTest, BlackholeHoldsEverythingUntilLiftedAndKeepsTheConnection) {
   proxy_->Set({.delay_ms = 0, .bytes_per_s = 0, .cut_after_bytes = -1, .blackhole = true});
   const int fd = Connect();
-  Send(fd, "lost");
+  Send(fd, "held");
   EXPECT_EQ(ReadUpTo(fd, 1, 300), "");
   // Still open: poll saw nothing, not an end.
   pollfd p{fd, POLLIN, 0};
   EXPECT_EQ(poll(&p, 1, 0), 0);
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  EXPECT_EQ(proxy_->bytes_dropped(), 4);
+  EXPECT_EQ(proxy_->bytes_forwarded(), 0);
   EXPECT_EQ(proxy_->open_connections(), 1);
-  // Lifted: what comes next goes through again.
+  // Lifted: what was held arrives first, in order, then what comes next.
   proxy_->Set(None());
   Send(fd, "back");
-  EXPECT_EQ(ReadUpTo(fd, 4, 5000), "back");
+  EXPECT_EQ(ReadUpTo(fd, 8, 5000), "heldback");
   close(fd);
 }
 
