@@ -431,9 +431,14 @@ absl::StatusOr<LoadedRobot> LoadRobot(const RobotFlags& flags) {
     load.X_TipE = out.scenario->X_TipE;
   }
   if (!flags.tip_link.empty()) load.tip_link = flags.tip_link;
+  if (!flags.tcp.empty() && flags.X_TipE.has_value()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--tcp ", flags.tcp, " and a TCP pose both given: give one"));
+  }
   if (!flags.tcp.empty()) {
     VRC_ASSIGN_OR_RETURN(load.X_TipE, ParsePose(flags.tcp, "--tcp"));
   }
+  if (flags.X_TipE.has_value()) load.X_TipE = *flags.X_TipE;
   if (!flags.group.empty() && flags.srdf.empty()) {
     return absl::InvalidArgumentError(
         absl::StrCat("--group ", flags.group, " needs --srdf (the SRDF that defines it)"));
@@ -467,6 +472,7 @@ absl::StatusOr<Problem> LoadProblem(const ProblemFlags& flags) {
                          .urdf = flags.robot,
                          .tip_link = flags.tip_link,
                          .tcp = "",
+                         .X_TipE = std::nullopt,
                          .package_paths = flags.package_paths,
                          .srdf = flags.srdf,
                          .group = flags.group,

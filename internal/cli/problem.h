@@ -95,6 +95,9 @@ struct RobotFlags {
   std::string urdf;      // URDF path (instead of a scenario)
   std::string tip_link;  // "": the scenario's, the SRDF group's, else the end of the chain
   std::string tcp;       // "x,y,z,rx,ry,rz" in the tip link (m, rad, URDF rpy); "": the scenario's
+  // The TCP as a pose (X_TipE, for callers that read one from a file, e.g. the robot list); set
+  // together with a non-empty `tcp` it is INVALID_ARGUMENT.
+  std::optional<Eigen::Isometry3d> X_TipE;
   std::vector<std::string> package_paths;
   // MoveIt robots (see model::LoadOptions): the SRDF, its planning group ("" with an SRDF: its
   // only group), and where the joints off the planned chain are held: `held_joints` as
