@@ -75,3 +75,9 @@ add_dependencies(mbm_plan_test planner hmi vrc_robot_data vrc_data)
 vrc_test(vrcbench_mbm_test SRCS vrcbench_mbm_test.cc
   DEPS vrc::testing nlohmann_json::nlohmann_json absl::strings)
 add_dependencies(vrcbench_mbm_test vrcbench vrc_robot_data vrc_data)
+
+# One planner for two robots (planner --robots): hmi plan/move/status --robot-name, each robot's
+# machine box on its own virtual bus receiving only its robot's setpoints; the example list.
+vrc_test(robots_e2e_test SRCS robots_e2e_test.cc
+  DEPS vrc::testing vrc::canbus vrc::drives vrc::proto gRPC::grpc++ nlohmann_json::nlohmann_json)
+add_dependencies(robots_e2e_test collisiond planner machinebox hmi vrc_robot_data vrc_data)

@@ -2,8 +2,11 @@
 //   hmi plan --local ...            plans in-process (no services)
 //   hmi plan --planner HOST:PORT    the same problem and flags, planned by a planner service
 //   hmi status --planner HOST:PORT [--collisiond TARGET ...]   health and model of each service
+//                                   (and every robot a planner serves)
 //   hmi move --planner HOST:PORT [plan flags] [--stream]   plan on the planner and execute the
 //                                   plan on the planner's machine box, from where the arm is
+// A planner of several robots (planner --robots) is told which with --robot-name (plan, move,
+// status); with one robot it is the default.
 //
 // `plan` loads the problem here in both modes (scenario or URDF, scene, start, goal, constraint)
 // and, with --planner, sends it with the model hash of the robot as loaded here, so the planner
@@ -15,6 +18,7 @@
 #include <grpcpp/grpcpp.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -26,6 +30,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "cmd/hmi/execute_command.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "internal/cli/flags.h"
@@ -61,6 +66,12 @@ int Fail(int code, const absl::Status& status) {
   return code;
 }
 
+// --robot-name, alike in plan, move and status.
+void AddRobotNameFlag(cli::FlagSet* flags, std::string* robot_name) {
+  flags->Add("robot-name", robot_name,
+             "which of the planner's robots (hmi status lists them); empty: its only robot");
+}
+
 void SetTimeout(grpc::ClientContext* context, double seconds) {
   if (seconds > 0) {
     context->set_deadline(std::chrono::system_clock::now() +
@@ -93,6 +104,7 @@ absl::Status PlannerError(const grpc::Status& status, const std::string& planner
 
 // Plans on the planner at `address` with PlanStream; progress on stderr unless `quiet`.
 absl::StatusOr<planning::PlanResult> PlanRemotely(const std::string& address,
+                                                  const std::string& robot_name,
                                                   const cli::Problem& problem,
                                                   const planning::PlanRequest& request,
                                                   const std::string& model_hash, double deadline_s,
@@ -100,6 +112,7 @@ absl::StatusOr<planning::PlanResult> PlanRemotely(const std::string& address,
   v1::PlanRequest wire;
   rpc::PlanRequestToProto(request, &problem.scene, model_hash, problem.robot->content_hash(),
                           &wire);
+  wire.set_robot_name(robot_name);
   auto stub = v1::PlannerService::NewStub(rpc::MakeChannel(address));
   grpc::ClientContext context;
   SetTimeout(&context, deadline_s);
@@ -149,10 +162,11 @@ int Plan(const std::vector<std::string>& args) {
   cli::ProblemFlags problem_flags;
   cli::PlannerFlags planner_flags;
   bool local = false, json = false, quiet = false;
-  std::string planner, out;
+  std::string planner, out, robot_name;
   double deadline_s = 0;
   flags.Add("local", &local, "plan in this process (no planner service)");
   flags.Add("planner", &planner, "plan on the planner service at HOST:PORT (any gRPC target)");
+  AddRobotNameFlag(&flags, &robot_name);
   flags.Add("deadline-s", &deadline_s, "with --planner: give up after this many seconds (0: none)");
   problem_flags.Register(&flags);
   planner_flags.Register(&flags);
@@ -174,6 +188,10 @@ int Plan(const std::vector<std::string>& args) {
   }
   if (!(deadline_s >= 0)) {
     return Fail(2, absl::InvalidArgumentError("--deadline-s must be >= 0"));
+  }
+  if (local && !robot_name.empty()) {
+    return Fail(2, absl::InvalidArgumentError(
+                       "--robot-name names a planner's robot: it needs --planner, not --local"));
   }
   absl::StatusOr<cli::Problem> problem = cli::LoadProblem(problem_flags);
   if (!problem.ok()) return Fail(2, problem.status());
@@ -206,8 +224,8 @@ int Plan(const std::vector<std::string>& args) {
         collision::ComputeAllowedCollisionMatrix(*problem->robot);
     const std::string collision_model_hash =
         collision::CollisionModelHash(*problem->robot, planner_flags.padding_m, acm);
-    result =
-        PlanRemotely(planner, *problem, *request, collision_model_hash, deadline_s, quiet || json);
+    result = PlanRemotely(planner, robot_name, *problem, *request, collision_model_hash, deadline_s,
+                          quiet || json);
     model_hash = collision::CheckerHash(collision_model_hash, scene::SceneHash(problem->scene));
   }
   const nlohmann::json report = cli::PlanToJson(*request, result, model_hash);
@@ -238,6 +256,8 @@ struct ServiceStatus {
   std::string error;
   std::string robot_name;
   std::string model_hash;
+  // A planner: the collision model of every robot it serves (a pod must hold one of them).
+  std::vector<std::string> model_hashes;
   nlohmann::json details = nlohmann::json::object();
   bool ok() const { return health == "SERVING" && error.empty(); }
 };
@@ -260,7 +280,10 @@ std::string HealthOf(const std::shared_ptr<grpc::Channel>& channel, double timeo
   return grpc::health::v1::HealthCheckResponse::ServingStatus_Name(response.status());
 }
 
-ServiceStatus PlannerStatus(const std::string& target, double timeout_s) {
+// The planner's health and robots; robot_name and model_hash those of `robot_name` ("": its first
+// robot, what a one-robot planner reports), an error when it serves no such robot.
+ServiceStatus PlannerStatus(const std::string& target, const std::string& robot_name,
+                            double timeout_s) {
   ServiceStatus st;
   st.kind = "planner";
   st.target = target;
@@ -278,6 +301,31 @@ ServiceStatus PlannerStatus(const std::string& target, double timeout_s) {
   }
   st.robot_name = info.robot_name();
   st.model_hash = info.model_hash();
+  nlohmann::json robots = nlohmann::json::array();
+  std::vector<std::string> names;
+  bool named_found = false;
+  for (const v1::RobotInfo& r : info.robots()) {
+    st.model_hashes.push_back(r.model_hash());
+    names.push_back(r.name());
+    if (r.name() == robot_name) {
+      named_found = true;
+      st.robot_name = r.name();
+      st.model_hash = r.model_hash();
+    }
+    robots.push_back({{"name", r.name()},
+                      {"model_name", r.model_name()},
+                      {"joints", r.joints_size()},
+                      {"model_hash", r.model_hash()},
+                      {"robot_hash", r.robot_hash()},
+                      {"tip_link", r.tip_link()},
+                      {"machinebox", r.machinebox()},
+                      {"collision_target", r.collision_target()}});
+  }
+  if (info.robots_size() == 0) st.model_hashes.push_back(info.model_hash());  // an older planner
+  if (!robot_name.empty() && !named_found) {
+    st.error = absl::StrCat("--robot-name ", robot_name, ": the planner serves ",
+                            names.empty() ? st.robot_name : absl::StrJoin(names, ", "));
+  }
   st.details = {{"joints", info.joints_size()},
                 {"robot_hash", info.robot_hash()},
                 {"collision", info.collision()},
@@ -285,7 +333,8 @@ ServiceStatus PlannerStatus(const std::string& target, double timeout_s) {
                 {"machinebox", info.machinebox()},
                 {"transport", info.transport()},
                 {"pod_model_hashes", std::vector<std::string>(info.pod_model_hashes().begin(),
-                                                              info.pod_model_hashes().end())}};
+                                                              info.pod_model_hashes().end())},
+                {"robots", robots}};
   return st;
 }
 
@@ -316,12 +365,14 @@ ServiceStatus CollisiondStatus(const std::string& target, double timeout_s) {
 }
 
 int Status(const std::vector<std::string>& args) {
-  cli::FlagSet flags("hmi status [--planner HOST:PORT] [--collisiond TARGET ...] [--json]");
-  std::string planner;
+  cli::FlagSet flags(
+      "hmi status [--planner HOST:PORT [--robot-name NAME]] [--collisiond TARGET ...] [--json]");
+  std::string planner, robot_name;
   std::vector<std::string> collisiond;
   double timeout_s = 5;
   bool json = false;
   flags.Add("planner", &planner, "planner service address HOST:PORT");
+  AddRobotNameFlag(&flags, &robot_name);
   flags.Add("collisiond", &collisiond, "collisiond address or gRPC target (repeatable)");
   flags.Add("timeout-s", &timeout_s, "deadline of each call (s)");
   flags.Add("json", &json, "print one JSON object");
@@ -339,11 +390,12 @@ int Status(const std::vector<std::string>& args) {
   }
   if (!(timeout_s > 0)) return Fail(2, absl::InvalidArgumentError("--timeout-s must be > 0"));
   std::vector<ServiceStatus> services;
-  if (!planner.empty()) services.push_back(PlannerStatus(planner, timeout_s));
+  if (!planner.empty()) services.push_back(PlannerStatus(planner, robot_name, timeout_s));
   for (const std::string& target : collisiond) {
     services.push_back(CollisiondStatus(target, timeout_s));
   }
-  // Every pod must carry the planner's model (the planner refuses others when it starts).
+  // Every pod must carry one of the planner's models (the planner refuses others when it
+  // starts).
   std::vector<std::string> problems;
   for (const ServiceStatus& s : services) {
     if (!s.ok())
@@ -351,10 +403,12 @@ int Status(const std::vector<std::string>& args) {
   }
   if (!planner.empty() && services[0].ok()) {
     for (size_t i = 1; i < services.size(); ++i) {
-      if (services[i].ok() && services[i].model_hash != services[0].model_hash) {
+      const std::vector<std::string>& planner_models = services[0].model_hashes;
+      if (services[i].ok() && std::find(planner_models.begin(), planner_models.end(),
+                                        services[i].model_hash) == planner_models.end()) {
         problems.push_back(absl::StrCat("collisiond ", services[i].target, " has model ",
                                         services[i].model_hash, ", the planner ",
-                                        services[0].model_hash));
+                                        absl::StrJoin(planner_models, " or ")));
       }
     }
   }
@@ -388,6 +442,20 @@ int Status(const std::vector<std::string>& args) {
         absl::StrAppend(&line, "  (", s.details["transport"].get<std::string>(), ")");
       }
       std::cout << line << "\n";
+      // Every robot of a planner, one line each (the first is its default when alone).
+      if (s.kind == "planner" && s.details.contains("robots")) {
+        for (const nlohmann::json& r : s.details["robots"]) {
+          std::string robot_line = absl::StrFormat(
+              "           robot %s (%s, %d joints, tip %s)  model %s", r["name"].get<std::string>(),
+              r["model_name"].get<std::string>(), r["joints"].get<int>(),
+              r["tip_link"].get<std::string>(), r["model_hash"].get<std::string>());
+          const std::string box = r["machinebox"].get<std::string>();
+          if (!box.empty()) absl::StrAppend(&robot_line, "  machine box ", box);
+          const std::string pods = r["collision_target"].get<std::string>();
+          if (!pods.empty()) absl::StrAppend(&robot_line, "  pods ", pods);
+          std::cout << robot_line << "\n";
+        }
+      }
       if (!s.error.empty()) std::cout << "           " << s.error << "\n";
     }
     for (const std::string& p : problems) std::cout << "problem: " << p << "\n";
@@ -399,11 +467,12 @@ int Status(const std::vector<std::string>& args) {
 // move
 
 constexpr char kMoveUsage[] =
-    "hmi move --planner HOST:PORT (--scenario pick-place | --robot URDF [--scene YAML] "
-    "--start-joints ...) (--goal-joints ... | --goal-pose x,y,z,rx,ry,rz) [--type "
+    "hmi move --planner HOST:PORT [--robot-name NAME] (--scenario pick-place | --robot URDF "
+    "[--scene YAML] --start-joints ...) (--goal-joints ... | --goal-pose x,y,z,rx,ry,rz) [--type "
     "connect|ptp|lin|circ|rrt] [--stream] [--out FILE]\n\n"
     "Plans on the planner and executes the plan on the planner's machine box (planner\n"
-    "--machinebox). Planning starts from where the arm IS (the box's measured joints); a\n"
+    "--machinebox; with several robots, --robot-name's own box). Planning starts from where the "
+    "arm IS (the box's measured joints); a\n"
     "--start-joints given here must match them within the box's start tolerance (0.005 rad or\n"
     "m), else the move is refused. A scenario's own start is not used. --stream sends the\n"
     "trajectory to the box as a setpoint stream, one sample per box cycle, instead of whole.\n"
@@ -414,9 +483,10 @@ int Move(const std::vector<std::string>& args) {
   cli::ProblemFlags problem_flags;
   cli::PlannerFlags planner_flags;
   bool stream = false, quiet = false;
-  std::string planner, out, client_id;
+  std::string planner, out, client_id, robot_name;
   double deadline_s = 0;
   flags.Add("planner", &planner, "the planner service at HOST:PORT (started with --machinebox)");
+  AddRobotNameFlag(&flags, &robot_name);
   flags.Add("stream", &stream, "execute as a setpoint stream (default: the whole trajectory)");
   flags.Add("client-id", &client_id, "name the planner takes the box's control under");
   flags.Add("deadline-s", &deadline_s,
@@ -457,6 +527,7 @@ int Move(const std::vector<std::string>& args) {
                           problem->robot->content_hash(), &wire);
   // The planner plans from the measured joints; a start named here is only checked against them.
   if (!start_given) wire.clear_start();
+  wire.set_robot_name(robot_name);
   wire.set_execute(stream ? v1::EXECUTE_MODE_STREAM : v1::EXECUTE_MODE_AFTER_PLANNING);
   wire.set_client_id(client_id.empty() ? absl::StrCat("hmi-move-", getpid()) : client_id);
 

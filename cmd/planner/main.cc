@@ -1,4 +1,6 @@
-// planner: serves vrc.v1.PlannerService (Plan, PlanStream, GetPlannerInfo) for one robot, with
+// planner: serves vrc.v1.PlannerService (Plan, PlanStream, GetPlannerInfo) for one robot or
+// several (--robots FILE.yaml, cli/robot_list.h: each with its name, model, TCP and machine box; a
+// request names its robot, PlanRequest.robot_name), with
 // collision checking in-process (--collision none) or on collisiond pods (links, arm, angles,
 // batch against --collision-target).
 //
@@ -15,14 +17,18 @@
 // model, an address in use), 2 bad flags or input files.
 #include <cstdio>
 #include <iostream>
+#include <iterator>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "internal/cli/flags.h"
 #include "internal/cli/problem.h"
+#include "internal/cli/robot_list.h"
 #include "internal/collision/allowed_collision_matrix.h"
 #include "internal/collision/fcl_checker.h"
 #include "internal/collision_service/remote_checker.h"
@@ -42,7 +48,8 @@ constexpr char kUsage[] =
     "        [--scenario NAME|YAML | --robot URDF [--tip-link LINK] [--tcp x,y,z,rx,ry,rz]]\n"
     "        [--srdf SRDF [--group NAME] [--held-joints NAME=VALUE,...]] [--package-path DIR]\n"
     "        [--scene YAML] [--collision none|links|arm|angles|batch --collision-target TARGET]\n"
-    "        [--padding M] [--machinebox HOST:PORT]";
+    "        [--padding M] [--machinebox HOST:PORT]\n"
+    "        [--robots ROBOTS.yaml (instead of the robot flags and --machinebox)]";
 
 int Fail(int code, const absl::Status& status) {
   std::fprintf(stderr, "planner: %s\n", std::string(status.message()).c_str());
@@ -59,9 +66,14 @@ int Main(const std::vector<std::string>& args) {
   server_flags.Register(&flags);
   cli::RobotFlags robot_flags;
   std::string scene_file, collision = "none", collision_target;
-  std::string machinebox;
+  std::string machinebox, robots_file;
   // The flags that configure the service write straight into its options, which validate them.
   rpc::PlannerServiceOptions options;
+  flags.Add("robots", &robots_file,
+            "YAML list of robots to serve (name, urdf, srdf, group, tip_link, tcp, package_path, "
+            "held_joints, machinebox, collision_target; see the README); instead of --scenario, "
+            "--robot, --tip-link, --tcp, --package-path, --srdf, --group, --held-joints and "
+            "--machinebox");
   flags.Add("scenario", &robot_flags.scenario,
             "take the robot, tip link, TCP and default scene from a scenario (name or YAML); "
             "empty, without --robot: the bundled pick-place robot and no default scene");
@@ -97,7 +109,7 @@ int Main(const std::vector<std::string>& args) {
       return Fail(2, absl::InvalidArgumentError(absl::StrCat(
                          "--collision: ", mode.status().message(), " (or none: in-process)")));
     }
-    if (collision_target.empty()) {
+    if (collision_target.empty() && robots_file.empty()) {
       return Fail(2, absl::InvalidArgumentError(
                          absl::StrCat("--collision ", collision, " needs --collision-target")));
     }
@@ -106,68 +118,125 @@ int Main(const std::vector<std::string>& args) {
     return Fail(2, absl::InvalidArgumentError(
                        "--collision-target needs --collision links, arm, angles or batch"));
   }
-  absl::StatusOr<cli::LoadedRobot> loaded = cli::LoadRobot(robot_flags);
-  if (!loaded.ok()) return Fail(2, loaded.status());
+  // The robots: the list's (--robots), else the one the single-robot flags name, called by its
+  // model's name, with --machinebox as its box.
+  std::vector<cli::ListedRobot> robots;
+  if (!robots_file.empty()) {
+    for (const char* flag : {"scenario", "robot", "tip-link", "tcp", "package-path", "srdf",
+                             "group", "held-joints", "machinebox"}) {
+      if (flags.WasSet(flag)) {
+        return Fail(
+            2, absl::InvalidArgumentError(absl::StrCat(
+                   "--robots ", robots_file, " and --", flag,
+                   " both given: the robot list names every robot (its ", flag, " in the file)")));
+      }
+    }
+    absl::StatusOr<std::vector<cli::ListedRobot>> listed = cli::LoadRobotList(robots_file);
+    if (!listed.ok()) return Fail(2, listed.status());
+    robots = *std::move(listed);
+  } else {
+    absl::StatusOr<cli::LoadedRobot> loaded = cli::LoadRobot(robot_flags);
+    if (!loaded.ok()) return Fail(2, loaded.status());
+    const std::string name = loaded->robot->name();
+    robots.push_back(cli::ListedRobot{.name = name,
+                                      .loaded = *std::move(loaded),
+                                      .machinebox = machinebox,
+                                      .collision_target = ""});
+  }
+  for (const cli::ListedRobot& r : robots) {
+    if (!r.collision_target.empty() && !remote_mode.has_value()) {
+      return Fail(2, absl::InvalidArgumentError(absl::StrCat(
+                         "robot ", r.name, " has collision_target ", r.collision_target,
+                         ": it needs --collision links, arm, angles or batch")));
+    }
+  }
   // The default scene: --scene, else the --scenario's workspace; the bundled robot that neither
-  // flag names comes without one.
+  // flag names comes without one, and so do the robots of a list.
   scene::Scene default_scene;
-  if (!robot_flags.scenario.empty()) default_scene = loaded->scenario->scene;
+  if (!robot_flags.scenario.empty()) default_scene = robots[0].loaded.scenario->scene;
   if (!scene_file.empty()) {
     absl::StatusOr<scene::Scene> scene = scene::LoadSceneFile(scene_file);
     if (!scene.ok()) return Fail(2, scene.status());
     default_scene = *std::move(scene);
   }
-  const std::shared_ptr<const model::RobotModel>& robot = loaded->robot;
-
-  collision::FclOptions fcl;
-  fcl.padding_m = options.padding_m;
-  fcl.acm = collision::ComputeAllowedCollisionMatrix(*robot);
-  const std::string model_hash = collision::CollisionModelHash(*robot, fcl.padding_m, *fcl.acm);
 
   auto registry = std::make_shared<prometheus::Registry>();
   auto metrics = std::make_shared<planner::PlannerMetrics>(*registry);
-  options.robot = robot;
-  options.collision_model_hash = model_hash;
-  options.default_scene = default_scene;
-  options.collision = collision;
-  options.metrics = metrics;
-  if (!machinebox.empty()) {
-    // Not contacted now: the box may start after the planner; each executing request asks it.
-    options.machinebox = std::make_shared<rpc::MachineBoxAdapter>(machinebox);
-  }
-  if (!remote_mode.has_value()) {
-    // Built now, so that the first plan in the default scene does not pay for the BVHs.
-    options.checker_factory = planner::MakeInProcessCheckerFactory(robot, fcl, 16, metrics);
-    const std::string default_hash = scene::SceneHash(default_scene);
-    if (auto warm = options.checker_factory(default_scene, default_hash); !warm.ok()) {
-      return Fail(2, warm.status());
+  // One connection per pod target and model: robots of the same model share it. (Pods that hold
+  // any robot will make every robot's entry the same pool: --collision-target.)
+  std::map<std::pair<std::string, std::string>, std::shared_ptr<const rpc::CollisionPods>> pods_of;
+  std::vector<rpc::PlannerRobotOptions> robot_options;
+  for (cli::ListedRobot& r : robots) {
+    const std::shared_ptr<const model::RobotModel> robot = r.loaded.robot;
+    collision::FclOptions fcl;
+    fcl.padding_m = options.padding_m;
+    fcl.acm = collision::ComputeAllowedCollisionMatrix(*robot);
+    const std::string model_hash = collision::CollisionModelHash(*robot, fcl.padding_m, *fcl.acm);
+    rpc::PlannerRobotOptions o;
+    // The flags' session settings (progress, stream lead, rest), the same for every robot.
+    static_cast<planner::PlanningSessionOptions&>(o) = options;
+    o.robot = robot;
+    o.robot_name = r.name;
+    o.collision_model_hash = model_hash;
+    o.default_scene = default_scene;
+    o.metrics = metrics;
+    if (!r.machinebox.empty()) {
+      // Not contacted now: the box may start after the planner; each executing request asks it.
+      o.machinebox = std::make_shared<rpc::MachineBoxAdapter>(r.machinebox);
     }
-  } else {
-    // Refuses pods whose model hash differs from ours (the kinematics Service_angles runs).
-    absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> pods =
-        rpc::CollisionPods::Connect(collision_target, model_hash);
-    if (!pods.ok()) return Fail(1, pods.status());
-    rpc::RemoteOptions remote;
-    remote.mode = *remote_mode;
-    remote.observe_call = [metrics](absl::string_view method, double seconds) {
-      metrics->ObserveRemoteCall(method, seconds);
-    };
-    options.collision_target = collision_target;
-    options.pod_model_hashes = (*pods)->pod_model_hashes();
-    std::shared_ptr<const rpc::CollisionPods> shared_pods = *pods;
-    options.checker_factory = [shared_pods, robot = robot, fcl, remote](
-                                  const scene::Scene& scene, const std::string& /*scene_hash*/)
-        -> absl::StatusOr<std::unique_ptr<collision::CollisionChecker>> {
-      absl::StatusOr<std::unique_ptr<rpc::RemoteCollisionChecker>> checker =
-          rpc::MakeRemoteChecker(shared_pods, robot, scene, fcl, remote);
-      if (!checker.ok()) return checker.status();
-      return std::unique_ptr<collision::CollisionChecker>(*std::move(checker));
-    };
+    if (!remote_mode.has_value()) {
+      // Built now, so that the first plan in the default scene does not pay for the BVHs.
+      o.checker_factory = planner::MakeInProcessCheckerFactory(robot, fcl, 16, metrics, r.name);
+      const std::string default_hash = scene::SceneHash(default_scene);
+      if (auto warm = o.checker_factory(default_scene, default_hash); !warm.ok()) {
+        return Fail(2, warm.status());
+      }
+    } else {
+      const std::string target = r.collision_target.empty() ? collision_target : r.collision_target;
+      if (target.empty()) {
+        return Fail(2, absl::InvalidArgumentError(absl::StrCat(
+                           "--collision ", collision, " needs --collision-target (robot ", r.name,
+                           " names no collision_target)")));
+      }
+      std::shared_ptr<const rpc::CollisionPods>& shared_pods = pods_of[{target, model_hash}];
+      if (shared_pods == nullptr) {
+        // Refuses pods whose model hash differs from ours (the kinematics Service_angles runs).
+        absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> pods =
+            rpc::CollisionPods::Connect(target, model_hash);
+        if (!pods.ok()) {
+          return Fail(1, absl::Status(pods.status().code(), absl::StrCat("robot ", r.name, ": ",
+                                                                         pods.status().message())));
+        }
+        shared_pods = *std::move(pods);
+      }
+      rpc::RemoteOptions remote;
+      remote.mode = *remote_mode;
+      remote.observe_call = [metrics, name = r.name](absl::string_view method, double seconds) {
+        metrics->ObserveRemoteCall(name, method, seconds);
+      };
+      o.collision_target = target;
+      o.pod_model_hashes = shared_pods->pod_model_hashes();
+      o.checker_factory = [shared_pods, robot, fcl, remote](const scene::Scene& scene,
+                                                            const std::string& /*scene_hash*/)
+          -> absl::StatusOr<std::unique_ptr<collision::CollisionChecker>> {
+        absl::StatusOr<std::unique_ptr<rpc::RemoteCollisionChecker>> checker =
+            rpc::MakeRemoteChecker(shared_pods, robot, scene, fcl, remote);
+        if (!checker.ok()) return checker.status();
+        return std::unique_ptr<collision::CollisionChecker>(*std::move(checker));
+      };
+    }
+    std::fprintf(
+        stderr, "planner: robot %s (%s, %d joints), model %s, collision %s%s%s\n", r.name.c_str(),
+        robot->name().c_str(), robot->num_positions(), model_hash.c_str(), collision.c_str(),
+        o.collision_target.empty() ? "" : absl::StrCat(" via ", o.collision_target).c_str(),
+        r.machinebox.empty() ? "" : absl::StrCat(", machine box ", r.machinebox).c_str());
+    robot_options.push_back(std::move(o));
   }
-  std::fprintf(stderr, "planner: robot %s (%d joints), model %s, collision %s%s%s\n",
-               robot->name().c_str(), robot->num_positions(), model_hash.c_str(), collision.c_str(),
-               collision_target.empty() ? "" : absl::StrCat(" via ", collision_target).c_str(),
-               machinebox.empty() ? "" : absl::StrCat(", machine box ", machinebox).c_str());
+  options.collision = collision;
+  static_cast<rpc::PlannerRobotOptions&>(options) = std::move(robot_options[0]);
+  options.more_robots.assign(std::make_move_iterator(robot_options.begin() + 1),
+                             std::make_move_iterator(robot_options.end()));
+  if (absl::Status s = rpc::ValidatePlannerServiceOptions(options); !s.ok()) return Fail(2, s);
 
   rpc::PlannerServiceImpl service(std::move(options));
   rpc::ServerOptions server_options;

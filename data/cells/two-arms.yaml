@@ -1,5 +1,7 @@
 # Two robots for one planner (planner --robots cells/two-arms.yaml): the bundled PowerCube arm
-# twice, each under its own name, with its own TCP and machine box. Paths are relative to this
+# twice, each under its own name with its own machine box, both with the pick-place scenario's
+# tip link and TCP (so that `hmi plan/move --scenario pick-place --robot-name NAME` describes
+# either). Paths are relative to this
 # file (the build and the image lay out share/vrc/{robots,cells}/ alike). A request names its
 # robot (hmi plan/move --robot-name arm_left); both robots' collision checks go to the planner's
 # one --collision-target.
@@ -12,5 +14,5 @@
 - name: arm_right
   urdf: ../robots/powercube6/powercube6.urdf
   tip_link: tool
-  tcp: {xyz: [0, 0, 0.12]}
+  tcp: {xyz: [0, 0, 0.095], rpy: [3.141592653589793, 0, 0]}
   machinebox: 127.0.0.1:50072

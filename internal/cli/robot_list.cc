@@ -40,22 +40,21 @@ absl::StatusOr<std::string> ReadPath(absl::string_view field, const YAML::Node& 
   VRC_ASSIGN_OR_RETURN(const std::string text, ReadString(field, node));
   const std::string path = scene::yaml::Resolve(base, text);
   std::error_code ec;
-  const bool exists = dir ? std::filesystem::is_directory(path, ec)
-                          : std::filesystem::is_regular_file(path, ec);
+  const bool exists =
+      dir ? std::filesystem::is_directory(path, ec) : std::filesystem::is_regular_file(path, ec);
   if (!exists) {
-    return absl::NotFoundError(absl::StrCat("field '", field, "'", scene::yaml::LineOf(node),
-                                            ": ", dir ? "directory" : "file", " '", path,
-                                            "' not found"));
+    return absl::NotFoundError(absl::StrCat("field '", field, "'", scene::yaml::LineOf(node), ": ",
+                                            dir ? "directory" : "file", " '", path, "' not found"));
   }
   return path;
 }
 
 absl::Status ParseEntryFields(const YAML::Node& node, const std::filesystem::path& base,
                               RobotListEntry* entry) {
-  VRC_RETURN_IF_ERROR(scene::yaml::CheckKeys(
-      "", node,
-      {"name", "urdf", "srdf", "group", "tip_link", "tcp", "package_path", "held_joints",
-       "machinebox", "collision_target"}));
+  VRC_RETURN_IF_ERROR(
+      scene::yaml::CheckKeys("", node,
+                             {"name", "urdf", "srdf", "group", "tip_link", "tcp", "package_path",
+                              "held_joints", "machinebox", "collision_target"}));
   if (!node["urdf"]) return FieldError("urdf", node, "missing");
   VRC_ASSIGN_OR_RETURN(entry->flags.urdf, ReadPath("urdf", node["urdf"], base, false));
   if (const YAML::Node srdf = node["srdf"]) {
@@ -87,9 +86,9 @@ absl::Status ParseEntryFields(const YAML::Node& node, const std::filesystem::pat
     if (held.IsMap()) {
       for (const auto& item : held) {
         const std::string joint = item.first.as<std::string>();
-        VRC_ASSIGN_OR_RETURN(const double value,
-                             scene::yaml::ReadNumber(absl::StrCat("held_joints.", joint),
-                                                     item.second));
+        VRC_ASSIGN_OR_RETURN(
+            const double value,
+            scene::yaml::ReadNumber(absl::StrCat("held_joints.", joint), item.second));
         entry->flags.held_positions[joint] = value;
       }
     } else {
@@ -113,9 +112,9 @@ absl::StatusOr<std::vector<RobotListEntry>> ParseRobotList(const YAML::Node& roo
     return absl::Status(s.code(), absl::StrCat(prefix, where, s.message()));
   };
   if (!root.IsSequence() || root.size() == 0) {
-    return fail(absl::InvalidArgumentError(
-                    "expected a non-empty list of robots (- name: ..., urdf: ...)"),
-                "");
+    return fail(
+        absl::InvalidArgumentError("expected a non-empty list of robots (- name: ..., urdf: ...)"),
+        "");
   }
   std::vector<RobotListEntry> entries;
   std::map<std::string, size_t> index_of_name;
@@ -123,8 +122,8 @@ absl::StatusOr<std::vector<RobotListEntry>> ParseRobotList(const YAML::Node& roo
     const YAML::Node node = root[i];
     const std::string position = absl::StrCat("entry ", i + 1);
     if (!node.IsMap()) {
-      return fail(absl::InvalidArgumentError(absl::StrCat(
-                      "expected a map of robot fields", scene::yaml::LineOf(node))),
+      return fail(absl::InvalidArgumentError(
+                      absl::StrCat("expected a map of robot fields", scene::yaml::LineOf(node))),
                   absl::StrCat(position, ": "));
     }
     RobotListEntry entry;

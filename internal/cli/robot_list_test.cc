@@ -45,13 +45,13 @@ TEST_F(RobotListTest, TheBundledExampleLoadsTwoRobots) {
   EXPECT_EQ((*robots)[1].name, "arm_right");
   EXPECT_EQ((*robots)[0].machinebox, "127.0.0.1:50071");
   EXPECT_EQ((*robots)[1].machinebox, "127.0.0.1:50072");
-  // arm_left is the pick-place scenario's robot: the model every program loads by default.
+  // Both are the pick-place scenario's robot: the model every program loads by default (so that
+  // `hmi move --scenario pick-place --robot-name arm_right` describes it).
   absl::StatusOr<LoadedRobot> bundled = LoadRobot(RobotFlags());
   ASSERT_TRUE(bundled.ok()) << bundled.status();
-  EXPECT_EQ((*robots)[0].loaded.robot->content_hash(), bundled->robot->content_hash());
-  // Another TCP: another robot hash, the same collision model.
-  EXPECT_NE((*robots)[1].loaded.robot->content_hash(), bundled->robot->content_hash());
-  EXPECT_EQ((*robots)[1].loaded.robot->collision_hash(), bundled->robot->collision_hash());
+  for (const ListedRobot& r : *robots) {
+    EXPECT_EQ(r.loaded.robot->content_hash(), bundled->robot->content_hash()) << r.name;
+  }
 }
 
 TEST_F(RobotListTest, EveryFieldReachesTheRobotFlags) {
@@ -66,7 +66,9 @@ TEST_F(RobotListTest, EveryFieldReachesTheRobotFlags) {
       "  machinebox: 127.0.0.1:7\n"
       "  collision_target: ipv4:127.0.0.1:8\n"
       "- name: b.2-x_y\n"
-      "  urdf: " + dir_ + "/arm2.urdf\n"
+      "  urdf: " +
+      dir_ +
+      "/arm2.urdf\n"
       "  package_path: pkg\n"
       "  held_joints: j8=0.25\n");
   absl::StatusOr<std::vector<RobotListEntry>> entries = ReadRobotListFile(path);
@@ -77,8 +79,8 @@ TEST_F(RobotListTest, EveryFieldReachesTheRobotFlags) {
   EXPECT_EQ(a.flags.urdf, dir_ + "/arm.urdf");
   EXPECT_EQ(a.flags.tip_link, "link_3");
   ASSERT_TRUE(a.flags.X_TipE.has_value());
-  EXPECT_TRUE(a.flags.X_TipE->isApprox(geometry::PoseFromXyzRpy(Eigen::Vector3d(0, 0, 0.1),
-                                                                Eigen::Vector3d(0, 0, 1.5))));
+  EXPECT_TRUE(a.flags.X_TipE->isApprox(
+      geometry::PoseFromXyzRpy(Eigen::Vector3d(0, 0, 0.1), Eigen::Vector3d(0, 0, 1.5))));
   EXPECT_THAT(a.flags.package_paths, ::testing::ElementsAre(dir_ + "/pkg", dir_ + "/pkg2"));
   EXPECT_EQ(a.flags.held_positions.at("j9"), 0.5);
   EXPECT_EQ(a.machinebox, "127.0.0.1:7");
@@ -148,13 +150,12 @@ TEST_F(RobotListTest, ErrorsNameTheFileTheEntryAndTheField) {
        "robot 'a' (entry 1): field 'urdf' (line 1): file '" + dir_ + "/missing.urdf' not found"},
       {"- {name: a, urdf: arm.urdf, srdf: none.srdf}\n", absl::StatusCode::kNotFound,
        "field 'srdf' (line 1): file '" + dir_ + "/none.srdf' not found"},
-      {"- {name: a, urdf: arm.urdf, package_path: [pkg, nowhere]}\n",
-       absl::StatusCode::kNotFound,
+      {"- {name: a, urdf: arm.urdf, package_path: [pkg, nowhere]}\n", absl::StatusCode::kNotFound,
        "field 'package_path[1]' (line 1): directory '" + dir_ + "/nowhere' not found"},
       {"- {name: a, urdf: arm.urdf, group: g}\n", absl::StatusCode::kInvalidArgument,
        "field 'group' (line 1): needs srdf"},
-      {"- {name: a, urdf: arm.urdf, held_joints: {j: x}}\n",
-       absl::StatusCode::kInvalidArgument, "field 'held_joints.j' (line 1): 'x' is not a number"},
+      {"- {name: a, urdf: arm.urdf, held_joints: {j: x}}\n", absl::StatusCode::kInvalidArgument,
+       "field 'held_joints.j' (line 1): 'x' is not a number"},
       {"- {name: a, urdf: arm.urdf, machinebox: ''}\n", absl::StatusCode::kInvalidArgument,
        "field 'machinebox' (line 1): expected a non-empty string"},
       {"- {name: a, urdf: [arm.urdf\n", absl::StatusCode::kInvalidArgument, "malformed YAML"},
@@ -190,10 +191,16 @@ TEST_F(RobotListTest, ThePandaWithItsSrdf) {
   }
   const std::string path = Write(
       "- name: panda\n"
-      "  urdf: " + vrc::testing::PandaUrdfPath() + "\n"
-      "  srdf: " + vrc::testing::PandaSrdfPath() + "\n"
+      "  urdf: " +
+      vrc::testing::PandaUrdfPath() +
+      "\n"
+      "  srdf: " +
+      vrc::testing::PandaSrdfPath() +
+      "\n"
       "  group: panda_arm\n"
-      "  package_path: " + vrc::testing::PandaRobotsDir() + "\n"
+      "  package_path: " +
+      vrc::testing::PandaRobotsDir() +
+      "\n"
       "  held_joints: {panda_finger_joint1: 0.035, panda_finger_joint2: 0.035}\n");
   absl::StatusOr<std::vector<ListedRobot>> robots = LoadRobotList(path);
   ASSERT_TRUE(robots.ok()) << robots.status();

@@ -17,7 +17,7 @@ vrc_test(planning_session_test SRCS planning_session_test.cc
 # session's machine box port over the gRPC client.
 vrc_library(planner_service SRCS planner_service.cc machinebox_adapter.cc
   DEPS vrc::planning_session vrc::plan_convert vrc::machinebox_client vrc::rpc gRPC::grpc++)
-vrc_test(planner_service_test SRCS planner_service_test.cc
+vrc_test(planner_service_test SRCS planner_service_test.cc planner_service_robots_test.cc
   DEPS vrc::planner_service vrc::cli vrc::testing vrc::scene)
 add_dependencies(planner_service_test vrc_robot_data vrc_data)
 vrc_test(machinebox_adapter_test SRCS machinebox_adapter_test.cc DEPS vrc::planner_service)

@@ -12,8 +12,10 @@ namespace vrc::planner {
 
 CheckerFactory MakeInProcessCheckerFactory(std::shared_ptr<const model::RobotModel> robot,
                                            collision::FclOptions options, int max_scenes,
-                                           std::shared_ptr<PlannerMetrics> metrics) {
+                                           std::shared_ptr<PlannerMetrics> metrics,
+                                           std::string robot_label) {
   VRC_CHECK(robot != nullptr);
+  if (robot_label.empty()) robot_label = robot->name();
   VRC_CHECK(max_scenes >= 1);
   struct Entry {
     std::string scene_hash;
@@ -27,7 +29,8 @@ CheckerFactory MakeInProcessCheckerFactory(std::shared_ptr<const model::RobotMod
   };
   auto cache = std::make_shared<Cache>();
   return [robot = std::move(robot), options = std::move(options), max_scenes, cache,
-          metrics = std::move(metrics)](const scene::Scene& scene, const std::string& scene_hash)
+          metrics = std::move(metrics), robot_label = std::move(robot_label)](
+             const scene::Scene& scene, const std::string& scene_hash)
              -> absl::StatusOr<std::unique_ptr<collision::CollisionChecker>> {
     {
       MutexLock lock(&cache->mu);
@@ -43,7 +46,7 @@ CheckerFactory MakeInProcessCheckerFactory(std::shared_ptr<const model::RobotMod
     absl::StatusOr<std::unique_ptr<collision::FclCollisionChecker>> built =
         collision::FclCollisionChecker::Create(*robot, scene, options);
     if (!built.ok()) return built.status();
-    if (metrics != nullptr) metrics->RecordSceneCheckerBuilt();
+    if (metrics != nullptr) metrics->RecordSceneCheckerBuilt(robot_label);
     std::shared_ptr<const collision::FclCollisionChecker> prototype = *std::move(built);
     MutexLock lock(&cache->mu);
     auto found = std::find_if(cache->entries.begin(), cache->entries.end(),

@@ -27,10 +27,12 @@ using CheckerFactory = std::function<absl::StatusOr<std::unique_ptr<collision::C
 // --collision none: an FclCollisionChecker per scene hash, built on first use (at most
 // `max_scenes` kept, the least recently used dropped) and Clone()d for every plan. `options`
 // should carry the allowed-collision matrix, computed once per process. `metrics` (may be null)
-// counts the checker builds. Errors: FclCollisionChecker::Create's for a new scene.
+// counts the checker builds under robot=`robot_label` ("": the model's name). Errors:
+// FclCollisionChecker::Create's for a new scene.
 // Thread-safe.
 CheckerFactory MakeInProcessCheckerFactory(std::shared_ptr<const model::RobotModel> robot,
                                            collision::FclOptions options, int max_scenes = 16,
-                                           std::shared_ptr<PlannerMetrics> metrics = nullptr);
+                                           std::shared_ptr<PlannerMetrics> metrics = nullptr,
+                                           std::string robot_label = "");
 
 }  // namespace vrc::planner

@@ -28,8 +28,7 @@ PlannerMetrics::PlannerMetrics(prometheus::Registry& registry)
       tree_size_(prometheus::BuildHistogram()
                      .Name("vrc_planner_tree_size_nodes")
                      .Help("RRT tree size of solved plans")
-                     .Register(registry)
-                     .Add({}, ExponentialBuckets(1, 2, 21))),
+                     .Register(registry)),
       cd_queries_(prometheus::BuildCounter()
                       .Name("vrc_planner_cd_queries_total")
                       .Help("Collision-detection queries (configurations) of solved plans")
@@ -37,8 +36,7 @@ PlannerMetrics::PlannerMetrics(prometheus::Registry& registry)
       remote_calls_(prometheus::BuildCounter()
                         .Name("vrc_planner_remote_calls_total")
                         .Help("RPCs to collision pods made by solved plans")
-                        .Register(registry)
-                        .Add({})),
+                        .Register(registry)),
       remote_latency_(prometheus::BuildHistogram()
                           .Name("vrc_planner_remote_call_duration_seconds")
                           .Help("Latency of one RPC to a collision pod, by method")
@@ -46,29 +44,45 @@ PlannerMetrics::PlannerMetrics(prometheus::Registry& registry)
       in_flight_(prometheus::BuildGauge()
                      .Name("vrc_planner_plans_in_flight")
                      .Help("Plan requests being worked on")
-                     .Register(registry)
-                     .Add({})),
+                     .Register(registry)),
       scene_builds_(prometheus::BuildCounter()
                         .Name("vrc_planner_scene_checkers_built_total")
                         .Help("In-process collision checkers built for a new scene")
-                        .Register(registry)
-                        .Add({})) {}
+                        .Register(registry)) {}
 
-void PlannerMetrics::RecordPlan(absl::string_view type, absl::string_view result, double seconds) {
-  const prometheus::Labels labels{{"type", std::string(type)}, {"result", std::string(result)}};
+void PlannerMetrics::RecordPlan(absl::string_view robot, absl::string_view type,
+                                absl::string_view result, double seconds) {
+  const prometheus::Labels labels{
+      {"robot", std::string(robot)}, {"type", std::string(type)}, {"result", std::string(result)}};
   plans_.Add(labels).Increment();
   duration_.Add(labels, ExponentialBuckets(0.001, 2, 20)).Observe(seconds);
 }
 
-void PlannerMetrics::RecordSolved(absl::string_view type, const planning::PlanStats& stats) {
-  if (type == "rrt" || type == "connect") tree_size_.Observe(stats.tree_size);
-  cd_queries_.Add({{"type", std::string(type)}}).Increment(static_cast<double>(stats.cd_queries));
-  remote_calls_.Increment(static_cast<double>(stats.remote_calls));
+void PlannerMetrics::RecordSolved(absl::string_view robot, absl::string_view type,
+                                  const planning::PlanStats& stats) {
+  const std::string robot_label(robot);
+  if (type == "rrt" || type == "connect") {
+    tree_size_.Add({{"robot", robot_label}}, ExponentialBuckets(1, 2, 21)).Observe(stats.tree_size);
+  }
+  cd_queries_.Add({{"robot", robot_label}, {"type", std::string(type)}})
+      .Increment(static_cast<double>(stats.cd_queries));
+  remote_calls_.Add({{"robot", robot_label}}).Increment(static_cast<double>(stats.remote_calls));
 }
 
-void PlannerMetrics::ObserveRemoteCall(absl::string_view method, double seconds) {
-  remote_latency_.Add({{"method", std::string(method)}}, metrics::LatencyBucketsSeconds())
+void PlannerMetrics::ObserveRemoteCall(absl::string_view robot, absl::string_view method,
+                                       double seconds) {
+  remote_latency_
+      .Add({{"robot", std::string(robot)}, {"method", std::string(method)}},
+           metrics::LatencyBucketsSeconds())
       .Observe(seconds);
+}
+
+void PlannerMetrics::RecordSceneCheckerBuilt(absl::string_view robot) {
+  scene_builds_.Add({{"robot", std::string(robot)}}).Increment();
+}
+
+prometheus::Gauge& PlannerMetrics::in_flight(absl::string_view robot) {
+  return in_flight_.Add({{"robot", std::string(robot)}});
 }
 
 }  // namespace vrc::planner

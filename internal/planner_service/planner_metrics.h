@@ -1,13 +1,16 @@
-// The planner's Prometheus metrics (names vrc_planner_<what>_<unit>):
-//   vrc_planner_plans_total{type,result}                 counter; result "ok" or the status code
+// The planner's Prometheus metrics (names vrc_planner_<what>_<unit>), each labelled with the
+// robot the plan is for (robot="arm_left": the planner's name for it, its model's name when the
+// planner serves one robot):
+//   vrc_planner_plans_total{robot,type,result}           counter; result "ok" or the status code
 //                                                        in lower case ("deadline_exceeded")
-//   vrc_planner_planning_duration_seconds{type,result}   histogram, wall clock of the request
-//   vrc_planner_tree_size_nodes                          histogram of solved RRT plans
-//   vrc_planner_cd_queries_total{type}                   counter, configurations checked
-//   vrc_planner_remote_calls_total                       counter, RPCs to collision pods
-//   vrc_planner_remote_call_duration_seconds{method}     histogram, fed through ObserveRemoteCall
-//   vrc_planner_plans_in_flight                          gauge
-//   vrc_planner_scene_checkers_built_total               counter, checker (BVH) builds per scene
+//   vrc_planner_planning_duration_seconds{robot,type,result}  histogram, wall clock of the request
+//   vrc_planner_tree_size_nodes{robot}                   histogram of solved RRT plans
+//   vrc_planner_cd_queries_total{robot,type}             counter, configurations checked
+//   vrc_planner_remote_calls_total{robot}                counter, RPCs to collision pods
+//   vrc_planner_remote_call_duration_seconds{robot,method}  histogram, fed through
+//                                                        ObserveRemoteCall
+//   vrc_planner_plans_in_flight{robot}                   gauge
+//   vrc_planner_scene_checkers_built_total{robot}        counter, checker (BVH) builds per scene
 //
 // Thread-safe.
 #pragma once
@@ -27,24 +30,26 @@ class PlannerMetrics {
   // Registers the families in `registry`, which must outlive this object.
   explicit PlannerMetrics(prometheus::Registry& registry);
 
-  // One request ended: `result` "ok" or a lower-case status code name.
-  void RecordPlan(absl::string_view type, absl::string_view result, double seconds);
-  void RecordSolved(absl::string_view type, const planning::PlanStats& stats);
-  // The hook for remote checkers: one RPC to a pod took `seconds` (method "CheckStream",
-  // "CheckAngles", ...).
-  void ObserveRemoteCall(absl::string_view method, double seconds);
-  void RecordSceneCheckerBuilt() { scene_builds_.Increment(); }
-  prometheus::Gauge& in_flight() { return in_flight_; }
+  // One request for `robot` ended: `result` "ok" or a lower-case status code name.
+  void RecordPlan(absl::string_view robot, absl::string_view type, absl::string_view result,
+                  double seconds);
+  void RecordSolved(absl::string_view robot, absl::string_view type,
+                    const planning::PlanStats& stats);
+  // The hook for remote checkers: one RPC to a pod for `robot` took `seconds` (method
+  // "CheckStream", "CheckAngles", ...).
+  void ObserveRemoteCall(absl::string_view robot, absl::string_view method, double seconds);
+  void RecordSceneCheckerBuilt(absl::string_view robot);
+  prometheus::Gauge& in_flight(absl::string_view robot);
 
  private:
   prometheus::Family<prometheus::Counter>& plans_;
   prometheus::Family<prometheus::Histogram>& duration_;
-  prometheus::Histogram& tree_size_;
+  prometheus::Family<prometheus::Histogram>& tree_size_;
   prometheus::Family<prometheus::Counter>& cd_queries_;
-  prometheus::Counter& remote_calls_;
+  prometheus::Family<prometheus::Counter>& remote_calls_;
   prometheus::Family<prometheus::Histogram>& remote_latency_;
-  prometheus::Gauge& in_flight_;
-  prometheus::Counter& scene_builds_;
+  prometheus::Family<prometheus::Gauge>& in_flight_;
+  prometheus::Family<prometheus::Counter>& scene_builds_;
 };
 
 }  // namespace vrc::planner

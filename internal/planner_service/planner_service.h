@@ -18,11 +18,17 @@
 // per-cycle feedback as PlanEvent.execution, then an execution_result. The box's refusals and
 // aborts end the call with the box's code and message.
 //
-// Thread-safety: the service is safe for concurrent calls; the factory must be too.
+// Several robots (planner --robots): each has its own PlanningSession (model, checker factory,
+// default scene, machine box), and a request names its robot (PlanRequest.robot_name, see
+// RobotFor): it is planned with that robot's model and executed only on that robot's box. A
+// request refused for its robot name never reaches a session (not counted in the metrics).
+//
+// Thread-safety: the service is safe for concurrent calls; the factories must be too.
 #pragma once
 
 #include <grpcpp/grpcpp.h>
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -39,19 +45,29 @@ using planner::CheckerFactory;
 using planner::MakeInProcessCheckerFactory;
 using planner::PlannerMetrics;
 
-// The session's options (machinebox: a MachineBoxAdapter, machinebox_adapter.h) and what the
-// service reports besides.
-struct PlannerServiceOptions : planner::PlanningSessionOptions {
-  std::string collision = "none";  // none, links, arm, angles or batch (reported)
-  std::string collision_target;    // gRPC target of the pods ("" in-process)
-  std::vector<std::string> pod_model_hashes;
-  // Robot link padding (m, >= 0) of the planner's collision model: the checkers the factory
-  // makes use it, and collision_model_hash covers it.
-  double padding_m = 0;
+// One robot the planner serves: its session's options (robot, robot_name, collision model hash,
+// default scene, checker factory, metrics, machinebox: a MachineBoxAdapter, machinebox_adapter.h)
+// and what the service reports about its pods.
+struct PlannerRobotOptions : planner::PlanningSessionOptions {
+  std::string collision_target;               // gRPC target of its pods ("" in-process)
+  std::vector<std::string> pod_model_hashes;  // as its pods reported them at start
 };
 
-// ValidatePlanningSessionOptions, then the padding: OK, or INVALID_ARGUMENT naming the planner's
-// flag ("--padding must be >= 0, got -1").
+// The inherited fields are the planner's first robot (its default when it is the only one, and
+// what PlannerInfo's single-robot fields describe); more_robots the others (planner --robots).
+struct PlannerServiceOptions : PlannerRobotOptions {
+  std::string collision = "none";  // none, links, arm, angles or batch (reported)
+  // Robot link padding (m, >= 0) of the planner's collision model: the checkers the factories
+  // make use it, and every collision_model_hash covers it.
+  double padding_m = 0;
+  // Each with its own session (model, factory, machine box); every robot's name
+  // (PlanningSession::robot_name) must differ from the others'.
+  std::vector<PlannerRobotOptions> more_robots;
+};
+
+// ValidatePlanningSessionOptions for every robot, then the padding and the robots' names: OK, or
+// INVALID_ARGUMENT naming the planner's flag ("--padding must be >= 0, got -1") or the name
+// given twice ("robot name 'arm' is given to robots 1 and 2").
 absl::Status ValidatePlannerServiceOptions(const PlannerServiceOptions& options);
 
 class PlannerServiceImpl final : public v1::PlannerService::Service {
@@ -67,19 +83,31 @@ class PlannerServiceImpl final : public v1::PlannerService::Service {
                               v1::PlannerInfo* response) override;
 
  private:
-  // The session's view of `request` (which must outlive the call); its client_id the caller's
-  // identity under TLS (rpc::ClientOf).
-  planner::PlanCall CallOf(const grpc::ServerContext& context,
+  struct Robot {
+    explicit Robot(PlannerRobotOptions options)
+        : collision_target(options.collision_target),
+          pod_model_hashes(options.pod_model_hashes),
+          session(std::move(options)) {}
+    const std::string collision_target;
+    const std::vector<std::string> pod_model_hashes;
+    const planner::PlanningSession session;
+  };
+  // The robot a request names (PlanRequest.robot_name): "" the only one; INVALID_ARGUMENT when
+  // there are several, NOT_FOUND for a name the planner does not serve (both list the names).
+  absl::StatusOr<const Robot*> RobotFor(const std::string& name) const;
+  // The session's view of `request` (which must outlive the call) for `robot`; its client_id the
+  // caller's identity under TLS (rpc::ClientOf).
+  planner::PlanCall CallOf(const grpc::ServerContext& context, const Robot& robot,
                            const v1::PlanRequest& request) const;
   // The response's plan fields from the session's report.
-  void EncodePlan(const planner::PlanReport& plan, v1::PlanResponse* response) const;
-  void EncodeExecution(const v1::PlanRequest& request, const planner::PlanReport& plan,
-                       const planner::ExecutionSummary& summary, v1::ExecutionResult* out) const;
+  void EncodePlan(const Robot& robot, const planner::PlanReport& plan,
+                  v1::PlanResponse* response) const;
+  void EncodeExecution(const Robot& robot, const v1::PlanRequest& request,
+                       const planner::PlanReport& plan, const planner::ExecutionSummary& summary,
+                       v1::ExecutionResult* out) const;
 
   const std::string collision_;
-  const std::string collision_target_;
-  const std::vector<std::string> pod_model_hashes_;
-  const planner::PlanningSession session_;
+  std::vector<std::unique_ptr<const Robot>> robots_;  // never empty; [0] the first robot
 };
 
 }  // namespace vrc::rpc

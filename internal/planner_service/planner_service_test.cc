@@ -6,6 +6,7 @@
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <memory>
 #include <string>
@@ -316,17 +317,21 @@ class PlannerServer {
   v1::PlannerService::Stub& stub() { return *stub_; }
   const std::string& model_hash() const { return model_hash_; }
 
-  // The value of a counter in the registry with exactly these labels (0 when absent).
+  // The sum of a counter over the series in the registry that carry these labels (among others:
+  // every series also names its robot); 0 when absent.
   double Counter(const std::string& name, const prometheus::Labels& labels) const {
+    double sum = 0;
     for (const prometheus::MetricFamily& f : registry_->Collect()) {
       if (f.name != name) continue;
       for (const prometheus::ClientMetric& m : f.metric) {
         prometheus::Labels got;
         for (const auto& l : m.label) got[l.name] = l.value;
-        if (got == labels) return m.counter.value;
+        if (std::includes(got.begin(), got.end(), labels.begin(), labels.end())) {
+          sum += m.counter.value;
+        }
       }
     }
-    return 0;
+    return sum;
   }
   double Gauge(const std::string& name) const {
     for (const prometheus::MetricFamily& f : registry_->Collect()) {

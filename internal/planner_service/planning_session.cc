@@ -20,17 +20,18 @@ std::string ResultLabel(const absl::Status& status) {
 // Keeps the in-flight gauge right on every return path.
 class InFlight {
  public:
-  explicit InFlight(PlannerMetrics* metrics) : metrics_(metrics) {
-    if (metrics_ != nullptr) metrics_->in_flight().Increment();
+  InFlight(PlannerMetrics* metrics, absl::string_view robot)
+      : gauge_(metrics == nullptr ? nullptr : &metrics->in_flight(robot)) {
+    if (gauge_ != nullptr) gauge_->Increment();
   }
   ~InFlight() {
-    if (metrics_ != nullptr) metrics_->in_flight().Decrement();
+    if (gauge_ != nullptr) gauge_->Decrement();
   }
   InFlight(const InFlight&) = delete;
   InFlight& operator=(const InFlight&) = delete;
 
  private:
-  PlannerMetrics* metrics_;
+  prometheus::Gauge* gauge_;
 };
 
 }  // namespace
@@ -48,6 +49,8 @@ absl::Status ValidatePlanningSessionOptions(const PlanningSessionOptions& option
 
 PlanningSession::PlanningSession(PlanningSessionOptions options)
     : options_(std::move(options)),
+      robot_name_(options_.robot_name.empty() && options_.robot != nullptr ? options_.robot->name()
+                                                                           : options_.robot_name),
       default_scene_hash_(scene::SceneHash(options_.default_scene)),
       own_clock_(options_.clock == nullptr ? std::make_unique<SteadyClock>() : nullptr),
       clock_(options_.clock == nullptr ? own_clock_.get() : options_.clock) {
@@ -63,11 +66,12 @@ absl::StatusOr<PlanReport> PlanningSession::Plan(const PlanCall& call, const Cal
     return std::chrono::duration<double>(clock_->Now() - start).count();
   };
   PlannerMetrics* metrics = options_.metrics.get();
-  InFlight in_flight(metrics);
+  InFlight in_flight(metrics, robot_name_);
   std::string type_label = "unknown";
   auto finish = [&](absl::StatusOr<PlanReport> outcome) {
     if (metrics != nullptr) {
-      metrics->RecordPlan(type_label, ResultLabel(outcome.status()), seconds_since_start());
+      metrics->RecordPlan(robot_name_, type_label, ResultLabel(outcome.status()),
+                          seconds_since_start());
     }
     return outcome;
   };
@@ -90,7 +94,7 @@ absl::StatusOr<PlanReport> PlanningSession::Plan(const PlanCall& call, const Cal
     if (static_cast<int>(box->measured.size()) != robot.num_positions()) {
       return finish(absl::FailedPreconditionError(absl::StrCat(
           "machine box ", options_.machinebox->address(), " reports ", box->measured.size(),
-          " joints, the planner's robot ", robot.name(), " has ", robot.num_positions())));
+          " joints, the planner's robot ", robot_name_, " has ", robot.num_positions())));
     }
     // Planning starts where the arm IS; a client that named a start must have named that one.
     if (!call.start.empty()) {
@@ -110,12 +114,12 @@ absl::StatusOr<PlanReport> PlanningSession::Plan(const PlanCall& call, const Cal
     return finish(absl::FailedPreconditionError(
         absl::StrCat("robot_hash ", QuoteClientText(call.robot_hash),
                      " does not match the planner's robot ", robot.content_hash(), " (robot ",
-                     robot.name(), "): kinematics, limits, geometry or TCP differ")));
+                     robot_name_, "): kinematics, limits, geometry or TCP differ")));
   }
   if (!call.model_hash.empty() && call.model_hash != options_.collision_model_hash) {
     return finish(absl::FailedPreconditionError(absl::StrCat(
         "model_hash ", QuoteClientText(call.model_hash), " does not match the planner's model ",
-        options_.collision_model_hash, " (robot ", robot.name(),
+        options_.collision_model_hash, " (robot ", robot_name_,
         "): padding, allowed-collision matrix or collision geometry differ")));
   }
   absl::StatusOr<PlanInput> input =
@@ -169,7 +173,7 @@ absl::StatusOr<PlanReport> PlanningSession::Plan(const PlanCall& call, const Cal
   report.scene_hash = scene_hash;
   report.seed = request.seed;
   if (execution_start.has_value()) report.measured_start = std::move(execution_start->q_start);
-  if (metrics != nullptr) metrics->RecordSolved(type_label, report.result.stats);
+  if (metrics != nullptr) metrics->RecordSolved(robot_name_, type_label, report.result.stats);
   return finish(std::move(report));
 }
 

@@ -10,7 +10,7 @@
 //      scene) and a checker for it (CheckerFactory);
 //   5. plans (planning::Plan) until done, the deadline passes (DEADLINE_EXCEEDED), the caller goes
 //      away or a progress event cannot be delivered (CANCELLED);
-//   6. counts the request in PlannerMetrics and reports the plan.
+//   6. counts the request in PlannerMetrics (robot label: robot_name()) and reports the plan.
 // Execute() then plays the plan on the box (whole, or streamed one sample per box cycle).
 //
 // Errors keep the most specific code, with these texts (others pass through from the box, the
@@ -52,6 +52,9 @@ namespace vrc::planner {
 
 struct PlanningSessionOptions {
   std::shared_ptr<const model::RobotModel> robot;
+  // What the planner calls this robot (PlanRequest.robot_name, the metrics' robot label,
+  // messages); "": the model's name (robot->name()).
+  std::string robot_name;
   // CollisionModelHash of the planner's robot, padding and allowed-collision matrix.
   std::string collision_model_hash;
   scene::Scene default_scene;  // used when a request has no scene
@@ -136,6 +139,8 @@ class PlanningSession {
   explicit PlanningSession(PlanningSessionOptions options);
 
   const PlanningSessionOptions& options() const { return options_; }
+  // options().robot_name, or the model's name when that is empty.
+  const std::string& robot_name() const { return robot_name_; }
 
   // One plan (steps 1 to 6 above). `on_progress` may be empty.
   absl::StatusOr<PlanReport> Plan(const PlanCall& call, const CallHooks& hooks,
@@ -150,6 +155,7 @@ class PlanningSession {
 
  private:
   const PlanningSessionOptions options_;
+  const std::string robot_name_;
   const std::string default_scene_hash_;
   std::unique_ptr<SteadyClock> own_clock_;
   Clock* clock_;

@@ -27,8 +27,7 @@ using ::vrc::scene::internal::LineOf;
 using ::vrc::scene::internal::MalformedYaml;
 
 // INVALID_ARGUMENT "field 'F' (line N): <problem>" (no line when `node` has no position).
-absl::Status FieldError(absl::string_view field, const YAML::Node& node,
-                        absl::string_view problem);
+absl::Status FieldError(absl::string_view field, const YAML::Node& node, absl::string_view problem);
 
 // A finite number (NaN and infinities refused).
 absl::StatusOr<double> ReadNumber(absl::string_view field, const YAML::Node& node);
