@@ -144,6 +144,7 @@ void PlannerServiceImpl::EncodePlan(const Robot& robot, const planner::PlanRepor
   response->set_model_hash(robot.session.options().collision_model_hash);
   response->set_scene_hash(plan.scene_hash);
   response->set_robot_hash(robot.session.options().robot->content_hash());
+  response->set_robot_name(robot.session.robot_name());
   response->set_collision(collision_);
   response->set_seed(plan.seed);
 }

@@ -226,6 +226,7 @@ TEST_F(PlannerRobotsTest, EachRobotPlansWithItsOwnModel) {
     ASSERT_TRUE(s.ok()) << s.error_message();
     EXPECT_EQ(response.robot_hash(), robot.model->content_hash());
     EXPECT_EQ(response.model_hash(), robot.model_hash);
+    EXPECT_EQ(response.robot_name(), robot.name);
     absl::StatusOr<planning::PlanResult> got = PlanResultFromProto(response);
     ASSERT_TRUE(got.ok()) << got.status();
     const planning::PlanResult local = Local(robot, r);
