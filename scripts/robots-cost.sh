@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# What a second robot costs the planner: start time (exec to "listening on") and resident memory
-# (VmRSS once listening, VmHWM its peak) of `planner --collision none` serving
+# What a second robot costs the planner: start time (exec to "listening on", wall clock and the
+# process's CPU time, user + system, which other load on the machine disturbs less) and resident
+# memory (VmRSS once listening, VmHWM its peak) of `planner --collision none` serving
 #   flags     the bundled arm from the single-robot flags (no --robots)
 #   list-1    a --robots list of the bundled arm
 #   list-2    the bundled arm twice (two names: two sessions, two in-process checkers)
@@ -9,7 +10,7 @@
 #   bash scripts/robots-cost.sh [BUILD_DIR] [RUNS]
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
-build="${1:-$here/build}"
+build="$(cd "${1:-$here/build}" && pwd)"
 runs="${2:-5}"
 bin="$build/bin"
 share="$build/share/vrc"
@@ -35,34 +36,41 @@ fi
 
 median() { sort -n | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; }
 
-# One start: prints "seconds rss_kb hwm_kb".
+tck=$(getconf CLK_TCK)
+
+# One start: prints "seconds rss_kb hwm_kb cpu_seconds".
 start_once() {  # case
   local args=(--plaintext --listen 127.0.0.1:0 --metrics-listen none --collision none)
   [[ "$1" != flags ]] && args+=(--robots "$tmp/$1.yaml")
   local out="$tmp/out" t0 t1 pid
   : >"$out"
   t0=$(date +%s.%N)
-  "$bin/planner" "${args[@]}" >"$out" 2>/dev/null &
+  "$bin/planner" "${args[@]}" >"$out" 2>"$tmp/err" &
   pid=$!
   until grep -q "listening on" "$out"; do
-    kill -0 "$pid" 2>/dev/null || { echo "planner ($1) exited before listening" >&2; exit 1; }
+    kill -0 "$pid" 2>/dev/null || { echo "planner ($1) exited before listening:" >&2; cat "$tmp/err" >&2; exit 1; }
     sleep 0.005
   done
   t1=$(date +%s.%N)
   local rss hwm
   rss=$(awk '/^VmRSS/ {print $2}' "/proc/$pid/status")
   hwm=$(awk '/^VmHWM/ {print $2}' "/proc/$pid/status")
+  # utime and stime: fields 14 and 15 of /proc/PID/stat, after the ")" that ends the name.
+  local cpu
+  cpu=$(sed 's/.*) //' "/proc/$pid/stat" | awk -v t="$tck" '{print ($12 + $13) / t}')
   kill -TERM "$pid"
   wait "$pid" || true
-  echo "$(echo "$t1 - $t0" | bc -l) $rss $hwm"
+  echo "$(echo "$t1 - $t0" | bc -l) $rss $hwm $cpu"
 }
 
-printf '%-10s %10s %10s %10s\n' case start_s rss_MiB peak_MiB
+printf '%-10s %10s %10s %10s %10s\n' case start_s cpu_s rss_MiB peak_MiB
 for c in "${cases[@]}"; do
   : >"$tmp/runs"
   for ((i = 0; i < runs; i++)); do start_once "$c" >>"$tmp/runs"; done
   s=$(awk '{print $1}' "$tmp/runs" | median)
   r=$(awk '{print $2}' "$tmp/runs" | median)
   h=$(awk '{print $3}' "$tmp/runs" | median)
-  printf '%-10s %10.3f %10.1f %10.1f\n' "$c" "$s" "$(echo "$r / 1024" | bc -l)" "$(echo "$h / 1024" | bc -l)"
+  u=$(awk '{print $4}' "$tmp/runs" | median)
+  printf '%-10s %10.3f %10.2f %10.1f %10.1f\n' "$c" "$s" "$u" "$(echo "$r / 1024" | bc -l)" \
+    "$(echo "$h / 1024" | bc -l)"
 done

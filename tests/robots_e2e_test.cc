@@ -1,9 +1,10 @@
 // One planner for two robots (planner --robots), real binaries on loopback (port 0, --plaintext):
-// the bundled arm twice (arm_left, arm_right), each with its own machine box on a virtual CAN bus
+// the example list data/cells/two-arms.yaml (the bundled arm twice, arm_left and arm_right) with
+// its box addresses replaced by two machine boxes here, each on a virtual CAN bus
 // (its own candump log), both robots' collision checks on one collisiond pod. `hmi plan/move
 // --robot-name` picks the robot; each box must receive only its robot's trajectory (read back as
-// the SETMOVE frames of its log) and end where that robot's plan ends. Also: the example list in
-// data/cells loads, and the planner refuses --robots with the single-robot flags.
+// the SETMOVE frames of its log) and end where that robot's plan ends. Also: the example list
+// starts a planner as it is, and the planner refuses --robots with the single-robot flags.
 #include <gmock/gmock.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
@@ -20,6 +21,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_replace.h"
 #include "internal/canbus/candump.h"
 #include "internal/drives/powercube_protocol.h"
 #include "internal/testing/service_process.h"
@@ -82,26 +84,16 @@ class RobotsEndToEnd : public ::testing::Test {
       box.process = *std::move(process);
       boxes_.push_back(std::move(box));
     }
-    // The list: the example's robots (paths relative to the list, as in data/cells), with the
-    // boxes' ports.
+    // The example list the README shows (data/cells/two-arms.yaml), with the boxes' ports and its
+    // relative robot path made absolute for its copy here.
+    const std::string example = testing::ReadFile(ShareDir() + "/cells/two-arms.yaml");
+    ASSERT_FALSE(example.empty());
+    const std::string list =
+        absl::StrReplaceAll(example, {{"127.0.0.1:50071", boxes_[0].process->address()},
+                                      {"127.0.0.1:50072", boxes_[1].process->address()},
+                                      {"../robots/", ShareDir() + "/robots/"}});
     robots_yaml_ = dir + "/robots.yaml";
-    std::ofstream(robots_yaml_) << "- name: arm_left\n"
-                                   "  urdf: "
-                                << ShareDir()
-                                << "/robots/powercube6/powercube6.urdf\n"
-                                   "  tip_link: tool\n"
-                                   "  tcp: {xyz: [0, 0, 0.095], rpy: [3.141592653589793, 0, 0]}\n"
-                                   "  machinebox: "
-                                << boxes_[0].process->address()
-                                << "\n"
-                                   "- name: arm_right\n"
-                                   "  urdf: "
-                                << ShareDir()
-                                << "/robots/powercube6/powercube6.urdf\n"
-                                   "  tip_link: tool\n"
-                                   "  tcp: {xyz: [0, 0, 0.095], rpy: [3.141592653589793, 0, 0]}\n"
-                                   "  machinebox: "
-                                << boxes_[1].process->address() << "\n";
+    std::ofstream(robots_yaml_) << list;
     auto planner = testing::ServiceProcess::Start(
         Bin("planner"),
         {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none", "--robots",
