@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # What a second robot costs the planner: start time (exec to "listening on", wall clock and the
 # process's CPU time, user + system, which other load on the machine disturbs less) and resident
-# memory (VmRSS once listening, VmHWM its peak) of `planner --collision none` serving
+# memory (VmRSS once listening; after one `hmi plan --scenario pick-place` per bundled arm, whose
+# scene each robot's checker then holds; VmHWM the peak) of `planner --collision none` serving
 #   flags     the bundled arm from the single-robot flags (no --robots)
 #   list-1    a --robots list of the bundled arm
 #   list-2    the bundled arm twice (two names: two sessions, two in-process checkers)
@@ -38,7 +39,11 @@ median() { sort -n | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; }
 
 tck=$(getconf CLK_TCK)
 
-# One start: prints "seconds rss_kb hwm_kb cpu_seconds".
+# The robots a case's planner serves that plan pick-place ("" : the only robot, by no name).
+declare -A arms=([flags]="-" [list-1]="arm_left" [list-2]="arm_left arm_right" [arm+panda]="")
+
+# One start: prints "seconds rss_kb hwm_kb cpu_seconds rss_after_plans_kb" (the last "nan" when
+# the case has no arm to plan for).
 start_once() {  # case
   local args=(--plaintext --listen 127.0.0.1:0 --metrics-listen none --collision none)
   [[ "$1" != flags ]] && args+=(--robots "$tmp/$1.yaml")
@@ -58,12 +63,24 @@ start_once() {  # case
   # utime and stime: fields 14 and 15 of /proc/PID/stat, after the ")" that ends the name.
   local cpu
   cpu=$(sed 's/.*) //' "/proc/$pid/stat" | awk -v t="$tck" '{print ($12 + $13) / t}')
+  local planned=nan address name
+  address=$(grep -o "listening on .*" "$out" | cut -d' ' -f3)
+  if [[ -n "${arms[$1]}" ]]; then
+    for name in ${arms[$1]}; do
+      local named=(--robot-name "$name")
+      [[ "$name" == - ]] && named=()
+      "$bin/hmi" plan --plaintext --planner "$address" "${named[@]}" --scenario pick-place \
+        --quiet >/dev/null
+    done
+    planned=$(awk '/^VmRSS/ {print $2}' "/proc/$pid/status")
+    hwm=$(awk '/^VmHWM/ {print $2}' "/proc/$pid/status")
+  fi
   kill -TERM "$pid"
   wait "$pid" || true
-  echo "$(echo "$t1 - $t0" | bc -l) $rss $hwm $cpu"
+  echo "$(echo "$t1 - $t0" | bc -l) $rss $hwm $cpu $planned"
 }
 
-printf '%-10s %10s %10s %10s %10s\n' case start_s cpu_s rss_MiB peak_MiB
+printf '%-10s %10s %10s %10s %12s %10s\n' case start_s cpu_s rss_MiB planned_MiB peak_MiB
 for c in "${cases[@]}"; do
   : >"$tmp/runs"
   for ((i = 0; i < runs; i++)); do start_once "$c" >>"$tmp/runs"; done
@@ -71,6 +88,8 @@ for c in "${cases[@]}"; do
   r=$(awk '{print $2}' "$tmp/runs" | median)
   h=$(awk '{print $3}' "$tmp/runs" | median)
   u=$(awk '{print $4}' "$tmp/runs" | median)
-  printf '%-10s %10.3f %10.2f %10.1f %10.1f\n' "$c" "$s" "$u" "$(echo "$r / 1024" | bc -l)" \
-    "$(echo "$h / 1024" | bc -l)"
+  p=$(awk '{print $5}' "$tmp/runs" | median)
+  [[ "$p" == nan ]] && p=- || p=$(printf '%.1f' "$(echo "$p / 1024" | bc -l)")
+  printf '%-10s %10.3f %10.2f %10.1f %12s %10.1f\n' "$c" "$s" "$u" "$(echo "$r / 1024" | bc -l)" \
+    "$p" "$(echo "$h / 1024" | bc -l)"
 done
