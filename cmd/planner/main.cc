@@ -204,6 +204,8 @@ int Main(const std::vector<std::string>& args) {
         absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> pods =
             rpc::CollisionPods::Connect(target, model_hash);
         if (!pods.ok()) {
+          // With several robots the message says whose pods they are.
+          if (robots.size() == 1) return Fail(1, pods.status());
           return Fail(1, absl::Status(pods.status().code(), absl::StrCat("robot ", r.name, ": ",
                                                                          pods.status().message())));
         }
