@@ -9,6 +9,7 @@
 #include <chrono>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "internal/cli/problem.h"
@@ -241,6 +242,40 @@ TEST_F(PlannerRobotsTest, EachRobotPlansWithItsOwnModel) {
   // The two arms share a collision model (the pods' concern) but not a TCP.
   EXPECT_EQ(robots_[0].model_hash, robots_[1].model_hash);
   EXPECT_NE(robots_[0].model->content_hash(), robots_[1].model->content_hash());
+}
+
+// Requests for different robots at once: each gets its own robot's plan, as one at a time.
+TEST_F(PlannerRobotsTest, ConcurrentPlansForEveryRobotAreTheirPlansAlone) {
+  constexpr int kPerRobot = 3;
+  std::vector<std::thread> threads;
+  std::vector<std::vector<v1::PlanResponse>> responses(robots_.size(),
+                                                       std::vector<v1::PlanResponse>(kPerRobot));
+  std::vector<std::vector<grpc::Status>> statuses(robots_.size(),
+                                                  std::vector<grpc::Status>(kPerRobot));
+  for (size_t i = 0; i < robots_.size(); ++i) {
+    for (int k = 0; k < kPerRobot; ++k) {
+      threads.emplace_back([&, i, k] {
+        const TestRobot& robot = robots_[i];
+        statuses[i][k] =
+            server_->Plan(Wire(robot, PtpFromRest(robot, 0.1 * (k + 1))), &responses[i][k]);
+      });
+    }
+  }
+  for (std::thread& t : threads) t.join();
+  for (size_t i = 0; i < robots_.size(); ++i) {
+    const TestRobot& robot = robots_[i];
+    for (int k = 0; k < kPerRobot; ++k) {
+      SCOPED_TRACE(robot.name + " #" + std::to_string(k));
+      ASSERT_TRUE(statuses[i][k].ok()) << statuses[i][k].error_message();
+      EXPECT_EQ(responses[i][k].robot_name(), robot.name);
+      absl::StatusOr<planning::PlanResult> got = PlanResultFromProto(responses[i][k]);
+      ASSERT_TRUE(got.ok()) << got.status();
+      const planning::PlanResult local = Local(robot, PtpFromRest(robot, 0.1 * (k + 1)));
+      ASSERT_EQ(got->trajectory.points.size(), local.trajectory.points.size());
+      EXPECT_EQ(got->trajectory.points.back().positions, local.trajectory.points.back().positions);
+    }
+    EXPECT_EQ(server_->Plans(robot.name, "ptp", "ok"), kPerRobot);
+  }
 }
 
 TEST_F(PlannerRobotsTest, ARequestWithAnotherRobotsJointCountIsInvalidArgument) {

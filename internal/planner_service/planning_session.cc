@@ -57,6 +57,8 @@ PlanningSession::PlanningSession(PlanningSessionOptions options)
   VRC_CHECK(options_.robot != nullptr);
   VRC_CHECK(options_.checker_factory != nullptr);
   VRC_CHECK(options_.progress_every >= 1);
+  // The robot's in-flight series exists (at 0) from the start, as the planner's always did.
+  if (options_.metrics != nullptr) options_.metrics->in_flight(robot_name_);
 }
 
 absl::StatusOr<PlanReport> PlanningSession::Plan(const PlanCall& call, const CallHooks& hooks,
