@@ -6,11 +6,13 @@
 #include <algorithm>
 #include <assimp/Importer.hpp>
 #include <bit>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <exception>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <system_error>
 
@@ -32,22 +34,20 @@ struct Overloaded : Ts... {
 template <class... Ts>
 Overloaded(Ts...) -> Overloaded<Ts...>;
 
-absl::StatusOr<std::shared_ptr<const TriangleMesh>> LoadMeshUnguarded(
-    const std::string& path, const Eigen::Vector3d& scale) {
+absl::Status CheckScale(const std::string& what, const Eigen::Vector3d& scale) {
   if (!scale.allFinite() || (scale.array() == 0).any()) {
-    return absl::InvalidArgumentError(absl::StrCat("mesh '", path, "': scale (", scale.x(), " ",
-                                                   scale.y(), " ", scale.z(),
-                                                   ") must be finite and non-zero"));
+    return absl::InvalidArgumentError(absl::StrCat(what, ": scale (", scale.x(), " ", scale.y(),
+                                                   " ", scale.z(), ") must be finite and non-zero"));
   }
-  std::error_code ec;
-  const std::filesystem::file_status status = std::filesystem::status(path, ec);
-  if (!std::filesystem::exists(status)) {
-    return absl::NotFoundError(absl::StrCat("mesh file '", path, "' does not exist"));
-  }
-  if (!std::filesystem::is_regular_file(status)) {
-    return absl::InvalidArgumentError(absl::StrCat("mesh file '", path, "' is not a regular file"));
-  }
+  return absl::OkStatus();
+}
 
+// Imports with the same settings from a file or from memory (`read` calls the importer's
+// ReadFile or ReadFileFromMemory with the flags it is given), so that both give the same mesh for
+// the same bytes. `what` names the source in messages ("mesh file 'a.stl'").
+absl::StatusOr<std::shared_ptr<const TriangleMesh>> ImportMesh(
+    const std::string& what, const Eigen::Vector3d& scale,
+    const std::function<const aiScene*(Assimp::Importer&, unsigned flags)>& read) {
   Assimp::Importer importer;
   // Drop everything but positions and faces: we only need the shape, and this keeps
   // JoinIdenticalVertices from keeping duplicates that differ only in normals or UVs.
@@ -57,11 +57,11 @@ absl::StatusOr<std::shared_ptr<const TriangleMesh>> LoadMeshUnguarded(
           aiComponent_TEXCOORDS | aiComponent_BONEWEIGHTS | aiComponent_ANIMATIONS |
           aiComponent_TEXTURES | aiComponent_LIGHTS | aiComponent_CAMERAS | aiComponent_MATERIALS);
   const aiScene* scene =
-      importer.ReadFile(path, aiProcess_RemoveComponent | aiProcess_Triangulate |
-                                  aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices);
+      read(importer, aiProcess_RemoveComponent | aiProcess_Triangulate |
+                         aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices);
   if (scene == nullptr) {
     return absl::InvalidArgumentError(
-        absl::StrCat("mesh file '", path, "' could not be read: ", importer.GetErrorString()));
+        absl::StrCat(what, " could not be read: ", importer.GetErrorString()));
   }
 
   auto mesh = std::make_shared<TriangleMesh>();
@@ -87,15 +87,43 @@ absl::StatusOr<std::shared_ptr<const TriangleMesh>> LoadMeshUnguarded(
     }
   }
   if (mesh->triangles.empty()) {
-    return absl::InvalidArgumentError(absl::StrCat("mesh file '", path, "' holds no triangles"));
+    return absl::InvalidArgumentError(absl::StrCat(what, " holds no triangles"));
   }
   for (const Eigen::Vector3d& v : mesh->vertices) {
     if (!v.allFinite()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("mesh file '", path, "' has a non-finite vertex"));
+      return absl::InvalidArgumentError(absl::StrCat(what, " has a non-finite vertex"));
     }
   }
   return std::shared_ptr<const TriangleMesh>(std::move(mesh));
+}
+
+absl::StatusOr<std::shared_ptr<const TriangleMesh>> LoadMeshUnguarded(
+    const std::string& path, const Eigen::Vector3d& scale) {
+  if (absl::Status s = CheckScale(absl::StrCat("mesh '", path, "'"), scale); !s.ok()) return s;
+  std::error_code ec;
+  const std::filesystem::file_status status = std::filesystem::status(path, ec);
+  if (!std::filesystem::exists(status)) {
+    return absl::NotFoundError(absl::StrCat("mesh file '", path, "' does not exist"));
+  }
+  if (!std::filesystem::is_regular_file(status)) {
+    return absl::InvalidArgumentError(absl::StrCat("mesh file '", path, "' is not a regular file"));
+  }
+  return ImportMesh(absl::StrCat("mesh file '", path, "'"), scale,
+                    [&path](Assimp::Importer& importer, unsigned flags) {
+                      return importer.ReadFile(path, flags);
+                    });
+}
+
+// Assimp's importers are third-party parsers of untrusted bytes: nothing may escape from `load`.
+template <class Load>
+absl::StatusOr<std::shared_ptr<const TriangleMesh>> Guarded(const std::string& what, Load load) {
+  try {
+    return load();
+  } catch (const std::exception& e) {
+    return absl::InvalidArgumentError(absl::StrCat(what, " could not be read: ", e.what()));
+  } catch (...) {
+    return absl::InvalidArgumentError(absl::StrCat(what, " could not be read: unknown exception"));
+  }
 }
 
 void PutFloat(float f, std::string* out) {
@@ -108,16 +136,25 @@ void PutFloat(float f, std::string* out) {
 
 absl::StatusOr<std::shared_ptr<const TriangleMesh>> LoadMesh(const std::string& path,
                                                              const Eigen::Vector3d& scale) {
-  // Assimp's importers are third-party parsers of untrusted files: nothing may escape from here.
-  try {
-    return LoadMeshUnguarded(path, scale);
-  } catch (const std::exception& e) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("mesh file '", path, "' could not be read: ", e.what()));
-  } catch (...) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("mesh file '", path, "' could not be read: unknown exception"));
-  }
+  return Guarded(absl::StrCat("mesh file '", path, "'"),
+                 [&] { return LoadMeshUnguarded(path, scale); });
+}
+
+absl::StatusOr<std::shared_ptr<const TriangleMesh>> LoadMeshFromMemory(
+    std::string_view bytes, const std::string& name, const Eigen::Vector3d& scale) {
+  const std::string what = absl::StrCat("mesh '", name, "'");
+  return Guarded(what, [&]() -> absl::StatusOr<std::shared_ptr<const TriangleMesh>> {
+    if (absl::Status s = CheckScale(what, scale); !s.ok()) return s;
+    if (bytes.empty()) return absl::InvalidArgumentError(absl::StrCat(what, " is empty"));
+    // Assimp picks the importer from the hint, the name's extension (without the dot).
+    std::string hint = std::filesystem::path(name).extension().string();
+    if (!hint.empty()) hint.erase(0, 1);
+    std::transform(hint.begin(), hint.end(), hint.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    return ImportMesh(what, scale, [&](Assimp::Importer& importer, unsigned flags) {
+      return importer.ReadFileFromMemory(bytes.data(), bytes.size(), flags, hint.c_str());
+    });
+  });
 }
 
 absl::Status WriteBinaryStl(const std::string& path, const TriangleMesh& mesh) {

@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <variant>
 #include <vector>
 
@@ -49,6 +50,13 @@ struct Geometry {
 // does not parse or holds no triangles.
 absl::StatusOr<std::shared_ptr<const TriangleMesh>> LoadMesh(
     const std::string& path, const Eigen::Vector3d& scale = Eigen::Vector3d::Ones());
+// As LoadMesh, for a file's bytes in memory: the same importer settings, so the same bytes give the
+// same mesh, bit for bit. `name` (the file name or URI it came from) names it in messages and its
+// extension tells assimp the format (".stl", ".dae", ...). Errors: INVALID_ARGUMENT naming `name`
+// when the bytes are empty, do not parse, or hold no triangles (assimp's exceptions are caught).
+absl::StatusOr<std::shared_ptr<const TriangleMesh>> LoadMeshFromMemory(
+    std::string_view bytes, const std::string& name,
+    const Eigen::Vector3d& scale = Eigen::Vector3d::Ones());
 
 // Writes a binary STL file. Errors: INTERNAL when the file cannot be written.
 absl::Status WriteBinaryStl(const std::string& path, const TriangleMesh& mesh);

@@ -26,8 +26,10 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "internal/common/check.h"
+#include "internal/common/file.h"
 #include "internal/common/sha256.h"
 #include "internal/common/status_macros.h"
+#include "internal/model/robot_package.h"
 #include "internal/model/srdf.h"
 
 namespace vrc::model {
@@ -268,13 +270,12 @@ struct YamlLimits {
   std::optional<double> max_jerk;  // kept, unused (see JointLimits::max_jerk)
 };
 
-absl::StatusOr<std::map<std::string, YamlLimits>> ReadJointLimitsYaml(const std::string& path) {
+// MoveIt joint_limits.yaml text; `path` names it in messages.
+absl::StatusOr<std::map<std::string, YamlLimits>> ParseJointLimitsYaml(const std::string& text,
+                                                                       const std::string& path) {
   std::map<std::string, YamlLimits> result;
-  if (!IsFile(path)) {
-    return absl::NotFoundError(absl::StrCat("joint limits file '", path, "' does not exist"));
-  }
   try {
-    const YAML::Node root = YAML::LoadFile(path);
+    const YAML::Node root = YAML::Load(text);
     const YAML::Node limits = root["joint_limits"];
     if (!limits.IsMap()) {
       return absl::InvalidArgumentError(
@@ -308,6 +309,54 @@ absl::StatusOr<std::map<std::string, YamlLimits>> ReadJointLimitsYaml(const std:
     return absl::InvalidArgumentError(absl::StrCat(path, ": bad joint limits YAML: ", e.what()));
   }
   return result;
+}
+
+absl::StatusOr<std::string> ReadJointLimitsFile(const std::string& path) {
+  if (!IsFile(path)) {
+    return absl::NotFoundError(absl::StrCat("joint limits file '", path, "' does not exist"));
+  }
+  return ReadTextFile(path, "joint limits");
+}
+
+// The joint_limits.yaml a load reads (LoadOptions::joint_limits_yaml); "" when there is none.
+std::string FindJointLimitsYaml(const LoadOptions& options, const std::string& base_dir) {
+  if (!options.joint_limits_yaml.empty()) return options.joint_limits_yaml;
+  std::vector<fs::path> candidates;
+  if (!options.srdf_path.empty()) {
+    const fs::path srdf_dir = fs::path(options.srdf_path).parent_path();
+    candidates.push_back(srdf_dir / "joint_limits.yaml");
+    candidates.push_back(srdf_dir / "config" / "joint_limits.yaml");
+  }
+  candidates.push_back(fs::path(base_dir) / "joint_limits.yaml");
+  candidates.push_back(fs::path(base_dir) / ".." / "config" / "joint_limits.yaml");
+  for (const fs::path& p : candidates) {
+    if (IsFile(p)) return p.string();
+  }
+  return "";
+}
+
+// The file a mesh URI names (normalized), or NOT_FOUND listing the paths tried; `what` names the
+// link's collision element.
+absl::StatusOr<std::string> ResolveMeshFile(const std::string& uri, const std::string& base_dir,
+                                            const LoadOptions& options, const std::string& what) {
+  const std::vector<fs::path> candidates = MeshCandidates(uri, base_dir, options);
+  const auto found = std::find_if(candidates.begin(), candidates.end(), IsFile);
+  if (found == candidates.end()) {
+    std::vector<std::string> tried;
+    for (const fs::path& p : candidates) tried.push_back(p.string());
+    return absl::NotFoundError(absl::StrCat(
+        what, ": mesh '", uri, "' not found",
+        tried.empty() ? std::string(" (package not found)")
+                      : absl::StrCat(" (tried ", absl::StrJoin(tried, ", "), ")")));
+  }
+  return found->lexically_normal().string();
+}
+
+// Every collision element of the URDF's links (urdfdom keeps a link's first one apart as well).
+std::vector<urdf::CollisionSharedPtr> Collisions(const urdf::Link& l) {
+  std::vector<urdf::CollisionSharedPtr> collisions = l.collision_array;
+  if (collisions.empty() && l.collision != nullptr) collisions.push_back(l.collision);
+  return collisions;
 }
 
 // ----------------------------------------------------------------------------------------------
@@ -491,9 +540,81 @@ absl::StatusOr<RobotModel> RobotModel::LoadUrdfString(const std::string& urdf_xm
   return Build(urdf_xml, "URDF string", base_dir, options);
 }
 
+absl::StatusOr<RobotModel> RobotModel::LoadPackage(const RobotPackage& package) {
+  LoadOptions options;
+  options.base_link = package.base_link;
+  options.tip_link = package.tip_link;
+  options.group = package.group;
+  options.held_positions = package.held_positions;
+  // Build reads the package's SRDF when srdf_path is set; the name is for messages.
+  if (!package.srdf_xml.empty()) {
+    options.srdf_path = package.srdf_name.empty() ? "package SRDF" : package.srdf_name;
+  }
+  return Build(package.urdf_xml, package.urdf_name.empty() ? "package URDF" : package.urdf_name,
+               "", options, &package);
+}
+
+uint64_t RobotPackage::ByteSize() const {
+  uint64_t bytes = urdf_xml.size() + srdf_xml.size() + joint_limits_yaml.size() + group.size() +
+                   base_link.size() + tip_link.size();
+  for (const auto& [joint, value] : held_positions) bytes += joint.size() + sizeof(value);
+  for (const auto& [uri, content] : meshes) bytes += uri.size() + content.size();
+  return bytes;
+}
+
+absl::StatusOr<RobotPackage> ReadRobotPackage(const std::string& urdf_path,
+                                              const LoadOptions& options) {
+  RobotPackage package;
+  if (!IsFile(urdf_path)) {
+    return absl::NotFoundError(absl::StrCat("URDF file '", urdf_path, "' does not exist"));
+  }
+  VRC_ASSIGN_OR_RETURN(package.urdf_xml, ReadTextFile(urdf_path, "URDF"));
+  package.urdf_name = fs::path(urdf_path).filename().string();
+  std::error_code ec;
+  const std::string base_dir = fs::absolute(fs::path(urdf_path), ec).parent_path().string();
+  if (!options.srdf_path.empty()) {
+    VRC_ASSIGN_OR_RETURN(package.srdf_xml, ReadTextFile(options.srdf_path, "SRDF"));
+    package.srdf_name = fs::path(options.srdf_path).filename().string();
+  }
+  if (const std::string yaml = FindJointLimitsYaml(options, base_dir); !yaml.empty()) {
+    VRC_ASSIGN_OR_RETURN(package.joint_limits_yaml, ReadJointLimitsFile(yaml));
+    package.joint_limits_name = fs::path(yaml).filename().string();
+  }
+  package.group = options.group;
+  package.base_link = options.base_link;
+  package.tip_link = options.tip_link;
+  package.held_positions = options.held_positions;
+  VRC_ASSIGN_OR_RETURN(const urdf::ModelInterfaceSharedPtr urdf,
+                       ParseUrdf(package.urdf_xml, urdf_path));
+  std::vector<urdf::LinkSharedPtr> links;
+  urdf->getLinks(links);
+  for (const urdf::LinkSharedPtr& l : links) {
+    for (const urdf::CollisionSharedPtr& c : Collisions(*l)) {
+      if (c == nullptr || c->geometry == nullptr || c->geometry->type != urdf::Geometry::MESH) {
+        continue;
+      }
+      const std::string& uri = static_cast<const urdf::Mesh&>(*c->geometry).filename;
+      if (package.meshes.count(uri) > 0) continue;
+      VRC_ASSIGN_OR_RETURN(
+          const std::string path,
+          ResolveMeshFile(uri, base_dir, options,
+                          absl::StrCat(urdf_path, ": link '", l->name, "' collision")));
+      std::ifstream in(path, std::ios::binary);
+      std::stringstream bytes;
+      bytes << in.rdbuf();
+      if (!in && !in.eof()) {
+        return absl::NotFoundError(absl::StrCat("mesh file '", path, "' cannot be read"));
+      }
+      package.meshes.emplace(uri, bytes.str());
+    }
+  }
+  return package;
+}
+
 absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const std::string& origin,
                                              const std::string& base_dir,
-                                             const LoadOptions& options) {
+                                             const LoadOptions& options,
+                                             const RobotPackage* package) {
   VRC_ASSIGN_OR_RETURN(const urdf::ModelInterfaceSharedPtr urdf, ParseUrdf(urdf_xml, origin));
   RobotModel model;
   model.name_ = urdf->getName();
@@ -606,7 +727,11 @@ absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const 
         absl::StrCat("planning group '", options.group, "' needs an SRDF (--srdf)"));
   }
   if (!options.srdf_path.empty()) {
-    VRC_ASSIGN_OR_RETURN(srdf, ParseSrdfFile(options.srdf_path));
+    if (package != nullptr) {
+      VRC_ASSIGN_OR_RETURN(srdf, ParseSrdfString(package->srdf_xml, options.srdf_path));
+    } else {
+      VRC_ASSIGN_OR_RETURN(srdf, ParseSrdfFile(options.srdf_path));
+    }
     VRC_ASSIGN_OR_RETURN(group, ResolveGroup(*srdf, options.group, model.links_, mimics, origin));
     if (base_link.empty()) base_link = group.base_link;
     if (tip_link.empty()) tip_link = group.tip_link;
@@ -694,26 +819,19 @@ absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const 
   }
 
   // Limits: URDF position limits, velocity and acceleration from joint_limits.yaml when present.
-  std::string yaml_path = options.joint_limits_yaml;
-  if (yaml_path.empty()) {
-    std::vector<fs::path> candidates;
-    if (!options.srdf_path.empty()) {
-      const fs::path srdf_dir = fs::path(options.srdf_path).parent_path();
-      candidates.push_back(srdf_dir / "joint_limits.yaml");
-      candidates.push_back(srdf_dir / "config" / "joint_limits.yaml");
-    }
-    candidates.push_back(fs::path(base_dir) / "joint_limits.yaml");
-    candidates.push_back(fs::path(base_dir) / ".." / "config" / "joint_limits.yaml");
-    for (const fs::path& p : candidates) {
-      if (IsFile(p)) {
-        yaml_path = p.string();
-        break;
-      }
-    }
-  }
   std::map<std::string, YamlLimits> yaml_limits;
-  if (!yaml_path.empty()) {
-    VRC_ASSIGN_OR_RETURN(yaml_limits, ReadJointLimitsYaml(yaml_path));
+  if (package != nullptr) {
+    if (!package->joint_limits_yaml.empty()) {
+      VRC_ASSIGN_OR_RETURN(
+          yaml_limits,
+          ParseJointLimitsYaml(package->joint_limits_yaml, package->joint_limits_name.empty()
+                                                               ? "package joint limits"
+                                                               : package->joint_limits_name));
+    }
+  } else if (const std::string yaml_path = FindJointLimitsYaml(options, base_dir);
+             !yaml_path.empty()) {
+    VRC_ASSIGN_OR_RETURN(const std::string text, ReadJointLimitsFile(yaml_path));
+    VRC_ASSIGN_OR_RETURN(yaml_limits, ParseJointLimitsYaml(text, yaml_path));
   }
   for (int k = 0; k < static_cast<int>(chain_links.size()); ++k) {
     const int l = chain_links[k];
@@ -842,9 +960,7 @@ absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const 
       mesh_cache;
   for (int i = 0; i < num_links; ++i) {
     const urdf::LinkConstSharedPtr& l = urdf_links[i];
-    std::vector<urdf::CollisionSharedPtr> collisions = l->collision_array;
-    if (collisions.empty() && l->collision != nullptr) collisions.push_back(l->collision);
-    for (const urdf::CollisionSharedPtr& c : collisions) {
+    for (const urdf::CollisionSharedPtr& c : Collisions(*l)) {
       if (c == nullptr || c->geometry == nullptr) continue;
       const std::string what = absl::StrCat(origin, ": link '", l->name, "' collision");
       geometry::Geometry g;
@@ -880,23 +996,26 @@ absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const 
         case urdf::Geometry::MESH: {
           const auto& mesh = static_cast<const urdf::Mesh&>(ug);
           const Eigen::Vector3d scale(mesh.scale.x, mesh.scale.y, mesh.scale.z);
-          const std::vector<fs::path> candidates = MeshCandidates(mesh.filename, base_dir, options);
-          const auto found = std::find_if(candidates.begin(), candidates.end(), IsFile);
-          if (found == candidates.end()) {
-            std::vector<std::string> tried;
-            for (const fs::path& p : candidates) tried.push_back(p.string());
-            return absl::NotFoundError(absl::StrCat(
-                what, ": mesh '", mesh.filename, "' not found",
-                tried.empty() ? std::string(" (package not found)")
-                              : absl::StrCat(" (tried ", absl::StrJoin(tried, ", "), ")")));
+          // Files: by the path found; a package: by the URI (its key).
+          std::string key_path = mesh.filename;
+          const std::string* bytes = nullptr;
+          if (package != nullptr) {
+            const auto it = package->meshes.find(mesh.filename);
+            if (it == package->meshes.end()) {
+              return absl::NotFoundError(absl::StrCat(
+                  what, ": mesh '", mesh.filename, "' is not in the package's meshes"));
+            }
+            bytes = &it->second;
+          } else {
+            VRC_ASSIGN_OR_RETURN(key_path, ResolveMeshFile(mesh.filename, base_dir, options, what));
           }
-          const std::string path = found->lexically_normal().string();
           const auto key =
-              std::make_pair(path, absl::StrCat(scale.x(), " ", scale.y(), " ", scale.z()));
+              std::make_pair(key_path, absl::StrCat(scale.x(), " ", scale.y(), " ", scale.z()));
           auto cached = mesh_cache.find(key);
           if (cached == mesh_cache.end()) {
             absl::StatusOr<std::shared_ptr<const geometry::TriangleMesh>> loaded =
-                geometry::LoadMesh(path, scale);
+                bytes != nullptr ? geometry::LoadMeshFromMemory(*bytes, mesh.filename, scale)
+                                 : geometry::LoadMesh(key_path, scale);
             if (!loaded.ok()) {
               return absl::Status(
                   loaded.status().code(),

@@ -31,6 +31,8 @@
 
 namespace vrc::model {
 
+struct RobotPackage;  // robot_package.h
+
 enum class JointType { kFixed, kRevolute, kContinuous, kPrismatic };
 
 struct JointLimits {
@@ -144,6 +146,13 @@ class RobotModel {
   static absl::StatusOr<RobotModel> LoadUrdfString(const std::string& urdf_xml,
                                                    const std::string& base_dir,
                                                    const LoadOptions& options = {});
+  // As LoadUrdfFile, from a package's bytes (robot_package.h): no file is read. The model equals,
+  // bit for bit, LoadUrdfFile's of the files the package was read from (the TCP excepted: a
+  // package has none). Errors: LoadUrdfFile's, naming the package's file names (urdf_name,
+  // srdf_name, joint_limits_name) where it names files; NOT_FOUND naming the URI for a mesh the
+  // URDF names that is not in package.meshes; INVALID_ARGUMENT naming the URI for mesh bytes that
+  // do not parse. urdfdom's and assimp's exceptions are caught.
+  static absl::StatusOr<RobotModel> LoadPackage(const RobotPackage& package);
 
   const std::string& name() const { return name_; }
   int num_positions() const { return static_cast<int>(chain_.size()); }
@@ -215,8 +224,11 @@ class RobotModel {
 
  private:
   RobotModel() = default;
+  // With `package` null, the SRDF, joint limits and meshes are files found from `options` and
+  // `base_dir`; else they are the package's bytes (and `options`' paths are unused).
   static absl::StatusOr<RobotModel> Build(const std::string& urdf_xml, const std::string& origin,
-                                          const std::string& base_dir, const LoadOptions& options);
+                                          const std::string& base_dir, const LoadOptions& options,
+                                          const RobotPackage* package = nullptr);
 
   std::string name_;
   std::vector<Link> links_;  // topological order: parent index < own index
