@@ -1,6 +1,6 @@
 # The collision service and its clients.
 # vrc::scene_cache: a pod's scenes by hash and the checkers its calls lease (gRPC-free).
-vrc_library(scene_cache SRCS scene_cache.cc DEPS vrc::collision vrc::scene vrc::model absl::status
+vrc_library(scene_cache SRCS content_cache.cc scene_cache.cc DEPS vrc::collision vrc::scene vrc::model absl::status
   absl::statusor absl::strings)
 vrc_test(scene_cache_test SRCS scene_cache_test.cc DEPS vrc::scene_cache vrc::testing)
 

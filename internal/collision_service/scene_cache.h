@@ -1,6 +1,8 @@
-// SceneCache: a collision pod's scenes, by content hash (scene::SceneHash), each with the checker
-// its checks lease. gRPC-free: the collision service (collision_service.h) resolves a call's scene
-// here and maps what it gets to the wire.
+// SceneCache: a collision pod's scenes, by the content hash of the model they are checked with and
+// their own (scene::SceneHash), each with the checker its checks lease. gRPC-free: the collision
+// service (collision_service.h) resolves a call's scene here and maps what it gets to the wire.
+// The LRU, its bounds and the single-flight builds on a build thread are ContentCache's
+// (content_cache.h); this adds the scene bounds and the checkers' pools.
 //
 // Each cached scene is one immutable FclCollisionChecker prototype and a pool of its Clone()s; a
 // Lease takes a clone for the duration of a call (a checker is not thread-safe, a clone is cheap
@@ -18,6 +20,11 @@
 // triangles each (a fixture, a part, a conveyor) passes with room to spare, the worst case of
 // max_scene_triangles (no shared vertices) stays under max_scene_bytes, and a full cache plus the
 // pod's own memory stays under a 512 MiB container limit (the README has the measurements).
+//
+// Models. A scene's checker is built for one robot model (its geometry, padding and allowed-
+// collision matrix: FclCollisionChecker::Create takes the robot with the scene), so a scene is
+// cached per (model hash, scene hash) pair: Insert and Lookup with a SceneModel. The robot given
+// at Create, if any, is the model of the calls that name none (keyed by the scene hash alone).
 //
 // Builds. Building a scene's checker takes a while (FCL builds a BVH per mesh, seconds for a
 // scene at the bounds), so it runs on the cache's own build thread, one build at a time, never on
@@ -39,6 +46,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "internal/collision_service/content_cache.h"
 #include "internal/collision/fcl_checker.h"
 #include "internal/model/robot_model.h"
 #include "internal/scene/scene.h"
@@ -46,16 +54,8 @@
 namespace vrc::rpc {
 
 // What happened to an Insert or a build that did not end in a cached scene, or to a scene dropped
-// to make room; for metrics.
-enum class SceneCacheEvent {
-  kRefusedTriangles,  // Insert refused: more than max_scene_triangles
-  kRefusedBytes,      // Insert refused: footprint over max_scene_bytes
-  kWaitDeadline,      // a caller stopped waiting for a build at its deadline
-  kWaitCancelled,     // a caller stopped waiting for a build when cancelled
-  kBuildAbandoned,    // a build that no caller waited for any more: dropped or not cached
-  kEvictedCount,      // a scene dropped for `capacity`
-  kEvictedBytes,      // a scene dropped for max_bytes
-};
+// to make room; for metrics (kRefused*: the scene bounds below).
+using SceneCacheEvent = CacheEvent;
 
 struct SceneCacheOptions {
   int capacity = 64;                // scenes kept, >= 1
@@ -73,11 +73,15 @@ struct SceneCacheOptions {
   std::function<void(SceneCacheEvent)> on_event;
 };
 
-// How long an Insert waits for its build: until `deadline`, or until `cancelled` (may be empty)
-// returns true.
-struct SceneWait {
-  std::chrono::system_clock::time_point deadline = std::chrono::system_clock::time_point::max();
-  std::function<bool()> cancelled;
+// How long an Insert waits for its build.
+using SceneWait = CacheWait;
+
+// The model a scene's checker is built for: its collision-model hash (the key's first half), the
+// robot and the checker settings (padding, allowed-collision matrix) that hash covers.
+struct SceneModel {
+  std::string hash;
+  std::shared_ptr<const model::RobotModel> robot;
+  collision::FclOptions fcl;
 };
 
 class SceneCache {
@@ -100,10 +104,11 @@ class SceneCache {
   };
 
   // How often a waiting Insert asks its `cancelled`.
-  static constexpr std::chrono::milliseconds kCancelPoll{20};
+  static constexpr std::chrono::milliseconds kCancelPoll = ContentCache::kCancelPoll;
 
-  // Scenes are built for `robot` with `fcl` (padding and allowed-collision matrix).
-  // INVALID_ARGUMENT for options out of range (named). Starts the build thread.
+  // Scenes named without a model are built for `robot` (may be null: every call names its model)
+  // with `fcl` (padding and allowed-collision matrix). INVALID_ARGUMENT for options out of range
+  // (named). Starts the build thread.
   static absl::StatusOr<std::unique_ptr<SceneCache>> Create(
       std::shared_ptr<const model::RobotModel> robot, collision::FclOptions fcl,
       SceneCacheOptions options);
@@ -117,6 +122,12 @@ class SceneCache {
   // bound (checked first, even when the hash is cached), DEADLINE_EXCEEDED / CANCELLED when
   // `wait` ends first, FclCollisionChecker::Create's.
   absl::StatusOr<std::shared_ptr<Entry>> Insert(const std::string& hash, const scene::Scene& scene,
+                                                const SceneWait& wait = {});
+  // As Lookup and Insert, for the scene checked with `model` (cached under both hashes).
+  // FAILED_PRECONDITION when Insert is called without a model on a cache created without a robot.
+  std::shared_ptr<Entry> Lookup(const std::string& model_hash, const std::string& scene_hash);
+  absl::StatusOr<std::shared_ptr<Entry>> Insert(const SceneModel& model, const std::string& hash,
+                                                const scene::Scene& scene,
                                                 const SceneWait& wait = {});
   // OK when `scene` is within the per-scene bounds, else the RESOURCE_EXHAUSTED Insert would
   // return (and its event). Lets a caller refuse a scene before hashing it.
@@ -132,7 +143,6 @@ class SceneCache {
                                                   std::unique_ptr<Lease>* own);
 
  private:
-  struct Build;
   struct State;
   explicit SceneCache(std::unique_ptr<State> state);
   std::unique_ptr<State> state_;
