@@ -522,27 +522,27 @@ TEST_F(CollisiondTest, ConcurrentRetriesWithANewSceneShareOneBuild) {
   EXPECT_GE(MetricValue(after, misses) - MetricValue(before, misses), 2);
 }
 
-TEST_F(CollisiondTest, WrongModelHashIsFailedPreconditionNamingBothHashes) {
+// A model hash the pod does not hold is a model it may be sent (as a scene it lacks), not an error
+// of the client's: NOT_FOUND, which the remote checker answers with the model inline.
+TEST_F(CollisiondTest, UnknownModelHashIsNotFoundNamingTheHash) {
   RegisterPickPlace();
   v1::CheckAnglesRequest request = Angles(scenario_->q_start);
   const std::string other(64, 'a');
   request.mutable_context()->set_model_hash(other);
   v1::CheckResponse response;
   const grpc::Status s = stub_->CheckAngles(Context().get(), request, &response);
-  EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
-  EXPECT_EQ(s.error_message(),
-            absl::StrCat("context.model_hash ", other, " does not match pod model ", *model_hash_,
-                         " (robot ", robot_->name(), ")"));
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(s.error_message(), absl::StrCat("model ", other, " not registered"));
 
-  // A 20 KB hash: the answer is still FAILED_PRECONDITION (an echo of it whole exceeded the
-  // client's 8 KB metadata limit, and the client saw a transport error), quoting 80 bytes of it.
+  // A 20 KB hash: the answer is still NOT_FOUND (an echo of it whole exceeded the client's 8 KB
+  // metadata limit, and the client saw a transport error), quoting 80 bytes of it.
   request.mutable_context()->set_model_hash(std::string(20000, 'b'));
   const grpc::Status long_hash = stub_->CheckAngles(Context().get(), request, &response);
-  EXPECT_EQ(long_hash.error_code(), grpc::StatusCode::FAILED_PRECONDITION)
+  EXPECT_EQ(long_hash.error_code(), grpc::StatusCode::NOT_FOUND)
       << long_hash.error_message().substr(0, 200);
   EXPECT_THAT(long_hash.error_message(),
-              HasSubstr(absl::StrCat("context.model_hash ", std::string(80, 'b'),
-                                     "... (20000 bytes) does not match pod model")));
+              HasSubstr(absl::StrCat("model ", std::string(80, 'b'),
+                                     "... (20000 bytes) not registered")));
   EXPECT_LT(long_hash.error_message().size(), 300u);
 }
 

@@ -1,6 +1,8 @@
-// collisiond: a stateless collision pod. Loads one robot, serves vrc.v1.CollisionService with the
-// core's FCL checker (plus health, reflection and Prometheus metrics), caches the scenes clients
-// register by content hash, and stops gracefully on SIGTERM.
+// collisiond: a stateless collision pod. Serves vrc.v1.CollisionService with the core's FCL checker
+// (plus health, reflection and Prometheus metrics) for any robot: it caches the robot models
+// clients send (as packages of bytes) by collision-model hash and their scenes by content hash,
+// preloads the robot of --robot (`--robot none`: no robot until one is registered), and stops
+// gracefully on SIGTERM.
 //
 // Exit codes: 0 after a signal-initiated stop, 1 when serving fails (address in use), 2 for bad
 // usage or a robot that does not load.
@@ -35,7 +37,8 @@ int Main(const std::vector<std::string>& args) {
       "[--robot URDF [--tip-link LINK] [--srdf SRDF [--group NAME] [--held-joints NAME=VALUE,...]] "
       "[--package-path DIR]] [--padding M] [--scene-cache N] "
       "[--max-batch N] [--max-streams N] [--scene-cache-mib N] [--max-scene-mib N] "
-      "[--max-scene-triangles N]");
+      "[--max-scene-triangles N] [--model-cache-mib N] [--max-model-mib N] "
+      "[--max-model-triangles N]");
   rpc::ServerFlags server_flags{
       .listen = "127.0.0.1:50051", .metrics_listen = "127.0.0.1:9151", .poll_strategy = "poll"};
   server_flags.Register(&flags);
@@ -46,9 +49,13 @@ int Main(const std::vector<std::string>& args) {
   uint64_t scene_cache_mib = defaults.scene_cache_bytes >> 20;
   uint64_t max_scene_mib = defaults.max_scene_bytes >> 20;
   uint64_t max_scene_triangles = defaults.max_scene_triangles;
-  flags.Add(
-      "robot", &robot_flags.urdf,
-      "URDF of the robot; empty: the bundled powercube6 (chain up to the pick-place tool link)");
+  uint64_t model_cache_mib = defaults.model_cache_bytes >> 20;
+  uint64_t max_model_mib = defaults.max_model_bytes >> 20;
+  uint64_t max_model_triangles = defaults.max_model_triangles;
+  flags.Add("robot", &robot_flags.urdf,
+            "URDF of the robot preloaded (pinned: never evicted); empty: the bundled powercube6 "
+            "(chain up to the pick-place tool link); none: no robot, clients send theirs "
+            "(RegisterModel, or inline on NOT_FOUND)");
   flags.Add("tip-link", &robot_flags.tip_link,
             "end-effector link; empty: the end of the chain (bundled robot: tool)");
   flags.Add("package-path", &robot_flags.package_paths, "directory searched for package:// URIs");
@@ -61,6 +68,14 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("max-scene-mib", &max_scene_mib,
             "largest scene accepted, as estimated collision geometry (MiB, <= --scene-cache-mib)");
   flags.Add("max-scene-triangles", &max_scene_triangles, "most mesh triangles a scene may have");
+  flags.Add("model-cache-mib", &model_cache_mib,
+            "package bytes of the robot models clients sent kept in the cache (MiB; least "
+            "recently used evicted; the --robot model is not counted)");
+  flags.Add("max-model-mib", &max_model_mib,
+            "largest robot package accepted: URDF, SRDF, limits and meshes (MiB, <= "
+            "--model-cache-mib)");
+  flags.Add("max-model-triangles", &max_model_triangles,
+            "most collision triangles a robot model sent by a client may have");
   flags.Add("max-streams", &max_streams, "CheckStreams open at once (more are refused)");
   flags.Add("max-batch", &max_batch,
             "largest CheckBatch (configurations) and longest motion (samples) accepted");
@@ -69,9 +84,12 @@ int Main(const std::vector<std::string>& args) {
     return *exit_code;
   }
 
-  absl::StatusOr<cli::LoadedRobot> robot = cli::LoadRobot(robot_flags);
-  if (!robot.ok()) return Fail(2, robot.status());
-  const int num_joints = robot->robot->num_positions();
+  std::optional<cli::LoadedRobot> robot;
+  if (robot_flags.urdf != "none") {
+    absl::StatusOr<cli::LoadedRobot> loaded = cli::LoadRobot(robot_flags);
+    if (!loaded.ok()) return Fail(2, loaded.status());
+    robot = *std::move(loaded);
+  }
 
   auto registry = std::make_shared<prometheus::Registry>();
   rpc::CollisionServiceOptions options;
@@ -82,13 +100,22 @@ int Main(const std::vector<std::string>& args) {
   options.scene_cache_bytes = scene_cache_mib << 20;
   options.max_scene_bytes = max_scene_mib << 20;
   options.max_scene_triangles = max_scene_triangles;
+  options.model_cache_bytes = model_cache_mib << 20;
+  options.max_model_bytes = max_model_mib << 20;
+  options.max_model_triangles = max_model_triangles;
   options.max_concurrent_checks = server_flags.ResolvedThreads();
   absl::StatusOr<std::unique_ptr<rpc::CollisionServiceImpl>> service =
-      rpc::CollisionServiceImpl::Create(robot->robot, options, registry.get());
+      rpc::CollisionServiceImpl::Create(robot.has_value() ? robot->robot : nullptr, options,
+                                        registry.get());
   if (!service.ok()) return Fail(2, service.status());
-  std::fprintf(stderr, "collisiond: robot %s, %d joints, model hash %s, %d threads\n",
-               robot->urdf.c_str(), num_joints, (*service)->model_hash().c_str(),
-               options.max_concurrent_checks);
+  if (robot.has_value()) {
+    std::fprintf(stderr, "collisiond: robot %s, %d joints, model hash %s, %d threads\n",
+                 robot->urdf.c_str(), robot->robot->num_positions(),
+                 (*service)->model_hash().c_str(), options.max_concurrent_checks);
+  } else {
+    std::fprintf(stderr, "collisiond: no robot (--robot none): serving the models clients send, "
+                 "%d threads\n", options.max_concurrent_checks);
+  }
 
   rpc::ServerOptions server_options{
       .name = "collisiond", .flags = server_flags, .services = {}, .registry = registry};

@@ -459,6 +459,32 @@ absl::StatusOr<LoadedRobot> LoadRobot(const RobotFlags& flags) {
   return out;
 }
 
+namespace {
+absl::StatusOr<model::RobotPackage> ReadPackage(const std::string& urdf,
+                                                const std::vector<std::string>& package_paths,
+                                                const std::string& tip_link,
+                                                const std::string& srdf, const std::string& group,
+                                                const std::map<std::string, double>& held) {
+  model::LoadOptions load;
+  load.package_paths = package_paths;
+  load.tip_link = tip_link;
+  load.srdf_path = srdf;
+  if (!srdf.empty()) load.group = group;
+  load.held_positions = held;
+  return model::ReadRobotPackage(urdf, load);
+}
+}  // namespace
+
+absl::StatusOr<model::RobotPackage> ReadRobotPackage(const LoadedRobot& robot) {
+  return ReadPackage(robot.urdf, robot.package_paths, robot.tip_link, robot.srdf, robot.group,
+                     robot.held_positions);
+}
+
+absl::StatusOr<model::RobotPackage> ReadRobotPackage(const Problem& problem) {
+  return ReadPackage(problem.robot_urdf, problem.package_paths, problem.tip_link,
+                     problem.robot_srdf, problem.group, problem.held_positions);
+}
+
 absl::StatusOr<Problem> LoadProblem(const ProblemFlags& flags) {
   if (flags.scenario.empty() == flags.robot.empty()) {
     return absl::InvalidArgumentError("give exactly one of --scenario and --robot");

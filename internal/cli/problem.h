@@ -14,6 +14,7 @@
 #include "absl/status/statusor.h"
 #include "internal/cli/flags.h"
 #include "internal/model/robot_model.h"
+#include "internal/model/robot_package.h"
 #include "internal/planning/constraint.h"
 #include "internal/scene/scenario.h"
 #include "internal/scene/scene.h"
@@ -136,6 +137,12 @@ std::string ScenarioPath(const std::string& name_or_path);
 // --held-joints (named), --group without --srdf; those of the scenario and URDF loaders (naming
 // the file and element: model::RobotModel::LoadUrdfFile lists the SRDF's).
 absl::StatusOr<LoadedRobot> LoadRobot(const RobotFlags& flags);
+// The package of the files `robot` (a problem's robot) was loaded from (model::ReadRobotPackage
+// with its tip link, package paths, SRDF, group and held positions): what a collision pod started
+// with no robot needs to check for it. Its model's collision hash is robot.robot's. Errors:
+// ReadRobotPackage's.
+absl::StatusOr<model::RobotPackage> ReadRobotPackage(const LoadedRobot& robot);
+absl::StatusOr<model::RobotPackage> ReadRobotPackage(const Problem& problem);
 
 // The flags that make collisiond (or any program registering them) load the same robot as
 // `problem`: --robot, --tip-link, then --package-path, --srdf, --group and --held-joints when set.

@@ -8,7 +8,7 @@ namespace vrc::rpc {
 const char* CollisionMethodName(CollisionMethod method) {
   static constexpr std::array<const char*, kNumCollisionMethods> kNames = {
       "GetModelInfo", "RegisterScene", "CheckLinkPose", "CheckLinkPoses", "CheckAngles",
-      "CheckBatch",   "CheckMotion",   "FindContact",   "CheckStream"};
+      "CheckBatch",   "CheckMotion",   "FindContact",   "CheckStream",    "RegisterModel"};
   return kNames[static_cast<int>(method)];
 }
 
@@ -93,6 +93,57 @@ CollisionMetrics::CollisionMetrics(prometheus::Registry& registry) {
            .Add({});
   scene_events[static_cast<int>(E::kEvictedCount)] = &evictions.Add({{"bound", "count"}});
   scene_events[static_cast<int>(E::kEvictedBytes)] = &evictions.Add({{"bound", "bytes"}});
+  model_hits = &prometheus::BuildCounter()
+                    .Name("vrc_collisiond_model_cache_hits_total")
+                    .Help("Checks (and GetModelInfo, RegisterModel calls) whose model hash was held")
+                    .Register(registry)
+                    .Add({});
+  model_misses = &prometheus::BuildCounter()
+                      .Name("vrc_collisiond_model_cache_misses_total")
+                      .Help("Checks whose model hash was not held (NOT_FOUND or inline model)")
+                      .Register(registry)
+                      .Add({});
+  model_builds = &prometheus::BuildCounter()
+                      .Name("vrc_collisiond_model_builds_total")
+                      .Help("Robot models built from packages (registered or inline)")
+                      .Register(registry)
+                      .Add({});
+  models_cached = &prometheus::BuildGauge()
+                       .Name("vrc_collisiond_models_cached")
+                       .Help("Robot models held (the one started with included)")
+                       .Register(registry)
+                       .Add({});
+  model_cache_bytes = &prometheus::BuildGauge()
+                           .Name("vrc_collisiond_model_cache_bytes")
+                           .Help("Package bytes of the cached models (the start model not counted)")
+                           .Register(registry)
+                           .Add({});
+  auto& models_refused = prometheus::BuildCounter()
+                             .Name("vrc_collisiond_models_refused_total")
+                             .Help("Model packages refused (RESOURCE_EXHAUSTED) for a bound, by bound")
+                             .Register(registry);
+  auto& model_waits = prometheus::BuildCounter()
+                          .Name("vrc_collisiond_model_build_waits_ended_total")
+                          .Help("Calls that stopped waiting for a model build, by reason")
+                          .Register(registry);
+  auto& model_evictions = prometheus::BuildCounter()
+                              .Name("vrc_collisiond_model_cache_evictions_total")
+                              .Help("Models dropped from the cache, by the bound that dropped them")
+                              .Register(registry);
+  model_events[static_cast<int>(E::kRefusedTriangles)] =
+      &models_refused.Add({{"bound", "max_model_triangles"}});
+  model_events[static_cast<int>(E::kRefusedBytes)] =
+      &models_refused.Add({{"bound", "max_model_bytes"}});
+  model_events[static_cast<int>(E::kWaitDeadline)] = &model_waits.Add({{"reason", "deadline"}});
+  model_events[static_cast<int>(E::kWaitCancelled)] = &model_waits.Add({{"reason", "cancelled"}});
+  model_events[static_cast<int>(E::kBuildAbandoned)] =
+      &prometheus::BuildCounter()
+           .Name("vrc_collisiond_model_builds_abandoned_total")
+           .Help("Model builds dropped or not cached because no call waited for them any more")
+           .Register(registry)
+           .Add({});
+  model_events[static_cast<int>(E::kEvictedCount)] = &model_evictions.Add({{"bound", "count"}});
+  model_events[static_cast<int>(E::kEvictedBytes)] = &model_evictions.Add({{"bound", "bytes"}});
   in_flight = &prometheus::BuildGauge()
                    .Name("vrc_collisiond_in_flight_requests")
                    .Help("Calls and stream messages being handled")

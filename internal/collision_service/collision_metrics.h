@@ -1,5 +1,5 @@
 // collisiond's Prometheus metrics (vrc_collisiond_*): what CollisionServiceImpl counts per method,
-// about its scene cache and about its streams. The README's metrics table lists them.
+// about its model and scene caches and about its streams. The README's metrics table lists them.
 //
 // Thread-safety: prometheus-cpp's counters, gauges and histograms may be updated from any thread.
 #pragma once
@@ -8,6 +8,7 @@
 #include <cstdint>
 
 #include "absl/status/status.h"
+#include "internal/collision_service/content_cache.h"
 #include "prometheus/counter.h"
 #include "prometheus/family.h"
 #include "prometheus/gauge.h"
@@ -27,8 +28,9 @@ enum class CollisionMethod {
   kCheckMotion,
   kFindContact,
   kCheckStream,
+  kRegisterModel,
 };
-inline constexpr int kNumCollisionMethods = 9;
+inline constexpr int kNumCollisionMethods = 10;
 const char* CollisionMethodName(CollisionMethod method);
 
 struct CollisionMetrics {
@@ -54,7 +56,14 @@ struct CollisionMetrics {
   prometheus::Gauge* scenes_cached = nullptr;
   prometheus::Gauge* scene_cache_bytes = nullptr;
   // By SceneCacheEvent (scene_cache.h).
-  std::array<prometheus::Counter*, 7> scene_events{};
+  std::array<prometheus::Counter*, kNumCacheEvents> scene_events{};
+  prometheus::Counter* model_hits = nullptr;
+  prometheus::Counter* model_misses = nullptr;
+  prometheus::Counter* model_builds = nullptr;
+  prometheus::Gauge* models_cached = nullptr;
+  prometheus::Gauge* model_cache_bytes = nullptr;
+  // By CacheEvent (content_cache.h), for the model cache.
+  std::array<prometheus::Counter*, kNumCacheEvents> model_events{};
   prometheus::Gauge* in_flight = nullptr;
   prometheus::Gauge* open_streams = nullptr;
   prometheus::Counter* streams_refused = nullptr;

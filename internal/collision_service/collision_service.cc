@@ -13,6 +13,7 @@
 #include "internal/collision/allowed_collision_matrix.h"
 #include "internal/collision/fcl_checker.h"
 #include "internal/collision_service/collision_metrics.h"
+#include "internal/collision_service/model_cache.h"
 #include "internal/collision_service/scene_cache.h"
 #include "internal/common/quote.h"
 #include "internal/common/status_macros.h"
@@ -80,15 +81,27 @@ struct Call {
   bool holds_slot = false;
 };
 
+// A check's model and its scene's checker for that model.
+struct Resolved {
+  std::shared_ptr<const CachedModel> model;
+  std::shared_ptr<SceneCache::Entry> scene;
+};
+
+// Whether `hash` looks like a collision-model hash (lowercase hex SHA-256): only such a hash may
+// key a build (it is echoed in messages and metrics-free logs).
+bool IsSha256Hex(const std::string& hash) {
+  return hash.size() == 64 && std::all_of(hash.begin(), hash.end(), [](char c) {
+           return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f');
+         });
+}
+
 }  // namespace
 
 struct CollisionServiceImpl::Impl {
-  std::shared_ptr<const model::RobotModel> robot;
   CollisionServiceOptions options;
-  collision::AllowedCollisionMatrix acm;
-  std::string model_hash;
-  uint64_t triangles = 0;
+  std::shared_ptr<const CachedModel> preloaded;  // --robot's; null for --robot none
 
+  std::unique_ptr<ModelCache> models;
   std::unique_ptr<SceneCache> scenes;
 
   std::counting_semaphore<kMaxConcurrentChecks> slots{1};
@@ -134,15 +147,14 @@ struct CollisionServiceImpl::Impl {
     return absl::DeadlineExceededError("deadline exceeded while waiting for a free worker");
   }
 
-  // `scene` (hashing to `hash`, within the bounds) from the cache or built for this call. A call
-  // holding a compute slot gives it up while it waits for the build (the build thread does the
-  // work; checks on other scenes take the slot meanwhile) and takes one again afterwards when
-  // `reacquire` (it has checks to compute). Ends at the call's deadline or cancellation.
-  absl::StatusOr<std::shared_ptr<SceneCache::Entry>> AddScene(Call& call, const std::string& hash,
-                                                              const scene::Scene& scene,
-                                                              bool reacquire) {
+  // What `insert` (a cache's Insert with the call's wait) returns. A call holding a compute slot
+  // gives it up while it waits for the build (the build thread does the work; checks on other
+  // models and scenes take the slot meanwhile) and takes one again afterwards when `reacquire` (it
+  // has checks to compute). Ends at the call's deadline or cancellation.
+  template <typename Insert>
+  auto Built(Call& call, bool reacquire, Insert&& insert) -> decltype(insert(CacheWait())) {
     grpc::ServerContextBase* context = call.context;
-    SceneWait wait;
+    CacheWait wait;
     wait.deadline = context->deadline();
     wait.cancelled = [context] { return context->IsCancelled(); };
     const bool had_slot = call.holds_slot;
@@ -150,29 +162,73 @@ struct CollisionServiceImpl::Impl {
       slots.release();
       call.holds_slot = false;
     }
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry,
-                         scenes->Insert(hash, scene, wait));
-    if (had_slot && reacquire) {
+    auto result = insert(wait);
+    if (result.ok() && had_slot && reacquire) {
       VRC_RETURN_IF_ERROR(AcquireSlot(context));
       call.holds_slot = true;
     }
-    return entry;
+    return result;
   }
 
-  absl::StatusOr<std::shared_ptr<SceneCache::Entry>> Resolve(Call& call,
-                                                             const v1::CheckContext& c) {
-    if (c.model_hash() != model_hash) {
-      return absl::FailedPreconditionError(
-          absl::StrCat("context.model_hash ", QuoteClientText(c.model_hash()),
-                       " does not match pod model ", model_hash, " (robot ", robot->name(), ")"));
+  // `scene` (hashing to `hash`, within the bounds) from the cache or built for `model` (Built).
+  absl::StatusOr<std::shared_ptr<SceneCache::Entry>> AddScene(Call& call, const CachedModel& model,
+                                                              const std::string& hash,
+                                                              const scene::Scene& scene,
+                                                              bool reacquire) {
+    return Built(call, reacquire, [&](const CacheWait& wait) {
+      return scenes->Insert(model.scene_model(), hash, scene, wait);
+    });
+  }
+
+  // The model named `hash` from the cache or built from `package` (Built). *was_cached as
+  // ModelCache::Insert's.
+  absl::StatusOr<std::shared_ptr<const CachedModel>> AddModel(Call& call, const std::string& hash,
+                                                              const v1::RobotPackage& package,
+                                                              double padding_m, bool reacquire,
+                                                              bool* was_cached = nullptr) {
+    const model::RobotPackage p = RobotPackageFromProto(package);
+    return Built(call, reacquire, [&](const CacheWait& wait) {
+      return models->Insert(hash, p, padding_m, wait, was_cached);
+    });
+  }
+
+  static absl::Status NotRegistered(const std::string& hash) {
+    return absl::NotFoundError(absl::StrCat("model ", QuoteClientText(hash), " not registered"));
+  }
+
+  absl::StatusOr<std::shared_ptr<const CachedModel>> ResolveModel(Call& call,
+                                                                  const v1::CheckContext& c) {
+    if (c.model_hash().empty()) {
+      return absl::InvalidArgumentError(
+          "context.model_hash is empty (GetModelInfo and RegisterModel return it)");
     }
+    if (std::shared_ptr<const CachedModel> model = models->Lookup(c.model_hash())) {
+      metrics->model_hits->Increment();
+      return model;
+    }
+    metrics->model_misses->Increment();
+    if (!c.has_model()) return NotRegistered(c.model_hash());
+    if (!IsSha256Hex(c.model_hash())) {
+      return absl::InvalidArgumentError(absl::StrCat("context.model_hash ",
+                                                     QuoteClientText(c.model_hash()),
+                                                     " is no lowercase hex SHA-256"));
+    }
+    absl::StatusOr<std::shared_ptr<const CachedModel>> model =
+        AddModel(call, c.model_hash(), c.model(), c.model_padding_m(), /*reacquire=*/true);
+    if (!model.ok()) return absl::Status(model.status().code(), Prefixed("context.model: ", model.status()));
+    return model;
+  }
+
+  absl::StatusOr<Resolved> Resolve(Call& call, const v1::CheckContext& c) {
+    Resolved resolved;
+    VRC_ASSIGN_OR_RETURN(resolved.model, ResolveModel(call, c));
     if (c.scene_hash().empty()) {
       return absl::InvalidArgumentError(
           "context.scene_hash is empty (RegisterScene returns it; the empty scene has one too)");
     }
-    if (std::shared_ptr<SceneCache::Entry> entry = scenes->Lookup(c.scene_hash())) {
+    if ((resolved.scene = scenes->Lookup(resolved.model->hash, c.scene_hash()))) {
       metrics->cache_hits->Increment();
-      return entry;
+      return resolved;
     }
     metrics->cache_misses->Increment();
     if (!c.has_scene()) {
@@ -192,7 +248,9 @@ struct CollisionServiceImpl::Impl {
                                                      ", not context.scene_hash ",
                                                      QuoteClientText(c.scene_hash())));
     }
-    return AddScene(call, hash, *scene, /*reacquire=*/true);
+    VRC_ASSIGN_OR_RETURN(resolved.scene,
+                         AddScene(call, *resolved.model, hash, *scene, /*reacquire=*/true));
+    return resolved;
   }
 
   absl::Status CheckMotionSteps(const Eigen::VectorXd& from, const Eigen::VectorXd& to,
@@ -225,11 +283,13 @@ struct CollisionServiceImpl::Impl {
 
   absl::Status DoCheckLinkPose(Call& call, const v1::CheckLinkPoseRequest& r,
                                v1::CheckResponse* out, uint64_t* configurations) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(call, r.context()));
-    if (r.link_index() >= static_cast<uint32_t>(robot->num_links())) {
+    VRC_ASSIGN_OR_RETURN(Resolved resolved, Resolve(call, r.context()));
+    const model::RobotModel& robot = *resolved.model->robot;
+    std::shared_ptr<SceneCache::Entry> entry = std::move(resolved.scene);
+    if (r.link_index() >= static_cast<uint32_t>(robot.num_links())) {
       return absl::InvalidArgumentError(absl::StrCat("link_index ", r.link_index(),
-                                                     " out of range: robot ", robot->name(),
-                                                     " has ", robot->num_links(), " links"));
+                                                     " out of range: robot ", robot.name(),
+                                                     " has ", robot.num_links(), " links"));
     }
     VRC_ASSIGN_OR_RETURN(Eigen::Isometry3d X_WL, PoseFromProto(r.pose(), "pose"));
     SceneCache::Lease lease(std::move(entry));
@@ -244,10 +304,12 @@ struct CollisionServiceImpl::Impl {
 
   absl::Status DoCheckLinkPoses(Call& call, const v1::CheckLinkPosesRequest& r,
                                 v1::CheckResponse* out, uint64_t* configurations) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(call, r.context()));
-    if (r.poses_size() != robot->num_links()) {
+    VRC_ASSIGN_OR_RETURN(Resolved resolved, Resolve(call, r.context()));
+    const model::RobotModel& robot = *resolved.model->robot;
+    std::shared_ptr<SceneCache::Entry> entry = std::move(resolved.scene);
+    if (r.poses_size() != robot.num_links()) {
       return absl::InvalidArgumentError(absl::StrCat("poses has ", r.poses_size(), " poses, robot ",
-                                                     robot->name(), " has ", robot->num_links(),
+                                                     robot.name(), " has ", robot.num_links(),
                                                      " links"));
     }
     std::vector<Eigen::Isometry3d> X_WL(r.poses_size());
@@ -266,9 +328,11 @@ struct CollisionServiceImpl::Impl {
   absl::Status DoCheckAngles(Call& call, const v1::CheckAnglesRequest& r, v1::CheckResponse* out,
                              uint64_t* configurations,
                              std::unique_ptr<SceneCache::Lease>* kept = nullptr) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(call, r.context()));
+    VRC_ASSIGN_OR_RETURN(Resolved resolved, Resolve(call, r.context()));
+    const model::RobotModel& robot = *resolved.model->robot;
+    std::shared_ptr<SceneCache::Entry> entry = std::move(resolved.scene);
     VRC_ASSIGN_OR_RETURN(Eigen::VectorXd q,
-                         JointsFromProto(r.positions(), robot->num_positions(), "positions"));
+                         JointsFromProto(r.positions(), robot.num_positions(), "positions"));
     std::unique_ptr<SceneCache::Lease> own;
     FclCollisionChecker& checker = SceneCache::LeaseFor(std::move(entry), kept, &own);
     const uint64_t before = checker.stats().configurations;
@@ -282,8 +346,10 @@ struct CollisionServiceImpl::Impl {
   absl::Status DoCheckMotion(Call& call, const v1::CheckMotionRequest& r, v1::CheckResponse* out,
                              uint64_t* configurations,
                              std::unique_ptr<SceneCache::Lease>* kept = nullptr) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(call, r.context()));
-    const int n = robot->num_positions();
+    VRC_ASSIGN_OR_RETURN(Resolved resolved, Resolve(call, r.context()));
+    const model::RobotModel& robot = *resolved.model->robot;
+    std::shared_ptr<SceneCache::Entry> entry = std::move(resolved.scene);
+    const int n = robot.num_positions();
     VRC_ASSIGN_OR_RETURN(Eigen::VectorXd from, JointsFromProto(r.from(), n, "from"));
     VRC_ASSIGN_OR_RETURN(Eigen::VectorXd to, JointsFromProto(r.to(), n, "to"));
     VRC_ASSIGN_OR_RETURN(double max_step, PositiveStep(r.max_step(), "max_step"));
@@ -335,8 +401,10 @@ struct CollisionServiceImpl::Impl {
   absl::Status DoCheckBatch(Call& call, const v1::CheckBatchRequest& r, v1::CheckBatchResponse* out,
                             uint64_t* configurations,
                             std::unique_ptr<SceneCache::Lease>* kept = nullptr) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(call, r.context()));
-    const int n = robot->num_positions();
+    VRC_ASSIGN_OR_RETURN(Resolved resolved, Resolve(call, r.context()));
+    const model::RobotModel& robot = *resolved.model->robot;
+    std::shared_ptr<SceneCache::Entry> entry = std::move(resolved.scene);
+    const int n = robot.num_positions();
     if (r.mode() != v1::CheckBatchRequest::MODE_ALL &&
         r.mode() != v1::CheckBatchRequest::MODE_FIRST_FREE) {
       const std::string name = v1::CheckBatchRequest::Mode_Name(r.mode());  // "" when unknown
@@ -346,7 +414,7 @@ struct CollisionServiceImpl::Impl {
     }
     if (r.num_joints() != static_cast<uint32_t>(n)) {
       return absl::InvalidArgumentError(absl::StrCat("num_joints is ", r.num_joints(), ", robot ",
-                                                     robot->name(), " has ", n, " joints"));
+                                                     robot.name(), " has ", n, " joints"));
     }
     VRC_ASSIGN_OR_RETURN(
         Eigen::MatrixXd q_batch,
@@ -420,9 +488,11 @@ struct CollisionServiceImpl::Impl {
 
   absl::Status DoFindContact(Call& call, const v1::CheckAnglesRequest& r,
                              v1::FindContactResponse* out) {
-    VRC_ASSIGN_OR_RETURN(std::shared_ptr<SceneCache::Entry> entry, Resolve(call, r.context()));
+    VRC_ASSIGN_OR_RETURN(Resolved resolved, Resolve(call, r.context()));
+    const model::RobotModel& robot = *resolved.model->robot;
+    std::shared_ptr<SceneCache::Entry> entry = std::move(resolved.scene);
     VRC_ASSIGN_OR_RETURN(Eigen::VectorXd q,
-                         JointsFromProto(r.positions(), robot->num_positions(), "positions"));
+                         JointsFromProto(r.positions(), robot.num_positions(), "positions"));
     SceneCache::Lease lease(std::move(entry));
     VRC_ASSIGN_OR_RETURN(collision::Contact contact, lease.checker().FindContact(q));
     out->set_in_contact(!contact.a.empty());
@@ -431,18 +501,50 @@ struct CollisionServiceImpl::Impl {
     return absl::OkStatus();
   }
 
+  // The model a request names by `hash`; empty: the one the pod was started with.
+  absl::StatusOr<std::shared_ptr<const CachedModel>> NamedModel(const std::string& hash) {
+    if (hash.empty()) {
+      if (preloaded == nullptr) {
+        return absl::InvalidArgumentError(
+            "model_hash is empty, and this pod was started with --robot none: name the model "
+            "(RegisterModel returns its hash)");
+      }
+      return preloaded;
+    }
+    std::shared_ptr<const CachedModel> model = models->Lookup(hash);
+    if (model == nullptr) return NotRegistered(hash);
+    return model;
+  }
+
   absl::Status DoRegisterScene(Call& call, const v1::RegisterSceneRequest& r,
                                v1::RegisterSceneResponse* out) {
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<const CachedModel> model, NamedModel(r.model_hash()));
     VRC_ASSIGN_OR_RETURN(scene::Scene scene, SceneFromProto(r.scene()));
     VRC_RETURN_IF_ERROR(scenes->CheckBounds(scene));
     const std::string hash = scene::SceneHash(scene);
     out->set_scene_hash(hash);
-    if (scenes->Lookup(hash) != nullptr) {
+    if (scenes->Lookup(model->hash, hash) != nullptr) {
       out->set_already_cached(true);
       return absl::OkStatus();
     }
     out->set_already_cached(false);
-    return AddScene(call, hash, scene, /*reacquire=*/false).status();
+    return AddScene(call, *model, hash, scene, /*reacquire=*/false).status();
+  }
+
+  absl::Status DoRegisterModel(Call& call, const v1::RegisterModelRequest& r,
+                               v1::RegisterModelResponse* out) {
+    if (!r.model_hash().empty() && !IsSha256Hex(r.model_hash())) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "model_hash ", QuoteClientText(r.model_hash()), " is no lowercase hex SHA-256"));
+    }
+    bool was_cached = false;
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<const CachedModel> model,
+                         AddModel(call, r.model_hash(), r.package(), r.padding_m(),
+                                  /*reacquire=*/false, &was_cached));
+    (was_cached ? metrics->model_hits : metrics->model_misses)->Increment();
+    out->set_model_hash(model->hash);
+    out->set_already_cached(was_cached);
+    return absl::OkStatus();
   }
 };
 
@@ -452,7 +554,6 @@ CollisionServiceImpl::~CollisionServiceImpl() = default;
 absl::StatusOr<std::unique_ptr<CollisionServiceImpl>> CollisionServiceImpl::Create(
     std::shared_ptr<const model::RobotModel> robot, const CollisionServiceOptions& options,
     prometheus::Registry* registry) {
-  if (robot == nullptr) return absl::InvalidArgumentError("no robot model");
   if (!std::isfinite(options.padding_m) || options.padding_m < 0) {
     return absl::InvalidArgumentError(
         absl::StrCat("--padding must be >= 0 (m), got ", options.padding_m));
@@ -470,6 +571,15 @@ absl::StatusOr<std::unique_ptr<CollisionServiceImpl>> CollisionServiceImpl::Crea
         absl::StrCat("--max-scene-mib must be in 1..--scene-cache-mib (",
                      options.scene_cache_bytes >> 20, "), got ", options.max_scene_bytes >> 20));
   }
+  if (options.max_model_triangles < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--max-model-triangles must be >= 1, got ", options.max_model_triangles));
+  }
+  if (options.max_model_bytes < 1 || options.max_model_bytes > options.model_cache_bytes) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--max-model-mib must be in 1..--model-cache-mib (",
+                     options.model_cache_bytes >> 20, "), got ", options.max_model_bytes >> 20));
+  }
   if (options.max_batch_configurations < 1) {
     return absl::InvalidArgumentError(
         absl::StrCat("--max-batch must be >= 1, got ", options.max_batch_configurations));
@@ -483,68 +593,90 @@ absl::StatusOr<std::unique_ptr<CollisionServiceImpl>> CollisionServiceImpl::Crea
                                                    ", got ", options.max_concurrent_checks));
   }
   auto impl = std::make_unique<Impl>(options.max_concurrent_checks);
-  impl->robot = std::move(robot);
   impl->options = options;
-  impl->acm = collision::ComputeAllowedCollisionMatrix(*impl->robot);
-  impl->model_hash = collision::CollisionModelHash(*impl->robot, options.padding_m, impl->acm);
-  for (const model::Link& link : impl->robot->links()) {
-    for (const geometry::Geometry& g : link.collision) {
-      impl->triangles += static_cast<uint64_t>(geometry::TriangleCount(g.shape));
-    }
-  }
   if (registry == nullptr) {
     impl->own_registry = std::make_unique<prometheus::Registry>();
     registry = impl->own_registry.get();
   }
   impl->metrics = std::make_unique<CollisionMetrics>(*registry);
-  collision::FclOptions fcl;
-  fcl.padding_m = options.padding_m;
-  fcl.acm = impl->acm;
+  CollisionMetrics* const m = impl->metrics.get();
+
+  ModelCacheOptions model_options;
+  model_options.max_bytes = options.model_cache_bytes;
+  model_options.max_model_bytes = options.max_model_bytes;
+  model_options.max_model_triangles = options.max_model_triangles;
+  model_options.on_build = [m] { m->model_builds->Increment(); };
+  model_options.on_size = [m](int models) { m->models_cached->Set(static_cast<double>(models)); };
+  model_options.on_bytes = [m](uint64_t bytes) {
+    m->model_cache_bytes->Set(static_cast<double>(bytes));
+  };
+  model_options.on_event = [m](CacheEvent e) { m->model_events[static_cast<size_t>(e)]->Increment(); };
+  absl::StatusOr<std::unique_ptr<ModelCache>> models = ModelCache::Create(std::move(model_options));
+  if (!models.ok()) return models.status();
+  impl->models = *std::move(models);
+
   SceneCacheOptions cache_options;
   cache_options.capacity = options.scene_cache_size;
   cache_options.max_bytes = options.scene_cache_bytes;
   cache_options.max_scene_bytes = options.max_scene_bytes;
   cache_options.max_scene_triangles = options.max_scene_triangles;
-  cache_options.on_bytes = [gauge = impl->metrics->scene_cache_bytes](uint64_t bytes) {
-    gauge->Set(static_cast<double>(bytes));
+  cache_options.on_bytes = [m](uint64_t bytes) {
+    m->scene_cache_bytes->Set(static_cast<double>(bytes));
   };
-  cache_options.on_event = [events = impl->metrics->scene_events](SceneCacheEvent e) {
-    events[static_cast<size_t>(e)]->Increment();
+  cache_options.on_event = [m](SceneCacheEvent e) {
+    m->scene_events[static_cast<size_t>(e)]->Increment();
   };
-  cache_options.on_build = [builds = impl->metrics->scene_builds] { builds->Increment(); };
-  cache_options.on_size = [cached = impl->metrics->scenes_cached](int scenes) {
-    cached->Set(static_cast<double>(scenes));
-  };
+  cache_options.on_build = [m] { m->scene_builds->Increment(); };
+  cache_options.on_size = [m](int scenes) { m->scenes_cached->Set(static_cast<double>(scenes)); };
   absl::StatusOr<std::unique_ptr<SceneCache>> cache =
-      SceneCache::Create(impl->robot, std::move(fcl), std::move(cache_options));
+      SceneCache::Create(nullptr, collision::FclOptions(), std::move(cache_options));
   if (!cache.ok()) return cache.status();
   impl->scenes = *std::move(cache);
-  // The empty scene (self-collision only) is always there; building it also validates the
-  // robot's geometry and the padding before the pod reports SERVING.
-  const scene::Scene empty;
-  absl::StatusOr<std::shared_ptr<SceneCache::Entry>> entry =
-      impl->scenes->Insert(scene::SceneHash(empty), empty);
-  if (!entry.ok()) return entry.status();
+
+  if (robot != nullptr) {
+    // Pinned: the pod's own model stays whatever clients register.
+    VRC_ASSIGN_OR_RETURN(impl->preloaded, MakeCachedModel(std::move(robot), options.padding_m));
+    impl->models->Pin(impl->preloaded);
+    // The empty scene (self-collision only) is always there; building it also validates the
+    // robot's geometry and the padding before the pod reports SERVING.
+    const scene::Scene empty;
+    absl::StatusOr<std::shared_ptr<SceneCache::Entry>> entry =
+        impl->scenes->Insert(impl->preloaded->scene_model(), scene::SceneHash(empty), empty);
+    if (!entry.ok()) return entry.status();
+  }
   return std::unique_ptr<CollisionServiceImpl>(new CollisionServiceImpl(std::move(impl)));
 }
 
-const std::string& CollisionServiceImpl::model_hash() const { return impl_->model_hash; }
+const std::string& CollisionServiceImpl::model_hash() const {
+  static const std::string* const kNone = new std::string();
+  return impl_->preloaded != nullptr ? impl_->preloaded->hash : *kNone;
+}
 
 grpc::Status CollisionServiceImpl::GetModelInfo(grpc::ServerContext* context,
-                                                const v1::GetModelInfoRequest*,
+                                                const v1::GetModelInfoRequest* request,
                                                 v1::ModelInfo* out) {
   return ToGrpcStatus(impl_->Run(kGetModelInfo, context, false, [&](Call&, uint64_t*) {
-    const model::RobotModel& robot = *impl_->robot;
+    VRC_ASSIGN_OR_RETURN(std::shared_ptr<const CachedModel> model,
+                         impl_->NamedModel(request->model_hash()));
+    const model::RobotModel& robot = *model->robot;
     out->set_robot_name(robot.name());
     JointLimitsToProto(robot, out->mutable_joints());
     for (const model::Link& link : robot.links()) out->add_links(link.name);
-    out->set_model_hash(impl_->model_hash);
-    out->set_padding_m(impl_->options.padding_m);
-    out->set_triangles(impl_->triangles);
+    out->set_model_hash(model->hash);
+    out->set_padding_m(model->padding_m);
+    out->set_triangles(model->triangles);
     out->set_max_batch_configurations(
         static_cast<uint32_t>(impl_->options.max_batch_configurations));
     out->set_transport(TransportOf(*context));
     return absl::OkStatus();
+  }));
+}
+
+grpc::Status CollisionServiceImpl::RegisterModel(grpc::ServerContext* context,
+                                                 const v1::RegisterModelRequest* request,
+                                                 v1::RegisterModelResponse* response) {
+  return ToGrpcStatus(impl_->Run(kRegisterModel, context, true, [&](Call& call, uint64_t*) {
+    return impl_->DoRegisterModel(call, *request, response);
   }));
 }
 

@@ -1,19 +1,24 @@
 // CollisionServiceImpl: vrc.v1.CollisionService over the core's FCL checker (collisiond).
 //
-// Stateless as the proto says: the pod holds its robot model, the allowed-collision matrix
-// (computed once at start), the padding and their collision-model hash, plus a bounded cache of
-// scenes by content hash (scene_cache.h), whose checkers each call leases for its duration.
+// Stateless as the proto says: the pod holds a bounded cache of robot models by collision-model
+// hash (model_cache.h: built from the packages clients send, plus, pinned, the one it was started
+// with, if any) and a bounded cache of scenes per model (scene_cache.h: keyed by the model's and
+// the scene's hashes), whose checkers each call leases for its duration.
 //
-// Every check: the context's model hash must be the pod's (FAILED_PRECONDITION naming both hashes
-// and the robot); the scene hash must be cached (NOT_FOUND "scene HASH not registered") unless
-// the context carries the scene inline, which must hash to scene_hash (INVALID_ARGUMENT) and is
-// then cached; a scene (registered or inline) over a bound of scene_cache.h is RESOURCE_EXHAUSTED
-// naming the bound and the scene's value; the input is validated through convert.h
-// (INVALID_ARGUMENT naming the field); the deadline is honoured (a call that arrives late returns
-// DEADLINE_EXCEEDED at once; a long batch or motion checks for cancellation every kCancelCheckEvery
-// configurations and stops). configurations_checked is what the checker examined for the call (its
-// stats().configurations difference): a link pose (CheckLinkPose) is not a configuration and counts
-// 0.
+// Every check: the context's model hash must be held (NOT_FOUND "model HASH not registered")
+// unless the context carries the model inline (context.model, context.model_padding_m), which is
+// then built (on the model cache's build thread, shared by concurrent calls) and must hash to
+// model_hash (INVALID_ARGUMENT naming both; a package that does not build is INVALID_ARGUMENT
+// naming the file and element; over a model bound RESOURCE_EXHAUSTED naming it; nothing is cached
+// then); the scene hash must be cached for that model (NOT_FOUND "scene HASH not registered")
+// unless the context carries the scene inline, which must hash to scene_hash (INVALID_ARGUMENT)
+// and is then cached; a scene (registered or inline) over a bound of scene_cache.h is
+// RESOURCE_EXHAUSTED naming the bound and the scene's value; the input is validated through
+// convert.h (INVALID_ARGUMENT naming the field); the deadline is honoured (a call that arrives
+// late returns DEADLINE_EXCEEDED at once; a long batch or motion checks for cancellation every
+// kCancelCheckEvery configurations and stops). configurations_checked is what the checker
+// examined for the call (its stats().configurations difference): a link pose (CheckLinkPose) is
+// not a configuration and counts 0.
 //
 // A CheckStream keeps the checker it leased while its messages name the same scene (the plan's
 // self-pair history stays with its stream). CheckStream is on gRPC's async API: the service is an
@@ -27,10 +32,10 @@
 //
 // At most `max_concurrent_checks` checks compute at once; further calls (and stream messages)
 // wait for a slot until their deadline. Open streams hold no slot while they wait for a message.
-// A new scene (RegisterScene, or inline) is built on the scene cache's build thread, not in a
-// slot: its call gives its slot up while it waits, until its deadline or cancellation
-// (DEADLINE_EXCEEDED / CANCELLED; a build nobody waits for is abandoned, scene_cache.h), so checks
-// on cached scenes go on during a long build. A stream message waiting for a build still holds its
+// A new scene or model (RegisterScene / RegisterModel, or inline) is built on its cache's build
+// thread, not in a slot: its call gives its slot up while it waits, until its deadline or
+// cancellation (DEADLINE_EXCEEDED / CANCELLED; a build nobody waits for is abandoned,
+// content_cache.h), so checks on cached models and scenes go on during a long build. A stream message waiting for a build still holds its
 // completion queue's thread (see above), until the stream's deadline.
 //
 // Metrics (registry given at construction), names vrc_collisiond_*:
@@ -48,6 +53,12 @@
 //   scene_cache_evictions_total{bound}    scenes dropped for the cache's count or bytes bound
 //   scene_builds_total                    checkers built for new scenes (concurrent calls for the
 //                                         same new scene share one build)
+//   model_cache_hits_total, model_cache_misses_total, models_cached (the pinned one included)
+//   model_cache_bytes                     package bytes of the cached models (model_cache.h)
+//   model_builds_total                    models built from packages (shared like scenes')
+//   models_refused_total{bound}           packages over max_model_bytes / max_model_triangles
+//   model_cache_evictions_total{bound}, model_build_waits_ended_total{reason},
+//   model_builds_abandoned_total          as the scene ones, for models
 //   in_flight_requests                    calls and stream messages being handled
 //   open_streams                          CheckStream calls open
 #pragma once
@@ -56,6 +67,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "internal/collision_service/model_cache.h"
 #include "internal/collision_service/scene_cache.h"
 #include "internal/model/robot_model.h"
 #include "internal/rpc/async_method.h"
@@ -65,7 +77,12 @@
 namespace vrc::rpc {
 
 struct CollisionServiceOptions {
-  double padding_m = 0.0;     // robot links grow by this much (m, >= 0)
+  double padding_m = 0.0;     // the start model's links grow by this much (m, >= 0)
+  // Model bounds (ModelCacheOptions, whose defaults these are; model_cache.h says what they
+  // count).
+  uint64_t model_cache_bytes = ModelCacheOptions().max_bytes;      // packages' bytes cached
+  uint64_t max_model_bytes = ModelCacheOptions().max_model_bytes;  // one package, <= the cache's
+  uint64_t max_model_triangles = ModelCacheOptions().max_model_triangles;  // one model, >= 1
   int scene_cache_size = 64;  // scenes kept (least recently used evicted), >= 1
   // Scene bounds (SceneCacheOptions, whose defaults these are; scene_cache.h says why those).
   uint64_t scene_cache_bytes = SceneCacheOptions().max_bytes;      // estimated bytes cached
@@ -88,21 +105,25 @@ class CollisionServiceImpl final
   // call stops within that many checks.
   static constexpr int kCancelCheckEvery = 32;
 
-  // Computes the allowed-collision matrix and the model hash, builds the empty scene's checker
-  // (and caches it). Errors: INVALID_ARGUMENT for bad options (named), the checker's errors.
-  // `registry` may be null (no metrics); it must outlive the service.
+  // With `robot` (may be null: a pod that holds no model until one is registered): computes its
+  // allowed-collision matrix and model hash, pins it in the model cache, builds its empty scene's
+  // checker (and caches it). Errors: INVALID_ARGUMENT for bad options (named), the checker's
+  // errors. `registry` may be null (no metrics); it must outlive the service.
   static absl::StatusOr<std::unique_ptr<CollisionServiceImpl>> Create(
       std::shared_ptr<const model::RobotModel> robot, const CollisionServiceOptions& options,
       prometheus::Registry* registry);
   ~CollisionServiceImpl() override;
 
-  // The pod's collision-model hash (ModelInfo.model_hash): CollisionModelHash(robot, padding, ACM).
+  // The start model's collision-model hash (ModelInfo.model_hash): CollisionModelHash(robot,
+  // padding, ACM); empty without one.
   const std::string& model_hash() const;
 
   grpc::Status GetModelInfo(grpc::ServerContext* context, const v1::GetModelInfoRequest* request,
                             v1::ModelInfo* response) override;
   grpc::Status RegisterScene(grpc::ServerContext* context, const v1::RegisterSceneRequest* request,
                              v1::RegisterSceneResponse* response) override;
+  grpc::Status RegisterModel(grpc::ServerContext* context, const v1::RegisterModelRequest* request,
+                             v1::RegisterModelResponse* response) override;
   grpc::Status CheckLinkPose(grpc::ServerContext* context, const v1::CheckLinkPoseRequest* request,
                              v1::CheckResponse* response) override;
   grpc::Status CheckLinkPoses(grpc::ServerContext* context,

@@ -154,13 +154,19 @@ absl::Status ModelCache::CheckBounds(const model::RobotPackage& package) const {
 
 absl::StatusOr<std::shared_ptr<const CachedModel>> ModelCache::Insert(
     const std::string& expected_hash, const model::RobotPackage& package, double padding_m,
-    const CacheWait& wait) {
+    const CacheWait& wait, bool* was_cached) {
+  bool ignored = false;
+  if (was_cached == nullptr) was_cached = &ignored;
+  *was_cached = false;
   VRC_RETURN_IF_ERROR(state_->CheckBounds(package));
   if (!std::isfinite(padding_m) || padding_m < 0) {
     return absl::InvalidArgumentError(absl::StrCat("padding must be >= 0 (m), got ", padding_m));
   }
   if (!expected_hash.empty()) {
-    if (std::shared_ptr<const CachedModel> held = Lookup(expected_hash)) return held;
+    if (std::shared_ptr<const CachedModel> held = Lookup(expected_hash)) {
+      *was_cached = true;
+      return held;
+    }
   }
   std::string key = expected_hash;
   ContentCache::BuildFn build;
@@ -168,7 +174,10 @@ absl::StatusOr<std::shared_ptr<const CachedModel>> ModelCache::Insert(
     // Its hash is known only once built: built here, then cached (or found) under it.
     VRC_ASSIGN_OR_RETURN(std::shared_ptr<const CachedModel> model,
                          state_->Build("", package, padding_m));
-    if (std::shared_ptr<const CachedModel> held = Lookup(model->hash)) return held;
+    if (std::shared_ptr<const CachedModel> held = Lookup(model->hash)) {
+      *was_cached = true;
+      return held;
+    }
     key = model->hash;
     build = [model]() -> absl::StatusOr<ContentCache::Value> {
       return std::const_pointer_cast<CachedModel>(model);

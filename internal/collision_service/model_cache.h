@@ -86,11 +86,14 @@ class ModelCache {
   // for a package over max_model_bytes (checked first) or a model over max_model_triangles;
   // INVALID_ARGUMENT for a bad padding, a package that does not build (LoadPackage's message,
   // whatever its code) or one that builds a model whose hash is not `expected_hash` (naming
-  // both); ContentCache::Insert's DEADLINE_EXCEEDED / CANCELLED / UNAVAILABLE.
+  // both); ContentCache::Insert's DEADLINE_EXCEEDED / CANCELLED / UNAVAILABLE. *was_cached (may
+  // be null) says whether the model was held already (false when a build made it, this call's or
+  // one it shared).
   absl::StatusOr<std::shared_ptr<const CachedModel>> Insert(const std::string& expected_hash,
                                                             const model::RobotPackage& package,
                                                             double padding_m,
-                                                            const CacheWait& wait = {});
+                                                            const CacheWait& wait = {},
+                                                            bool* was_cached = nullptr);
   // OK when the package is within max_model_bytes, else the RESOURCE_EXHAUSTED Insert would
   // return (and its event).
   absl::Status CheckBounds(const model::RobotPackage& package) const;

@@ -259,7 +259,8 @@ const char* RemoteModeName(RemoteMode mode) {
 }
 
 absl::StatusOr<std::shared_ptr<CollisionPods>> CollisionPods::Connect(
-    const std::string& target, const std::string& expected_model_hash, int probes, int timeout_ms) {
+    const std::string& target, const std::string& expected_model_hash, int probes, int timeout_ms,
+    bool model_is_sent) {
   if (target.empty()) return absl::InvalidArgumentError("collision target is empty");
   auto pods = std::shared_ptr<CollisionPods>(new CollisionPods());
   pods->target_ = target;
@@ -291,19 +292,31 @@ absl::StatusOr<std::shared_ptr<CollisionPods>> CollisionPods::Connect(
     // Wait for the first connection instead of failing while the channel is still connecting.
     context.set_wait_for_ready(true);
     v1::ModelInfo info;
-    const grpc::Status status = stub->GetModelInfo(&context, v1::GetModelInfoRequest(), &info);
+    v1::GetModelInfoRequest request;
+    request.set_model_hash(expected_model_hash);
+    const grpc::Status status = stub->GetModelInfo(&context, request, &info);
+    if (status.error_code() == grpc::StatusCode::NOT_FOUND) {
+      peers.push_back(context.peer());
+      pods->pod_model_hashes_.push_back(absl::StrCat(context.peer(), "=none"));
+      if (model_is_sent) continue;
+      // For the message: the model the pod was started with, if any.
+      grpc::ClientContext own_context;
+      own_context.set_deadline(DeadlineIn(timeout_ms));
+      const grpc::Status own = stub->GetModelInfo(&own_context, v1::GetModelInfoRequest(), &info);
+      return absl::FailedPreconditionError(absl::StrCat(
+          "collision pod ", context.peer(),
+          own.ok() ? absl::StrCat(" serves robot '", info.robot_name(), "' with model hash ",
+                                  info.model_hash())
+                   : std::string(" was started with no robot (--robot none)"),
+          ", the planner's model hash is ", expected_model_hash,
+          ": refusing to plan against a different model (no robot package to send it)"));
+    }
     if (!status.ok()) {
       return FromGrpcStatus(status,
                             absl::StrCat("collision service at ", target, " (GetModelInfo)"));
     }
     pods->pod_model_hashes_.push_back(absl::StrCat(context.peer(), "=", info.model_hash()));
     peers.push_back(context.peer());
-    if (info.model_hash() != expected_model_hash) {
-      return absl::FailedPreconditionError(
-          absl::StrCat("collision pod ", context.peer(), " serves robot '", info.robot_name(),
-                       "' with model hash ", info.model_hash(), ", the planner's model hash is ",
-                       expected_model_hash, ": refusing to plan against a different model"));
-    }
   }
   // A DNS target probed several times may have met one pod more than once.
   std::sort(peers.begin(), peers.end());
@@ -321,6 +334,10 @@ struct RemoteCollisionChecker::Impl {
   std::string checker_hash;
   v1::Scene scene_proto;
   v1::CheckContext check_context;  // model and scene hash, no scene
+  // The model inline (options.model_package and the padding), made on the first pod that lacks
+  // the model; empty until then.
+  std::unique_ptr<v1::RobotPackage> model_proto;
+  double padding_m = 0;
   // links mode: self-collision of the robot and its carried objects, in-process.
   std::unique_ptr<collision::FclCollisionChecker> self_checker;
   std::vector<bool> link_has_geometry;
@@ -338,7 +355,34 @@ struct RemoteCollisionChecker::Impl {
     return *streams[k];
   }
 
-  // A unary call with the pod-failure and missing-scene retries the header describes.
+  // Whether `status` is a pod's NOT_FOUND for our model (not for the scene).
+  bool ModelMissing(const absl::Status& status) const {
+    return status.code() == absl::StatusCode::kNotFound &&
+           absl::StrContains(status.message(),
+                             absl::StrCat("model ", check_context.model_hash(), " not registered"));
+  }
+
+  // Makes `context` carry what the pod lacked (`status`, a NOT_FOUND): the model and the scene
+  // when it lacks the model and we have its package, else the scene. False when there is nothing
+  // more to send (the error stands).
+  bool AddMissing(const absl::Status& status, v1::CheckContext* context) {
+    if (ModelMissing(status)) {
+      if (options.model_package == nullptr || context->has_model()) return false;
+      if (model_proto == nullptr) {
+        model_proto = std::make_unique<v1::RobotPackage>();
+        RobotPackageToProto(*options.model_package, model_proto.get());
+      }
+      *context->mutable_model() = *model_proto;
+      context->set_model_padding_m(padding_m);
+      if (!context->has_scene()) *context->mutable_scene() = scene_proto;
+      return true;
+    }
+    if (context->has_scene()) return false;
+    *context->mutable_scene() = scene_proto;
+    return true;
+  }
+
+  // A unary call with the pod-failure and missing-model/scene retries the header describes.
   template <class Request, class Response>
   absl::Status Unary(absl::string_view method,
                      grpc::Status (Stub::*call)(grpc::ClientContext*, const Request&, Response*),
@@ -360,8 +404,8 @@ struct RemoteCollisionChecker::Impl {
         return absl::OkStatus();
       }
       last = FromGrpcStatus(status, absl::StrCat("collision pod ", context.peer(), " ", method));
-      if (status.error_code() == grpc::StatusCode::NOT_FOUND && !request->context().has_scene()) {
-        *request->mutable_context()->mutable_scene() = scene_proto;
+      if (status.error_code() == grpc::StatusCode::NOT_FOUND) {
+        if (!AddMissing(last, request->mutable_context())) return last;
       } else if (!IsPodFailure(last.code())) {
         return last;
       } else {
@@ -395,8 +439,8 @@ struct RemoteCollisionChecker::Impl {
       }
       for (int attempt = 2; !status.ok() && attempt <= options.max_attempts; ++attempt) {
         v1::CheckContext* request_context = MutableContext(&(*requests)[k]);
-        if (status.code() == absl::StatusCode::kNotFound && !request_context->has_scene()) {
-          *request_context->mutable_scene() = scene_proto;
+        if (status.code() == absl::StatusCode::kNotFound) {
+          if (!AddMissing(status, request_context)) break;
         } else if (IsPodFailure(status.code())) {
           Backoff(attempt - 1);
         } else {
@@ -607,6 +651,7 @@ absl::StatusOr<std::unique_ptr<RemoteCollisionChecker>> MakeRemoteChecker(
   SceneToProto(scene, &impl->scene_proto);
   impl->check_context.set_model_hash(model_hash);
   impl->check_context.set_scene_hash(impl->scene_hash);
+  impl->padding_m = fcl.padding_m;
   if (options.mode == RemoteMode::kLinks) {
     scene::Scene carried;
     carried.attached = scene.attached;

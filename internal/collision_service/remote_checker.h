@@ -19,12 +19,16 @@
 // exactly where the planner's forward kinematics put it, and every variant gives the same
 // verdicts, counts and plans as the in-process checker.
 //
-// Every check carries the collision-model hash and the scene hash. A pod that lacks the scene
-// answers NOT_FOUND and the call is repeated with the scene inline; a pod that fails (UNAVAILABLE,
-// a broken stream) is replaced by the next one the round-robin channel picks and the call is
-// repeated, up to RemoteOptions::max_attempts times. Checks are pure functions of their input, so
-// a repeated call gives the same answer and the plan does not change. A pod answering with
-// another model hash is an error (FAILED_PRECONDITION naming the pod), never a verdict.
+// Every check carries the collision-model hash and the scene hash. A pod that lacks the model
+// answers NOT_FOUND ("model HASH not registered") and, when the checker has the robot's package
+// (RemoteOptions::model_package), the call is repeated with the model and the scene inline (a pod
+// without the model has no scene for it); a pod that lacks the scene answers NOT_FOUND and the
+// call is repeated with the scene inline; a pod that fails (UNAVAILABLE, a broken stream) is
+// replaced by the next one the round-robin channel picks and the call is repeated, up to
+// RemoteOptions::max_attempts times. Each repeat counts in TransportStats::retries. Checks are
+// pure functions of their input, so a repeated call gives the same answer and the plan does not
+// change. A pod that lacks the model when there is no package to send is an error (NOT_FOUND
+// naming the pod), never a verdict.
 //
 // Thread-safety: CollisionPods is thread-safe and meant to be shared by every checker of a
 // process; a RemoteCollisionChecker is not thread-safe (one per plan).
@@ -41,6 +45,7 @@
 #include "internal/collision/fcl_checker.h"
 #include "internal/collision_service/stream_balancer.h"
 #include "internal/model/robot_model.h"
+#include "internal/model/robot_package.h"
 #include "internal/scene/scene.h"
 
 namespace grpc {
@@ -75,24 +80,31 @@ struct RemoteOptions {
   // Called after every round trip with the method ("CheckAngles", "CheckStream", ...) and its
   // wall-clock duration (s), for a latency histogram. Empty: not timed.
   std::function<void(absl::string_view method, double seconds)> observe_call;
+  // The robot's package (model::ReadRobotPackage of the files the robot was loaded from), sent
+  // inline, with FclOptions::padding_m, to a pod that does not hold the model. Null: the pods
+  // must hold it (started with that --robot). Shared, never copied per checker.
+  std::shared_ptr<const model::RobotPackage> model_package;
 };
 
 // One gRPC channel to a set of pods (any target: "dns:///collisiond:50051",
 // "ipv4:127.0.0.1:50061,127.0.0.1:50062", "127.0.0.1:50061"), balanced with round_robin.
 class CollisionPods {
  public:
-  // Connects and asks GetModelInfo within timeout_ms: of every address of an ipv4:/ipv6: target
-  // (each on its own channel) when probes is 0, else `probes` times through the balanced channel
-  // (a DNS target: whichever pods round robin picks). Errors: UNAVAILABLE / DEADLINE_EXCEEDED when
-  // no pod answers; FAILED_PRECONDITION when a pod's model hash differs from expected_model_hash,
-  // naming the pod, its robot and both hashes.
+  // Connects and asks GetModelInfo for expected_model_hash within timeout_ms: of every address of
+  // an ipv4:/ipv6: target (each on its own channel) when probes is 0, else `probes` times through
+  // the balanced channel (a DNS target: whichever pods round robin picks). A pod that does not
+  // hold the model (NOT_FOUND) is fine when `model_is_sent` (the checkers carry the package,
+  // RemoteOptions::model_package: the pod gets it with the first check). Errors: UNAVAILABLE /
+  // DEADLINE_EXCEEDED when no pod answers; FAILED_PRECONDITION, without model_is_sent, for a pod
+  // that does not hold the model, naming the pod, the robot it was started with and both hashes
+  // (or saying it was started with --robot none).
   static absl::StatusOr<std::shared_ptr<CollisionPods>> Connect(
       const std::string& target, const std::string& expected_model_hash, int probes = 0,
-      int timeout_ms = 10000);
+      int timeout_ms = 10000, bool model_is_sent = false);
 
   const std::string& target() const { return target_; }
   const std::string& model_hash() const { return model_hash_; }
-  // "peer=hash" of every pod asked at Connect.
+  // "peer=hash" of every pod asked at Connect ("peer=none" for a pod that did not hold the model).
   const std::vector<std::string>& pod_model_hashes() const { return pod_model_hashes_; }
   // Addresses in the target when it lists them (ipv4:/ipv6:), else 0.
   int listed_addresses() const { return listed_addresses_; }

@@ -326,6 +326,37 @@ void SceneToProto(const scene::Scene& in, v1::Scene* out) {
   }
 }
 
+model::RobotPackage RobotPackageFromProto(const v1::RobotPackage& in) {
+  model::RobotPackage p;
+  p.urdf_name = in.urdf_name();
+  p.srdf_name = in.srdf_name();
+  p.joint_limits_name = in.joint_limits_name();
+  p.urdf_xml = in.urdf_xml();
+  p.srdf_xml = in.srdf_xml();
+  p.joint_limits_yaml = in.joint_limits_yaml();
+  p.group = in.group();
+  p.base_link = in.base_link();
+  p.tip_link = in.tip_link();
+  p.held_positions.insert(in.held_positions().begin(), in.held_positions().end());
+  p.meshes.insert(in.meshes().begin(), in.meshes().end());
+  return p;
+}
+
+void RobotPackageToProto(const model::RobotPackage& package, v1::RobotPackage* out) {
+  out->set_urdf_name(package.urdf_name);
+  out->set_srdf_name(package.srdf_name);
+  out->set_joint_limits_name(package.joint_limits_name);
+  out->set_urdf_xml(package.urdf_xml);
+  out->set_srdf_xml(package.srdf_xml);
+  out->set_joint_limits_yaml(package.joint_limits_yaml);
+  out->set_group(package.group);
+  out->set_base_link(package.base_link);
+  out->set_tip_link(package.tip_link);
+  out->mutable_held_positions()->insert(package.held_positions.begin(),
+                                        package.held_positions.end());
+  out->mutable_meshes()->insert(package.meshes.begin(), package.meshes.end());
+}
+
 void JointLimitsToProto(const model::RobotModel& robot,
                         google::protobuf::RepeatedPtrField<v1::JointLimits>* out) {
   out->Clear();

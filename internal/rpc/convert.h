@@ -18,7 +18,9 @@
 #include "google/protobuf/repeated_field.h"
 #include "internal/interpolation/trajectory.h"
 #include "internal/model/robot_model.h"
+#include "internal/model/robot_package.h"
 #include "internal/scene/scene.h"
+#include "vrc/v1/collision.pb.h"
 #include "vrc/v1/common.pb.h"
 
 namespace vrc::rpc {
@@ -44,6 +46,11 @@ void PoseToProto(const Eigen::Isometry3d& X, v1::Pose* out);
 
 absl::StatusOr<scene::Scene> SceneFromProto(const v1::Scene& scene);
 void SceneToProto(const scene::Scene& scene, v1::Scene* out);
+
+// A robot package as it crosses the wire, its bytes as they are: what they hold is checked when
+// the model is built (RobotModel::LoadPackage). Neither direction fails.
+model::RobotPackage RobotPackageFromProto(const v1::RobotPackage& in);
+void RobotPackageToProto(const model::RobotPackage& package, v1::RobotPackage* out);
 
 void JointLimitsToProto(const model::RobotModel& robot,
                         google::protobuf::RepeatedPtrField<v1::JointLimits>* out);
