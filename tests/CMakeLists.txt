@@ -75,3 +75,8 @@ add_dependencies(mbm_plan_test planner hmi vrc_robot_data vrc_data)
 vrc_test(vrcbench_mbm_test SRCS vrcbench_mbm_test.cc
   DEPS vrc::testing nlohmann_json::nlohmann_json absl::strings)
 add_dependencies(vrcbench_mbm_test vrcbench vrc_robot_data vrc_data)
+
+# Pods started with no robot serving the bundled arm, the Panda and a robot written in the test.
+vrc_test(collisiond_models_test SRCS collisiond_models_test.cc
+  DEPS vrc::remote_collision vrc::cli vrc::collision vrc::rpc vrc::testing vrc::metrics_client)
+add_dependencies(collisiond_models_test collisiond vrc_robot_data vrc_data)
