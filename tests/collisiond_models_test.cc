@@ -40,8 +40,8 @@
 namespace vrc {
 namespace {
 
-using ::testing::HasSubstr;
 using rpc::RobotPackageToProto;
+using ::testing::HasSubstr;
 
 // One robot as a planner holds it: the model, its package, its scene, the checker settings and
 // the collision-model hash.
@@ -100,8 +100,8 @@ geometry::TriangleMesh Sphere(double radius, int rings, int segments) {
 // the URDF's path.
 std::string WriteGantry(const std::string& dir, int rings) {
   std::filesystem::create_directories(dir + "/meshes");
-  const absl::Status stl = geometry::WriteBinaryStl(dir + "/meshes/hand.stl", Sphere(0.07, rings,
-                                                                                       rings));
+  const absl::Status stl =
+      geometry::WriteBinaryStl(dir + "/meshes/hand.stl", Sphere(0.07, rings, rings));
   EXPECT_TRUE(stl.ok()) << stl;
   const std::string urdf = dir + "/gantry.urdf";
   std::ofstream out(urdf);
@@ -130,7 +130,8 @@ std::string WriteGantry(const std::string& dir, int rings) {
 scene::Scene BoxScene(const Eigen::Vector3d& size, const Eigen::Vector3d& p_WB) {
   scene::Scene scene;
   scene.objects.push_back(scene::Object{
-      "block", geometry::Geometry{geometry::Box{size}, Eigen::Isometry3d(Eigen::Translation3d(p_WB))}});
+      "block",
+      geometry::Geometry{geometry::Box{size}, Eigen::Isometry3d(Eigen::Translation3d(p_WB))}});
   return scene;
 }
 
@@ -149,9 +150,9 @@ Eigen::MatrixXd Samples(const model::RobotModel& robot, int count, uint64_t seed
 // A `collisiond --robot none` on 127.0.0.1 (free ports for gRPC and metrics), then `extra`.
 absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> StartModelLessPod(
     const std::vector<std::string>& extra = {}) {
-  std::vector<std::string> args = {"--plaintext",      "--listen",    "127.0.0.1:0",
-                                   "--metrics-listen", "127.0.0.1:0", "--threads",
-                                   "2",                "--robot",     "none"};
+  std::vector<std::string> args = {"--plaintext", "--listen",  "127.0.0.1:0", "--metrics-listen",
+                                   "127.0.0.1:0", "--threads", "2",           "--robot",
+                                   "none"};
   args.insert(args.end(), extra.begin(), extra.end());
   return testing::ServiceProcess::Start(testing::Bin("collisiond"), args);
 }
@@ -459,7 +460,8 @@ TEST_F(CollisiondModelsTest, BadPackagesGetTheirStatusAndNothingIsCached) {
   {
     absl::StatusOr<std::string> page = metrics::HttpGet((*pod)->metrics_address(), "/metrics");
     ASSERT_TRUE(page.ok());
-    EXPECT_THAT(*page, HasSubstr("vrc_collisiond_models_refused_total{bound=\"max_model_bytes\"} 1"));
+    EXPECT_THAT(*page,
+                HasSubstr("vrc_collisiond_models_refused_total{bound=\"max_model_bytes\"} 1"));
     EXPECT_THAT(*page,
                 HasSubstr("vrc_collisiond_models_refused_total{bound=\"max_model_triangles\"} 1"));
   }
@@ -517,8 +519,8 @@ TEST_F(CollisiondModelsTest, FirstCheckWithTheModelInlineCostsItsBuildOnce) {
         "MEASURE %s: package %llu bytes (%zu meshes); first check of 64 configurations with the "
         "model inline %.3f s, %llu bytes sent; same check on the cached model %.4f s, %llu bytes\n",
         r.label.c_str(), static_cast<unsigned long long>(r.package->ByteSize()),
-        r.package->meshes.size(), seconds[0], static_cast<unsigned long long>(bytes[0]),
-        seconds[1], static_cast<unsigned long long>(bytes[1]));
+        r.package->meshes.size(), seconds[0], static_cast<unsigned long long>(bytes[0]), seconds[1],
+        static_cast<unsigned long long>(bytes[1]));
     EXPECT_GT(bytes[0], r.package->ByteSize());
     EXPECT_LT(bytes[1], bytes[0]);
   }

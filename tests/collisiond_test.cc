@@ -540,9 +540,9 @@ TEST_F(CollisiondTest, UnknownModelHashIsNotFoundNamingTheHash) {
   const grpc::Status long_hash = stub_->CheckAngles(Context().get(), request, &response);
   EXPECT_EQ(long_hash.error_code(), grpc::StatusCode::NOT_FOUND)
       << long_hash.error_message().substr(0, 200);
-  EXPECT_THAT(long_hash.error_message(),
-              HasSubstr(absl::StrCat("model ", std::string(80, 'b'),
-                                     "... (20000 bytes) not registered")));
+  EXPECT_THAT(
+      long_hash.error_message(),
+      HasSubstr(absl::StrCat("model ", std::string(80, 'b'), "... (20000 bytes) not registered")));
   EXPECT_LT(long_hash.error_message().size(), 300u);
 }
 

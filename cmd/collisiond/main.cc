@@ -113,8 +113,10 @@ int Main(const std::vector<std::string>& args) {
                  robot->urdf.c_str(), robot->robot->num_positions(),
                  (*service)->model_hash().c_str(), options.max_concurrent_checks);
   } else {
-    std::fprintf(stderr, "collisiond: no robot (--robot none): serving the models clients send, "
-                 "%d threads\n", options.max_concurrent_checks);
+    std::fprintf(stderr,
+                 "collisiond: no robot (--robot none): serving the models clients send, "
+                 "%d threads\n",
+                 options.max_concurrent_checks);
   }
 
   rpc::ServerOptions server_options{

@@ -143,12 +143,16 @@ int Main(const std::vector<std::string>& args) {
       return Fail(2, warm.status());
     }
   } else {
-    // Refuses pods whose model hash differs from ours (the kinematics Service_angles runs).
+    // Pods that lack our model get it inline (its package) with the first check; every check
+    // names it by hash (the kinematics Service_angles runs).
+    absl::StatusOr<model::RobotPackage> package = cli::ReadRobotPackage(*loaded);
+    if (!package.ok()) return Fail(2, package.status());
     absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> pods =
-        rpc::CollisionPods::Connect(collision_target, model_hash);
+        rpc::CollisionPods::Connect(collision_target, model_hash, 0, 10000, /*model_is_sent=*/true);
     if (!pods.ok()) return Fail(1, pods.status());
     rpc::RemoteOptions remote;
     remote.mode = *remote_mode;
+    remote.model_package = std::make_shared<const model::RobotPackage>(*std::move(package));
     remote.observe_call = [metrics](absl::string_view method, double seconds) {
       metrics->ObserveRemoteCall(method, seconds);
     };

@@ -93,11 +93,12 @@ CollisionMetrics::CollisionMetrics(prometheus::Registry& registry) {
            .Add({});
   scene_events[static_cast<int>(E::kEvictedCount)] = &evictions.Add({{"bound", "count"}});
   scene_events[static_cast<int>(E::kEvictedBytes)] = &evictions.Add({{"bound", "bytes"}});
-  model_hits = &prometheus::BuildCounter()
-                    .Name("vrc_collisiond_model_cache_hits_total")
-                    .Help("Checks (and GetModelInfo, RegisterModel calls) whose model hash was held")
-                    .Register(registry)
-                    .Add({});
+  model_hits =
+      &prometheus::BuildCounter()
+           .Name("vrc_collisiond_model_cache_hits_total")
+           .Help("Checks (and GetModelInfo, RegisterModel calls) whose model hash was held")
+           .Register(registry)
+           .Add({});
   model_misses = &prometheus::BuildCounter()
                       .Name("vrc_collisiond_model_cache_misses_total")
                       .Help("Checks whose model hash was not held (NOT_FOUND or inline model)")
@@ -118,10 +119,11 @@ CollisionMetrics::CollisionMetrics(prometheus::Registry& registry) {
                            .Help("Package bytes of the cached models (the start model not counted)")
                            .Register(registry)
                            .Add({});
-  auto& models_refused = prometheus::BuildCounter()
-                             .Name("vrc_collisiond_models_refused_total")
-                             .Help("Model packages refused (RESOURCE_EXHAUSTED) for a bound, by bound")
-                             .Register(registry);
+  auto& models_refused =
+      prometheus::BuildCounter()
+          .Name("vrc_collisiond_models_refused_total")
+          .Help("Model packages refused (RESOURCE_EXHAUSTED) for a bound, by bound")
+          .Register(registry);
   auto& model_waits = prometheus::BuildCounter()
                           .Name("vrc_collisiond_model_build_waits_ended_total")
                           .Help("Calls that stopped waiting for a model build, by reason")

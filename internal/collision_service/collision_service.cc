@@ -209,13 +209,13 @@ struct CollisionServiceImpl::Impl {
     metrics->model_misses->Increment();
     if (!c.has_model()) return NotRegistered(c.model_hash());
     if (!IsSha256Hex(c.model_hash())) {
-      return absl::InvalidArgumentError(absl::StrCat("context.model_hash ",
-                                                     QuoteClientText(c.model_hash()),
-                                                     " is no lowercase hex SHA-256"));
+      return absl::InvalidArgumentError(absl::StrCat(
+          "context.model_hash ", QuoteClientText(c.model_hash()), " is no lowercase hex SHA-256"));
     }
     absl::StatusOr<std::shared_ptr<const CachedModel>> model =
         AddModel(call, c.model_hash(), c.model(), c.model_padding_m(), /*reacquire=*/true);
-    if (!model.ok()) return absl::Status(model.status().code(), Prefixed("context.model: ", model.status()));
+    if (!model.ok())
+      return absl::Status(model.status().code(), Prefixed("context.model: ", model.status()));
     return model;
   }
 
@@ -288,8 +288,8 @@ struct CollisionServiceImpl::Impl {
     std::shared_ptr<SceneCache::Entry> entry = std::move(resolved.scene);
     if (r.link_index() >= static_cast<uint32_t>(robot.num_links())) {
       return absl::InvalidArgumentError(absl::StrCat("link_index ", r.link_index(),
-                                                     " out of range: robot ", robot.name(),
-                                                     " has ", robot.num_links(), " links"));
+                                                     " out of range: robot ", robot.name(), " has ",
+                                                     robot.num_links(), " links"));
     }
     VRC_ASSIGN_OR_RETURN(Eigen::Isometry3d X_WL, PoseFromProto(r.pose(), "pose"));
     SceneCache::Lease lease(std::move(entry));
@@ -534,8 +534,8 @@ struct CollisionServiceImpl::Impl {
   absl::Status DoRegisterModel(Call& call, const v1::RegisterModelRequest& r,
                                v1::RegisterModelResponse* out) {
     if (!r.model_hash().empty() && !IsSha256Hex(r.model_hash())) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "model_hash ", QuoteClientText(r.model_hash()), " is no lowercase hex SHA-256"));
+      return absl::InvalidArgumentError(absl::StrCat("model_hash ", QuoteClientText(r.model_hash()),
+                                                     " is no lowercase hex SHA-256"));
     }
     bool was_cached = false;
     VRC_ASSIGN_OR_RETURN(std::shared_ptr<const CachedModel> model,
@@ -610,7 +610,9 @@ absl::StatusOr<std::unique_ptr<CollisionServiceImpl>> CollisionServiceImpl::Crea
   model_options.on_bytes = [m](uint64_t bytes) {
     m->model_cache_bytes->Set(static_cast<double>(bytes));
   };
-  model_options.on_event = [m](CacheEvent e) { m->model_events[static_cast<size_t>(e)]->Increment(); };
+  model_options.on_event = [m](CacheEvent e) {
+    m->model_events[static_cast<size_t>(e)]->Increment();
+  };
   absl::StatusOr<std::unique_ptr<ModelCache>> models = ModelCache::Create(std::move(model_options));
   if (!models.ok()) return models.status();
   impl->models = *std::move(models);

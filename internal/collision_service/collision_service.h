@@ -35,8 +35,9 @@
 // A new scene or model (RegisterScene / RegisterModel, or inline) is built on its cache's build
 // thread, not in a slot: its call gives its slot up while it waits, until its deadline or
 // cancellation (DEADLINE_EXCEEDED / CANCELLED; a build nobody waits for is abandoned,
-// content_cache.h), so checks on cached models and scenes go on during a long build. A stream message waiting for a build still holds its
-// completion queue's thread (see above), until the stream's deadline.
+// content_cache.h), so checks on cached models and scenes go on during a long build. A stream
+// message waiting for a build still holds its completion queue's thread (see above), until the
+// stream's deadline.
 //
 // Metrics (registry given at construction), names vrc_collisiond_*:
 //   queries_total{method}                 calls (stream: messages) answered, any status
@@ -77,7 +78,7 @@
 namespace vrc::rpc {
 
 struct CollisionServiceOptions {
-  double padding_m = 0.0;     // the start model's links grow by this much (m, >= 0)
+  double padding_m = 0.0;  // the start model's links grow by this much (m, >= 0)
   // Model bounds (ModelCacheOptions, whose defaults these are; model_cache.h says what they
   // count).
   uint64_t model_cache_bytes = ModelCacheOptions().max_bytes;      // packages' bytes cached

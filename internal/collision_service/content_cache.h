@@ -42,7 +42,7 @@ enum class CacheEvent {
 inline constexpr int kNumCacheEvents = 7;
 
 struct ContentCacheOptions {
-  int capacity = 64;                        // values kept, >= 1
+  int capacity = 64;                         // values kept, >= 1
   uint64_t max_bytes = uint64_t{256} << 20;  // sizes of the cached values plus the one being built
   // Called with the number of values and their bytes after every change, and once per event;
   // each may be empty. For metrics.

@@ -83,10 +83,10 @@ struct ModelCache::State {
                         package.ByteSize()));
     if (model->triangles > options.max_model_triangles) {
       Event(CacheEvent::kRefusedTriangles);
-      return absl::ResourceExhaustedError(absl::StrCat(
-          "model package '", package.urdf_name, "' builds ", model->triangles,
-          " collision triangles, over the bound max_model_triangles = ",
-          options.max_model_triangles));
+      return absl::ResourceExhaustedError(
+          absl::StrCat("model package '", package.urdf_name, "' builds ", model->triangles,
+                       " collision triangles, over the bound max_model_triangles = ",
+                       options.max_model_triangles));
     }
     if (!expected_hash.empty() && model->hash != expected_hash) {
       return absl::InvalidArgumentError(absl::StrCat("model package '", package.urdf_name,

@@ -82,8 +82,7 @@ struct SceneCache::State {
   }
 
   absl::StatusOr<std::shared_ptr<Entry>> Insert(const SceneModel& model, const std::string& hash,
-                                                const scene::Scene& scene,
-                                                const SceneWait& wait) {
+                                                const scene::Scene& scene, const SceneWait& wait) {
     const collision::FclFootprint footprint = collision::EstimateFclFootprint(scene);
     if (absl::Status bounds = CheckBounds(footprint); !bounds.ok()) return bounds;
     if (model.robot == nullptr) {
@@ -93,7 +92,8 @@ struct SceneCache::State {
     const std::string key = Key(model.hash, hash);
     // The build holds its own copies (a scene's meshes are shared, not copied).
     ContentCache::BuildFn build = [this, key, model, scene,
-                                   bytes = footprint.bytes]() -> absl::StatusOr<ContentCache::Value> {
+                                   bytes =
+                                       footprint.bytes]() -> absl::StatusOr<ContentCache::Value> {
       if (options.on_build) options.on_build();
       absl::StatusOr<std::unique_ptr<FclCollisionChecker>> checker =
           FclCollisionChecker::Create(*model.robot, scene, model.fcl);
@@ -103,7 +103,8 @@ struct SceneCache::State {
     VRC_ASSIGN_OR_RETURN(
         ContentCache::Value value,
         cache->Insert(key, footprint.bytes, std::move(build),
-                      absl::StrCat("scene ", hash, " (", footprint.triangles, " triangles)"), wait));
+                      absl::StrCat("scene ", hash, " (", footprint.triangles, " triangles)"),
+                      wait));
     return std::static_pointer_cast<Entry>(std::move(value));
   }
 };

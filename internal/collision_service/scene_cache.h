@@ -46,8 +46,8 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "internal/collision_service/content_cache.h"
 #include "internal/collision/fcl_checker.h"
+#include "internal/collision_service/content_cache.h"
 #include "internal/model/robot_model.h"
 #include "internal/scene/scene.h"
 

@@ -12,8 +12,8 @@
 #include <cstring>
 #include <exception>
 #include <filesystem>
-#include <functional>
 #include <fstream>
+#include <functional>
 #include <system_error>
 
 #include "absl/status/status.h"
@@ -37,7 +37,8 @@ Overloaded(Ts...) -> Overloaded<Ts...>;
 absl::Status CheckScale(const std::string& what, const Eigen::Vector3d& scale) {
   if (!scale.allFinite() || (scale.array() == 0).any()) {
     return absl::InvalidArgumentError(absl::StrCat(what, ": scale (", scale.x(), " ", scale.y(),
-                                                   " ", scale.z(), ") must be finite and non-zero"));
+                                                   " ", scale.z(),
+                                                   ") must be finite and non-zero"));
   }
   return absl::OkStatus();
 }

@@ -344,10 +344,10 @@ absl::StatusOr<std::string> ResolveMeshFile(const std::string& uri, const std::s
   if (found == candidates.end()) {
     std::vector<std::string> tried;
     for (const fs::path& p : candidates) tried.push_back(p.string());
-    return absl::NotFoundError(absl::StrCat(
-        what, ": mesh '", uri, "' not found",
-        tried.empty() ? std::string(" (package not found)")
-                      : absl::StrCat(" (tried ", absl::StrJoin(tried, ", "), ")")));
+    return absl::NotFoundError(
+        absl::StrCat(what, ": mesh '", uri, "' not found",
+                     tried.empty() ? std::string(" (package not found)")
+                                   : absl::StrCat(" (tried ", absl::StrJoin(tried, ", "), ")")));
   }
   return found->lexically_normal().string();
 }
@@ -550,8 +550,8 @@ absl::StatusOr<RobotModel> RobotModel::LoadPackage(const RobotPackage& package) 
   if (!package.srdf_xml.empty()) {
     options.srdf_path = package.srdf_name.empty() ? "package SRDF" : package.srdf_name;
   }
-  return Build(package.urdf_xml, package.urdf_name.empty() ? "package URDF" : package.urdf_name,
-               "", options, &package);
+  return Build(package.urdf_xml, package.urdf_name.empty() ? "package URDF" : package.urdf_name, "",
+               options, &package);
 }
 
 uint64_t RobotPackage::ByteSize() const {
@@ -822,11 +822,10 @@ absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const 
   std::map<std::string, YamlLimits> yaml_limits;
   if (package != nullptr) {
     if (!package->joint_limits_yaml.empty()) {
-      VRC_ASSIGN_OR_RETURN(
-          yaml_limits,
-          ParseJointLimitsYaml(package->joint_limits_yaml, package->joint_limits_name.empty()
-                                                               ? "package joint limits"
-                                                               : package->joint_limits_name));
+      VRC_ASSIGN_OR_RETURN(yaml_limits, ParseJointLimitsYaml(package->joint_limits_yaml,
+                                                             package->joint_limits_name.empty()
+                                                                 ? "package joint limits"
+                                                                 : package->joint_limits_name));
     }
   } else if (const std::string yaml_path = FindJointLimitsYaml(options, base_dir);
              !yaml_path.empty()) {
@@ -1002,8 +1001,8 @@ absl::StatusOr<RobotModel> RobotModel::Build(const std::string& urdf_xml, const 
           if (package != nullptr) {
             const auto it = package->meshes.find(mesh.filename);
             if (it == package->meshes.end()) {
-              return absl::NotFoundError(absl::StrCat(
-                  what, ": mesh '", mesh.filename, "' is not in the package's meshes"));
+              return absl::NotFoundError(absl::StrCat(what, ": mesh '", mesh.filename,
+                                                      "' is not in the package's meshes"));
             }
             bytes = &it->second;
           } else {

@@ -85,7 +85,8 @@ TEST(RobotPackageTest, PandaWithSrdfLoadsFromBytesAsFromFiles) {
   options.srdf_path = testing::PandaSrdfPath();
   options.group = "panda_arm";
   options.held_positions = {{"panda_finger_joint1", 0.035}};
-  absl::StatusOr<RobotModel> from_files = RobotModel::LoadUrdfFile(testing::PandaUrdfPath(), options);
+  absl::StatusOr<RobotModel> from_files =
+      RobotModel::LoadUrdfFile(testing::PandaUrdfPath(), options);
   ASSERT_TRUE(from_files.ok()) << from_files.status();
   absl::StatusOr<RobotPackage> package = ReadRobotPackage(testing::PandaUrdfPath(), options);
   ASSERT_TRUE(package.ok()) << package.status();
