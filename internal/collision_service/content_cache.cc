@@ -147,6 +147,19 @@ struct ContentCache::State {
   }
 };
 
+absl::Status CheckPerValueBounds(const std::string& what, uint64_t max_triangles,
+                                 uint64_t max_one_bytes, uint64_t max_bytes) {
+  if (max_triangles < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("max_", what, "_triangles must be >= 1, got ", max_triangles));
+  }
+  if (max_one_bytes < 1 || max_one_bytes > max_bytes) {
+    return absl::InvalidArgumentError(absl::StrCat("max_", what, "_bytes must be in 1..max_bytes (",
+                                                   max_bytes, "), got ", max_one_bytes));
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<std::unique_ptr<ContentCache>> ContentCache::Create(ContentCacheOptions options) {
   if (options.capacity < 1) {
     return absl::InvalidArgumentError(

@@ -58,6 +58,12 @@ struct CacheWait {
   std::function<bool()> cancelled;
 };
 
+// The per-value bounds of a typed cache: OK when max_triangles >= 1 and 1 <= max_one_bytes <=
+// max_bytes, else INVALID_ARGUMENT naming the option ("max_scene_triangles must be >= 1, got 0",
+// "max_model_bytes must be in 1..max_bytes (N), got M"); `what` is "scene" or "model".
+absl::Status CheckPerValueBounds(const std::string& what, uint64_t max_triangles,
+                                 uint64_t max_one_bytes, uint64_t max_bytes);
+
 class ContentCache {
  public:
   using Value = std::shared_ptr<void>;

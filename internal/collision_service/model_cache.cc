@@ -98,15 +98,8 @@ struct ModelCache::State {
 };
 
 absl::StatusOr<std::unique_ptr<ModelCache>> ModelCache::Create(ModelCacheOptions options) {
-  if (options.max_model_triangles < 1) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("max_model_triangles must be >= 1, got ", options.max_model_triangles));
-  }
-  if (options.max_model_bytes < 1 || options.max_model_bytes > options.max_bytes) {
-    return absl::InvalidArgumentError(absl::StrCat("max_model_bytes must be in 1..max_bytes (",
-                                                   options.max_bytes, "), got ",
-                                                   options.max_model_bytes));
-  }
+  VRC_RETURN_IF_ERROR(CheckPerValueBounds("model", options.max_model_triangles,
+                                          options.max_model_bytes, options.max_bytes));
   auto state = std::make_unique<State>();
   ContentCacheOptions content;
   content.capacity = options.capacity;

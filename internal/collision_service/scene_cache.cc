@@ -116,15 +116,8 @@ absl::StatusOr<std::unique_ptr<SceneCache>> SceneCache::Create(
     return absl::InvalidArgumentError(
         absl::StrCat("scene cache capacity must be >= 1, got ", options.capacity));
   }
-  if (options.max_scene_triangles < 1) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("max_scene_triangles must be >= 1, got ", options.max_scene_triangles));
-  }
-  if (options.max_scene_bytes < 1 || options.max_scene_bytes > options.max_bytes) {
-    return absl::InvalidArgumentError(absl::StrCat("max_scene_bytes must be in 1..max_bytes (",
-                                                   options.max_bytes, "), got ",
-                                                   options.max_scene_bytes));
-  }
+  VRC_RETURN_IF_ERROR(CheckPerValueBounds("scene", options.max_scene_triangles,
+                                          options.max_scene_bytes, options.max_bytes));
   auto state = std::make_unique<State>();
   state->fallback.robot = std::move(robot);
   state->fallback.fcl = std::move(fcl);
