@@ -88,7 +88,7 @@ struct Resolved {
 };
 
 // Whether `hash` looks like a collision-model hash (lowercase hex SHA-256): only such a hash may
-// key a build (it is echoed in messages and metrics-free logs).
+// key a model build (the build's messages quote it whole).
 bool IsSha256Hex(const std::string& hash) {
   return hash.size() == 64 && std::all_of(hash.begin(), hash.end(), [](char c) {
            return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f');

@@ -141,10 +141,6 @@ std::shared_ptr<const CachedModel> ModelCache::Lookup(const std::string& hash) {
   return std::static_pointer_cast<const CachedModel>(state_->cache->Lookup(hash));
 }
 
-absl::Status ModelCache::CheckBounds(const model::RobotPackage& package) const {
-  return state_->CheckBounds(package);
-}
-
 absl::StatusOr<std::shared_ptr<const CachedModel>> ModelCache::Insert(
     const std::string& expected_hash, const model::RobotPackage& package, double padding_m,
     const CacheWait& wait, bool* was_cached) {

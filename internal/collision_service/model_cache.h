@@ -94,9 +94,6 @@ class ModelCache {
                                                             double padding_m,
                                                             const CacheWait& wait = {},
                                                             bool* was_cached = nullptr);
-  // OK when the package is within max_model_bytes, else the RESOURCE_EXHAUSTED Insert would
-  // return (and its event).
-  absl::Status CheckBounds(const model::RobotPackage& package) const;
   int size() const;        // models held, pinned ones included
   uint64_t bytes() const;  // packages' bytes of the cached (not pinned) models
 
