@@ -79,4 +79,4 @@ add_dependencies(vrcbench_mbm_test vrcbench vrc_robot_data vrc_data)
 # Pods started with no robot serving the bundled arm, the Panda and a robot written in the test.
 vrc_test(collisiond_models_test SRCS collisiond_models_test.cc
   DEPS vrc::remote_collision vrc::cli vrc::collision vrc::rpc vrc::testing vrc::metrics_client)
-add_dependencies(collisiond_models_test collisiond vrc_robot_data vrc_data)
+add_dependencies(collisiond_models_test collisiond planner hmi vrc_robot_data vrc_data)

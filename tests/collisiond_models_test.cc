@@ -41,6 +41,7 @@ namespace vrc {
 namespace {
 
 using rpc::RobotPackageToProto;
+using rpc::SceneToProto;
 using ::testing::HasSubstr;
 
 // One robot as a planner holds it: the model, its package, its scene, the checker settings and
@@ -492,6 +493,57 @@ TEST_F(CollisiondModelsTest, BadPackagesGetTheirStatusAndNothingIsCached) {
   }
   ASSERT_TRUE(stub->GetModelInfo(Context().get(), named, &info).ok());
   EXPECT_EQ(info.robot_name(), "gantry3");
+  EXPECT_EQ(Metric(**pod, "vrc_collisiond_models_cached"), 1);
+
+  // Scenes are registered for a model: the one named, none on a pod started with none.
+  v1::RegisterSceneRequest scene;
+  SceneToProto(gantry.scene, scene.mutable_scene());
+  v1::RegisterSceneResponse registered;
+  EXPECT_EQ(stub->RegisterScene(Context().get(), scene, &registered).error_code(),
+            grpc::StatusCode::INVALID_ARGUMENT);
+  scene.set_model_hash(arm.hash);
+  EXPECT_EQ(stub->RegisterScene(Context().get(), scene, &registered).error_code(),
+            grpc::StatusCode::NOT_FOUND);
+  scene.set_model_hash(gantry.hash);
+  ASSERT_TRUE(stub->RegisterScene(Context().get(), scene, &registered).ok());
+  EXPECT_EQ(registered.scene_hash(), scene::SceneHash(gantry.scene));
+  v1::CheckAnglesRequest check;
+  check.mutable_context()->set_model_hash(gantry.hash);
+  check.mutable_context()->set_scene_hash(registered.scene_hash());
+  for (int j = 0; j < gantry.robot->num_positions(); ++j) check.add_positions(0);
+  v1::CheckResponse checked;
+  ASSERT_TRUE(stub->CheckAngles(Context().get(), check, &checked).ok());
+  EXPECT_EQ(checked.free(), *Local(gantry)->IsConfigurationFree(Eigen::VectorXd::Zero(3)));
+}
+
+// The real planner (--collision batch) on a pod started with no robot: it sends its robot with the
+// first check, and `hmi plan --planner` gives what `hmi plan --local` gives.
+TEST_F(CollisiondModelsTest, PlannerSendsItsRobotToAModelLessPod) {
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> pod = StartModelLessPod();
+  ASSERT_TRUE(pod.ok()) << pod.status();
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> planner = testing::ServiceProcess::Start(
+      testing::Bin("planner"),
+      {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none", "--collision", "batch",
+       "--collision-target", "ipv4:" + (*pod)->address()});
+  ASSERT_TRUE(planner.ok()) << planner.status();
+  const std::string flags = " --scenario pick-place --type rrt --seed 4 --json";
+  const testing::ExecResult remote = testing::Exec(testing::Bin("hmi") + " plan --planner " +
+                                                   (*planner)->address() + flags + " 2>/dev/null");
+  ASSERT_EQ(remote.exit_code, 0) << remote.out;
+  const testing::ExecResult local =
+      testing::Exec(testing::Bin("hmi") + " plan --local" + flags + " 2>/dev/null");
+  ASSERT_EQ(local.exit_code, 0) << local.out;
+  // The JSON's plan fields, compared as text: tree size, CD queries and every waypoint.
+  for (const std::string key : {"\"tree_size\"", "\"collision_queries\"", "\"waypoints\""}) {
+    const auto field = [&key](const std::string& json) {
+      const size_t at = json.find(key);
+      return at == std::string::npos ? std::string("missing")
+                                     : json.substr(at, json.find_first_of(",}", at) - at);
+    };
+    EXPECT_NE(field(local.out), "missing") << key;
+    EXPECT_EQ(field(remote.out), field(local.out)) << key;
+  }
+  EXPECT_EQ(Metric(**pod, "vrc_collisiond_model_builds_total"), 1);
   EXPECT_EQ(Metric(**pod, "vrc_collisiond_models_cached"), 1);
 }
 
