@@ -34,7 +34,8 @@ int Fail(int code, const absl::Status& status) {
 int Main(const std::vector<std::string>& args) {
   cli::FlagSet flags(
       "collisiond [--listen HOST:PORT] [--metrics-listen HOST:PORT|none] [--threads N] "
-      "[--robot URDF [--tip-link LINK] [--srdf SRDF [--group NAME] [--held-joints NAME=VALUE,...]] "
+      "[--robot URDF|none [--tip-link LINK] [--srdf SRDF [--group NAME] [--held-joints "
+      "NAME=VALUE,...]] "
       "[--package-path DIR]] [--padding M] [--scene-cache N] "
       "[--max-batch N] [--max-streams N] [--scene-cache-mib N] [--max-scene-mib N] "
       "[--max-scene-triangles N] [--model-cache-mib N] [--max-model-mib N] "

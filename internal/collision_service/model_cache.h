@@ -53,10 +53,12 @@ absl::StatusOr<std::shared_ptr<const CachedModel>> MakeCachedModel(
     std::shared_ptr<const model::RobotModel> robot, double padding_m, uint64_t package_bytes = 0);
 
 struct ModelCacheOptions {
-  int capacity = 64;                              // models kept, >= 1
-  uint64_t max_bytes = uint64_t{256} << 20;       // packages' bytes cached, >= max_model_bytes
-  uint64_t max_model_bytes = uint64_t{64} << 20;  // one package, >= 1
-  uint64_t max_model_triangles = 2000000;         // one built model, >= 1
+  int capacity = 64;                         // models kept, >= 1
+  uint64_t max_bytes = uint64_t{256} << 20;  // packages' bytes cached, >= max_model_bytes
+  // One package, >= 1; well under the 64 MiB message limit, which a check carrying it inline
+  // (with its scene) must fit.
+  uint64_t max_model_bytes = uint64_t{32} << 20;
+  uint64_t max_model_triangles = 2000000;  // one built model, >= 1
   // Called once per model built (outside the cache's lock), with the number of models (pinned
   // ones included) and the bytes held after every change, and once per event (kRefused*: the
   // per-model bounds); each may be empty. For metrics.
