@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <numbers>
 #include <string>
 
@@ -108,6 +109,39 @@ TEST(GeometryTest, GarbageFileIsInvalidArgument) {
   ASSERT_FALSE(mesh.ok());
   EXPECT_EQ(mesh.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(mesh.status().message(), HasSubstr("garbage.stl"));
+}
+
+// The bytes of a file load as the file does, bit for bit (STL and OBJ, scaled and mirrored).
+TEST(GeometryTest, MemoryLoadsAsTheFile) {
+  const std::string stl = TempPath("cube_memory.stl");
+  ASSERT_TRUE(WriteBinaryStl(stl, UnitCube()).ok());
+  const std::string obj = TempPath("quad_memory.obj");
+  {
+    std::ofstream out(obj);
+    out << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n";
+  }
+  for (const std::string& path : {stl, obj}) {
+    std::ifstream in(path, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    for (const Eigen::Vector3d& scale : {Eigen::Vector3d(1, 1, 1), Eigen::Vector3d(-0.5, 2, 3)}) {
+      auto file = LoadMesh(path, scale);
+      auto memory =
+          LoadMeshFromMemory(bytes, "package://p/" + path.substr(path.rfind('/') + 1), scale);
+      ASSERT_TRUE(file.ok()) << file.status();
+      ASSERT_TRUE(memory.ok()) << memory.status();
+      EXPECT_EQ((*memory)->vertices, (*file)->vertices) << path;
+      EXPECT_EQ((*memory)->triangles, (*file)->triangles) << path;
+    }
+  }
+}
+
+TEST(GeometryTest, BadBytesAreInvalidArgumentNamingTheSource) {
+  for (const std::string& bytes : {std::string(), std::string("this is not a mesh \x01\x02")}) {
+    auto mesh = LoadMeshFromMemory(bytes, "package://p/meshes/part.stl");
+    ASSERT_FALSE(mesh.ok());
+    EXPECT_EQ(mesh.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_THAT(mesh.status().message(), HasSubstr("mesh 'package://p/meshes/part.stl'"));
+  }
 }
 
 TEST(GeometryTest, ZeroScaleIsInvalidArgument) {
