@@ -178,13 +178,19 @@ constexpr RemoteModeEntry kRemoteModes[] = {{rpc::RemoteMode::kLinks},
 // The bench's transport (--tls-cert/--tls-key/--tls-ca, or plaintext): its channels use it, and
 // the pods it starts get the same files (they then present the bench's certificate).
 rpc::TlsFlags g_transport;
+// paper --pods-robot none: the loopback pods start with no robot; the checkers send its package.
+bool g_model_less_pods = false;
 
 // A loopback collisiond's flags: the bench's transport, the problem's robot (cli::RobotArgs) and
 // the padding.
 std::vector<std::string> PodArgs(const cli::Problem& problem, const collision::FclOptions& fcl) {
   std::vector<std::string> args = {"--listen", "127.0.0.1:0", "--metrics-listen", "none"};
   for (std::string& arg : g_transport.ServerArgs()) args.push_back(std::move(arg));
-  for (std::string& arg : cli::RobotArgs(problem)) args.push_back(std::move(arg));
+  if (g_model_less_pods) {
+    args.insert(args.end(), {"--robot", "none"});
+  } else {
+    for (std::string& arg : cli::RobotArgs(problem)) args.push_back(std::move(arg));
+  }
   args.insert(args.end(), {"--padding", absl::StrCat(fcl.padding_m)});
   return args;
 }
@@ -207,7 +213,8 @@ absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> ConnectPods(
     std::fprintf(stderr, "vrcbench: %d collisiond pod(s) at %s\n", pods, target.c_str());
   }
   return rpc::CollisionPods::Connect(
-      target, collision::CollisionModelHash(*problem.robot, fcl.padding_m, *fcl.acm));
+      target, collision::CollisionModelHash(*problem.robot, fcl.padding_m, *fcl.acm), 0, 10000,
+      /*model_is_sent=*/g_model_less_pods);
 }
 
 int Fail(int code, const absl::Status& s) {
@@ -235,6 +242,10 @@ int Paper(const std::vector<std::string>& args) {
   flags.Add("collision-target", &collision_target,
             "gRPC target of running collisiond pods for the remote rows (then --pods is unused)");
   flags.Add("collisiond", &collisiond, "collisiond binary (default: beside vrcbench)");
+  std::string pods_robot;
+  flags.Add("pods-robot", &pods_robot,
+            "none: the loopback pods start with --robot none and get the robot's package inline "
+            "with the first check; empty: they load the problem's robot");
   flags.Add("remote-chunk", &remote_chunk, "batch rows: candidates per call (the RRT's chunk)");
   flags.Add("links-runs", &links_runs,
             "runs of the links rows (one round trip per link and query); 0: --runs");
@@ -252,9 +263,20 @@ int Paper(const std::vector<std::string>& args) {
     return 0;
   }
   if (runs <= 0) return Fail(2, absl::InvalidArgumentError("--runs must be > 0"));
+  if (!pods_robot.empty() && pods_robot != "none") {
+    return Fail(2, absl::InvalidArgumentError(
+                       absl::StrCat("--pods-robot is empty or none, got '", pods_robot, "'")));
+  }
+  g_model_less_pods = pods_robot == "none";
   problem_flags.constraint = "none";
   absl::StatusOr<cli::Problem> problem = cli::LoadProblem(problem_flags);
   if (!problem.ok()) return Fail(2, problem.status());
+  std::shared_ptr<const model::RobotPackage> package;
+  if (g_model_less_pods) {
+    absl::StatusOr<model::RobotPackage> read = cli::ReadRobotPackage(*problem);
+    if (!read.ok()) return Fail(2, read.status());
+    package = std::make_shared<const model::RobotPackage>(*std::move(read));
+  }
   if (!problem->q_goal.has_value()) {
     return Fail(2, absl::InvalidArgumentError("vrcbench paper needs a goal configuration"));
   }
@@ -406,6 +428,7 @@ int Paper(const std::vector<std::string>& args) {
           rpc::RemoteOptions remote_options;
           remote_options.mode = entry.mode;
           remote_options.chunk_configurations = remote_chunk;
+          remote_options.model_package = package;
           // The checker (its streams) is made outside the timed part, as the in-process one is.
           absl::StatusOr<std::unique_ptr<rpc::RemoteCollisionChecker>> remote =
               rpc::MakeRemoteChecker(collision_pods, p.robot, p.scene, fcl_options, remote_options);
