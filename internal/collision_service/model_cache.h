@@ -14,8 +14,9 @@
 // refused before it is cached (both RESOURCE_EXHAUSTED naming the bound and the value). The cache
 // holds at most `capacity` models and at most max_bytes of their packages' bytes (what the cache
 // counts: the built model holds less, 12 bytes per triangle and 24 per vertex against binary
-// STL's 50 per triangle, plus what a scene's checker builds from it, which the scene cache
-// counts), least recently used out. A model Pin()ned (the one a pod starts with) is never dropped
+// STL's 50 per triangle; the BVHs each scene's checker builds of the robot are counted by
+// neither cache, as collision::EstimateFclFootprint leaves the robot out), least recently used
+// out. A model Pin()ned (the one a pod starts with) is never dropped
 // and not counted in the bytes.
 //
 // Thread-safety: every method may be called from many threads at once. A CachedModel is
