@@ -93,3 +93,8 @@ add_dependencies(vrcbench_mbm_test vrcbench vrc_robot_data vrc_data)
 vrc_test(robots_e2e_test SRCS robots_e2e_test.cc
   DEPS vrc::testing vrc::canbus vrc::drives vrc::proto gRPC::grpc++ nlohmann_json::nlohmann_json)
 add_dependencies(robots_e2e_test collisiond planner machinebox hmi vrc_robot_data vrc_data)
+
+# Pods started with no robot serving the bundled arm, the Panda and a robot written in the test.
+vrc_test(collisiond_models_test SRCS collisiond_models_test.cc
+  DEPS vrc::remote_collision vrc::cli vrc::collision vrc::rpc vrc::testing vrc::metrics_client)
+add_dependencies(collisiond_models_test collisiond planner hmi vrc_robot_data vrc_data)

@@ -198,11 +198,14 @@ int Main(const std::vector<std::string>& args) {
                            "--collision ", collision, " needs --collision-target (robot ", r.name,
                            " names no collision_target)")));
       }
+      // Pods that lack the robot's model get it inline (its package) with the first check; every
+      // check names it by hash (the kinematics Service_angles runs).
+      absl::StatusOr<model::RobotPackage> package = cli::ReadRobotPackage(r.loaded);
+      if (!package.ok()) return Fail(2, package.status());
       std::shared_ptr<const rpc::CollisionPods>& shared_pods = pods_of[{target, model_hash}];
       if (shared_pods == nullptr) {
-        // Refuses pods whose model hash differs from ours (the kinematics Service_angles runs).
         absl::StatusOr<std::shared_ptr<rpc::CollisionPods>> pods =
-            rpc::CollisionPods::Connect(target, model_hash);
+            rpc::CollisionPods::Connect(target, model_hash, 0, 10000, /*model_is_sent=*/true);
         if (!pods.ok()) {
           // With several robots the message says whose pods they are.
           if (robots.size() == 1) return Fail(1, pods.status());
@@ -213,6 +216,7 @@ int Main(const std::vector<std::string>& args) {
       }
       rpc::RemoteOptions remote;
       remote.mode = *remote_mode;
+      remote.model_package = std::make_shared<const model::RobotPackage>(*std::move(package));
       remote.observe_call = [metrics, name = r.name](absl::string_view method, double seconds) {
         metrics->ObserveRemoteCall(name, method, seconds);
       };
