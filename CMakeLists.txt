@@ -30,6 +30,20 @@ elseif(VRC_SANITIZE STREQUAL "thread")
 elseif(NOT VRC_SANITIZE STREQUAL "")
   message(FATAL_ERROR "VRC_SANITIZE must be '', 'address' or 'thread', not '${VRC_SANITIZE}'")
 endif()
+# The fuzz build (tests/fuzz, scripts/fuzz.sh): clang's libFuzzer with ASan and UBSan. Every target
+# is instrumented for coverage; only the fuzz targets link libFuzzer's main.
+option(VRC_FUZZ "Build the fuzz targets with libFuzzer (clang only)" OFF)
+if(VRC_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "VRC_FUZZ=ON needs clang (-DCMAKE_CXX_COMPILER=clang++), not ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  if(NOT VRC_SANITIZE STREQUAL "")
+    message(FATAL_ERROR "VRC_FUZZ=ON brings its own sanitizers: leave VRC_SANITIZE empty")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(absl REQUIRED)

@@ -7,7 +7,8 @@ PACKAGES=(
   build-essential cmake ninja-build pkg-config git ca-certificates
   clang-format
   # the clang build (scripts/build.sh --compiler clang): -Wthread-safety checks the lock
-  # annotations
+  # annotations; its libFuzzer runtime builds the fuzz targets (scripts/fuzz.sh), and its
+  # FuzzedDataProvider.h serves the targets' replay in the normal build too
   clang
   # RPC layer
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler grpc-proto
@@ -26,6 +27,8 @@ PACKAGES=(
   # tests and benchmarks; openssl makes the test certificates (scripts/make-certs.sh), and
   # Debian's python3-grpcio is a TLS client nobody here wrote (tests/tls_test.cc)
   libgtest-dev libgmock-dev libbenchmark-dev openssl python3-grpcio
+  # property tests (tests/property_test.cc)
+  librapidcheck-dev
   # deployment checks (tests/deploy/validate.sh): promtool, docker-compose 1.29, nginx -t
   # (on a host with systemd, Debian starts the installed nginx; these machines have none)
   prometheus docker-compose nginx-light

@@ -75,3 +75,7 @@ add_dependencies(mbm_plan_test planner hmi vrc_robot_data vrc_data)
 vrc_test(vrcbench_mbm_test SRCS vrcbench_mbm_test.cc
   DEPS vrc::testing nlohmann_json::nlohmann_json absl::strings)
 add_dependencies(vrcbench_mbm_test vrcbench vrc_robot_data vrc_data)
+
+# Fuzz targets and their corpora (tests/fuzz/CMakeLists.txt): replayed here, fuzzed with
+# -DVRC_FUZZ=ON (scripts/fuzz.sh).
+add_subdirectory(fuzz)

@@ -1,0 +1,1 @@
+<robot name="loop"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><limit lower="-1" upper="1" velocity="1" effort="1"/></joint><joint name="k" type="revolute"><parent link="b"/><child link="a"/><limit lower="-1" upper="1" velocity="1" effort="1"/></joint></robot>
