@@ -57,6 +57,8 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(ompl REQUIRED)
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
+# Property tests (tests/property_test.cc); Debian's librapidcheck-dev ships a CMake config.
+find_package(rapidcheck CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)

@@ -76,6 +76,13 @@ vrc_test(vrcbench_mbm_test SRCS vrcbench_mbm_test.cc
   DEPS vrc::testing nlohmann_json::nlohmann_json absl::strings)
 add_dependencies(vrcbench_mbm_test vrcbench vrc_robot_data vrc_data)
 
+# Property tests (rapidcheck, 100 random cases per property): conversions round-trip, batch
+# verdicts equal single verdicts, a refused trajectory sends no motion frame. A few seconds.
+vrc_test(property_test SRCS property_test.cc
+  DEPS vrc::rpc vrc::plan_convert vrc::collision vrc::machine vrc::drives vrc::canbus vrc::testing
+       rapidcheck_gtest rapidcheck)
+add_dependencies(property_test vrc_robot_data vrc_data)
+
 # Fuzz targets and their corpora (tests/fuzz/CMakeLists.txt): replayed here, fuzzed with
 # -DVRC_FUZZ=ON (scripts/fuzz.sh).
 add_subdirectory(fuzz)

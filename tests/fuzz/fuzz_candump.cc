@@ -16,15 +16,14 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   for (absl::string_view line : absl::StrSplit(text, '\n')) {
     absl::StatusOr<vrc::canbus::LoggedFrame> frame = vrc::canbus::ParseCandumpLine(line);
     if (!frame.ok()) continue;
-    absl::StatusOr<std::string> again =
-        vrc::canbus::FormatCandumpLine(frame->timed, frame->ifname);
+    absl::StatusOr<std::string> again = vrc::canbus::FormatCandumpLine(frame->timed, frame->ifname);
     if (!again.ok()) {
       // The reader accepted what the writer refuses (e.g. a timestamp before the epoch).
       continue;
     }
     absl::StatusOr<vrc::canbus::LoggedFrame> back = vrc::canbus::ParseCandumpLine(*again);
-    if (!back.ok() || !(back->timed.frame == frame->timed.frame) ||
-        back->ifname != frame->ifname || back->timed.timestamp != frame->timed.timestamp) {
+    if (!back.ok() || !(back->timed.frame == frame->timed.frame) || back->ifname != frame->ifname ||
+        back->timed.timestamp != frame->timed.timestamp) {
       std::fprintf(stderr, "candump round trip differs: '%.*s' -> '%s'\n",
                    static_cast<int>(line.size()), line.data(), again->c_str());
       std::abort();

@@ -66,9 +66,9 @@ void Handle(uint8_t flags, const uint8_t* data, size_t size, Method method) {
   grpc::ServerContext context;
   Response response;
   const grpc::Status status = (Service().*method)(&context, &request, &response);
-  vrc::fuzz::Report(Request::descriptor()->name(),
-                    absl::Status(static_cast<absl::StatusCode>(status.error_code()),
-                                 status.error_message()));
+  vrc::fuzz::Report(
+      Request::descriptor()->name(),
+      absl::Status(static_cast<absl::StatusCode>(status.error_code()), status.error_message()));
 }
 
 }  // namespace

@@ -18,12 +18,12 @@
 #include <memory>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "internal/common/clock.h"
 #include "internal/machine/fake_drive_group.h"
 #include "internal/machine/machine_config.h"
 #include "internal/machine/motion_controller.h"
 #include "internal/rpc/convert.h"
-#include "absl/strings/str_cat.h"
 #include "internal/testing/test_robots.h"
 #include "tests/fuzz/fuzz_util.h"
 #include "vrc/v1/machinebox.pb.h"
@@ -127,11 +127,11 @@ void Stream(const uint8_t* data, size_t size) {
   }
   (void)box.controller->CloseStream(box.token);
   for (int i = 0; i < kMaxCycles; ++i) box.Cycle();
-  vrc::fuzz::Report(absl::StrCat("after the stream: ",
-                                 vrc::machine::MachineStateName(box.controller->status().state),
-                                 " ", box.controller->status().fault_reason,
-                                 ", setpoints sent ", box.drives->sent().size()),
-                    absl::OkStatus());
+  vrc::fuzz::Report(
+      absl::StrCat(
+          "after the stream: ", vrc::machine::MachineStateName(box.controller->status().state), " ",
+          box.controller->status().fault_reason, ", setpoints sent ", box.drives->sent().size()),
+      absl::OkStatus());
 }
 
 }  // namespace

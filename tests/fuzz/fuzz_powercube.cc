@@ -27,10 +27,11 @@ vrc::canbus::CanFrame TakeFrame(FuzzedDataProvider& in) {
   vrc::canbus::CanFrame frame;
   const uint16_t id = in.ConsumeIntegral<uint16_t>();
   frame.extended = (id & 0x8000) != 0;
-  frame.id = frame.extended ? (id & 0x7FFF) | (in.ConsumeIntegral<uint32_t>() & 0x1FFF8000u)
-                            : id & 0x7FF;
+  frame.id =
+      frame.extended ? (id & 0x7FFF) | (in.ConsumeIntegral<uint32_t>() & 0x1FFF8000u) : id & 0x7FF;
   frame.dlc = in.ConsumeIntegralInRange<uint8_t>(0, 8);
-  for (int i = 0; i < frame.dlc; ++i) frame.data[static_cast<size_t>(i)] = in.ConsumeIntegral<uint8_t>();
+  for (int i = 0; i < frame.dlc; ++i)
+    frame.data[static_cast<size_t>(i)] = in.ConsumeIntegral<uint8_t>();
   return frame;
 }
 

@@ -17,8 +17,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     return true;
   }();
   (void)initialized;
-  const std::string path =
-      vrc::fuzz::WriteTempFile("scenario.yaml", vrc::fuzz::AsText(data, size));
+  const std::string path = vrc::fuzz::WriteTempFile("scenario.yaml", vrc::fuzz::AsText(data, size));
   absl::StatusOr<vrc::scene::Scenario> scenario = vrc::scene::LoadScenarioFile(path);
   if (!scenario.ok()) return 0;
   (void)vrc::scene::HorizontalDeviation(scenario->horizontal, Eigen::Matrix3d::Identity());
