@@ -1,6 +1,7 @@
 #include "internal/model/robot_model.h"
 
 #include <console_bridge/console.h>
+#include <tinyxml.h>
 #include <urdf_parser/urdf_parser.h>
 #include <yaml-cpp/yaml.h>
 
@@ -140,8 +141,56 @@ class CollectingOutputHandler : public console_bridge::OutputHandler {
   std::string errors_;
 };
 
+// A link on a loop of the joints' parent -> child edges, if there is one. urdfdom puts every
+// child into its parent's child_links (shared_ptr) before it looks for the root, so a loop (a
+// joint from a link to itself, a ring of links, or a ring beside the tree) is a reference cycle
+// that outlives the parse, whether the parse then fails ("no root") or succeeds: each such file
+// leaked its links (found by tests/fuzz, corpus/urdf/leak-joint-loop.urdf). Read with TinyXML
+// before urdfdom sees it; text that is not XML is left to urdfdom's message.
+std::optional<std::string> LinkOnJointLoop(const std::string& xml) {
+  TiXmlDocument doc;
+  doc.Parse(xml.c_str());
+  const TiXmlElement* robot = doc.Error() ? nullptr : doc.FirstChildElement("robot");
+  if (robot == nullptr) return std::nullopt;
+  std::map<std::string, std::vector<std::string>> children;  // parent link -> child links
+  std::map<std::string, int> parents;                         // link -> joints naming it child
+  for (const TiXmlElement* joint = robot->FirstChildElement("joint"); joint != nullptr;
+       joint = joint->NextSiblingElement("joint")) {
+    const TiXmlElement* parent = joint->FirstChildElement("parent");
+    const TiXmlElement* child = joint->FirstChildElement("child");
+    const char* parent_link = parent != nullptr ? parent->Attribute("link") : nullptr;
+    const char* child_link = child != nullptr ? child->Attribute("link") : nullptr;
+    if (parent_link == nullptr || child_link == nullptr) continue;  // urdfdom says which
+    children[parent_link].push_back(child_link);
+    parents[parent_link] += 0;
+    ++parents[child_link];
+  }
+  // Kahn's algorithm from the links no joint names as child: what it never reaches is on a loop
+  // or below one.
+  std::vector<std::string> ready;
+  for (const auto& [link, count] : parents) {
+    if (count == 0) ready.push_back(link);
+  }
+  while (!ready.empty()) {
+    const std::string link = ready.back();
+    ready.pop_back();
+    for (const std::string& child : children[link]) {
+      if (--parents[child] == 0) ready.push_back(child);
+    }
+  }
+  for (const auto& [link, count] : parents) {
+    if (count > 0) return link;
+  }
+  return std::nullopt;
+}
+
 absl::StatusOr<urdf::ModelInterfaceSharedPtr> ParseUrdf(const std::string& xml,
                                                         const std::string& origin) {
+  if (std::optional<std::string> link = LinkOnJointLoop(xml); link.has_value()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        origin, ": malformed URDF: its joints form a loop (link '", *link,
+        "' is on it or below it); a URDF is a tree"));
+  }
   // The console_bridge output handler is process-global; loads on several threads take turns.
   // A plain std::mutex: what it guards is console_bridge's global, which ABSL_GUARDED_BY cannot
   // name.

@@ -935,5 +935,26 @@ TEST(RobotModelTest, BadTcp) {
   ExpectError(LoadStatus(kTwoLinkUrdf, options), absl::StatusCode::kInvalidArgument, "X_TipE");
 }
 
+// Joints that form a loop are refused before urdfdom builds the loop (which it never freed:
+// tests/fuzz/corpus/urdf/leak-joint-*.urdf); a link with two parents is urdfdom's to refuse.
+TEST(RobotModelTest, JointLoopsAreRefused) {
+  const std::string limit = R"(<limit lower="-1" upper="1" velocity="1" effort="1"/>)";
+  const auto joint = [&](const char* name, const char* parent, const char* child) {
+    return absl::StrCat("<joint name=\"", name, "\" type=\"revolute\"><parent link=\"", parent,
+                        "\"/><child link=\"", child, "\"/>", limit, "</joint>");
+  };
+  const std::string links = R"(<link name="a"/><link name="b"/><link name="c"/>)";
+  ExpectError(LoadStatus(absl::StrCat("<robot name=\"r\">", links, joint("j", "a", "a"),
+                                      "</robot>")),
+              absl::StatusCode::kInvalidArgument,
+              "its joints form a loop (link 'a' is on it or below it)");
+  ExpectError(LoadStatus(absl::StrCat("<robot name=\"r\">", links, joint("j", "b", "c"),
+                                      joint("k", "c", "b"), "</robot>")),
+              absl::StatusCode::kInvalidArgument, "its joints form a loop (link 'b'");
+  ExpectError(LoadStatus(absl::StrCat("<robot name=\"r\">", links, joint("j", "a", "c"),
+                                      joint("k", "b", "c"), "</robot>")),
+              absl::StatusCode::kInvalidArgument, "malformed URDF");
+}
+
 }  // namespace
 }  // namespace vrc::model

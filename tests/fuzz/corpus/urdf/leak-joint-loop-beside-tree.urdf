@@ -1,0 +1,1 @@
+<robot name="r"><link name="a"/><link name="b"/><link name="c"/><joint name="j" type="revolute"><parent link="b"/><child link="c"/><limit lower="-1" upper="1" velocity="1" effort="1"/></joint><joint name="k" type="revolute"><parent link="c"/><child link="b"/><limit lower="-1" upper="1" velocity="1" effort="1"/></joint></robot>

@@ -1,0 +1,1 @@
+<robot name="r"><link name="a"/><joint name="j" type="revolute"><parent link="a"/><child link="a"/><limit lower="-1" upper="1" velocity="1" effort="1"/></joint></robot>
