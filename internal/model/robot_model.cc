@@ -153,7 +153,7 @@ std::optional<std::string> LinkOnJointLoop(const std::string& xml) {
   const TiXmlElement* robot = doc.Error() ? nullptr : doc.FirstChildElement("robot");
   if (robot == nullptr) return std::nullopt;
   std::map<std::string, std::vector<std::string>> children;  // parent link -> child links
-  std::map<std::string, int> parents;                         // link -> joints naming it child
+  std::map<std::string, int> parents;                        // link -> joints naming it child
   for (const TiXmlElement* joint = robot->FirstChildElement("joint"); joint != nullptr;
        joint = joint->NextSiblingElement("joint")) {
     const TiXmlElement* parent = joint->FirstChildElement("parent");
@@ -187,9 +187,9 @@ std::optional<std::string> LinkOnJointLoop(const std::string& xml) {
 absl::StatusOr<urdf::ModelInterfaceSharedPtr> ParseUrdf(const std::string& xml,
                                                         const std::string& origin) {
   if (std::optional<std::string> link = LinkOnJointLoop(xml); link.has_value()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        origin, ": malformed URDF: its joints form a loop (link '", *link,
-        "' is on it or below it); a URDF is a tree"));
+    return absl::InvalidArgumentError(
+        absl::StrCat(origin, ": malformed URDF: its joints form a loop (link '", *link,
+                     "' is on it or below it); a URDF is a tree"));
   }
   // The console_bridge output handler is process-global; loads on several threads take turns.
   // A plain std::mutex: what it guards is console_bridge's global, which ABSL_GUARDED_BY cannot

@@ -944,10 +944,9 @@ TEST(RobotModelTest, JointLoopsAreRefused) {
                         "\"/><child link=\"", child, "\"/>", limit, "</joint>");
   };
   const std::string links = R"(<link name="a"/><link name="b"/><link name="c"/>)";
-  ExpectError(LoadStatus(absl::StrCat("<robot name=\"r\">", links, joint("j", "a", "a"),
-                                      "</robot>")),
-              absl::StatusCode::kInvalidArgument,
-              "its joints form a loop (link 'a' is on it or below it)");
+  ExpectError(
+      LoadStatus(absl::StrCat("<robot name=\"r\">", links, joint("j", "a", "a"), "</robot>")),
+      absl::StatusCode::kInvalidArgument, "its joints form a loop (link 'a' is on it or below it)");
   ExpectError(LoadStatus(absl::StrCat("<robot name=\"r\">", links, joint("j", "b", "c"),
                                       joint("k", "c", "b"), "</robot>")),
               absl::StatusCode::kInvalidArgument, "its joints form a loop (link 'b'");
