@@ -30,6 +30,7 @@
 #include "internal/common/sha256.h"
 #include "internal/common/status_macros.h"
 #include "internal/model/srdf.h"
+#include "internal/model/tinyxml_text.h"
 
 namespace vrc::model {
 namespace {
@@ -149,7 +150,8 @@ class CollectingOutputHandler : public console_bridge::OutputHandler {
 // before urdfdom sees it; text that is not XML is left to urdfdom's message.
 std::optional<std::string> LinkOnJointLoop(const std::string& xml) {
   TiXmlDocument doc;
-  doc.Parse(xml.c_str());
+  const std::string text = TinyXmlText(xml);
+  doc.Parse(text.c_str());
   const TiXmlElement* robot = doc.Error() ? nullptr : doc.FirstChildElement("robot");
   if (robot == nullptr) return std::nullopt;
   std::map<std::string, std::vector<std::string>> children;  // parent link -> child links
@@ -201,7 +203,7 @@ absl::StatusOr<urdf::ModelInterfaceSharedPtr> ParseUrdf(const std::string& xml,
   urdf::ModelInterfaceSharedPtr model;
   std::string exception;
   try {
-    model = urdf::parseURDF(xml);
+    model = urdf::parseURDF(TinyXmlText(xml));  // urdfdom parses with TinyXML
   } catch (const std::exception& e) {
     exception = e.what();
   } catch (...) {

@@ -955,5 +955,17 @@ TEST(RobotModelTest, JointLoopsAreRefused) {
               absl::StatusCode::kInvalidArgument, "malformed URDF");
 }
 
+// As SrdfTest.AUtf8LeadByteAtTheEndReadsNothingPastTheText, for urdfdom's TinyXML: the bytes
+// after the NUL are not read (they would complete the robot). The declaration makes TinyXML read
+// UTF-8 (without one it reads bytes, one at a time).
+TEST(RobotModelTest, AUtf8LeadByteAtTheEndReadsNothingPastTheText) {
+  const std::string xml =
+      absl::StrCat("<?xml version=\"1.0\"?><robot name=\"a\xcc", std::string(1, '\0'),
+                   "\"><link name=\"base\"/><link name=\"l\"/><joint name=\"j\" type=\"revolute\">"
+                   "<parent link=\"base\"/><child link=\"l\"/>"
+                   "<limit lower=\"-1\" upper=\"1\" velocity=\"1\" effort=\"1\"/></joint></robot>");
+  ExpectError(LoadStatus(xml), absl::StatusCode::kInvalidArgument, "malformed URDF");
+}
+
 }  // namespace
 }  // namespace vrc::model

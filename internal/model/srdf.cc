@@ -14,6 +14,7 @@
 #include "absl/strings/strip.h"
 #include "internal/common/file.h"
 #include "internal/common/status_macros.h"
+#include "internal/model/tinyxml_text.h"
 
 namespace vrc::model {
 namespace {
@@ -159,7 +160,8 @@ absl::StatusOr<Srdf> ParseSrdfFile(const std::string& path) {
 absl::StatusOr<Srdf> ParseSrdfString(const std::string& xml, const std::string& origin) {
   const Reader r(origin);
   TiXmlDocument doc;
-  doc.Parse(xml.c_str(), nullptr, TIXML_ENCODING_UTF8);
+  const std::string text = TinyXmlText(xml);  // see tinyxml_text.h
+  doc.Parse(text.c_str(), nullptr, TIXML_ENCODING_UTF8);
   if (doc.Error()) {
     return r.Error(absl::StrCat("malformed XML at line ", doc.ErrorRow(), ", column ",
                                 doc.ErrorCol(), ": ", doc.ErrorDesc()));

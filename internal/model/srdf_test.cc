@@ -141,5 +141,16 @@ TEST(SrdfTest, MissingFileIsNotFound) {
   EXPECT_THAT(srdf.status().message(), AllOf(HasSubstr("SRDF"), HasSubstr("/nonexistent")));
 }
 
+// TinyXML steps over a UTF-8 lead byte's whole sequence even when the text ends inside it, past
+// the string's end (found by tests/fuzz: corpus/srdf/overflow-utf8-lead-at-end.srdf). The parser
+// gives TinyXML the text up to its first NUL and NULs after it, so nothing past the text is
+// read: here the bytes after the NUL would otherwise close the attribute and the element.
+TEST(SrdfTest, AUtf8LeadByteAtTheEndReadsNothingPastTheText) {
+  const std::string xml = std::string("<robot name=\"a\xcc") + '\0' + "b\"/>";
+  const absl::StatusOr<Srdf> srdf = ParseSrdfString(xml, "cut.srdf");
+  EXPECT_EQ(srdf.status().code(), absl::StatusCode::kInvalidArgument) << srdf->robot_name;
+  EXPECT_THAT(srdf.status().message(), HasSubstr("cut.srdf"));
+}
+
 }  // namespace
 }  // namespace vrc::model
