@@ -5,8 +5,8 @@
 # its corpus, so the corpora run in CI as ordinary tests.
 # -DVRC_FUZZ=ON (clang; scripts/fuzz.sh): the whole build is instrumented (fuzzer-no-link, ASan,
 # UBSan) and each target links libFuzzer. The tests are then fuzz_<target>_replay (the corpus with
-# -runs=0) and fuzz_<target>_run (label `fuzz`): 10 s of fuzzing from the corpus, new inputs going
-# to the build tree (fuzz-work/<target>), never to the source tree.
+# -runs=0) and fuzz_<target>_run (label `fuzz`, ctest -L '^fuzz$'): 10 s of fuzzing from the
+# corpus, new inputs going to the build tree (fuzz-work/<target>), never to the source tree.
 
 # The header with FuzzedDataProvider comes with clang; the gcc build takes it from there too.
 file(GLOB _vrc_fdp_candidates /usr/lib/llvm-*/lib/clang/*/include/fuzzer/FuzzedDataProvider.h)
@@ -14,8 +14,6 @@ if(NOT _vrc_fdp_candidates)
   message(FATAL_ERROR "fuzzer/FuzzedDataProvider.h not found (install clang, scripts/install-deps.sh)")
 endif()
 list(GET _vrc_fdp_candidates 0 _vrc_fdp)
-get_filename_component(_vrc_fdp_dir "${_vrc_fdp}" DIRECTORY)
-get_filename_component(VRC_FUZZ_INCLUDE_DIR "${_vrc_fdp_dir}" DIRECTORY)
 # Only that header: the rest of clang's resource directory must not shadow gcc's own headers.
 set(_vrc_fdp_include "${CMAKE_CURRENT_BINARY_DIR}/include")
 file(MAKE_DIRECTORY "${_vrc_fdp_include}/fuzzer")
