@@ -98,3 +98,14 @@ add_dependencies(robots_e2e_test collisiond planner machinebox hmi vrc_robot_dat
 vrc_test(collisiond_models_test SRCS collisiond_models_test.cc
   DEPS vrc::remote_collision vrc::cli vrc::collision vrc::rpc vrc::testing vrc::metrics_client)
 add_dependencies(collisiond_models_test collisiond planner hmi vrc_robot_data vrc_data)
+
+# Property tests (rapidcheck, 100 random cases per property): conversions round-trip, batch
+# verdicts equal single verdicts, a refused trajectory sends no motion frame. A few seconds.
+vrc_test(property_test SRCS property_test.cc
+  DEPS vrc::rpc vrc::plan_convert vrc::collision vrc::machine vrc::drives vrc::canbus vrc::testing
+       rapidcheck_gtest rapidcheck)
+add_dependencies(property_test vrc_robot_data vrc_data)
+
+# Fuzz targets and their corpora (tests/fuzz/CMakeLists.txt): replayed here, fuzzed with
+# -DVRC_FUZZ=ON (scripts/fuzz.sh).
+add_subdirectory(fuzz)

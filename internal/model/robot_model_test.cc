@@ -935,5 +935,37 @@ TEST(RobotModelTest, BadTcp) {
   ExpectError(LoadStatus(kTwoLinkUrdf, options), absl::StatusCode::kInvalidArgument, "X_TipE");
 }
 
+// Joints that form a loop are refused before urdfdom builds the loop (which it never freed:
+// tests/fuzz/corpus/urdf/leak-joint-*.urdf); a link with two parents is urdfdom's to refuse.
+TEST(RobotModelTest, JointLoopsAreRefused) {
+  const std::string limit = R"(<limit lower="-1" upper="1" velocity="1" effort="1"/>)";
+  const auto joint = [&](const char* name, const char* parent, const char* child) {
+    return absl::StrCat("<joint name=\"", name, "\" type=\"revolute\"><parent link=\"", parent,
+                        "\"/><child link=\"", child, "\"/>", limit, "</joint>");
+  };
+  const std::string links = R"(<link name="a"/><link name="b"/><link name="c"/>)";
+  ExpectError(
+      LoadStatus(absl::StrCat("<robot name=\"r\">", links, joint("j", "a", "a"), "</robot>")),
+      absl::StatusCode::kInvalidArgument, "its joints form a loop (link 'a' is on it or below it)");
+  ExpectError(LoadStatus(absl::StrCat("<robot name=\"r\">", links, joint("j", "b", "c"),
+                                      joint("k", "c", "b"), "</robot>")),
+              absl::StatusCode::kInvalidArgument, "its joints form a loop (link 'b'");
+  ExpectError(LoadStatus(absl::StrCat("<robot name=\"r\">", links, joint("j", "a", "c"),
+                                      joint("k", "b", "c"), "</robot>")),
+              absl::StatusCode::kInvalidArgument, "malformed URDF");
+}
+
+// As SrdfTest.AUtf8LeadByteAtTheEndReadsNothingPastTheText, for urdfdom's TinyXML: the bytes
+// after the NUL are not read (they would complete the robot). The declaration makes TinyXML read
+// UTF-8 (without one it reads bytes, one at a time).
+TEST(RobotModelTest, AUtf8LeadByteAtTheEndReadsNothingPastTheText) {
+  const std::string xml =
+      absl::StrCat("<?xml version=\"1.0\"?><robot name=\"a\xcc", std::string(1, '\0'),
+                   "\"><link name=\"base\"/><link name=\"l\"/><joint name=\"j\" type=\"revolute\">"
+                   "<parent link=\"base\"/><child link=\"l\"/>"
+                   "<limit lower=\"-1\" upper=\"1\" velocity=\"1\" effort=\"1\"/></joint></robot>");
+  ExpectError(LoadStatus(xml), absl::StatusCode::kInvalidArgument, "malformed URDF");
+}
+
 }  // namespace
 }  // namespace vrc::model
