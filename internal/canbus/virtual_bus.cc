@@ -1,8 +1,8 @@
 #include "internal/canbus/virtual_bus.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <deque>
 #include <map>
 #include <memory>
 #include <string>
@@ -18,6 +18,42 @@ namespace vrc::canbus {
 
 namespace {
 
+// An endpoint's receive queue: a ring that grows (doubling) up to its capacity and then keeps
+// its storage, so that a steady flow of frames allocates nothing (a std::deque allocates and
+// frees a block every few hundred frames; the box's cycle sends and receives through here).
+class FrameRing {
+ public:
+  size_t size() const { return count_; }
+  bool empty() const { return count_ == 0; }
+  const TimedFrame& front() const { return slots_[head_]; }
+  void pop_front() {
+    head_ = (head_ + 1) % slots_.size();
+    --count_;
+  }
+  void clear() {
+    head_ = 0;
+    count_ = 0;
+  }
+  // Requires size() < capacity (the caller drops the oldest first).
+  void push_back(const TimedFrame& frame, size_t capacity) {
+    if (count_ == slots_.size()) Grow(capacity);
+    slots_[(head_ + count_) % slots_.size()] = frame;
+    ++count_;
+  }
+
+ private:
+  void Grow(size_t capacity) {
+    std::vector<TimedFrame> bigger(std::min(capacity, std::max<size_t>(64, 2 * slots_.size())));
+    for (size_t i = 0; i < count_; ++i) bigger[i] = slots_[(head_ + i) % slots_.size()];
+    slots_.swap(bigger);
+    head_ = 0;
+  }
+
+  std::vector<TimedFrame> slots_;
+  size_t head_ = 0;
+  size_t count_ = 0;
+};
+
 // An endpoint's and a listener's state are guarded by their bus's BusState::mu; `mu` points at
 // it, so that the analysis can name that lock from here. Where a function holds it as the bus's
 // `mu`, `x->mu->AssertHeld()` tells the analysis that it is the same lock.
@@ -25,7 +61,7 @@ struct EndpointState {
   EndpointState(Mutex* bus_mu, size_t capacity) : mu(bus_mu), capacity_frames(capacity) {}
   Mutex* const mu;  // the bus's
   const size_t capacity_frames;
-  std::deque<TimedFrame> queue ABSL_GUARDED_BY(mu);
+  FrameRing queue ABSL_GUARDED_BY(mu);
   bool closed ABSL_GUARDED_BY(mu) = false;
   CondVar cv;  // notified (with mu held) on a new frame or Close
 };
@@ -52,6 +88,8 @@ struct BusState {
   // The thread delivering a frame to the listeners (holding send_mu), so that a listener's
   // RemoveListener does not wait for itself and a listener's Send fails instead of deadlocking.
   std::atomic<std::thread::id> delivering{};
+  // The listeners one Send calls, kept between sends so that a send allocates nothing.
+  std::vector<std::shared_ptr<ListenerEntry>> to_call ABSL_GUARDED_BY(send_mu);
 
   // Guards everything below, and the endpoints' and listeners' state.
   mutable Mutex mu;
@@ -78,7 +116,7 @@ struct BusState {
         ep->queue.pop_front();
         ++frames_dropped;
       }
-      ep->queue.push_back(frame);
+      ep->queue.push_back(frame, ep->capacity_frames);
       ep->cv.NotifyOne();  // one receiving thread per endpoint
     }
   }
@@ -92,7 +130,7 @@ struct BusState {
     }
     MutexLock send_lock(&send_mu);
     TimedFrame timed{frame, absl::Now()};
-    std::vector<std::shared_ptr<ListenerEntry>> to_call;
+    to_call.clear();
     {
       MutexLock lock(&mu);
       from->mu->AssertHeld();  // this bus's mu
@@ -114,6 +152,7 @@ struct BusState {
       entry->fn(timed);
     }
     delivering.store(std::thread::id());
+    to_call.clear();
     return absl::OkStatus();
   }
 };

@@ -6,6 +6,10 @@
 // velocities per second, accelerations per second squared. Module index i (0-based) is the i-th
 // configured module id; the mapping from robot joints (offset, sign) is the box's business.
 //
+// The cycle's calls (SendSetpoints, RefreshWatchdog, RequestState, CollectState into a vector of
+// the right size) run on the box's cycle thread every cycle: an implementation should not
+// allocate in them (PowerCubeGroup does not, with a bus that does not; machine_alloc_test).
+//
 // Thread-safety: one thread at a time (the box's cycle thread owns the group while it runs).
 #pragma once
 
@@ -76,9 +80,18 @@ class DriveGroup {
   virtual absl::Status RequestState() = 0;
 
   // Reads the answers that arrive within `timeout` (returning early once every module has
-  // answered) and returns the latest state of every module; `answered` says which answered in
-  // this call. Bus errors only: a silent module is not an error here (the box decides).
-  virtual absl::StatusOr<std::vector<ModuleState>> CollectState(absl::Duration timeout) = 0;
+  // answered) and writes the latest state of every module to `states` (resized to
+  // num_modules()); `answered` says which answered in this call. Bus errors only: a silent module
+  // is not an error here (the box decides). The cycle's form: with `states` already of that size
+  // (and fault reasons that fit the strings' capacity) it allocates nothing.
+  virtual absl::Status CollectState(absl::Duration timeout, std::vector<ModuleState>* states) = 0;
+  // The same, into a new vector (start-up, Reset and Home polls, tests). An implementation that
+  // overrides the form above brings this one into scope with `using DriveGroup::CollectState;`.
+  absl::StatusOr<std::vector<ModuleState>> CollectState(absl::Duration timeout) {
+    std::vector<ModuleState> states;
+    if (absl::Status s = CollectState(timeout, &states); !s.ok()) return s;
+    return states;
+  }
 
   // Whether SendSetpoints starts motion with a synchronising broadcast (documented per protocol).
   virtual bool synchronised_motion() const = 0;

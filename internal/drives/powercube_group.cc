@@ -63,8 +63,11 @@ PowerCubeGroup::PowerCubeGroup(canbus::CanBus& bus, vrc::Clock& clock,
       synchronised_motion_(options.synchronised_motion),
       poll_interval_(options.poll_interval),
       answer_timeout_(options.answer_timeout),
-      state_(ids_.size()) {
+      state_(ids_.size()),
+      got_position_(ids_.size(), false),
+      got_state_(ids_.size(), false) {
   for (size_t i = 0; i < ids_.size(); ++i) state_[i].id = ids_[i];
+  frames_.reserve(2 * ids_.size() + 1);
 }
 
 int PowerCubeGroup::IndexOf(int module_id) const {
@@ -88,7 +91,7 @@ std::string PowerCubeGroup::Ids(const std::vector<int>& indices, bool with_reaso
   return absl::StrJoin(parts, ", ");
 }
 
-absl::Status PowerCubeGroup::SendAll(const std::vector<canbus::CanFrame>& frames) {
+absl::Status PowerCubeGroup::SendAll(absl::Span<const canbus::CanFrame> frames) {
   for (const canbus::CanFrame& f : frames) {
     if (absl::Status s = bus_.Send(f); !s.ok()) {
       return WithContext(
@@ -99,8 +102,8 @@ absl::Status PowerCubeGroup::SendAll(const std::vector<canbus::CanFrame>& frames
 }
 
 absl::Status PowerCubeGroup::ReadAnswers(absl::Duration timeout,
-                                         const std::function<bool(int, const pc::Answer&)>& take,
-                                         const std::function<bool()>& complete) {
+                                         absl::FunctionRef<bool(int, const pc::Answer&)> take,
+                                         absl::FunctionRef<bool()> complete) {
   const MonoTime deadline = clock_.Now() + ToNanos(std::max(timeout, absl::ZeroDuration()));
   while (!complete()) {
     const MonoTime now = clock_.Now();
@@ -302,8 +305,8 @@ absl::Status PowerCubeGroup::SendSetpoints(absl::Span<const double> positions,
         "got ", positions.size(), " setpoints for a group of ", ids_.size(), " PowerCube modules"));
   }
   VRC_ASSIGN_OR_RETURN(const uint16_t time_ms, pc::StepTimeMs(step));
-  std::vector<canbus::CanFrame> frames;
-  frames.reserve(ids_.size() + 1);
+  std::vector<canbus::CanFrame>& frames = frames_;  // reserved for 2N frames: no allocation
+  frames.clear();
   for (size_t i = 0; i < ids_.size(); ++i) {
     // The wire carries a float32: a double beyond its range would become inf.
     const float p = static_cast<float>(positions[i]);
@@ -321,8 +324,8 @@ absl::Status PowerCubeGroup::SendSetpoints(absl::Span<const double> positions,
 absl::Status PowerCubeGroup::RefreshWatchdog() { return SendAll({pc::BroadcastWatchdog()}); }
 
 absl::Status PowerCubeGroup::RequestState() {
-  std::vector<canbus::CanFrame> frames;
-  frames.reserve(2 * ids_.size());
+  std::vector<canbus::CanFrame>& frames = frames_;  // reserved for 2N frames: no allocation
+  frames.clear();
   for (int id : ids_) {
     VRC_ASSIGN_OR_RETURN(canbus::CanFrame pos, pc::EncodeGetParam(id, pc::Param::kActFPos));
     VRC_ASSIGN_OR_RETURN(canbus::CanFrame state, pc::EncodeGetParam(id, pc::Param::kActState));
@@ -332,9 +335,13 @@ absl::Status PowerCubeGroup::RequestState() {
   return SendAll(frames);
 }
 
-absl::StatusOr<std::vector<ModuleState>> PowerCubeGroup::CollectState(absl::Duration timeout) {
+absl::Status PowerCubeGroup::CollectState(absl::Duration timeout,
+                                          std::vector<ModuleState>* states) {
   const size_t n = ids_.size();
-  std::vector<bool> got_position(n, false), got_state(n, false);
+  std::vector<bool>& got_position = got_position_;
+  std::vector<bool>& got_state = got_state_;
+  got_position.assign(n, false);
+  got_state.assign(n, false);
   size_t complete = 0;
   for (ModuleState& s : state_) s.answered = false;
   VRC_RETURN_IF_ERROR(ReadAnswers(
@@ -367,7 +374,8 @@ absl::StatusOr<std::vector<ModuleState>> PowerCubeGroup::CollectState(absl::Dura
         return true;
       },
       [&] { return complete == n; }));
-  return state_;
+  *states = state_;  // element-wise copies into a vector of the same size: no allocation
+  return absl::OkStatus();
 }
 
 int PowerCubeCycleFrames(int num_modules) { return 6 * num_modules + 2; }

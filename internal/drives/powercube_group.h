@@ -42,6 +42,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/functional/function_ref.h"
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
@@ -89,7 +90,8 @@ class PowerCubeGroup final : public DriveGroup {
   absl::Status RequestState() override;
   // A module is `answered` when both its position and its state word arrived in this call; the
   // state of a module that did not answer is the latest known (all false/0 before any answer).
-  absl::StatusOr<std::vector<ModuleState>> CollectState(absl::Duration timeout) override;
+  using DriveGroup::CollectState;
+  absl::Status CollectState(absl::Duration timeout, std::vector<ModuleState>* states) override;
   bool synchronised_motion() const override { return synchronised_motion_; }
 
   // Frames CollectState/Discover read that were not an expected answer (acks, other traffic).
@@ -99,13 +101,15 @@ class PowerCubeGroup final : public DriveGroup {
   PowerCubeGroup(canbus::CanBus& bus, vrc::Clock& clock, PowerCubeGroupOptions options);
 
   int IndexOf(int module_id) const;  // -1 when not ours
-  absl::Status SendAll(const std::vector<canbus::CanFrame>& frames);
+  absl::Status SendAll(absl::Span<const canbus::CanFrame> frames);
   // Reads frames for `timeout` (after it, only what is already queued), handing each answer of
   // one of our modules to `take` (which returns false for one it does not want: counted as
   // skipped), until `complete()`. OK on completion or timeout; the bus's error otherwise.
+  // FunctionRef, not std::function: a capturing lambda in a std::function may allocate, and
+  // CollectState runs every cycle.
   absl::Status ReadAnswers(absl::Duration timeout,
-                           const std::function<bool(int index, const powercube::Answer&)>& take,
-                           const std::function<bool()>& complete);
+                           absl::FunctionRef<bool(int index, const powercube::Answer&)> take,
+                           absl::FunctionRef<bool()> complete);
 
   struct PollResult {
     std::vector<int> failed;    // indices for which `fail` held
@@ -128,6 +132,11 @@ class PowerCubeGroup final : public DriveGroup {
   const absl::Duration poll_interval_;
   const absl::Duration answer_timeout_;
   std::vector<ModuleState> state_;  // latest known, per module
+  // The cycle's buffers, sized at construction so that the cycle allocates nothing: the frames
+  // of one SendSetpoints or RequestState (at most 2N), and CollectState's per-module progress.
+  std::vector<canbus::CanFrame> frames_;
+  std::vector<bool> got_position_;
+  std::vector<bool> got_state_;
   uint64_t frames_skipped_ = 0;
 };
 

@@ -120,33 +120,33 @@ SimulatedPowerCube::~SimulatedPowerCube() {
 }
 
 void SimulatedPowerCube::OnFrame(const canbus::TimedFrame& frame) {
-  std::vector<canbus::CanFrame> answers;
+  std::optional<canbus::CanFrame> answer;
   {
     MutexLock lock(&mu_);
     if (!connected_) return;
     // The frame's timestamp is wall-clock time (for candump); the module lives on the clock.
     const MonoTime now = clock_.Now();
     Advance(now);
-    answers = Handle(frame.frame, now);
+    answer = Handle(frame.frame, now);
   }
   // Injected without mu_ held, so a reader of this module never waits on the bus.
-  for (const canbus::CanFrame& a : answers) {
-    const absl::Status s = bus_.Inject(a);
+  if (answer.has_value()) {
+    const absl::Status s = bus_.Inject(*answer);
     VRC_CHECK(s.ok()) << s;
   }
 }
 
-std::vector<canbus::CanFrame> SimulatedPowerCube::Handle(const canbus::CanFrame& frame,
-                                                         MonoTime now) {
+std::optional<canbus::CanFrame> SimulatedPowerCube::Handle(const canbus::CanFrame& frame,
+                                                           MonoTime now) {
   absl::StatusOr<pc::Request> decoded = pc::DecodeRequest(frame);
   if (!decoded.ok()) return {};  // not a request (an answer of another module, another protocol)
   const pc::Request& r = *decoded;
   if (!r.broadcast && r.module_id != id_) return {};
 
-  std::vector<canbus::CanFrame> out;
-  auto ignored = [&]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) -> std::vector<canbus::CanFrame> {
+  std::optional<canbus::CanFrame> out;
+  auto ignored = [&]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) -> std::optional<canbus::CanFrame> {
     ++frames_ignored_;
-    return {};
+    return std::nullopt;
   };
 
   if (r.broadcast) {
@@ -183,40 +183,40 @@ std::vector<canbus::CanFrame> SimulatedPowerCube::Handle(const canbus::CanFrame&
     const auto param = static_cast<pc::Param>(r.sub);
     switch (param) {
       case pc::Param::kActFPos:
-        out.push_back(Must(pc::EncodeParamAnswerFloat(id_, param, static_cast<float>(position_))));
+        out.emplace(Must(pc::EncodeParamAnswerFloat(id_, param, static_cast<float>(position_))));
         break;
       case pc::Param::kActFVel:
-        out.push_back(Must(pc::EncodeParamAnswerFloat(id_, param, static_cast<float>(velocity_))));
+        out.emplace(Must(pc::EncodeParamAnswerFloat(id_, param, static_cast<float>(velocity_))));
         break;
       case pc::Param::kActState:
-        out.push_back(Must(pc::EncodeParamAnswerU32(id_, param, StateWord())));
+        out.emplace(Must(pc::EncodeParamAnswerU32(id_, param, StateWord())));
         break;
       case pc::Param::kActConfig:
-        out.push_back(Must(pc::EncodeParamAnswerU32(id_, param, config_)));
+        out.emplace(Must(pc::EncodeParamAnswerU32(id_, param, config_)));
         break;
       case pc::Param::kActFMinPos:
-        out.push_back(
+        out.emplace(
             Must(pc::EncodeParamAnswerFloat(id_, param, static_cast<float>(limits_.min_position))));
         break;
       case pc::Param::kActFMaxPos:
-        out.push_back(
+        out.emplace(
             Must(pc::EncodeParamAnswerFloat(id_, param, static_cast<float>(limits_.max_position))));
         break;
       case pc::Param::kActFMaxVel:
-        out.push_back(
+        out.emplace(
             Must(pc::EncodeParamAnswerFloat(id_, param, static_cast<float>(limits_.max_velocity))));
         break;
       case pc::Param::kActFMaxAcc:
-        out.push_back(Must(
+        out.emplace(Must(
             pc::EncodeParamAnswerFloat(id_, param, static_cast<float>(limits_.max_acceleration))));
         break;
       case pc::Param::kDefVersion:
-        out.push_back(Must(pc::EncodeParamAnswerU16(id_, param, 0x3518)));
+        out.emplace(Must(pc::EncodeParamAnswerU16(id_, param, 0x3518)));
         break;
       case pc::Param::kActFPosStateDio:
-        out.push_back(Must(pc::EncodeExtendedAnswer(id_, pc::Command::kGetParam, r.sub,
-                                                    static_cast<float>(position_),
-                                                    pc::LongStateToShort(StateWord()), 0)));
+        out.emplace(Must(pc::EncodeExtendedAnswer(id_, pc::Command::kGetParam, r.sub,
+                                                  static_cast<float>(position_),
+                                                  pc::LongStateToShort(StateWord()), 0)));
         break;
       default:
         return ignored();
@@ -229,16 +229,16 @@ std::vector<canbus::CanFrame> SimulatedPowerCube::Handle(const canbus::CanFrame&
   switch (r.command) {
     case pc::Command::kReset:
       Reset(now);
-      out.push_back(Must(pc::EncodeCommandAck(id_, r.command)));
+      out.emplace(Must(pc::EncodeCommandAck(id_, r.command)));
       break;
     case pc::Command::kHalt:
       StopHere();
       halted_ = true;
-      out.push_back(Must(pc::EncodeCommandAck(id_, r.command)));
+      out.emplace(Must(pc::EncodeCommandAck(id_, r.command)));
       break;
     case pc::Command::kHome:
       StartHoming();
-      out.push_back(Must(pc::EncodeCommandAck(id_, r.command)));
+      out.emplace(Must(pc::EncodeCommandAck(id_, r.command)));
       break;
     case pc::Command::kSetParam: {
       if (r.dlc < 6) return ignored();
@@ -272,7 +272,7 @@ std::vector<canbus::CanFrame> SimulatedPowerCube::Handle(const canbus::CanFrame&
         }
         limits_ = l;
       }
-      out.push_back(Must(pc::EncodeAck2(id_, r.command, r.sub)));
+      out.emplace(Must(pc::EncodeAck2(id_, r.command, r.sub)));
       break;
     }
     case pc::Command::kSetMove: {
@@ -290,9 +290,9 @@ std::vector<canbus::CanFrame> SimulatedPowerCube::Handle(const canbus::CanFrame&
         }
       }
       if (plain) {
-        out.push_back(Must(pc::EncodeAck2(id_, r.command, r.sub)));
+        out.emplace(Must(pc::EncodeAck2(id_, r.command, r.sub)));
       } else {
-        out.push_back(
+        out.emplace(
             Must(pc::EncodeExtendedAnswer(id_, r.command, r.sub, static_cast<float>(position_),
                                           pc::LongStateToShort(StateWord()), 0)));
       }

@@ -112,8 +112,9 @@ class SimulatedPowerCube {
   };
 
   void OnFrame(const canbus::TimedFrame& frame) ABSL_LOCKS_EXCLUDED(mu_);
-  // Handles one decoded request; returns the answers to inject.
-  std::vector<canbus::CanFrame> Handle(const canbus::CanFrame& frame, MonoTime now)
+  // Handles one decoded request; returns the answer to inject, if any (a request has at most
+  // one; no container, so that a simulated cycle allocates nothing).
+  std::optional<canbus::CanFrame> Handle(const canbus::CanFrame& frame, MonoTime now)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void Advance(MonoTime now) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void Integrate(double h) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);

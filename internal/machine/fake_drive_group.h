@@ -91,7 +91,8 @@ class FakeDriveGroup final : public drives::DriveGroup {
     ++requests_;
     return absl::OkStatus();
   }
-  absl::StatusOr<std::vector<drives::ModuleState>> CollectState(absl::Duration timeout) override
+  using drives::DriveGroup::CollectState;
+  absl::Status CollectState(absl::Duration timeout, std::vector<drives::ModuleState>* out) override
       ABSL_LOCKS_EXCLUDED(mu_) {
     MutexLock lock(&mu_);
     last_collect_timeout_ = timeout;
@@ -100,7 +101,8 @@ class FakeDriveGroup final : public drives::DriveGroup {
       collect_advance_ = Nanos(0);
     }
     if (!collect_error_.ok()) return collect_error_;
-    std::vector<drives::ModuleState> states(ids_.size());
+    std::vector<drives::ModuleState>& states = *out;
+    states.resize(ids_.size());
     for (size_t m = 0; m < ids_.size(); ++m) {
       drives::ModuleState& s = states[m];
       s.id = ids_[m];
@@ -111,7 +113,7 @@ class FakeDriveGroup final : public drives::DriveGroup {
       s.fault = fault_[m];
       s.fault_reason = fault_reason_[m];
     }
-    return states;
+    return absl::OkStatus();
   }
   bool synchronised_motion() const override { return true; }
 

@@ -40,6 +40,11 @@ std::vector<double> ToStd(const Eigen::VectorXd& v) {
   return std::vector<double>(v.data(), v.data() + v.size());
 }
 
+// Copies into a vector that already has v's size (the cycle's feedback): no allocation.
+void CopyTo(const Eigen::VectorXd& v, std::vector<double>* out) {
+  out->assign(v.data(), v.data() + v.size());
+}
+
 std::vector<std::string> ModuleLabels(const MachineConfig& config,
                                       const std::vector<int>& module_ids) {
   std::vector<std::string> labels(config.joints.size());
@@ -91,7 +96,7 @@ absl::StatusOr<std::unique_ptr<MotionController>> MotionController::Create(
   c->following_error_.setZero();
   c->events_.clear();  // a fault found here is the initial state, not a change to report
   if (c->state_ == MachineState::kFault) c->fault_reason_ += "; Reset first";
-  c->last_feedback_ = c->FeedbackLocked(clock.Now(), false, -1);
+  c->FillFeedbackLocked(clock.Now(), false, -1, &c->feedback_);
   return c;
 }
 
@@ -122,6 +127,20 @@ MotionController::MotionController(MachineConfig config, drives::DriveGroup& dri
   measured_ = Eigen::VectorXd::Zero(dof);
   following_error_ = Eigen::VectorXd::Zero(dof);
   answered_.assign(n, false);
+  // The cycle's buffers at their sizes, so that no cycle allocates (see RunCycle).
+  plan_.setpoint = Eigen::VectorXd::Zero(dof);
+  stream_cycle_.setpoint = Eigen::VectorXd::Zero(dof);
+  module_setpoint_.assign(n, 0.0);
+  module_states_.resize(n);
+  feedback_.setpoint.assign(n, 0.0);
+  feedback_.measured.assign(n, 0.0);
+  feedback_.following_error.assign(n, 0.0);
+  feedback_.answered.assign(n, false);
+  // Room for the state changes and stream latencies of a busy cycle (more only reallocate).
+  constexpr size_t kEventsPerCycle = 16;
+  events_.reserve(kEventsPerCycle);
+  outcome_.events.reserve(kEventsPerCycle);
+  outcome_.latencies.reserve(4);
 }
 
 MotionController::~MotionController() { Shutdown(); }
@@ -130,14 +149,13 @@ const std::string& MotionController::ModuleLabel(int module_index) const {
   return module_labels_[static_cast<size_t>(module_index)];
 }
 
-std::vector<double> MotionController::ToModule(const Eigen::VectorXd& q) const {
-  std::vector<double> out(config_.joints.size());
+void MotionController::ToModule(const Eigen::VectorXd& q, std::vector<double>* out) const {
+  out->resize(config_.joints.size());
   for (size_t j = 0; j < config_.joints.size(); ++j) {
     const JointConfig& joint = config_.joints[j];
-    out[static_cast<size_t>(joint.module_index)] =
+    (*out)[static_cast<size_t>(joint.module_index)] =
         ModuleFromJoint(joint, q[static_cast<Eigen::Index>(j)]);
   }
-  return out;
 }
 
 // --- State changes ----------------------------------------------------------------------------
@@ -376,8 +394,10 @@ void MotionController::PlanSetpointLocked(MonoTime now, CyclePlan* plan) {
       VRC_CHECK(player_.has_value()) << "TRAJECTORY without a player";
       plan->first = !player_->started();
       const double target = pause_requested_ ? 0.0 : speed_override_percent_ / 100;
-      plan->setpoint = player_->Next(target);
-      plan->what = absl::StrFormat("trajectory (t=%.4f s)", player_->time_s());
+      player_->Next(target, &plan->setpoint);
+      plan->has_setpoint = true;
+      plan->source = CyclePlan::Source::kTrajectory;
+      plan->source_time_s = player_->time_s();
       return;
     }
     case MachineState::kStopping: {
@@ -388,8 +408,10 @@ void MotionController::PlanSetpointLocked(MonoTime now, CyclePlan* plan) {
       }
       if (player_) {
         plan->first = !player_->started();
-        plan->setpoint = player_->Next(0.0);
-        plan->what = absl::StrFormat("stop ramp (t=%.4f s)", player_->time_s());
+        player_->Next(0.0, &plan->setpoint);
+        plan->has_setpoint = true;
+        plan->source = CyclePlan::Source::kStopRamp;
+        plan->source_time_s = player_->time_s();
         return;
       }
       // Braking a stream along its last direction.
@@ -397,8 +419,9 @@ void MotionController::PlanSetpointLocked(MonoTime now, CyclePlan* plan) {
         SetStateLocked(MachineState::kIdle, "stopped");
         return;
       }
-      plan->setpoint = BrakeStep(history_, limits_, cycle_s_);
-      plan->what = "stream braking";
+      BrakeStepInto(history_, limits_, cycle_s_, &plan->setpoint);
+      plan->has_setpoint = true;
+      plan->source = CyclePlan::Source::kStreamBraking;
       return;
     }
     case MachineState::kStream:
@@ -408,7 +431,8 @@ void MotionController::PlanSetpointLocked(MonoTime now, CyclePlan* plan) {
 }
 
 void MotionController::PlanStreamLocked(MonoTime now, CyclePlan* plan) {
-  StreamCycle cycle = stream_.PlanCycle(history_);
+  StreamCycle& cycle = stream_cycle_;
+  stream_.PlanCycle(history_, &cycle);
   if (cycle.stall) ++stats_.stream_stall_cycles;
   switch (cycle.transition) {
     case StreamCycle::Transition::kNone:
@@ -425,22 +449,40 @@ void MotionController::PlanStreamLocked(MonoTime now, CyclePlan* plan) {
       EnterFaultLocked(cycle.reason);
       break;
   }
-  plan->setpoint = std::move(cycle.setpoint);
+  plan->has_setpoint = cycle.has_setpoint;
+  if (cycle.has_setpoint) plan->setpoint = cycle.setpoint;  // same size: no allocation
   plan->first = cycle.first;
-  plan->what = std::move(cycle.what);
-  plan->stream_setpoint = std::move(cycle.played);
+  plan->source = CyclePlan::Source::kStream;
+  plan->stream_setpoint = cycle.played;
   plan->stream_slot = cycle.slot;
   plan->stream_generation = cycle.generation;
 }
 
+std::string MotionController::SetpointWhat(const CyclePlan& plan) const {
+  switch (plan.source) {
+    case CyclePlan::Source::kTrajectory:
+      return absl::StrFormat("trajectory (t=%.4f s)", plan.source_time_s);
+    case CyclePlan::Source::kStopRamp:
+      return absl::StrFormat("stop ramp (t=%.4f s)", plan.source_time_s);
+    case CyclePlan::Source::kStreamBraking:
+      return "stream braking";
+    case CyclePlan::Source::kStream:
+      return stream_cycle_.what();
+    case CyclePlan::Source::kNone:
+      break;
+  }
+  return "setpoint";
+}
+
 void MotionController::SafetyCheckLocked(CyclePlan* plan) {
-  if (!plan->setpoint) return;
-  const absl::Status s = CheckStep(*plan->setpoint, plan->first ? nullptr : &history_, limits_,
+  if (!plan->has_setpoint) return;
+  const absl::Status s = CheckStep(plan->setpoint, plan->first ? nullptr : &history_, limits_,
                                    joint_names_, step_options_);
   if (s.ok()) return;
   ++stats_.safety_violations;
-  EnterFaultLocked(absl::StrCat("safety check refused the ", plan->what, ": ", s.message()));
-  plan->setpoint.reset();
+  EnterFaultLocked(
+      absl::StrCat("safety check refused the ", SetpointWhat(*plan), ": ", s.message()));
+  plan->has_setpoint = false;
   plan->stream_setpoint.reset();
 }
 
@@ -479,28 +521,28 @@ bool MotionController::ProcessStatesLocked(const std::vector<drives::ModuleState
   return true;
 }
 
-CycleFeedback MotionController::FeedbackLocked(MonoTime now, bool sent,
-                                               int64_t stream_sequence) const {
-  CycleFeedback f;
-  f.cycle = cycle_;
-  f.time = now;
-  f.state = state_;
-  if (state_ == MachineState::kFault) f.fault_reason = fault_reason_;
-  f.setpoint_sent = sent;
-  f.setpoint = ToStd(history_.q);
-  f.measured = ToStd(measured_);
-  f.following_error = ToStd(following_error_);
-  f.answered = answered_;
-  f.speed_override_percent = speed_override_percent_;
-  if (player_) {
-    f.time_scale = player_->scale();
-    f.paused = pause_requested_ && player_->scale() == 0;
-    f.trajectory_time_s = player_->time_s();
-    f.trajectory_end_s = player_->end_time_s();
+void MotionController::FillFeedbackLocked(MonoTime now, bool sent, int64_t stream_sequence,
+                                          CycleFeedback* f) const {
+  f->cycle = cycle_;
+  f->time = now;
+  f->state = state_;
+  if (state_ == MachineState::kFault) {
+    f->fault_reason = fault_reason_;
+  } else {
+    f->fault_reason.clear();
   }
-  f.stream_sequence = stream_sequence;
-  f.stream_queue = stream_.queued();
-  return f;
+  f->setpoint_sent = sent;
+  CopyTo(history_.q, &f->setpoint);
+  CopyTo(measured_, &f->measured);
+  CopyTo(following_error_, &f->following_error);
+  f->answered = answered_;
+  f->speed_override_percent = speed_override_percent_;
+  f->time_scale = player_ ? player_->scale() : 0;
+  f->paused = player_ && pause_requested_ && player_->scale() == 0;
+  f->trajectory_time_s = player_ ? player_->time_s() : 0;
+  f->trajectory_end_s = player_ ? player_->end_time_s() : 0;
+  f->stream_sequence = stream_sequence;
+  f->stream_queue = stream_.queued();
 }
 
 void MotionController::Halt() {
@@ -510,68 +552,76 @@ void MotionController::Halt() {
   if (!s.ok()) ++stats_.halt_errors;
 }
 
-CycleFeedback MotionController::RunCycle() {
+const CycleFeedback& MotionController::RunCycle() {
   VRC_CHECK(!in_cycle_.exchange(true)) << "MotionController::RunCycle called concurrently";
   const MonoTime now = clock_.Now();
-  CyclePlan plan;
   {
     MutexLock lock(&mu_);
     if (state_ == MachineState::kShutdown) {
       in_cycle_.store(false);
-      return last_feedback_;
+      return feedback_;
     }
-    plan = PlanCycleLocked(now);
+    PlanCycleLocked(now);
   }
-  const DriveIo io = RunDrives(plan);
-  CycleOutcome outcome;
+  RunDrives();
   {
     MutexLock lock(&mu_);
-    outcome = ApplyOutcomeLocked(now, plan, io);
+    ApplyOutcomeLocked(now);
   }
-  if (outcome.halt) Halt();
-  Dispatch(outcome.events, &outcome.feedback, outcome.latencies);
+  if (outcome_.halt) Halt();
+  Dispatch(outcome_.events, &feedback_, outcome_.latencies);
+  // Cleared, keeping their capacity (outcome_.events and events_ swap every cycle).
+  outcome_.events.clear();
+  outcome_.latencies.clear();
   in_cycle_.store(false);
-  return outcome.feedback;
+  return feedback_;
 }
 
-MotionController::CyclePlan MotionController::PlanCycleLocked(MonoTime now) {
-  CyclePlan plan;
+void MotionController::PlanCycleLocked(MonoTime now) {
+  CyclePlan& plan = plan_;
   plan.reset = reset_requested_ && state_ == MachineState::kFault;
+  plan.has_setpoint = false;
+  plan.first = false;
+  plan.source = CyclePlan::Source::kNone;
+  plan.source_time_s = 0;
+  plan.stream_setpoint.reset();
+  plan.stream_slot.reset();
+  plan.stream_generation = 0;
   reset_requested_ = false;
   previous_setpoint_ = history_.q;
   PlanSetpointLocked(now, &plan);
   SafetyCheckLocked(&plan);
   plan.halt = halt_pending_;
   halt_pending_ = false;
-  return plan;
 }
 
-MotionController::DriveIo MotionController::RunDrives(const CyclePlan& plan) {
-  DriveIo io;
+void MotionController::RunDrives() {
+  const CyclePlan& plan = plan_;
+  DriveIo& io = io_;
   // HALT before RESET: a fault found at start-up halts, and a Reset in the same cycle must come
   // after it to clear it.
   if (plan.halt) Halt();
-  if (plan.reset) io.reset = drives_.Reset(config_.reset_timeout);
-  if (plan.setpoint) {
-    io.send = drives_.SendSetpoints(ToModule(*plan.setpoint), config_.cycle_period);
+  io.reset = plan.reset ? drives_.Reset(config_.reset_timeout) : absl::OkStatus();
+  io.send = absl::OkStatus();
+  if (plan.has_setpoint) {
+    ToModule(plan.setpoint, &module_setpoint_);
+    io.send = drives_.SendSetpoints(module_setpoint_, config_.cycle_period);
     io.sent_at = clock_.Now();
   }
   io.watchdog = drives_.RefreshWatchdog();
   if (absl::Status request = drives_.RequestState(); request.ok()) {
-    io.states = drives_.CollectState(state_timeout_);
+    io.states = drives_.CollectState(state_timeout_, &module_states_);
   } else {
     io.states = request;
   }
-  return io;
 }
 
-MotionController::CycleOutcome MotionController::ApplyOutcomeLocked(MonoTime now,
-                                                                    const CyclePlan& plan,
-                                                                    const DriveIo& io) {
-  CycleOutcome outcome;
+void MotionController::ApplyOutcomeLocked(MonoTime now) {
+  const CyclePlan& plan = plan_;
+  const DriveIo& io = io_;
   ++stats_.cycles;
   std::optional<std::string> bus_error;  // the cycle's last one
-  const bool sent = ApplySendLocked(plan, io, &bus_error, &outcome.latencies);
+  const bool sent = ApplySendLocked(plan, io, &bus_error, &outcome_.latencies);
   if (plan.stream_slot && state_ == MachineState::kStream) {
     // history_ is now the state at the end of this slot (played or braked through), which
     // PushSetpoint checks the next slot's setpoint against.
@@ -581,24 +631,22 @@ MotionController::CycleOutcome MotionController::ApplyOutcomeLocked(MonoTime now
     ++stats_.watchdog_errors;
     bus_error = absl::StrCat("RefreshWatchdog: ", io.watchdog.message());
   }
-  const bool states_ok = ApplyStatesLocked(io.states, &bus_error);
-  if (plan.reset) ApplyResetLocked(io.reset, states_ok ? &*io.states : nullptr);
+  const bool states_ok = ApplyStatesLocked(io.states, module_states_, &bus_error);
+  if (plan.reset) ApplyResetLocked(io.reset, states_ok ? &module_states_ : nullptr);
   if (std::optional<std::string> fault = supervisor_.EndCycle(bus_error)) EnterFaultLocked(*fault);
   FinishMotionLocked(sent);
-  outcome.halt = halt_pending_;
+  outcome_.halt = halt_pending_;
   halt_pending_ = false;
-  outcome.feedback =
-      FeedbackLocked(now, sent, sent && plan.stream_setpoint ? plan.stream_setpoint->sequence : -1);
-  last_feedback_ = outcome.feedback;
+  FillFeedbackLocked(now, sent, sent && plan.stream_setpoint ? plan.stream_setpoint->sequence : -1,
+                     &feedback_);
   ++cycle_;
-  outcome.events.swap(events_);
-  return outcome;
+  outcome_.events.swap(events_);
 }
 
 bool MotionController::ApplySendLocked(const CyclePlan& plan, const DriveIo& io,
                                        std::optional<std::string>* bus_error,
                                        std::vector<SetpointLatency>* latencies) {
-  if (!plan.setpoint) {
+  if (!plan.has_setpoint) {
     history_.v.setZero();  // nothing sent: the drives stand at the last setpoint
     return false;
   }
@@ -610,7 +658,7 @@ bool MotionController::ApplySendLocked(const CyclePlan& plan, const DriveIo& io,
     return false;
   }
   ++stats_.setpoints_sent;
-  history_ = Advance(plan.first ? nullptr : &history_, *plan.setpoint, cycle_s_);
+  AdvanceInPlace(plan.setpoint, cycle_s_, plan.first, &history_);
   if (plan.stream_setpoint) {
     ++stats_.stream_setpoints_played;
     latencies->push_back(
@@ -621,16 +669,16 @@ bool MotionController::ApplySendLocked(const CyclePlan& plan, const DriveIo& io,
   return true;
 }
 
-bool MotionController::ApplyStatesLocked(
-    const absl::StatusOr<std::vector<drives::ModuleState>>& states,
-    std::optional<std::string>* bus_error) {
-  if (!states.ok()) {
+bool MotionController::ApplyStatesLocked(const absl::Status& collected,
+                                         const std::vector<drives::ModuleState>& states,
+                                         std::optional<std::string>* bus_error) {
+  if (!collected.ok()) {
     ++stats_.state_errors;
-    *bus_error = absl::StrCat("state: ", states.status().message());
+    *bus_error = absl::StrCat("state: ", collected.message());
     return false;
   }
-  if (!ProcessStatesLocked(*states)) {
-    *bus_error = absl::StrCat("CollectState returned ", states->size(), " states for ",
+  if (!ProcessStatesLocked(states)) {
+    *bus_error = absl::StrCat("CollectState returned ", states.size(), " states for ",
                               config_.joints.size(), " modules");
     return false;
   }

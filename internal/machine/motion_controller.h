@@ -217,8 +217,13 @@ class MotionController {
   // --- The cycle -----------------------------------------------------------------------------
 
   // One cycle at clock.Now() (see the top of this file); returns its feedback (also given to
-  // the observers). In kShutdown it does nothing and returns the last state.
-  CycleFeedback RunCycle() ABSL_LOCKS_EXCLUDED(mu_, observers_mu_);
+  // the observers), which stays valid until the next RunCycle. In kShutdown it does nothing and
+  // returns the last feedback. In steady state (idle, playing a trajectory, playing a stream) a
+  // cycle allocates nothing: its plan, drive I/O, module states and feedback live in buffers
+  // sized at Create, and a drive group, bus and observers that do not allocate keep it so (the
+  // PowerCube group on the virtual bus with simulated modules, MachineMetrics;
+  // machine_alloc_test counts). A state change allocates its reason; a fault its message.
+  const CycleFeedback& RunCycle() ABSL_LOCKS_EXCLUDED(mu_, observers_mu_);
 
   // Records the schedule's timing of a cycle (missed slots, jitter) in the stats and passes it to
   // the observers; Start()'s cycle thread calls it before each RunCycle.
@@ -324,28 +329,32 @@ class MotionController {
     MachineState to;
     std::string reason;
   };
-  // What the first part of a cycle decided for the drives.
+  // What the first part of a cycle decided for the drives. One is kept across cycles (plan_),
+  // so that its setpoint's storage is reused.
   struct CyclePlan {
+    // What produced the setpoint, for the safety check's message (SetpointWhat).
+    enum class Source { kNone, kTrajectory, kStopRamp, kStreamBraking, kStream };
     bool reset = false;
-    std::optional<Eigen::VectorXd> setpoint;  // joint frame
-    bool first = false;  // the first setpoint of a motion: checked for its position only
-    std::string what;    // what produced the setpoint, for the safety check's message
-    std::optional<QueuedSetpoint> stream_setpoint;
+    bool has_setpoint = false;
+    Eigen::VectorXd setpoint;  // joint frame, when has_setpoint
+    bool first = false;        // the first setpoint of a motion: checked for its position only
+    Source source = Source::kNone;
+    double source_time_s = 0;  // kTrajectory, kStopRamp: the player's time of the setpoint
+    std::optional<PlayedSetpoint> stream_setpoint;
     std::optional<int64_t> stream_slot;  // the stream slot this cycle serves (played or bridged)
     int64_t stream_generation = 0;       // of the stream that slot belongs to
     bool halt = false;
   };
-  // What the drives answered to a plan.
+  // What the drives answered to a plan (kept across cycles: io_).
   struct DriveIo {
     absl::Status reset;  // OK when no reset was planned
     absl::Status send;   // OK when no setpoint was planned
     MonoTime sent_at{};  // when SendSetpoints returned
     absl::Status watchdog;
-    absl::StatusOr<std::vector<drives::ModuleState>> states;
+    absl::Status states;  // OK: module_states_ holds the answers
   };
-  // What a cycle leaves to do after the lock is released.
+  // What a cycle leaves to do after the lock is released (kept across cycles: outcome_).
   struct CycleOutcome {
-    CycleFeedback feedback;
     std::vector<PendingEvent> events;
     std::vector<SetpointLatency> latencies;
     bool halt = false;
@@ -363,11 +372,13 @@ class MotionController {
   void BeginStopLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   // The cycle's three parts: plan (under the lock), drive I/O (without it: commands go on while
-  // the bus is busy), apply the outcome (under the lock).
-  CyclePlan PlanCycleLocked(MonoTime now) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  DriveIo RunDrives(const CyclePlan& plan) ABSL_LOCKS_EXCLUDED(mu_);
-  CycleOutcome ApplyOutcomeLocked(MonoTime now, const CyclePlan& plan, const DriveIo& io)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // the bus is busy), apply the outcome (under the lock). They fill plan_, io_, outcome_ and
+  // feedback_.
+  void PlanCycleLocked(MonoTime now) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void RunDrives() ABSL_LOCKS_EXCLUDED(mu_);
+  void ApplyOutcomeLocked(MonoTime now) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // "trajectory (t=0.1250 s)", "stream setpoint 7", ...: built only for a refusal's message.
+  std::string SetpointWhat(const CyclePlan& plan) const;
 
   void PlanSetpointLocked(MonoTime now, CyclePlan* plan) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void PlanStreamLocked(MonoTime now, CyclePlan* plan) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
@@ -379,7 +390,8 @@ class MotionController {
                        std::optional<std::string>* bus_error,
                        std::vector<SetpointLatency>* latencies) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // The state answers (ProcessStatesLocked); false, setting the bus error, when there are none.
-  bool ApplyStatesLocked(const absl::StatusOr<std::vector<drives::ModuleState>>& states,
+  bool ApplyStatesLocked(const absl::Status& collected,
+                         const std::vector<drives::ModuleState>& states,
                          std::optional<std::string>* bus_error) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // A reset's verdict: back to kIdle, or FAULT with the reason it failed.
   void ApplyResetLocked(const absl::Status& reset, const std::vector<drives::ModuleState>* states)
@@ -392,8 +404,10 @@ class MotionController {
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void Halt() ABSL_LOCKS_EXCLUDED(mu_);
   const std::string& ModuleLabel(int module_index) const;
-  std::vector<double> ToModule(const Eigen::VectorXd& q) const;
-  CycleFeedback FeedbackLocked(MonoTime now, bool sent, int64_t stream_sequence) const
+  // Joint frame -> module frame, into `out` (of the module count: no allocation).
+  void ToModule(const Eigen::VectorXd& q, std::vector<double>* out) const;
+  // Fills `f` (whose vectors already have the joint count: no allocation) from the state now.
+  void FillFeedbackLocked(MonoTime now, bool sent, int64_t stream_sequence, CycleFeedback* f) const
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void Dispatch(const std::vector<PendingEvent>& events, const CycleFeedback* feedback,
                 const std::vector<SetpointLatency>& latencies) ABSL_LOCKS_EXCLUDED(observers_mu_);
@@ -411,6 +425,17 @@ class MotionController {
   const StepCheckOptions step_options_;
 
   std::atomic<bool> in_cycle_{false};
+  // The cycle's own buffers, sized at construction and used only by the thread in RunCycle
+  // (in_cycle_ keeps it to one), so that a cycle allocates nothing: the plan, the stream's part
+  // of it, the setpoint in the module frame, the drives' answers, the outcome and the feedback
+  // (the last one, which RunCycle returns and a shut-down box keeps returning).
+  CyclePlan plan_;
+  StreamCycle stream_cycle_;
+  std::vector<double> module_setpoint_;
+  std::vector<drives::ModuleState> module_states_;
+  DriveIo io_;
+  CycleOutcome outcome_;
+  CycleFeedback feedback_;
   mutable Mutex thread_mu_;  // serialises Start and Shutdown
   std::unique_ptr<CycleThread> thread_ ABSL_GUARDED_BY(thread_mu_);
 
@@ -439,7 +464,6 @@ class MotionController {
   int64_t cycle_ ABSL_GUARDED_BY(mu_) = 0;
   MachineStats stats_ ABSL_GUARDED_BY(mu_);
   std::vector<PendingEvent> events_ ABSL_GUARDED_BY(mu_);
-  CycleFeedback last_feedback_ ABSL_GUARDED_BY(mu_);
 
   Mutex observers_mu_;  // held while calling the observers
   std::vector<MachineObserver*> observers_ ABSL_GUARDED_BY(observers_mu_);

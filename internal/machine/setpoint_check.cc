@@ -30,28 +30,30 @@ absl::Status CheckStep(const Eigen::VectorXd& q, const CommandHistory* history,
   }
   for (Eigen::Index i = 0; i < n; ++i) {
     const model::JointLimits& l = limits[static_cast<size_t>(i)];
-    const std::string joint = JointLabel(joint_names, static_cast<size_t>(i));
+    // Built only for a message: the cycle checks every setpoint and must not allocate.
+    const auto joint = [&] { return JointLabel(joint_names, static_cast<size_t>(i)); };
     if (!std::isfinite(q[i])) {
-      return absl::InvalidArgumentError(absl::StrCat(joint, " position ", q[i], " is not finite"));
+      return absl::InvalidArgumentError(
+          absl::StrCat(joint(), " position ", q[i], " is not finite"));
     }
     if (q[i] < l.lower - 1e-6 * std::max(1.0, std::abs(l.lower)) ||
         q[i] > l.upper + 1e-6 * std::max(1.0, std::abs(l.upper))) {
-      return absl::InvalidArgumentError(
-          absl::StrFormat("%s position %.9g outside [%.9g, %.9g]", joint, q[i], l.lower, l.upper));
+      return absl::InvalidArgumentError(absl::StrFormat("%s position %.9g outside [%.9g, %.9g]",
+                                                        joint(), q[i], l.lower, l.upper));
     }
     if (history == nullptr) continue;
     const double step = q[i] - history->q[i];
     const double v = step / options.cycle_s;
     if (!Within(v, l.max_velocity, options.tolerance)) {
       return absl::InvalidArgumentError(
-          absl::StrFormat("%s velocity %.9g exceeds limit %.9g (step %.9g in %.9g s)", joint, v,
+          absl::StrFormat("%s velocity %.9g exceeds limit %.9g (step %.9g in %.9g s)", joint(), v,
                           l.max_velocity, step, options.cycle_s));
     }
     const double a = (v - history->v[i]) / options.cycle_s;
     if (!Within(a, l.max_acceleration, options.tolerance)) {
       return absl::InvalidArgumentError(
-          absl::StrFormat("%s acceleration %.9g exceeds limit %.9g (velocity %.9g -> %.9g)", joint,
-                          a, l.max_acceleration, history->v[i], v));
+          absl::StrFormat("%s acceleration %.9g exceeds limit %.9g (velocity %.9g -> %.9g)",
+                          joint(), a, l.max_acceleration, history->v[i], v));
     }
   }
   return absl::OkStatus();
@@ -59,17 +61,31 @@ absl::Status CheckStep(const Eigen::VectorXd& q, const CommandHistory* history,
 
 CommandHistory Advance(const CommandHistory* history, const Eigen::VectorXd& q, double cycle_s) {
   CommandHistory next;
-  next.q = q;
-  if (history == nullptr) {
-    next.v = Eigen::VectorXd::Zero(q.size());
-  } else {
-    next.v = (q - history->q) / cycle_s;
-  }
+  if (history != nullptr) next = *history;
+  AdvanceInPlace(q, cycle_s, history == nullptr, &next);
   return next;
+}
+
+void AdvanceInPlace(const Eigen::VectorXd& q, double cycle_s, bool from_rest,
+                    CommandHistory* history) {
+  // The velocity first: q may be history->q.
+  if (from_rest) {
+    history->v.setZero(q.size());
+  } else {
+    history->v = (q - history->q) / cycle_s;
+  }
+  history->q = q;
 }
 
 Eigen::VectorXd BrakeStep(const CommandHistory& history,
                           absl::Span<const model::JointLimits> limits, double cycle_s) {
+  Eigen::VectorXd q;
+  BrakeStepInto(history, limits, cycle_s, &q);
+  return q;
+}
+
+void BrakeStepInto(const CommandHistory& history, absl::Span<const model::JointLimits> limits,
+                   double cycle_s, Eigen::VectorXd* out) {
   // The largest velocity change any joint may make in one cycle, as a fraction of its velocity.
   double fraction = 1.0;
   for (Eigen::Index i = 0; i < history.v.size(); ++i) {
@@ -81,7 +97,7 @@ Eigen::VectorXd BrakeStep(const CommandHistory& history,
   double keep = std::max(0.0, 1.0 - fraction);
   // The last braking cycle leaves a rounding residue of the velocity; stop instead of crawling.
   if (keep < 1e-9) keep = 0;
-  return history.q + history.v * (keep * cycle_s);
+  *out = history.q + history.v * (keep * cycle_s);
 }
 
 bool AtRest(const CommandHistory& history) { return (history.v.array() == 0).all(); }

@@ -45,6 +45,11 @@ absl::Status CheckStep(const Eigen::VectorXd& q, const CommandHistory* history,
 
 // The history after commanding `q` one cycle after `history` (or from rest when null).
 CommandHistory Advance(const CommandHistory* history, const Eigen::VectorXd& q, double cycle_s);
+// The same in place, for the cycle: `history` becomes the history after commanding `q` one cycle
+// after it (from rest when `from_rest`). `q` may be history->q. No allocation when history->q and
+// history->v already have q's size.
+void AdvanceInPlace(const Eigen::VectorXd& q, double cycle_s, bool from_rest,
+                    CommandHistory* history);
 
 // One cycle of braking along the direction of the last commanded velocity: every joint's
 // velocity is scaled by one common factor in [0, 1) chosen so that no joint decelerates by more
@@ -53,6 +58,9 @@ CommandHistory Advance(const CommandHistory* history, const Eigen::VectorXd& q, 
 // equals history.q once the history is at rest.
 Eigen::VectorXd BrakeStep(const CommandHistory& history,
                           absl::Span<const model::JointLimits> limits, double cycle_s);
+// The same into `out` (no allocation when it already has the history's size).
+void BrakeStepInto(const CommandHistory& history, absl::Span<const model::JointLimits> limits,
+                   double cycle_s, Eigen::VectorXd* out);
 
 // True when the history's velocity is zero in every joint (nothing to brake).
 bool AtRest(const CommandHistory& history);

@@ -17,7 +17,6 @@
 
 #include <Eigen/Core>
 #include <cstdint>
-#include <deque>
 #include <optional>
 #include <string>
 #include <vector>
@@ -44,7 +43,16 @@ struct QueuedSetpoint {
   MonoTime received{};  // when Push took it
 };
 
-// What one cycle does for the stream (SetpointStream::PlanCycle).
+// The queued setpoint a cycle plays (its positions are StreamCycle::setpoint).
+struct PlayedSetpoint {
+  int64_t sequence = 0;
+  MonoTime client_send_time{};
+  MonoTime received{};
+};
+
+// What one cycle does for the stream (SetpointStream::PlanCycle). The cycle's form fills one
+// kept across cycles: setpoint keeps its storage, so a cycle allocates nothing (only a
+// transition's reason is a new string).
 struct StreamCycle {
   enum class Transition {
     kNone,      // the stream goes on
@@ -52,17 +60,31 @@ struct StreamCycle {
     kStopping,  // it ended while moving: `setpoint` is the first brake step of the stop
     kFault,     // the watchdog tripped: halt, nothing sent
   };
-  // To send this cycle (joint frame): the played setpoint or a brake step; none when nothing is
-  // to be sent.
-  std::optional<Eigen::VectorXd> setpoint;
+  // What produced `setpoint`.
+  enum class Source {
+    kNone,
+    kPlayed,    // the queued setpoint `played`
+    kBraking,   // the first brake step of a stream that finished while moving
+    kBridging,  // braking through the missing setpoint of slot `slot`
+  };
+  // To send this cycle (joint frame), when has_setpoint: the played setpoint or a brake step.
+  bool has_setpoint = false;
+  Eigen::VectorXd setpoint;
   bool first = false;  // the stream's first setpoint: checked for its position only
-  std::string what;    // what `setpoint` is, for the safety check's message
-  std::optional<QueuedSetpoint> played;  // the queued setpoint `setpoint` plays
+  Source source = Source::kNone;
+  int stalled_before = 0;                // kPlayed: the missing setpoints bridged before it
+  std::optional<PlayedSetpoint> played;  // the queued setpoint `setpoint` plays
   std::optional<int64_t> slot;           // the slot this cycle serves (played or bridged)
   int64_t generation = 0;                // of the stream that slot belongs to
   bool stall = false;                    // the slot's setpoint was missing
   Transition transition = Transition::kNone;
   std::string reason;  // of the transition ("stream closed", the watchdog's fault, ...)
+
+  // What `setpoint` is, for the safety check's message: "stream setpoint 7", "stream braking",
+  // "braking through the missing stream setpoint 8", ... Built on demand (it allocates).
+  std::string what() const;
+  // Back to "nothing this cycle", keeping the setpoint's storage.
+  void Clear();
 };
 
 class SetpointStream {
@@ -82,7 +104,7 @@ class SetpointStream {
   bool closing() const { return closing_; }
   // Its first setpoint was played (PlanCycle).
   bool started() const { return started_; }
-  int queued() const { return static_cast<int>(queue_.size()); }
+  int queued() const { return static_cast<int>(queued_); }
   // The number of the open (or last) stream: 1 for the first Open.
   int64_t generation() const { return generation_; }
 
@@ -108,6 +130,9 @@ class SetpointStream {
   // a closing stream with nothing left ends (kIdle "stream finished" at rest, else kStopping with
   // a brake step). The stream is dropped (End) with every transition.
   StreamCycle PlanCycle(const CommandHistory& commanded);
+  // The same into `cycle` (cleared first), for the controller's cycle: no allocation in steady
+  // state (a played or bridged slot; a transition allocates its reason).
+  void PlanCycle(const CommandHistory& commanded, StreamCycle* cycle);
 
   // The cycle serving `slot` of stream `generation` finished: the controller's commanded motion
   // is now the state at the end of that slot, which Push checks the next slot's setpoint
@@ -128,8 +153,17 @@ class SetpointStream {
   int64_t next_slot_ = 0;  // sequence of the next cycle's setpoint, once started
   bool any_received_ = false;
   int64_t last_received_ = 0;  // highest sequence received
-  std::deque<QueuedSetpoint> queue_;
-  int stalled_ = 0;  // consecutive stall cycles
+  // The queue: a ring of slots with their positions' storage, grown by Push (up to max_queue_
+  // slots, on the caller's thread) and never by PlanCycle, which only copies out of it. Queued(k)
+  // is the k-th oldest, k < queued_.
+  QueuedSetpoint& Queued(size_t k) { return ring_[(head_ + k) % ring_.size()]; }
+  const QueuedSetpoint& Queued(size_t k) const { return ring_[(head_ + k) % ring_.size()]; }
+  void PopFront();
+  std::vector<QueuedSetpoint> ring_;
+  size_t head_ = 0;
+  size_t queued_ = 0;
+  Eigen::VectorXd push_q_;  // Push's copy of the positions, checked before it is queued
+  int stalled_ = 0;         // consecutive stall cycles
   int64_t generation_ = 0;
   // The commanded motion is the state at the end of slot settled_slot_ (SlotDone).
   bool settled_ = false;

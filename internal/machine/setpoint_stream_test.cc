@@ -39,8 +39,8 @@ class SetpointStreamTest : public ::testing::Test {
   // One cycle as the controller runs it: plan, the commanded motion advances, slot done.
   StreamCycle Cycle() {
     StreamCycle c = stream_.PlanCycle(commanded_);
-    if (c.setpoint) {
-      commanded_ = Advance(c.first ? nullptr : &commanded_, *c.setpoint, kCycle);
+    if (c.has_setpoint) {
+      commanded_ = Advance(c.first ? nullptr : &commanded_, c.setpoint, kCycle);
     } else {
       commanded_.v.setZero();
     }
@@ -56,7 +56,7 @@ class SetpointStreamTest : public ::testing::Test {
 TEST_F(SetpointStreamTest, PlaysOneSlotPerCycleFromTheFirstQueued) {
   EXPECT_EQ(stream_.generation(), 1);
   StreamCycle idle = Cycle();
-  EXPECT_FALSE(idle.setpoint.has_value());
+  EXPECT_FALSE(idle.has_setpoint);
   EXPECT_FALSE(idle.slot.has_value());
   EXPECT_FALSE(stream_.started());
   ASSERT_EQ(*Push(10, {0.001, 0}), PushOutcome::kQueued);
@@ -69,12 +69,12 @@ TEST_F(SetpointStreamTest, PlaysOneSlotPerCycleFromTheFirstQueued) {
   EXPECT_EQ(c10.generation, 1);
   ASSERT_TRUE(c10.played.has_value());
   EXPECT_EQ(c10.played->sequence, 10);
-  EXPECT_EQ(c10.what, "stream setpoint 10");
+  EXPECT_EQ(c10.what(), "stream setpoint 10");
   EXPECT_TRUE(stream_.started());
   StreamCycle c11 = Cycle();
   EXPECT_FALSE(c11.first);
   EXPECT_EQ(c11.slot, 11);
-  EXPECT_DOUBLE_EQ((*c11.setpoint)[0], 0.002);
+  EXPECT_DOUBLE_EQ(c11.setpoint[0], 0.002);
   EXPECT_EQ(c11.transition, StreamCycle::Transition::kNone);
 }
 
@@ -115,8 +115,8 @@ TEST_F(SetpointStreamTest, StallsAreBridgedByBrakingAndTheWatchdogTripsAfterStal
   StreamCycle s1 = Cycle();
   EXPECT_TRUE(s1.stall);
   EXPECT_EQ(s1.slot, 1);
-  ASSERT_TRUE(s1.setpoint.has_value());
-  EXPECT_EQ(s1.what, "braking through the missing stream setpoint 1");
+  ASSERT_TRUE(s1.has_setpoint);
+  EXPECT_EQ(s1.what(), "braking through the missing stream setpoint 1");
   EXPECT_LT(commanded_.v[0], 0.4);  // braked
   EXPECT_TRUE(Cycle().stall);       // slot 2
   StreamCycle trip = Cycle();       // slot 3: the third stall in a row, over the limit of 2
@@ -124,7 +124,7 @@ TEST_F(SetpointStreamTest, StallsAreBridgedByBrakingAndTheWatchdogTripsAfterStal
   EXPECT_EQ(trip.reason,
             "setpoint stream stalled for 3 cycles: no setpoint for more than the stall limit of 2 "
             "cycles, the watchdog halted the arm");
-  EXPECT_FALSE(trip.setpoint.has_value());
+  EXPECT_FALSE(trip.has_setpoint);
   EXPECT_FALSE(trip.slot.has_value());
   EXPECT_FALSE(stream_.open());
 }
@@ -142,7 +142,7 @@ TEST_F(SetpointStreamTest, AfterAGapTheNextSetpointIsCheckedAgainstTheBrakedStat
   // Carrying on at the braked velocity is fine, and the cycle says what it plays.
   ASSERT_TRUE(Push(2, {commanded_.q[0] + 0.35 * kCycle, 0}).ok());
   StreamCycle c = Cycle();
-  EXPECT_THAT(c.what, HasSubstr("stream setpoint 2 (after 1 missing setpoints"));
+  EXPECT_THAT(c.what(), HasSubstr("stream setpoint 2 (after 1 missing setpoints"));
 }
 
 TEST_F(SetpointStreamTest, AClosedStreamPlaysItsQueueThenEndsAtRestOrBraking) {
@@ -163,8 +163,8 @@ TEST_F(SetpointStreamTest, AClosedStreamPlaysItsQueueThenEndsAtRestOrBraking) {
   StreamCycle braking = Cycle();
   EXPECT_EQ(braking.transition, StreamCycle::Transition::kStopping);
   EXPECT_EQ(braking.reason, "stream finished while moving: braking");
-  EXPECT_EQ(braking.what, "stream braking");
-  EXPECT_TRUE(braking.setpoint.has_value());
+  EXPECT_EQ(braking.what(), "stream braking");
+  EXPECT_TRUE(braking.has_setpoint);
 
   stream_.Open();
   stream_.Close();

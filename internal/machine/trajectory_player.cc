@@ -20,24 +20,63 @@ constexpr double kSnapS = 1e-9;
 // resolves.
 constexpr int kScaleBisections = 30;
 
-Eigen::VectorXd SampleAt(const interpolation::Trajectory& trajectory, double t) {
+// The setpoint at trajectory time t, into `out`: a stored point when t is within kSnapS of its
+// time, else the quintic between the two stored points around t. The quintic is
+// interpolation::SampleTrajectory's own, written here per joint with the same operations in the
+// same order (so bit for bit the same positions: trajectory_player_test compares them), because
+// SampleTrajectory allocates its point and temporaries and this runs every cycle.
+void SampleInto(const interpolation::Trajectory& trajectory, double t, Eigen::VectorXd* out) {
   const std::vector<interpolation::TrajectoryPoint>& points = trajectory.points;
   t = std::clamp(t, points.front().time_from_start_s, points.back().time_from_start_s);
   const auto it = std::upper_bound(points.begin(), points.end(), t,
                                    [](double time, const interpolation::TrajectoryPoint& p) {
                                      return time < p.time_from_start_s;
                                    });
-  if (it != points.end() && it->time_from_start_s - t <= kSnapS) return it->positions;
-  if (it == points.begin()) return it->positions;  // not reached: t >= the first time
+  if (it != points.end() && it->time_from_start_s - t <= kSnapS) {
+    *out = it->positions;
+    return;
+  }
+  if (it == points.begin()) {  // not reached: t >= the first time
+    *out = it->positions;
+    return;
+  }
   const auto before = it - 1;
-  if (t - before->time_from_start_s <= kSnapS || it == points.end()) return before->positions;
-  // SampleTrajectory checks every point's sizes, so give it only the two around t (O(1) per
-  // sample instead of O(points)).
-  interpolation::Trajectory window;
-  window.points = {*before, *it};
-  absl::StatusOr<interpolation::TrajectoryPoint> p = interpolation::SampleTrajectory(window, t);
-  VRC_CHECK(p.ok()) << "sampling a validated trajectory failed: " << p.status().message();
-  return std::move(p->positions);
+  if (t - before->time_from_start_s <= kSnapS || it == points.end()) {
+    *out = before->positions;
+    return;
+  }
+  const interpolation::TrajectoryPoint& p0 = *before;
+  const interpolation::TrajectoryPoint& p1 = *it;
+  const double h = p1.time_from_start_s - p0.time_from_start_s;
+  const Eigen::Index n = p0.positions.size();
+  VRC_CHECK(h > 0 && p1.positions.size() == n && p0.velocities.size() == n &&
+            p1.velocities.size() == n && p0.accelerations.size() == n &&
+            p1.accelerations.size() == n)
+      << "sampling a trajectory that was not validated (times or vector sizes)";
+  const double u = (t - p0.time_from_start_s) / h;
+  const double u2 = u * u;
+  const double u3 = u2 * u;
+  const double u4 = u3 * u;
+  const double u5 = u4 * u;
+  out->resize(n);
+  for (Eigen::Index j = 0; j < n; ++j) {
+    // p(u) = sum c_j u^j with the end conditions expressed per unit of u.
+    const double dp = p1.positions[j] - p0.positions[j];
+    const double v0 = h * p0.velocities[j];
+    const double v1 = h * p1.velocities[j];
+    const double a0 = h * h * p0.accelerations[j];
+    const double a1 = h * h * p1.accelerations[j];
+    const double c3 = 10 * dp - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1;
+    const double c4 = -15 * dp + 8 * v0 + 7 * v1 + 1.5 * a0 - a1;
+    const double c5 = 6 * dp - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1;
+    (*out)[j] = p0.positions[j] + v0 * u + 0.5 * a0 * u2 + c3 * u3 + c4 * u4 + c5 * u5;
+  }
+}
+
+Eigen::VectorXd SampleAt(const interpolation::Trajectory& trajectory, double t) {
+  Eigen::VectorXd q;
+  SampleInto(trajectory, t, &q);
+  return q;
 }
 
 }  // namespace
@@ -97,11 +136,20 @@ TrajectoryPlayer::TrajectoryPlayer(interpolation::Trajectory trajectory,
       << "trajectory and limits disagree on the joint count";
   VRC_CHECK(cycle_s_ > 0) << "cycle_s = " << cycle_s_;
   time_s_ = trajectory_.points.front().time_from_start_s;
+  // Sized once, so that Next(scale, &q) allocates nothing.
+  const Eigen::Index n = trajectory_.points.front().positions.size();
+  history_.q = Eigen::VectorXd::Zero(n);
+  history_.v = Eigen::VectorXd::Zero(n);
+  candidate_ = Eigen::VectorXd::Zero(n);
 }
 
 double TrajectoryPlayer::end_time_s() const { return trajectory_.points.back().time_from_start_s; }
 
 Eigen::VectorXd TrajectoryPlayer::PositionAt(double t) const { return SampleAt(trajectory_, t); }
+
+void TrajectoryPlayer::PositionAt(double t, Eigen::VectorXd* out) const {
+  SampleInto(trajectory_, t, out);
+}
 
 bool TrajectoryPlayer::Feasible(const Eigen::VectorXd& q) const {
   // The acceleration half of CheckStep, without building messages (the search calls it ~30
@@ -116,23 +164,33 @@ bool TrajectoryPlayer::Feasible(const Eigen::VectorXd& q) const {
 }
 
 Eigen::VectorXd TrajectoryPlayer::Next(double target_scale) {
+  Eigen::VectorXd q;
+  Next(target_scale, &q);
+  return q;
+}
+
+void TrajectoryPlayer::Next(double target_scale, Eigen::VectorXd* q) {
   target_scale = std::clamp(target_scale, 0.0, 1.0);
   if (!started_) {
     started_ = true;
-    const Eigen::VectorXd q = PositionAt(time_s_);
-    history_ = Advance(nullptr, q, cycle_s_);
+    PositionAt(time_s_, q);
+    AdvanceInPlace(*q, cycle_s_, /*from_rest=*/true, &history_);
     at_end_ = time_s_ >= end_time_s();
-    return q;
+    return;
   }
   if (at_end_) {
-    history_ = Advance(&history_, history_.q, cycle_s_);
-    return history_.q;
+    AdvanceInPlace(history_.q, cycle_s_, /*from_rest=*/false, &history_);
+    *q = history_.q;
+    return;
   }
   const double t_end = end_time_s();
-  auto candidate = [&](double s) { return PositionAt(std::min(time_s_ + s * cycle_s_, t_end)); };
+  auto feasible_at = [&](double s) {
+    PositionAt(std::min(time_s_ + s * cycle_s_, t_end), &candidate_);
+    return Feasible(candidate_);
+  };
   double scale = scale_;
   if (target_scale != scale_) {
-    if (Feasible(candidate(target_scale))) {
+    if (feasible_at(target_scale)) {
       scale = target_scale;
     } else {
       // Keeping the scale is feasible (the trajectory is within its limits and a uniform slow
@@ -141,7 +199,7 @@ Eigen::VectorXd TrajectoryPlayer::Next(double target_scale) {
       double infeasible = target_scale;
       for (int i = 0; i < kScaleBisections; ++i) {
         const double mid = 0.5 * (feasible + infeasible);
-        if (Feasible(candidate(mid))) {
+        if (feasible_at(mid)) {
           feasible = mid;
         } else {
           infeasible = mid;
@@ -154,10 +212,9 @@ Eigen::VectorXd TrajectoryPlayer::Next(double target_scale) {
   time_s_ = std::min(time_s_ + scale_ * cycle_s_, t_end);
   // A running sum of scaled steps lands a rounding error short of the end: that is the end.
   if (t_end - time_s_ <= kSnapS) time_s_ = t_end;
-  const Eigen::VectorXd q = PositionAt(time_s_);
-  history_ = Advance(&history_, q, cycle_s_);
+  PositionAt(time_s_, q);
+  AdvanceInPlace(*q, cycle_s_, /*from_rest=*/false, &history_);
   at_end_ = time_s_ >= t_end;
-  return q;
 }
 
 }  // namespace vrc::machine

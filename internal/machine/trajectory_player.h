@@ -49,6 +49,8 @@ class TrajectoryPlayer {
   // advances the trajectory time by scale * cycle_s, never past the end. After at_end(), the
   // last point again.
   Eigen::VectorXd Next(double target_scale);
+  // The same into `q`, for the cycle: no allocation when q has the joints' size.
+  void Next(double target_scale, Eigen::VectorXd* q);
 
   // Next() was called at least once.
   bool started() const { return started_; }
@@ -62,6 +64,7 @@ class TrajectoryPlayer {
   // The setpoint at trajectory time t (clamped to the trajectory); exactly a stored point when t
   // is within 1e-9 s of its time.
   Eigen::VectorXd PositionAt(double t) const;
+  void PositionAt(double t, Eigen::VectorXd* out) const;  // the same, into `out`
 
  private:
   bool Feasible(const Eigen::VectorXd& q) const;
@@ -74,6 +77,7 @@ class TrajectoryPlayer {
   bool started_ = false;
   bool at_end_ = false;
   CommandHistory history_;
+  Eigen::VectorXd candidate_;  // the scale search's trial setpoint
 };
 
 }  // namespace vrc::machine

@@ -121,3 +121,36 @@ TEST(TrajectoryPlayerTest, ScaleRampsStayWithinTheAccelerationLimits) {
 
 }  // namespace
 }  // namespace vrc::machine
+
+namespace vrc::machine {
+namespace {
+
+// The player samples between stored points with its own allocation-free copy of
+// interpolation::SampleTrajectory's quintic: the positions must be the same bit for bit, at
+// stored times, between them, and at times a running sum of scaled steps reaches.
+TEST(TrajectoryPlayerTest, SamplesExactlyAsSampleTrajectory) {
+  // Sampled every 10 ms and played every 25 ms: most cycle times fall between stored points.
+  const interpolation::Trajectory t = Ptp(0.01, Eigen::Vector2d(0.1, 0.2), Eigen::Vector2d(1, -1));
+  TrajectoryPlayer player(t, kLimits, kCycle, 1.0);
+  const double end = t.points.back().time_from_start_s;
+  int compared = 0;
+  for (double time = 0; time <= end; time += 0.0037) {
+    absl::StatusOr<interpolation::TrajectoryPoint> expected =
+        interpolation::SampleTrajectory(t, time);
+    ASSERT_TRUE(expected.ok()) << expected.status();
+    // Within 1e-9 s of a stored point the player sends that point as it is (see the player).
+    for (const interpolation::TrajectoryPoint& p : t.points) {
+      if (std::abs(p.time_from_start_s - time) <= 1e-9) expected->positions = p.positions;
+    }
+    Eigen::VectorXd q(2);
+    player.PositionAt(time, &q);
+    for (Eigen::Index j = 0; j < 2; ++j) {
+      ASSERT_EQ(q[j], expected->positions[j]) << "t=" << time << " joint " << j;
+    }
+    ++compared;
+  }
+  EXPECT_GT(compared, 100);
+}
+
+}  // namespace
+}  // namespace vrc::machine
