@@ -19,6 +19,3 @@ vrc_test(machine_metrics_test SRCS machine_metrics_test.cc
   DEPS vrc::machine_metrics)
 # On the real PowerCube DriveGroup and simulated modules.
 vrc_test(machine_drives_test SRCS machine_drives_test.cc DEPS vrc::machine vrc::drives vrc::canbus)
-# The cycle's heap use, counted by the binary's own malloc (a binary of its own for that).
-vrc_test(machine_alloc_test SRCS machine_alloc_test.cc
-  DEPS vrc::machine_metrics vrc::machine vrc::drives vrc::canbus)

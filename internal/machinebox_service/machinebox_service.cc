@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "internal/machinebox_service/event_queue.h"
 #include "internal/rpc/convert.h"
 #include "internal/rpc/status.h"
 #include "internal/rpc/tls.h"
@@ -19,73 +20,7 @@ namespace {
 
 using machine::MachineState;
 
-// What the controller's cycle thread hands to one RPC handler: cycle feedback and state
-// changes, in the order they happened. The cycle never blocks on a client: the queue is bounded
-// and drops its oldest entries.
-class EventQueue final : public machine::MachineObserver {
- public:
-  struct Event {
-    std::optional<machine::CycleFeedback> cycle;
-    MachineState from = MachineState::kIdle;
-    MachineState to = MachineState::kIdle;
-    std::string reason;
-  };
-
-  EventQueue(machine::MotionController& controller, int max_events)
-      : controller_(controller), max_events_(max_events) {
-    controller_.AddObserver(this);
-  }
-  ~EventQueue() override { controller_.RemoveObserver(this); }
-
-  void OnCycle(const machine::CycleFeedback& feedback) override {
-    Event e;
-    e.cycle = feedback;
-    Push(std::move(e));
-  }
-  void OnStateChange(MachineState from, MachineState to, const std::string& reason) override {
-    Event e;
-    e.from = from;
-    e.to = to;
-    e.reason = reason;
-    Push(std::move(e));
-  }
-
-  // The next event, waiting at most `timeout` (real time: the handler waits for the cycle
-  // thread, whatever clock that runs on).
-  std::optional<Event> Pop(std::chrono::milliseconds timeout) {
-    const auto deadline = std::chrono::steady_clock::now() + timeout;
-    MutexLock lock(&mu_);
-    while (events_.empty()) {
-      if (!cv_.WaitUntil(&mu_, deadline) && events_.empty()) return std::nullopt;
-    }
-    Event e = std::move(events_.front());
-    events_.pop_front();
-    return e;
-  }
-
- private:
-  void Push(Event e) {
-    {
-      MutexLock lock(&mu_);
-      events_.push_back(std::move(e));
-      // Over the bound, the oldest cycle feedback goes; state changes are kept (the handler
-      // ends its call on them).
-      while (static_cast<int>(events_.size()) > max_events_) {
-        auto oldest_cycle = std::find_if(events_.begin(), events_.end(),
-                                         [](const Event& x) { return x.cycle.has_value(); });
-        if (oldest_cycle == events_.end()) break;
-        events_.erase(oldest_cycle);
-      }
-    }
-    cv_.NotifyOne();
-  }
-
-  machine::MotionController& controller_;
-  const int max_events_;
-  Mutex mu_;
-  CondVar cv_;
-  std::deque<Event> events_ ABSL_GUARDED_BY(mu_);
-};
+using EventQueue = MachineEventQueue;
 
 void ToJoints(const std::vector<double>& v, v1::JointVector* out) {
   out->mutable_values()->Assign(v.begin(), v.end());
@@ -243,6 +178,8 @@ grpc::Status MachineBoxServiceImpl::ExecuteTrajectory(
   if (!token.ok()) return ToGrpcStatus(token.status());
   // Registered before the command so that no cycle of this motion is missed.
   EventQueue events(controller_, options_.max_queued_feedback);
+  EventQueue::Event event;  // Pop swaps its storage with the queue's: reused every cycle
+  EventQueue::Event* const e = &event;
   if (absl::Status s = controller_.ExecuteTrajectory(*token, *std::move(trajectory)); !s.ok()) {
     GiveBack(client);
     return ToGrpcStatus(s);
@@ -251,7 +188,6 @@ grpc::Status MachineBoxServiceImpl::ExecuteTrajectory(
   // TRAJECTORY (events of earlier motions may still be queued ahead of it).
   bool started = false, stopping = false;
   std::optional<absl::Status> result;
-  std::optional<machine::CycleFeedback> last;
   while (true) {
     if (context->IsCancelled()) {
       // The client went away: a motion nobody watches is stopped (controlled halt).
@@ -259,13 +195,12 @@ grpc::Status MachineBoxServiceImpl::ExecuteTrajectory(
       GiveBack(client);
       return ToGrpcStatus(absl::CancelledError("client cancelled the trajectory: stopped"));
     }
-    std::optional<EventQueue::Event> e = events.Pop(kPoll);
-    if (!e.has_value()) {
+    if (!events.Pop(kPoll, e)) {
       if (result.has_value()) break;  // no feedback after the end: done
       continue;
     }
-    if (e->cycle.has_value()) {
-      const machine::CycleFeedback& f = *e->cycle;
+    if (e->is_cycle) {
+      const machine::CycleFeedback& f = e->cycle;
       v1::ExecutionFeedback out;
       out.set_cycle(f.cycle);
       out.set_state(MachineStateToProto(f.state));
@@ -338,6 +273,8 @@ grpc::Status MachineBoxServiceImpl::StreamSetpoints(
   absl::StatusOr<machine::LeaseToken> token = TakeControl(client);
   if (!token.ok()) return ToGrpcStatus(token.status());
   EventQueue events(controller_, options_.max_queued_feedback);
+  EventQueue::Event event;  // Pop swaps its storage with the queue's: reused every cycle
+  EventQueue::Event* const e = &event;
   if (absl::Status s = controller_.OpenStream(*token); !s.ok()) {
     GiveBack(client);
     return ToGrpcStatus(s);
@@ -406,13 +343,12 @@ grpc::Status MachineBoxServiceImpl::StreamSetpoints(
         break;
       }
     }
-    std::optional<EventQueue::Event> e = events.Pop(kPoll);
-    if (!e.has_value()) {
+    if (!events.Pop(kPoll, e)) {
       if (result.has_value()) break;
       continue;
     }
-    if (e->cycle.has_value()) {
-      const machine::CycleFeedback& f = *e->cycle;
+    if (e->is_cycle) {
+      const machine::CycleFeedback& f = e->cycle;
       v1::StreamFeedback out;
       out.set_cycle(f.cycle);
       out.set_state(MachineStateToProto(f.state));
@@ -538,6 +474,8 @@ grpc::Status MachineBoxServiceImpl::Reset(grpc::ServerContext* context,
   absl::StatusOr<machine::LeaseToken> token = TakeControl(client);
   if (!token.ok()) return ToGrpcStatus(token.status());
   EventQueue events(controller_, options_.max_queued_feedback);
+  EventQueue::Event event;  // Pop swaps its storage with the queue's: reused every cycle
+  EventQueue::Event* const e = &event;
   const int64_t cycle_at_command = controller_.status().cycle;
   const absl::Status s = controller_.Reset(*token);
   GiveBack(client);
@@ -547,10 +485,9 @@ grpc::Status MachineBoxServiceImpl::Reset(grpc::ServerContext* context,
       std::chrono::steady_clock::now() + absl::ToChronoNanoseconds(options_.reset_wait);
   bool done = false;
   while (!done && std::chrono::steady_clock::now() < deadline) {
-    std::optional<EventQueue::Event> e = events.Pop(kPoll);
-    if (!e.has_value()) continue;
-    if (!e->cycle.has_value() && e->to == MachineState::kIdle) done = true;
-    if (e->cycle.has_value() && e->cycle->cycle >= cycle_at_command + 2) done = true;
+    if (!events.Pop(kPoll, e)) continue;
+    if (!e->is_cycle && e->to == MachineState::kIdle) done = true;
+    if (e->is_cycle && e->cycle.cycle >= cycle_at_command + 2) done = true;
   }
   FillState(response->mutable_state());
   if (response->state().state() == v1::MACHINE_STATE_FAULT) {

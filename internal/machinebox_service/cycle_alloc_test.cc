@@ -1,6 +1,7 @@
 // The machine box's cycle allocates nothing in steady state (issue 16): the real cycle code (the
 // motion controller, the PowerCube DriveGroup, the virtual CAN bus with simulated modules, the
-// metrics observer) counted by this binary's own malloc, which wraps glibc's. An allocation on the
+// metrics observer, the event queue of an RPC handler watching the motion) counted by this
+// binary's own malloc, which wraps glibc's. An allocation on the
 // cycle thread can wait for the allocator's lock or for the kernel (a page fault, mmap), and the
 // modules' 100 ms watchdog does not wait.
 //
@@ -28,6 +29,7 @@
 #include "internal/interpolation/ptp.h"
 #include "internal/machine/machine_metrics.h"
 #include "internal/machine/motion_controller.h"
+#include "internal/machinebox_service/event_queue.h"
 #include "prometheus/registry.h"
 
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
@@ -166,6 +168,8 @@ class CycleRig {
     metrics_ = std::make_unique<MachineMetrics>(registry_, *controller_, *counting_, nullptr);
     controller_->AddObserver(metrics_.get());
     controller_->AddObserver(&changes_);
+    // What an ExecuteTrajectory or StreamSetpoints call registers while it watches the motion.
+    queue_ = std::make_unique<rpc::MachineEventQueue>(*controller_, 1024);
     absl::StatusOr<LeaseToken> token = controller_->AcquireControl("alloc-test");
     VRC_CHECK(token.ok()) << token.status();
     token_ = *token;
@@ -192,6 +196,17 @@ class CycleRig {
   MotionController& controller() { return *controller_; }
   const LeaseToken& token() const { return token_; }
   ChangeMarker& changes() { return changes_; }
+  // The handler's side: takes every queued event, as the call's loop does between cycles.
+  int DrainQueue() {
+    int n = 0;
+    while (queue_->Pop(std::chrono::milliseconds(0), &reader_event_)) ++n;
+    return n;
+  }
+  int queued() const { return queue_->queued(); }
+  // The same on a thread of its own, as the handler's, until `stop`.
+  void ReadQueueUntil(const std::atomic<bool>& stop) {
+    while (!stop.load()) queue_->Pop(std::chrono::milliseconds(50), &reader_event_);
+  }
 
  private:
   canbus::VirtualBus bus_;
@@ -202,6 +217,8 @@ class CycleRig {
   prometheus::Registry registry_;
   std::unique_ptr<MachineMetrics> metrics_;
   ChangeMarker changes_;
+  std::unique_ptr<rpc::MachineEventQueue> queue_;
+  rpc::MachineEventQueue::Event reader_event_;
   LeaseToken token_;
 };
 
@@ -222,11 +239,13 @@ class CycleAllocationTest : public ::testing::Test {
   // Runs cycles on the fake clock until `done` (checked after each) or max cycles, counting the
   // heap calls inside each RunCycle; `between` runs before each cycle, uncounted (a client's
   // commands).
+  // `drain`: the handler's queue is read between cycles (false: a reader that does not keep up).
   template <typename Done, typename Between>
-  HeapUse Run(CycleRig& rig, int max_cycles, Done done, Between between) {
+  HeapUse Run(CycleRig& rig, int max_cycles, Done done, Between between, bool drain = true) {
     HeapUse use;
     for (int i = 0; i < max_cycles; ++i) {
       between(i);
+      if (drain) rig.DrainQueue();
       int64_t allocations = 0, frees = 0;
       MachineState state = MachineState::kIdle;
       {
@@ -331,6 +350,22 @@ TEST_F(CycleAllocationTest, IdleAndTrajectoryCyclesAllocateNothing) {
   EXPECT_EQ(rig.controller().stats().trajectories_completed, 2);
 }
 
+// A handler that does not read (a slow client): its queue grows to its bound once, then drops the
+// oldest feedback each cycle, and the cycle still allocates nothing.
+TEST_F(CycleAllocationTest, ASlowReaderCostsTheCycleNothingOnceItsQueueIsFull) {
+  CycleRig rig(clock_);
+  auto never = [](MachineState) { return false; };
+  auto nothing = [](int) {};
+  Run(rig, 1100, never, nothing, /*drain=*/false);
+  EXPECT_EQ(rig.queued(), 1024);
+  const HeapUse full = Run(rig, 200, never, nothing, /*drain=*/false);
+  EXPECT_EQ(rig.queued(), 1024);
+  EXPECT_EQ(full.steady_cycles, 200);
+  EXPECT_EQ(full.steady_allocations, 0);
+  EXPECT_EQ(full.steady_frees, 0);
+  EXPECT_EQ(rig.DrainQueue(), 1024);
+}
+
 TEST_F(CycleAllocationTest, StreamCyclesAllocateNothing) {
   CycleRig rig(clock_);
   const Eigen::VectorXd start = rig.Measured();
@@ -417,6 +452,8 @@ TEST_F(CycleAllocationTest, TheCycleThreadAllocatesNothingWhilePlaying) {
   CycleRig rig(clock, absl::Milliseconds(10));
   CycleThreadCounter counter;
   rig.controller().AddObserver(&counter);
+  std::atomic<bool> stop_reading{false};
+  std::thread handler([&] { rig.ReadQueueUntil(stop_reading); });
   ASSERT_TRUE(rig.controller().Start().ok());
   auto wait_for = [&](int cycles) {
     const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
@@ -436,6 +473,8 @@ TEST_F(CycleAllocationTest, TheCycleThreadAllocatesNothingWhilePlaying) {
   wait_for(ended + 30);
   rig.controller().Shutdown();
   rig.controller().RemoveObserver(&counter);
+  stop_reading.store(true);
+  handler.join();
   int trajectory_cycles = 0, idle_cycles = 0;
   const int64_t trajectory =
       counter.SteadyAllocations(started, ended, MachineState::kTrajectory, &trajectory_cycles);
