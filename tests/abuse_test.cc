@@ -9,6 +9,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -28,6 +29,7 @@
 #include "internal/scene/scene.h"
 #include "internal/testing/service_process.h"
 #include "vrc/v1/collision.grpc.pb.h"
+#include "vrc/v1/machinebox.grpc.pb.h"
 
 namespace vrc {
 namespace {
@@ -239,6 +241,104 @@ TEST(AbuseTest, StreamsThatNeverReadAreBoundedAndHealthAnswers) {
   // 300 such streams cost the pod at most 64 MB (the README's "Under abuse" table has what they
   // cost).
   EXPECT_LT(rss_during - rss_before, 64 * 1024) << "kB";
+}
+
+// A trajectory that holds every joint at 0 for duration_s, sampled every 25 ms: valid for a box
+// at rest at 0, and as large as its duration makes it (about 160 bytes a point for 6 joints).
+v1::Trajectory Hold(const v1::MachineBoxState& state, double duration_s) {
+  v1::Trajectory t;
+  for (const std::string& name : state.joint_names()) t.add_joint_names(name);
+  t.set_cycle_s(0.025);
+  const int n = state.joint_names_size();
+  const int points = static_cast<int>(duration_s / 0.025) + 1;
+  for (int k = 0; k < points; ++k) {
+    v1::TrajectoryPoint* p = t.add_points();
+    p->set_time_from_start_s(k * 0.025);
+    for (int j = 0; j < n; ++j) {
+      p->add_positions(0.0);
+      p->add_velocities(0.0);
+      p->add_accelerations(0.0);
+    }
+  }
+  return t;
+}
+
+// Issue 16: four concurrent 35 MiB ExecuteTrajectory calls from a client without control took the
+// box from 39 MB to about 1 GB before they were refused. A request's control is now judged before
+// it is read: while client-a plays a motion, rounds of four concurrent 7 MiB requests from clients
+// that do not control the box (and send no client id in their metadata, as a client nobody here
+// wrote) are each refused FAILED_PRECONDITION quickly, and the box's memory does not grow by what
+// they sent (4 x 7 MiB a round; the box reads 64 KiB of each).
+TEST(AbuseTest, MachineBoxRefusesLargeRequestsOfAClientWithoutControlUnread) {
+  auto box = StartUnderLimit("machinebox", {"--plaintext", "--listen", "127.0.0.1:0",
+                                            "--metrics-listen", "none", "--can", "virtual"});
+  ASSERT_NE(box, nullptr);
+  auto stub = v1::MachineBoxService::NewStub(NewChannel(box->address()));
+  v1::MachineBoxState state;
+  {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+    ASSERT_TRUE(stub->GetState(&context, {}, &state).ok());
+  }
+  grpc::ClientContext a_context;
+  a_context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  v1::ExecuteTrajectoryRequest a_request;
+  a_request.set_client_id("client-a");
+  *a_request.mutable_trajectory() = Hold(state, 30.0);
+  auto a_reader = stub->ExecuteTrajectory(&a_context, a_request);
+  v1::ExecutionFeedback feedback;
+  ASSERT_TRUE(a_reader->Read(&feedback)) << "client-a's motion plays";
+
+  v1::ExecuteTrajectoryRequest big;
+  *big.mutable_trajectory() = Hold(state, 18 * 60.0);
+  ASSERT_GT(big.ByteSizeLong(), 6u << 20);
+  ASSERT_LT(big.ByteSizeLong(), 8u << 20) << "under the box's message limit: the handler decides";
+  const long rss_before = ResidentKb(box->pid());
+  constexpr int kRounds = 3, kConcurrent = 4;
+  std::vector<grpc::Status> statuses(kRounds * kConcurrent);
+  std::vector<double> seconds(kRounds * kConcurrent);
+  long rss_peak = rss_before;
+  for (int round = 0; round < kRounds; ++round) {
+    std::vector<std::thread> intruders;
+    for (int k = 0; k < kConcurrent; ++k) {
+      const int i = round * kConcurrent + k;
+      intruders.emplace_back([&, i] {
+        v1::ExecuteTrajectoryRequest request = big;
+        request.set_client_id(absl::StrCat("intruder-", i));
+        auto intruder = v1::MachineBoxService::NewStub(NewChannel(box->address()));
+        grpc::ClientContext context;
+        context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(20));
+        const auto start = Clock::now();
+        auto reader = intruder->ExecuteTrajectory(&context, request);
+        v1::ExecutionFeedback f;
+        while (reader->Read(&f)) {
+        }
+        statuses[static_cast<size_t>(i)] = reader->Finish();
+        seconds[static_cast<size_t>(i)] =
+            std::chrono::duration<double>(Clock::now() - start).count();
+      });
+    }
+    for (std::thread& t : intruders) t.join();
+    rss_peak = std::max(rss_peak, ResidentKb(box->pid()));
+  }
+  a_context.TryCancel();
+  while (a_reader->Read(&feedback)) {
+  }
+  (void)a_reader->Finish();
+  std::printf(
+      "%d x %d refused %zu-byte ExecuteTrajectory calls: box RSS %ld -> %ld kB; slowest "
+      "refusal %.3f s\n",
+      kRounds, kConcurrent, big.ByteSizeLong(), rss_before, rss_peak,
+      *std::max_element(seconds.begin(), seconds.end()));
+  for (size_t i = 0; i < statuses.size(); ++i) {
+    EXPECT_EQ(statuses[i].error_code(), grpc::StatusCode::FAILED_PRECONDITION)
+        << i << ": " << statuses[i].error_message();
+    EXPECT_THAT(statuses[i].error_message(), ::testing::HasSubstr("controlled by 'client-a'"));
+    EXPECT_LT(seconds[i], 5.0) << i;
+  }
+  // One round's requests are 28 MiB: read, they cost the box that and more (the README's "Under
+  // abuse" table has both figures).
+  EXPECT_LT(rss_peak - rss_before, 8 * 1024) << "kB";
 }
 
 }  // namespace

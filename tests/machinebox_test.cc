@@ -461,6 +461,24 @@ TEST_F(MachineBoxTest, SigtermDuringAMotionHaltsAndExitsZero) {
   }
 }
 
+// A client may name itself in the call's metadata (rpc::kClientIdMetadata, as MachineBoxClient
+// does) so that control is judged before its request is read; the request must then name the same
+// client.
+TEST_F(MachineBoxTest, TheClientNamedInTheMetadataMustBeTheRequestsOwn) {
+  grpc::ClientContext context;
+  context.AddMetadata("vrc-client-id", "client-a");
+  v1::ExecuteTrajectoryRequest r;
+  r.set_client_id("client-b");
+  *r.mutable_trajectory() = Move(6, 0.0, 0.1, 0.5, names_);
+  auto reader = stub_->ExecuteTrajectory(WithDeadline(&context), r);
+  v1::ExecutionFeedback f;
+  EXPECT_FALSE(reader->Read(&f));
+  const grpc::Status s = reader->Finish();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << s.error_message();
+  EXPECT_THAT(s.error_message(), HasSubstr("client_id 'client-b' is not the 'client-a'"));
+  EXPECT_TRUE(StepsIn(Log()).empty());
+}
+
 // The box takes messages up to 8 MiB (about 20 minutes of a 6-joint trajectory at 25 ms): a
 // 25-minute one is refused by the transport with RESOURCE_EXHAUSTED before any handler runs, and
 // nothing reaches the bus; a 10-minute one is taken (and checked, then played or refused).

@@ -16,6 +16,13 @@ bool ControlLease::Expired(MonoTime now) const {
   return now - last_used_ > absl::ToChronoNanoseconds(timeout_);
 }
 
+absl::Status ControlLease::CheckHolder(absl::string_view client, MonoTime now) const {
+  if (id_ == 0 || Expired(now) || (!client.empty() && client == client_)) {
+    return absl::OkStatus();
+  }
+  return ControlledBy(client_);
+}
+
 absl::StatusOr<LeaseToken> ControlLease::Acquire(absl::string_view client, MonoTime now) {
   if (client.empty()) return absl::InvalidArgumentError("client name is empty");
   if (id_ != 0 && !Expired(now)) return ControlledBy(client_);

@@ -49,6 +49,10 @@ class ControlLease {
   // Ends the lease. Errors as Check (releasing someone else's lease is refused).
   absl::Status Release(const LeaseToken& token, MonoTime now);
 
+  // OK when no unexpired lease is held or `client` holds it (an empty client never does);
+  // FAILED_PRECONDITION "machine box is controlled by '<holder>'" otherwise. Does not renew.
+  absl::Status CheckHolder(absl::string_view client, MonoTime now) const;
+
   // The client holding an unexpired lease, if any.
   std::optional<std::string> holder(MonoTime now) const;
 

@@ -32,7 +32,12 @@ TEST(ControlLeaseTest, OneClientAtATime) {
   s = lease.Release(forged, kT0);
   EXPECT_EQ(s.code(), absl::StatusCode::kFailedPrecondition);
 
+  EXPECT_TRUE(lease.CheckHolder("hmi-1", kT0).ok());
+  EXPECT_EQ(lease.CheckHolder("planner", kT0).message(), "machine box is controlled by 'hmi-1'");
+  EXPECT_EQ(lease.CheckHolder("", kT0).message(), "machine box is controlled by 'hmi-1'");
+
   ASSERT_TRUE(lease.Release(*a, kT0).ok());
+  EXPECT_TRUE(lease.CheckHolder("planner", kT0).ok());
   EXPECT_EQ(lease.holder(kT0), std::nullopt);
   s = lease.Check(*a, kT0);
   EXPECT_EQ(s.code(), absl::StatusCode::kFailedPrecondition);

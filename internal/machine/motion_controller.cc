@@ -271,6 +271,17 @@ absl::Status MotionController::ExecuteTrajectory(const LeaseToken& token,
   return absl::OkStatus();
 }
 
+absl::Status MotionController::PrecheckMotion(absl::string_view client) const {
+  MutexLock lock(&mu_);
+  // An unknown caller may be the holder while the box is idle; when it is not, nobody's motion
+  // would be accepted, so a held lease answers for it.
+  if (!client.empty() || state_ != MachineState::kIdle) {
+    if (absl::Status s = lease_.CheckHolder(client, clock_.Now()); !s.ok()) return s;
+  }
+  if (absl::Status s = CheckCommandsAcceptedLocked(); !s.ok()) return s;
+  return CheckIdleLocked();
+}
+
 absl::Status MotionController::OpenStream(const LeaseToken& token) {
   MutexLock lock(&mu_);
   if (absl::Status s = CheckLeaseLocked(token); !s.ok()) return s;

@@ -260,6 +260,14 @@ class MotionController {
   absl::Status ExecuteTrajectory(const LeaseToken& token, interpolation::Trajectory trajectory)
       ABSL_LOCKS_EXCLUDED(mu_);
 
+  // The refusals of ExecuteTrajectory and OpenStream that do not depend on the trajectory or the
+  // setpoints, for the RPC layer to give before it reads a request that may be megabytes: another
+  // client holds control, the box is shutting down, or it is not idle (in FAULT, busy), each with
+  // the command's own FAILED_PRECONDITION message. `client` is the caller as far as it is known
+  // before its request is read (empty: not known; then control is judged only when the box is
+  // not idle, when no one's trajectory would be accepted). OK does not promise acceptance.
+  absl::Status PrecheckMotion(absl::string_view client) const ABSL_LOCKS_EXCLUDED(mu_);
+
   // Opens a setpoint stream (state kStream). FAILED_PRECONDITION for the lease or a box that is
   // not idle.
   absl::Status OpenStream(const LeaseToken& token) ABSL_LOCKS_EXCLUDED(mu_);

@@ -440,6 +440,31 @@ TEST_F(MotionControllerTest, PlaybackSendsExactlyTheTrajectoryOnePointPerCycle) 
   EXPECT_EQ(std::get<2>(changes[1]), "trajectory completed");
 }
 
+// What the RPC layer asks before it reads a trajectory or a stream: the refusals that do not
+// depend on it, with the commands' own messages.
+TEST_F(MotionControllerTest, PrecheckMotionGivesTheRefusalsThatNeedNoTrajectory) {
+  // Idle, "test" holds control: its holder and an unknown caller pass, another client does not.
+  EXPECT_TRUE(controller_->PrecheckMotion("test").ok());
+  EXPECT_TRUE(controller_->PrecheckMotion("").ok());
+  EXPECT_EQ(controller_->PrecheckMotion("planner").message(),
+            "machine box is controlled by 'test'");
+  ASSERT_TRUE(
+      controller_->ExecuteTrajectory(token_, Ptp(Eigen::Vector2d(0, 0), Eigen::Vector2d(0.3, 0)))
+          .ok());
+  Cycle();
+  // Busy: nobody's motion is accepted, so an unknown caller hears who controls the box.
+  EXPECT_EQ(controller_->PrecheckMotion("").message(), "machine box is controlled by 'test'");
+  EXPECT_EQ(controller_->PrecheckMotion("planner").message(),
+            "machine box is controlled by 'test'");
+  EXPECT_EQ(controller_->PrecheckMotion("test").message(), "machine box is busy: TRAJECTORY");
+  CyclesUntil(MachineState::kIdle);
+  ASSERT_TRUE(controller_->ReleaseControl(token_).ok());
+  EXPECT_TRUE(controller_->PrecheckMotion("planner").ok());
+  controller_->Shutdown();
+  CyclesUntil(MachineState::kShutdown);
+  EXPECT_EQ(controller_->PrecheckMotion("planner").message(), "machine box is shutting down");
+}
+
 TEST_F(MotionControllerTest, BusyWhilePlaying) {
   ASSERT_TRUE(
       controller_->ExecuteTrajectory(token_, Ptp(Eigen::Vector2d(0, 0), Eigen::Vector2d(1, 0)))

@@ -15,6 +15,16 @@
 namespace vrc::rpc {
 namespace {
 
+// Names the client in the call's metadata (kClientIdMetadata) when the name can travel there
+// (printable ASCII, as gRPC requires of metadata values); otherwise the request alone names it.
+void NameClient(const std::string& client_id, grpc::ClientContext* context) {
+  if (client_id.empty()) return;
+  for (char c : client_id) {
+    if (c < 0x20 || c > 0x7e) return;
+  }
+  context->AddMetadata(kClientIdMetadata, client_id);
+}
+
 // A long trajectory at a 1 ms cycle is a few MiB.
 
 double MaxAbs(const v1::JointVector& v) {
@@ -111,6 +121,7 @@ absl::StatusOr<ExecutionSummary> MachineBoxClient::Execute(const v1::Trajectory&
   if (timeout != absl::InfiniteDuration()) {
     context.set_deadline(std::chrono::system_clock::now() + absl::ToChronoNanoseconds(timeout));
   }
+  NameClient(client_id, &context);
   v1::ExecuteTrajectoryRequest request;
   request.set_client_id(client_id);
   *request.mutable_trajectory() = trajectory;
@@ -160,6 +171,7 @@ absl::StatusOr<ExecutionSummary> MachineBoxClient::Stream(const v1::Trajectory& 
   const int64_t n = trajectory.points_size();
   const double end_s = trajectory.points(static_cast<int>(n - 1)).time_from_start_s();
   grpc::ClientContext context;
+  NameClient(client_id, &context);
   std::unique_ptr<grpc::ClientReaderWriter<v1::SetpointMessage, v1::StreamFeedback>> stream =
       stub_->StreamSetpoints(&context);
 

@@ -32,6 +32,12 @@
 
 namespace vrc::rpc {
 
+// The metadata entry in which a client names itself (its client_id) on ExecuteTrajectory and
+// StreamSetpoints, so that a plaintext box can refuse a call from a client without control
+// before it reads the request (which may be megabytes). MachineBoxClient sends it; a client that
+// does not is judged by its request, as before (under TLS the certificate's identity counts).
+inline constexpr char kClientIdMetadata[] = "vrc-client-id";
+
 // The box's start tolerance (machinebox.proto: the first point of a trajectory or stream must be
 // within this of the measured position in every joint), rad or m.
 inline constexpr double kMachineBoxStartTolerance = 0.005;

@@ -11,6 +11,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "internal/machinebox_service/event_queue.h"
+#include "internal/machinebox_service/machinebox_client.h"
 #include "internal/rpc/convert.h"
 #include "internal/rpc/status.h"
 #include "internal/rpc/tls.h"
@@ -36,6 +37,15 @@ grpc::Status RequireClient(const std::string& client) {
     return ToGrpcStatus(absl::InvalidArgumentError("client_id is empty: name the client"));
   }
   return grpc::Status::OK;
+}
+
+// Whether the request's client_id agrees with the name the call gave before it (plaintext
+// metadata); under TLS both are the certificate's identity.
+grpc::Status RequireSameClient(const std::string& before, const std::string& client) {
+  if (before.empty() || before == client) return grpc::Status::OK;
+  return ToGrpcStatus(absl::InvalidArgumentError(
+      absl::StrCat("client_id '", client, "' is not the '", before, "' named in the call's ",
+                   kClientIdMetadata, " metadata")));
 }
 
 constexpr std::chrono::milliseconds kPoll(50);
@@ -165,14 +175,40 @@ grpc::Status MachineBoxServiceImpl::GetState(grpc::ServerContext*, const v1::Get
   return grpc::Status::OK;
 }
 
-grpc::Status MachineBoxServiceImpl::ExecuteTrajectory(
-    grpc::ServerContext* context, const v1::ExecuteTrajectoryRequest* request,
-    grpc::ServerWriter<v1::ExecutionFeedback>* writer) {
+grpc::Status MachineBoxServiceImpl::PrecheckBeforeRequest(const grpc::ServerContext& context,
+                                                          std::string* client) {
+  *client = ClientOf(context, "");
+  if (client->empty()) {
+    const auto& metadata = context.client_metadata();
+    if (auto it = metadata.find(kClientIdMetadata); it != metadata.end()) {
+      *client = std::string(it->second.data(), it->second.size());
+    }
+  }
+  return ToGrpcStatus(controller_.PrecheckMotion(*client));
+}
+
+grpc::Status MachineBoxServiceImpl::StreamedExecuteTrajectory(
+    grpc::ServerContext* context,
+    grpc::ServerSplitStreamer<v1::ExecuteTrajectoryRequest, v1::ExecutionFeedback>* streamer) {
   CallScope scope(this);
   if (!scope.status().ok()) return scope.status();
-  const std::string client = ClientOf(*context, request->client_id());
+  std::string client_before;
+  if (grpc::Status s = PrecheckBeforeRequest(*context, &client_before); !s.ok()) return s;
+  v1::ExecuteTrajectoryRequest request;
+  if (!streamer->Read(&request)) {
+    return ToGrpcStatus(absl::InvalidArgumentError("ExecuteTrajectory call without a request"));
+  }
+  return ExecuteTrajectory(context, request, client_before, streamer);
+}
+
+grpc::Status MachineBoxServiceImpl::ExecuteTrajectory(
+    grpc::ServerContext* context, const v1::ExecuteTrajectoryRequest& request,
+    const std::string& client_before,
+    grpc::internal::WriterInterface<v1::ExecutionFeedback>* writer) {
+  const std::string client = ClientOf(*context, request.client_id());
   if (grpc::Status s = RequireClient(client); !s.ok()) return s;
-  absl::StatusOr<interpolation::Trajectory> trajectory = TrajectoryFromProto(request->trajectory());
+  if (grpc::Status s = RequireSameClient(client_before, client); !s.ok()) return s;
+  absl::StatusOr<interpolation::Trajectory> trajectory = TrajectoryFromProto(request.trajectory());
   if (!trajectory.ok()) return ToGrpcStatus(trajectory.status());
   absl::StatusOr<machine::LeaseToken> token = TakeControl(client);
   if (!token.ok()) return ToGrpcStatus(token.status());
@@ -257,6 +293,8 @@ grpc::Status MachineBoxServiceImpl::StreamSetpoints(
     grpc::ServerReaderWriter<v1::StreamFeedback, v1::SetpointMessage>* stream) {
   CallScope scope(this);
   if (!scope.status().ok()) return scope.status();
+  std::string client_before;
+  if (grpc::Status s = PrecheckBeforeRequest(*context, &client_before); !s.ok()) return s;
   v1::SetpointMessage first;
   if (grpc::Status s = RegisterWaiting(context); !s.ok()) return s;
   const bool got_first = stream->Read(&first);
@@ -270,6 +308,7 @@ grpc::Status MachineBoxServiceImpl::StreamSetpoints(
   }
   const std::string client = ClientOf(*context, first.client_id());
   if (grpc::Status s = RequireClient(client); !s.ok()) return s;
+  if (grpc::Status s = RequireSameClient(client_before, client); !s.ok()) return s;
   absl::StatusOr<machine::LeaseToken> token = TakeControl(client);
   if (!token.ok()) return ToGrpcStatus(token.status());
   EventQueue events(controller_, options_.max_queued_feedback);

@@ -78,7 +78,17 @@ struct MachineBoxServiceOptions {
 
 v1::MachineState MachineStateToProto(machine::MachineState state);
 
-class MachineBoxServiceImpl final : public v1::MachineBoxService::Service {
+// ExecuteTrajectory is served split-streamed (the handler reads its one request itself), so that
+// the refusals that do not depend on the trajectory (MotionController::PrecheckMotion: another
+// client controls the box, it is busy or in FAULT) come before the request is read: a refused
+// client costs the box the HTTP/2 stream window (64 KiB), not the request's megabytes (up to
+// kMaxMachineBoxMessageBytes). The caller is known before its request from its certificate
+// (TLS) or the kClientIdMetadata entry (machinebox_client.h); a plaintext client that sends
+// neither is judged on control only when the box is not idle (then nobody's trajectory is
+// accepted). StreamSetpoints makes the same check before it reads its first message.
+class MachineBoxServiceImpl final
+    : public v1::MachineBoxService::WithSplitStreamingMethod_ExecuteTrajectory<
+          v1::MachineBoxService::Service> {
  public:
   // `controller` is borrowed and must outlive the service; its Clock maps the clients' send
   // times (wall clock) onto the controller's: `clock` must be the controller's.
@@ -87,9 +97,10 @@ class MachineBoxServiceImpl final : public v1::MachineBoxService::Service {
 
   grpc::Status GetState(grpc::ServerContext* context, const v1::GetStateRequest* request,
                         v1::MachineBoxState* response) override;
-  grpc::Status ExecuteTrajectory(grpc::ServerContext* context,
-                                 const v1::ExecuteTrajectoryRequest* request,
-                                 grpc::ServerWriter<v1::ExecutionFeedback>* writer) override;
+  grpc::Status StreamedExecuteTrajectory(
+      grpc::ServerContext* context,
+      grpc::ServerSplitStreamer<v1::ExecuteTrajectoryRequest, v1::ExecutionFeedback>* streamer)
+      override;
   grpc::Status StreamSetpoints(
       grpc::ServerContext* context,
       grpc::ServerReaderWriter<v1::StreamFeedback, v1::SetpointMessage>* stream) override;
@@ -124,6 +135,14 @@ class MachineBoxServiceImpl final : public v1::MachineBoxService::Service {
   grpc::Status RegisterWaiting(grpc::ServerContext* context);
   void UnregisterWaiting(grpc::ServerContext* context);
   bool shutting_down() const;
+  // The refusals before a request is read (see the class comment); `client` is set to the caller
+  // as known then (empty: unknown).
+  grpc::Status PrecheckBeforeRequest(const grpc::ServerContext& context, std::string* client);
+  // ExecuteTrajectory once its request is read.
+  grpc::Status ExecuteTrajectory(grpc::ServerContext* context,
+                                 const v1::ExecuteTrajectoryRequest& request,
+                                 const std::string& client_before,
+                                 grpc::internal::WriterInterface<v1::ExecutionFeedback>* writer);
 
   // A lease for `client` (shared with a command of the same client that holds one).
   absl::StatusOr<machine::LeaseToken> TakeControl(const std::string& client);
