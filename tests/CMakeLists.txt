@@ -28,7 +28,8 @@ add_dependencies(planner_e2e_test collisiond)
 
 # The real machinebox on the virtual bus, driven over gRPC and by `hmi execute`.
 vrc_test(machinebox_test SRCS machinebox_test.cc
-  DEPS vrc::testing vrc::canbus vrc::machinebox_client vrc::proto gRPC::grpc++ absl::time)
+  DEPS vrc::testing vrc::canbus vrc::machinebox_client vrc::metrics_client vrc::proto gRPC::grpc++
+       absl::time)
 add_dependencies(machinebox_test machinebox hmi vrc_robot_data vrc_data)
 
 # vrcbench setpoints against the real machinebox: one short run, its JSON.

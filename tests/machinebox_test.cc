@@ -8,6 +8,7 @@
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -20,9 +21,12 @@
 #include <thread>
 #include <vector>
 
+#include "absl/strings/str_join.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "internal/canbus/candump.h"
 #include "internal/machinebox_service/machinebox_client.h"
+#include "internal/metrics/http_get.h"
+#include "internal/metrics/prometheus_text.h"
 #include "internal/testing/service_process.h"
 #include "vrc/v1/machinebox.grpc.pb.h"
 
@@ -772,6 +776,42 @@ TEST(MachineBoxStart, RefusesSilentModulesAndACycleTheBusCannotCarry) {
       " --plaintext --metrics-listen none --modules 1:0:1,2:0:2,3:0:1,4:0:1,5:0:1,6:0:1 2>&1");
   EXPECT_EQ(modules.exit_code, 2) << modules.out;
   EXPECT_THAT(modules.out, HasSubstr("'2:0:2': sign 2 must be 1 or -1"));
+}
+
+// --mlock: auto (the default) runs on unlocked where the container forbids locking, and says so
+// in vrc_machinebox_memory_locked; required refuses to start then; a bad value is a usage error.
+TEST(MachineBoxStart, MlockRequiredRefusesToStartUnlockedAndAutoRunsOn) {
+  const testing::ExecResult bad =
+      testing::Exec(Bin("machinebox") + " --plaintext --metrics-listen none --mlock always 2>&1");
+  EXPECT_EQ(bad.exit_code, 2) << bad.out;
+  EXPECT_THAT(bad.out, HasSubstr("--mlock 'always' is none of auto, required, off"));
+  // A bounded RLIMIT_MEMLOCK without CAP_IPC_LOCK, as in a container (as root, setpriv takes the
+  // capability out of the bounding set; another user has none to lose).
+  std::vector<std::string> limited = {"/usr/bin/prlimit", "--memlock=65536:65536",
+                                      Bin("machinebox")};
+  if (geteuid() == 0) {
+    limited.insert(limited.begin(), {"/usr/bin/setpriv", "--bounding-set=-ipc_lock"});
+  }
+  const std::string limited_command = absl::StrJoin(limited, " ");
+  const testing::ExecResult required = testing::Exec(
+      limited_command +
+      " --plaintext --listen 127.0.0.1:0 --metrics-listen none --mlock required 2>&1");
+  EXPECT_EQ(required.exit_code, 1) << required.out;
+  EXPECT_THAT(required.out, HasSubstr("--mlock required: memory not locked (RLIMIT_MEMLOCK is "
+                                      "65536 bytes, not unlimited, and no CAP_IPC_LOCK)"));
+  EXPECT_THAT(required.out, ::testing::Not(HasSubstr("listening on")));
+
+  std::vector<std::string> args(limited.begin() + 1, limited.end());
+  args.insert(args.end(),
+              {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0"});
+  absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> box =
+      testing::ServiceProcess::Start(limited.front(), args);
+  ASSERT_TRUE(box.ok()) << box.status();
+  absl::StatusOr<std::string> page = metrics::HttpGet((*box)->metrics_address(), "/metrics", 5.0);
+  ASSERT_TRUE(page.ok()) << page.status();
+  absl::StatusOr<double> locked = metrics::ParseSample(*page, "vrc_machinebox_memory_locked");
+  ASSERT_TRUE(locked.ok()) << locked.status();
+  EXPECT_EQ(*locked, 0);
 }
 
 }  // namespace

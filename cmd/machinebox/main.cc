@@ -45,7 +45,7 @@ constexpr char kUsage[] =
     "machinebox [--listen HOST:PORT] [--metrics-listen HOST:PORT|none] "
     "[--can virtual|socketcan:IFNAME] [--can-log FILE] [--cycle-ms N] [--robot URDF] "
     "[--modules ID:OFFSET:SIGN,...] [--home] [--stall-cycles N] [--rt-priority N]\n"
-    "        [--initial-joints q1,...]\n\n"
+    "        [--mlock auto|required|off] [--initial-joints q1,...]\n\n"
     "Drives the robot's modules (PowerCube protocol) on a CAN bus and serves\n"
     "vrc.v1.MachineBoxService. With --can virtual the arm is simulated on an in-process bus\n"
     "(modules with the robot's joint limits): the demo and the tests run on it.\n\n"
@@ -94,6 +94,12 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("rt-priority", &rt_priority,
             "SCHED_FIFO priority of the cycle thread, 1..99, when the process may (root or "
             "CAP_SYS_NICE; otherwise normal scheduling, said at start); 0: normal scheduling");
+  std::string mlock = "auto";
+  flags.Add("mlock", &mlock,
+            "lock the process's memory (mlockall) before the cycle starts, so that it never waits "
+            "for a page: auto (try; where the container does not allow it - no CAP_IPC_LOCK and "
+            "a bounded RLIMIT_MEMLOCK - say so at start, set vrc_machinebox_memory_locked 0 and "
+            "run on), required (refuse to start unlocked, exit 1), off");
   flags.Add("stall-cycles", &stall_cycles,
             "a setpoint stream silent for more cycles than this trips the watchdog");
   flags.Add("simulate-silent", &simulate_silent,
@@ -109,6 +115,8 @@ int Main(const std::vector<std::string>& args) {
   if (absl::Status s = machine::ValidateCycleFlags(cycle_ms, stall_cycles, rt_priority); !s.ok()) {
     return Fail(2, s);
   }
+  const absl::StatusOr<machine::MemoryLockMode> mlock_mode = machine::ParseMemoryLockMode(mlock);
+  if (!mlock_mode.ok()) return Fail(2, mlock_mode.status());
   const bool is_virtual = can == "virtual";
   if (!is_virtual && can.rfind("socketcan:", 0) != 0) {
     return Fail(2, absl::InvalidArgumentError(
@@ -234,14 +242,20 @@ int Main(const std::vector<std::string>& args) {
   auto registry = std::make_shared<prometheus::Registry>();
   machine::MachineMetrics observer(*registry, **controller, counting, log.get());
   (*controller)->AddObserver(&observer);
-  // With a real-time cycle, its pages too: a page fault on the cycle path costs what a missed
-  // cycle does.
-  const std::string memory = rt_priority > 0 ? machine::LockProcessMemory() : "memory not locked";
+  // The cycle's pages too: a page fault on the cycle path costs what a missed cycle does. Locked
+  // after everything the cycle uses was built, before it starts.
+  machine::MemoryLock memory{false, "memory not locked (--mlock off)"};
+  if (*mlock_mode != machine::MemoryLockMode::kOff) memory = machine::LockProcessMemory();
+  if (!memory.locked && *mlock_mode == machine::MemoryLockMode::kRequired) {
+    return Fail(
+        1, absl::FailedPreconditionError(absl::StrCat("--mlock required: ", memory.description)));
+  }
+  observer.ReportMemoryLock(memory);
   if (absl::Status s = (*controller)->Start(); !s.ok()) return Fail(1, s);
   const machine::CycleThreadStats cycle_thread = (*controller)->cycle_thread_stats();
   std::fprintf(stderr, "machinebox: robot %s, %d joints, modules on %s, cycle %d ms, %s, %s\n",
                robot->urdf.c_str(), n, can.c_str(), cycle_ms, cycle_thread.scheduling.c_str(),
-               memory.c_str());
+               memory.description.c_str());
   observer.ReportCycleThread(cycle_thread);
 
   rpc::MachineBoxServiceImpl service(**controller, clock);

@@ -60,6 +60,14 @@ services:
     # The 25 ms cycle must not starve while planner and pods saturate the cores (the arm's
     # modules fault after 100 ms without a watchdog frame): 4x the default CPU weight.
     cpu_shares: 4096
+    # mlockall (--mlock=auto, the default) and the cycle thread at SCHED_FIFO 50 (--rt-priority)
+    # need, for the image's user 10001, an unlimited RLIMIT_MEMLOCK and an RLIMIT_RTPRIO of at
+    # least 50 (no capability: cap_add IPC_LOCK/SYS_NICE would not reach a non-root process).
+    # Without them the box runs on unlocked / normal and says so (vrc_machinebox_memory_locked,
+    # vrc_machinebox_cycle_realtime); --mlock=required refuses to start unlocked.
+    ulimits:
+      memlock: -1
+      rtprio: 50
     stop_grace_period: 15s
 
   prometheus:

@@ -41,19 +41,19 @@ bool HasIpcLockCapability() {
 
 }  // namespace
 
-std::string LockProcessMemory() {
+MemoryLock LockProcessMemory() {
   rlimit limit{};
   if (getrlimit(RLIMIT_MEMLOCK, &limit) != 0) {
-    return absl::StrCat("memory not locked (getrlimit: ", std::strerror(errno), ")");
+    return {false, absl::StrCat("memory not locked (getrlimit: ", std::strerror(errno), ")")};
   }
   if (limit.rlim_cur != RLIM_INFINITY && !HasIpcLockCapability()) {
-    return absl::StrCat("memory not locked (RLIMIT_MEMLOCK is ", limit.rlim_cur,
-                        " bytes, not unlimited, and no CAP_IPC_LOCK)");
+    return {false, absl::StrCat("memory not locked (RLIMIT_MEMLOCK is ", limit.rlim_cur,
+                                " bytes, not unlimited, and no CAP_IPC_LOCK)")};
   }
   if (mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) != 0) {
-    return absl::StrCat("memory not locked (mlockall: ", std::strerror(errno), ")");
+    return {false, absl::StrCat("memory not locked (mlockall: ", std::strerror(errno), ")")};
   }
-  return "memory locked";
+  return {true, "memory locked"};
 }
 
 CycleThread::CycleThread(Clock& clock, absl::Duration period, Body body)

@@ -48,9 +48,13 @@ struct CycleThreadStats {
 // swap or a dropped file page; MCL_ONFAULT keeps untouched memory (thread stacks) out of RAM.
 // Only where locking cannot starve the process later: with CAP_IPC_LOCK or an unlimited
 // RLIMIT_MEMLOCK; with a bounded one an allocation past the bound would fail, so nothing is
-// locked. Returns what was done, for the start line: "memory locked" or
+// locked. Returns whether it is locked and what was done, for the start line: "memory locked" or
 // "memory not locked (REASON)".
-std::string LockProcessMemory();
+struct MemoryLock {
+  bool locked = false;
+  std::string description;
+};
+MemoryLock LockProcessMemory();
 
 class CycleThread {
  public:

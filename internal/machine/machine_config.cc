@@ -195,6 +195,14 @@ std::vector<JointConfig> JointsFromModel(const model::RobotModel& model) {
   return joints;
 }
 
+absl::StatusOr<MemoryLockMode> ParseMemoryLockMode(absl::string_view flag) {
+  if (flag == "off") return MemoryLockMode::kOff;
+  if (flag == "auto") return MemoryLockMode::kAuto;
+  if (flag == "required") return MemoryLockMode::kRequired;
+  return absl::InvalidArgumentError(
+      absl::StrCat("--mlock '", flag, "' is none of auto, required, off"));
+}
+
 absl::Status ValidateCycleFlags(int cycle_ms, int stall_cycles, int rt_priority) {
   if (cycle_ms < kMinCycleMs || cycle_ms > kMaxCycleMs) {
     return absl::InvalidArgumentError(

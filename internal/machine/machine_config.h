@@ -112,6 +112,14 @@ absl::StatusOr<std::vector<model::JointLimits>> EffectiveLimits(
 // by the caller where the arm differs.
 std::vector<JointConfig> JointsFromModel(const model::RobotModel& model);
 
+// --mlock: whether the box locks its memory (LockProcessMemory, cycle_thread.h) before the cycle
+// starts. kAuto (the default) tries and, where the container does not allow it, runs on unlocked
+// (said at start and in the vrc_machinebox_memory_locked metric); kRequired refuses to start
+// unlocked; kOff does not try.
+enum class MemoryLockMode { kOff, kAuto, kRequired };
+// "off", "auto", "required"; INVALID_ARGUMENT naming the value otherwise.
+absl::StatusOr<MemoryLockMode> ParseMemoryLockMode(absl::string_view flag);
+
 // The machine box daemon's command-line settings of the cycle (cmd/machinebox), checked against
 // the ranges of MachineConfig before anything is built: --cycle-ms (cycle_period in ms),
 // --stall-cycles, --rt-priority (realtime_priority). INVALID_ARGUMENT naming the flag and its

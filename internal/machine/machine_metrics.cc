@@ -48,6 +48,18 @@ MachineMetrics::MachineMetrics(prometheus::Registry& registry, const MotionContr
                    .Help("1 when the cycle thread runs SCHED_FIFO (--rt-priority), else 0")
                    .Register(registry)
                    .Add({});
+  // 0 when the pages of the cycle may be swapped or dropped (a container without CAP_IPC_LOCK
+  // and a bounded RLIMIT_MEMLOCK, or --mlock=off): a page fault on the cycle path costs what a
+  // missed cycle does.
+  memory_locked_ = &prometheus::BuildGauge()
+                        .Name("vrc_machinebox_memory_locked")
+                        .Help("1 when the process's memory is locked (mlockall, --mlock), else 0")
+                        .Register(registry)
+                        .Add({});
+}
+
+void MachineMetrics::ReportMemoryLock(const MemoryLock& lock) {
+  memory_locked_->Set(lock.locked ? 1 : 0);
 }
 
 void MachineMetrics::ReportCycleThread(const CycleThreadStats& stats) {

@@ -5,11 +5,12 @@
 //   vrc_machinebox_can_frames_sent_total, vrc_machinebox_can_send_errors_total (the bus's
 //     CountingBus), vrc_machinebox_watchdog_trips_total, vrc_machinebox_faults_total,
 //     vrc_machinebox_missed_cycles_total (the controller's stats, brought up to date every cycle),
-//   vrc_machinebox_cycle_realtime (gauge: 1 when the cycle thread runs SCHED_FIFO).
+//   vrc_machinebox_cycle_realtime (gauge: 1 when the cycle thread runs SCHED_FIFO),
+//   vrc_machinebox_memory_locked (gauge: 1 when the process's memory is locked, --mlock).
 // Every cycle it also hands the candump log's lines over (CandumpWriter::Flush), when there is one.
 //
 // Thread-safety: the observer calls come from the controller's cycle thread, one at a time;
-// ReportCycleThread from any thread.
+// ReportCycleThread and ReportMemoryLock from any thread.
 #pragma once
 
 #include <cstdint>
@@ -35,6 +36,8 @@ class MachineMetrics final : public MachineObserver {
 
   // Sets vrc_machinebox_cycle_realtime from the cycle thread's scheduling (after Start).
   void ReportCycleThread(const CycleThreadStats& stats);
+  // Sets vrc_machinebox_memory_locked from what LockProcessMemory did (0 when it was not tried).
+  void ReportMemoryLock(const MemoryLock& lock);
 
   void OnCycle(const CycleFeedback& feedback) override;
   void OnCycleTiming(const CycleTiming& timing) override;
@@ -47,6 +50,7 @@ class MachineMetrics final : public MachineObserver {
   prometheus::Histogram *period_, *jitter_, *transport_, *queueing_;
   prometheus::Counter *frames_, *frame_errors_, *watchdog_trips_, *faults_, *missed_;
   prometheus::Gauge* realtime_;
+  prometheus::Gauge* memory_locked_;
   int64_t last_frames_ = 0, last_frame_errors_ = 0, last_trips_ = 0, last_faults_ = 0,
           last_missed_ = 0;
 };

@@ -60,6 +60,12 @@ spec:
             - --robot=/etc/vrc/robots/powercube6/powercube6.urdf
             - --stall-cycles=4
             - --shutdown-grace-s=5
+            # mlockall before the cycle starts (a page fault on the cycle path costs what a missed
+            # cycle does), and the cycle thread at SCHED_FIFO 50 (--rt-priority). auto: where the
+            # container does not allow locking, the box says so at start, exports
+            # vrc_machinebox_memory_locked 0 and runs on; a cell beside a real arm should use
+            # --mlock=required (see securityContext below) so that it does not start unlocked.
+            - --mlock=auto
           ports:
             - {name: grpc, containerPort: 50053, protocol: TCP}
             - {name: metrics, containerPort: 9153, protocol: TCP}
@@ -81,6 +87,15 @@ spec:
           securityContext:
             # A CAN_RAW socket needs no capability; configuring can0 (bitrate, up) needs
             # CAP_NET_ADMIN and is done on the host (systemd-networkd), not by the box.
+            # Memory locking and SCHED_FIFO: Kubernetes sets no RLIMIT_MEMLOCK or RLIMIT_RTPRIO,
+            # and capabilities.add does not reach a non-root process (no ambient capabilities),
+            # so as user 10001 the box locks only when the runtime gives containers an unlimited
+            # RLIMIT_MEMLOCK (containerd's systemd unit: LimitMEMLOCK=infinity), and runs with
+            # normal scheduling (vrc_machinebox_memory_locked and vrc_machinebox_cycle_realtime
+            # say which). For both on a real cell, patch this container in the cell's overlay to
+            # run as root with only these two capabilities, and --mlock=required:
+            #   securityContext: {runAsNonRoot: false, runAsUser: 0,
+            #                     capabilities: {drop: [ALL], add: [IPC_LOCK, SYS_NICE]}}
             allowPrivilegeEscalation: false
             readOnlyRootFilesystem: true
             capabilities: {drop: [ALL]}
