@@ -68,6 +68,51 @@ TEST(VrcbenchSetpoints, OneShortRunPrintsTheBoxFiguresAsJson) {
   EXPECT_GE(missed, 0);
   EXPECT_LT(missed, 41);
   EXPECT_EQ(row["send_to_feedback"]["count"].get<int>(), played);
+  EXPECT_TRUE(row["flood"].is_null()) << "no --flood";
+}
+
+// --flood: while the stream plays, other clients send large ExecuteTrajectory requests that the
+// box refuses, and bursts of idle connections; the row reports the box's missed cycles and cycle
+// gaps beside the flood's counts. Counts and keys only (the stream itself may stall on a loaded
+// machine: its client is not real-time; the exit code then says so).
+TEST(VrcbenchSetpoints, AFloodedRunReportsMissedCyclesAndCycleGaps) {
+  const testing::ExecResult r = testing::Exec(
+      Vrcbench() +
+      " setpoints --seconds 3 --cycles-ms 25 --lead-ms 250 --flood 2 --flood-connections 50 "
+      "--json");
+  ASSERT_TRUE(r.exit_code == 0 || r.exit_code == 1) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(r.out, nullptr, /*allow_exceptions=*/false);
+  ASSERT_FALSE(j.is_discarded()) << r.out;
+  EXPECT_EQ(j["flood"], 2);
+  ASSERT_EQ(j["rows"].size(), 1u);
+  const nlohmann::json& row = j["rows"][0];
+  EXPECT_EQ(r.exit_code == 0, row["stream_status"] == "OK") << row["stream_status"];
+  ASSERT_TRUE(row["missed_cycles"].is_number()) << row.dump();
+  const double missed = row["missed_cycles"].get<double>();
+  EXPECT_EQ(missed, std::floor(missed));
+  EXPECT_GE(missed, 0);
+  ASSERT_TRUE(row["cycle_gap"].is_object()) << row.dump();
+  for (const char* figure : {"p50_s", "p99_s", "max_s"}) {
+    SCOPED_TRACE(figure);
+    ASSERT_TRUE(row["cycle_gap"][figure].is_number()) << row["cycle_gap"].dump();
+    EXPECT_GT(row["cycle_gap"][figure].get<double>(), 0);
+  }
+  EXPECT_LE(row["cycle_gap"]["p50_s"].get<double>(), row["cycle_gap"]["p99_s"].get<double>());
+  for (const char* figure : {"p50_s", "p99_s", "max_s"}) {
+    EXPECT_TRUE(row["feedback_gap"][figure].is_number()) << row["feedback_gap"].dump();
+  }
+  const nlohmann::json& flood = row["flood"];
+  ASSERT_TRUE(flood.is_object()) << row.dump();
+  EXPECT_EQ(flood["clients"], 2);
+  EXPECT_GT(flood["request_bytes"].get<double>(), 6 << 20);
+  EXPECT_GE(flood["requests"].get<int>(), 1);
+  EXPECT_EQ(flood["refused"].get<int>() + flood["other_outcomes"].get<int>(),
+            flood["requests"].get<int>());
+  EXPECT_EQ(flood["connections_per_burst"], 50);
+  EXPECT_GE(flood["connection_bursts"].get<int>(), 1);
+  for (const char* figure : {"refusal_p50_s", "refusal_max_s", "connections_opened"}) {
+    EXPECT_TRUE(flood[figure].is_number()) << figure;
+  }
 }
 
 TEST(VrcbenchSetpoints, RefusesABadCycleNamingIt) {

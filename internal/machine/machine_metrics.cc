@@ -29,7 +29,18 @@ MachineMetrics::MachineMetrics(prometheus::Registry& registry, const MotionContr
   auto counter = [&](const std::string& name, const std::string& help) -> prometheus::Counter& {
     return prometheus::BuildCounter().Name(name).Help(help).Register(registry).Add({});
   };
-  period_ = &hist("vrc_machinebox_cycle_period_seconds", "start-to-start time of the cycles");
+  // The period's buckets are fractions of the configured cycle (the latency buckets' 1-2-5 steps
+  // put every period of a 25 ms cycle in one bucket, (20, 50] ms): its quantiles mean something.
+  const double cycle_s = absl::ToDoubleSeconds(controller.config().cycle_period);
+  prometheus::Histogram::BucketBoundaries period_buckets;
+  for (double f : {0.5, 0.9, 0.96, 0.99, 1.01, 1.04, 1.1, 1.2, 1.5, 2.0, 3.0, 4.0, 6.0, 10.0}) {
+    period_buckets.push_back(f * cycle_s);
+  }
+  period_ = &prometheus::BuildHistogram()
+                 .Name("vrc_machinebox_cycle_period_seconds")
+                 .Help("start-to-start time of the cycles")
+                 .Register(registry)
+                 .Add({}, period_buckets);
   jitter_ = &hist("vrc_machinebox_cycle_jitter_seconds", "cycle wake-up minus its slot time");
   transport_ = &hist("vrc_machinebox_setpoint_transport_latency_seconds",
                      "stream setpoint: client send time to arrival at the controller");
@@ -56,6 +67,11 @@ MachineMetrics::MachineMetrics(prometheus::Registry& registry, const MotionContr
                         .Help("1 when the process's memory is locked (mlockall, --mlock), else 0")
                         .Register(registry)
                         .Add({});
+  period_max_ = &prometheus::BuildGauge()
+                     .Name("vrc_machinebox_cycle_period_max_seconds")
+                     .Help("the longest start-to-start time of two cycles since the box started")
+                     .Register(registry)
+                     .Add({});
 }
 
 void MachineMetrics::ReportMemoryLock(const MemoryLock& lock) {
@@ -80,7 +96,13 @@ void MachineMetrics::OnCycle(const CycleFeedback&) {
 }
 
 void MachineMetrics::OnCycleTiming(const CycleTiming& t) {
-  if (t.period.count() > 0) period_->Observe(Seconds(t.period));
+  if (t.period.count() > 0) {
+    period_->Observe(Seconds(t.period));
+    if (Seconds(t.period) > period_max_s_) {
+      period_max_s_ = Seconds(t.period);
+      period_max_->Set(period_max_s_);
+    }
+  }
   jitter_->Observe(Seconds(t.jitter));
 }
 

@@ -6,7 +6,9 @@
 //     CountingBus), vrc_machinebox_watchdog_trips_total, vrc_machinebox_faults_total,
 //     vrc_machinebox_missed_cycles_total (the controller's stats, brought up to date every cycle),
 //   vrc_machinebox_cycle_realtime (gauge: 1 when the cycle thread runs SCHED_FIFO),
-//   vrc_machinebox_memory_locked (gauge: 1 when the process's memory is locked, --mlock).
+//   vrc_machinebox_memory_locked (gauge: 1 when the process's memory is locked, --mlock),
+//   vrc_machinebox_cycle_period_max_seconds (gauge: the longest start-to-start period since the
+//     box started, exact where the period histogram's buckets are coarse).
 // Every cycle it also hands the candump log's lines over (CandumpWriter::Flush), when there is one.
 //
 // Thread-safety: the observer calls come from the controller's cycle thread, one at a time;
@@ -51,6 +53,8 @@ class MachineMetrics final : public MachineObserver {
   prometheus::Counter *frames_, *frame_errors_, *watchdog_trips_, *faults_, *missed_;
   prometheus::Gauge* realtime_;
   prometheus::Gauge* memory_locked_;
+  prometheus::Gauge* period_max_;
+  double period_max_s_ = 0;
   int64_t last_frames_ = 0, last_frame_errors_ = 0, last_trips_ = 0, last_faults_ = 0,
           last_missed_ = 0;
 };
