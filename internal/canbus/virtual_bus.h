@@ -17,6 +17,10 @@
 // discarded, later frames are not queued) and wakes a blocked Receive. Destroying an endpoint
 // closes it.
 //
+// Allocation: a steady flow of frames allocates nothing (the receive queues are rings that keep
+// their storage, the listener list of a send is reused), so the machine box's cycle on the
+// virtual bus makes no heap call (cycle_alloc_test).
+//
 // Thread-safety: every method is safe from any thread. The bus should outlive its endpoints (an
 // endpoint destroyed after it is still safe: the medium is shared, and such an endpoint only
 // sees what was queued before).
