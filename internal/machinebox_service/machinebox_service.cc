@@ -198,10 +198,10 @@ grpc::Status MachineBoxServiceImpl::StreamedExecuteTrajectory(
   if (!streamer->Read(&request)) {
     return ToGrpcStatus(absl::InvalidArgumentError("ExecuteTrajectory call without a request"));
   }
-  return ExecuteTrajectory(context, request, client_before, streamer);
+  return PlayTrajectory(context, request, client_before, streamer);
 }
 
-grpc::Status MachineBoxServiceImpl::ExecuteTrajectory(
+grpc::Status MachineBoxServiceImpl::PlayTrajectory(
     grpc::ServerContext* context, const v1::ExecuteTrajectoryRequest& request,
     const std::string& client_before,
     grpc::internal::WriterInterface<v1::ExecutionFeedback>* writer) {

@@ -139,10 +139,10 @@ class MachineBoxServiceImpl final
   // as known then (empty: unknown).
   grpc::Status PrecheckBeforeRequest(const grpc::ServerContext& context, std::string* client);
   // ExecuteTrajectory once its request is read.
-  grpc::Status ExecuteTrajectory(grpc::ServerContext* context,
-                                 const v1::ExecuteTrajectoryRequest& request,
-                                 const std::string& client_before,
-                                 grpc::internal::WriterInterface<v1::ExecutionFeedback>* writer);
+  grpc::Status PlayTrajectory(grpc::ServerContext* context,
+                              const v1::ExecuteTrajectoryRequest& request,
+                              const std::string& client_before,
+                              grpc::internal::WriterInterface<v1::ExecutionFeedback>* writer);
 
   // A lease for `client` (shared with a command of the same client that holds one).
   absl::StatusOr<machine::LeaseToken> TakeControl(const std::string& client);
