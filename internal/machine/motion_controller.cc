@@ -31,6 +31,14 @@ const char* MachineStateName(MachineState state) {
 
 namespace {
 
+absl::Status ShuttingDown() {
+  return absl::FailedPreconditionError("machine box is shutting down");
+}
+
+absl::Status Busy(MachineState s) {
+  return absl::FailedPreconditionError(absl::StrCat("machine box is busy: ", MachineStateName(s)));
+}
+
 bool Moving(MachineState s) {
   return s == MachineState::kTrajectory || s == MachineState::kStream ||
          s == MachineState::kStopping;
@@ -164,6 +172,7 @@ void MotionController::SetStateLocked(MachineState to, const std::string& reason
   if (to == state_) return;
   events_.push_back(PendingEvent{state_, to, reason});
   state_ = to;
+  state_seen_.store(to);
 }
 
 void MotionController::EnterFaultLocked(const std::string& reason) {
@@ -198,12 +207,13 @@ void MotionController::BeginStopLocked() {
 // --- Command checks ---------------------------------------------------------------------------
 
 absl::Status MotionController::CheckLeaseLocked(const LeaseToken& token) {
+  MutexLock lease_lock(&lease_mu_);
   return lease_.Check(token, clock_.Now());
 }
 
 absl::Status MotionController::CheckCommandsAcceptedLocked() const {
   if (shutdown_requested_ || state_ == MachineState::kShutdown) {
-    return absl::FailedPreconditionError("machine box is shutting down");
+    return ShuttingDown();
   }
   return absl::OkStatus();
 }
@@ -213,10 +223,7 @@ absl::Status MotionController::CheckIdleLocked() const {
     return absl::FailedPreconditionError(
         absl::StrCat("machine box is in FAULT (", fault_reason_, "); Reset first"));
   }
-  if (state_ != MachineState::kIdle) {
-    return absl::FailedPreconditionError(
-        absl::StrCat("machine box is busy: ", MachineStateName(state_)));
-  }
+  if (state_ != MachineState::kIdle) return Busy(state_);
   return absl::OkStatus();
 }
 
@@ -225,11 +232,13 @@ absl::Status MotionController::CheckIdleLocked() const {
 absl::StatusOr<LeaseToken> MotionController::AcquireControl(absl::string_view client) {
   MutexLock lock(&mu_);
   if (absl::Status s = CheckCommandsAcceptedLocked(); !s.ok()) return s;
+  MutexLock lease_lock(&lease_mu_);
   return lease_.Acquire(client, clock_.Now());
 }
 
 absl::Status MotionController::ReleaseControl(const LeaseToken& token) {
   MutexLock lock(&mu_);
+  MutexLock lease_lock(&lease_mu_);
   return lease_.Release(token, clock_.Now());
 }
 
@@ -272,14 +281,21 @@ absl::Status MotionController::ExecuteTrajectory(const LeaseToken& token,
 }
 
 absl::Status MotionController::PrecheckMotion(absl::string_view client) const {
-  MutexLock lock(&mu_);
+  // Without mu_ (see lease_mu_), but in FAULT, whose reason is under it (the arm is halted then).
+  const MachineState state = state_seen_.load();
   // An unknown caller may be the holder while the box is idle; when it is not, nobody's motion
   // would be accepted, so a held lease answers for it.
-  if (!client.empty() || state_ != MachineState::kIdle) {
+  if (!client.empty() || state != MachineState::kIdle) {
+    MutexLock lease_lock(&lease_mu_);
     if (absl::Status s = lease_.CheckHolder(client, clock_.Now()); !s.ok()) return s;
   }
-  if (absl::Status s = CheckCommandsAcceptedLocked(); !s.ok()) return s;
-  return CheckIdleLocked();
+  if (shutdown_seen_.load() || state == MachineState::kShutdown) return ShuttingDown();
+  if (state == MachineState::kFault) {
+    MutexLock lock(&mu_);
+    return CheckIdleLocked();
+  }
+  if (state != MachineState::kIdle) return Busy(state);
+  return absl::OkStatus();
 }
 
 absl::Status MotionController::OpenStream(const LeaseToken& token) {
@@ -784,6 +800,7 @@ void MotionController::Shutdown() {
   {
     MutexLock lock(&mu_);
     shutdown_requested_ = true;
+    shutdown_seen_.store(true);
     if (state_ == MachineState::kTrajectory || state_ == MachineState::kStream) BeginStopLocked();
   }
   // The cycle thread finishes the stop, halts, and ends when the state is kShutdown.
@@ -795,7 +812,10 @@ MachineStatus MotionController::status() const {
   MachineStatus s;
   s.state = state_;
   if (state_ == MachineState::kFault) s.fault_reason = fault_reason_;
-  s.controlled_by = lease_.holder(clock_.Now());
+  {
+    MutexLock lease_lock(&lease_mu_);
+    s.controlled_by = lease_.holder(clock_.Now());
+  }
   s.cycle = cycle_;
   s.measured = ToStd(measured_);
   s.setpoint = ToStd(history_.q);

@@ -450,7 +450,16 @@ class MotionController {
   // The commands' inputs and the state the cycle shares with them. Names ending in Locked need
   // it held.
   mutable Mutex mu_;
-  ControlLease lease_ ABSL_GUARDED_BY(mu_);
+  // The lease has a lock of its own, after mu_ where both are taken, which the cycle never takes:
+  // PrecheckMotion, which a flood of refused requests calls hundreds of times a second, takes only
+  // it, so that the cycle thread never waits on mu_ for a caller the scheduler preempted while
+  // holding it (absl::Mutex has no priority inheritance: a SCHED_FIFO cycle would wait as long
+  // as that caller's normal-priority thread waits for a CPU).
+  mutable Mutex lease_mu_ ABSL_ACQUIRED_AFTER(mu_);
+  ControlLease lease_ ABSL_GUARDED_BY(lease_mu_);
+  // state_ and shutdown_requested_ as PrecheckMotion reads them without mu_ (written with them).
+  std::atomic<MachineState> state_seen_{MachineState::kIdle};
+  std::atomic<bool> shutdown_seen_{false};
   MachineState state_ ABSL_GUARDED_BY(mu_) = MachineState::kIdle;
   std::string fault_reason_ ABSL_GUARDED_BY(mu_);
   bool shutdown_requested_ ABSL_GUARDED_BY(mu_) = false;
