@@ -40,9 +40,9 @@
 namespace vrc {
 namespace {
 
+using ::testing::HasSubstr;
 using rpc::RobotPackageToProto;
 using rpc::SceneToProto;
-using ::testing::HasSubstr;
 
 // One robot as a planner holds it: the model, its package, its scene, the checker settings and
 // the collision-model hash.
@@ -526,6 +526,13 @@ TEST_F(CollisiondModelsTest, PlannerSendsItsRobotToAModelLessPod) {
       {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none", "--collision", "batch",
        "--collision-target", "ipv4:" + (*pod)->address()});
   ASSERT_TRUE(planner.ok()) << planner.status();
+  // hmi status: the pod has no start model and holds none of the planner's yet; that is fine.
+  const std::string status = testing::Bin("hmi") + " status --planner " + (*planner)->address() +
+                             " --collisiond ipv4:" + (*pod)->address();
+  const testing::ExecResult before = testing::Exec(status);
+  EXPECT_EQ(before.exit_code, 0) << before.out;
+  EXPECT_THAT(before.out, HasSubstr("SERVING  robot none (serves the models clients "
+                                    "send)  holds 0 of the 1 planner models"));
   const std::string flags = " --scenario pick-place --type rrt --seed 4 --json";
   const testing::ExecResult remote = testing::Exec(testing::Bin("hmi") + " plan --planner " +
                                                    (*planner)->address() + flags + " 2>/dev/null");
@@ -545,6 +552,10 @@ TEST_F(CollisiondModelsTest, PlannerSendsItsRobotToAModelLessPod) {
   }
   EXPECT_EQ(Metric(**pod, "vrc_collisiond_model_builds_total"), 1);
   EXPECT_EQ(Metric(**pod, "vrc_collisiond_models_cached"), 1);
+  // After the plan the pod holds the planner's model.
+  const testing::ExecResult after = testing::Exec(status);
+  EXPECT_EQ(after.exit_code, 0) << after.out;
+  EXPECT_THAT(after.out, HasSubstr("holds 1 of the 1 planner models"));
 }
 
 // What a first check costs when the pod lacks the model (the package inline, built on the pod)

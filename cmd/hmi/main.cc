@@ -338,7 +338,11 @@ ServiceStatus PlannerStatus(const std::string& target, const std::string& robot_
   return st;
 }
 
-ServiceStatus CollisiondStatus(const std::string& target, double timeout_s) {
+// A pod's health, the model it was started with ("none" for collisiond --robot none), and which
+// of `planner_models` (the planner's collision-model hashes) it holds now. A pod that lacks one
+// still serves it: the planner sends the model inline with its first check.
+ServiceStatus CollisiondStatus(const std::string& target, double timeout_s,
+                               const std::vector<std::string>& planner_models) {
   ServiceStatus st;
   st.kind = "collisiond";
   st.target = target;
@@ -346,21 +350,42 @@ ServiceStatus CollisiondStatus(const std::string& target, double timeout_s) {
   st.health = HealthOf(channel, timeout_s, &st.error);
   if (st.health == "UNREACHABLE") return st;
   auto stub = v1::CollisionService::NewStub(channel);
-  grpc::ClientContext context;
-  SetTimeout(&context, timeout_s);
+  // GetModelInfo of the model named by `hash` ("": the pod's start model).
+  auto model_info = [&](const std::string& hash, v1::ModelInfo* info) {
+    grpc::ClientContext context;
+    SetTimeout(&context, timeout_s);
+    v1::GetModelInfoRequest request;
+    request.set_model_hash(hash);
+    return stub->GetModelInfo(&context, request, info);
+  };
   v1::ModelInfo info;
-  const grpc::Status s = stub->GetModelInfo(&context, v1::GetModelInfoRequest(), &info);
-  if (!s.ok()) {
+  const grpc::Status s = model_info("", &info);
+  if (s.error_code() == grpc::StatusCode::INVALID_ARGUMENT) {
+    st.robot_name = "none";  // started with --robot none: it holds what clients register
+  } else if (!s.ok()) {
     st.error = absl::StrCat("GetModelInfo: ", rpc::FromGrpcStatus(s).ToString());
     return st;
+  } else {
+    st.robot_name = info.robot_name();
+    st.model_hash = info.model_hash();
   }
-  st.robot_name = info.robot_name();
-  st.model_hash = info.model_hash();
+  std::vector<std::string> held;
+  for (const std::string& hash : planner_models) {
+    v1::ModelInfo held_info;
+    const grpc::Status h = model_info(hash, &held_info);
+    if (h.ok()) {
+      held.push_back(hash);
+    } else if (h.error_code() != grpc::StatusCode::NOT_FOUND) {
+      st.error = absl::StrCat("GetModelInfo ", hash, ": ", rpc::FromGrpcStatus(h).ToString());
+      return st;
+    }
+  }
   st.details = {{"joints", info.joints_size()},
                 {"padding_m", info.padding_m()},
                 {"triangles", info.triangles()},
                 {"max_batch_configurations", info.max_batch_configurations()},
-                {"transport", info.transport()}};
+                {"transport", info.transport()},
+                {"planner_models_held", held}};
   return st;
 }
 
@@ -391,26 +416,17 @@ int Status(const std::vector<std::string>& args) {
   if (!(timeout_s > 0)) return Fail(2, absl::InvalidArgumentError("--timeout-s must be > 0"));
   std::vector<ServiceStatus> services;
   if (!planner.empty()) services.push_back(PlannerStatus(planner, robot_name, timeout_s));
+  const std::vector<std::string> planner_models =
+      !planner.empty() && services[0].ok() ? services[0].model_hashes : std::vector<std::string>{};
   for (const std::string& target : collisiond) {
-    services.push_back(CollisiondStatus(target, timeout_s));
+    services.push_back(CollisiondStatus(target, timeout_s, planner_models));
   }
-  // Every pod must carry one of the planner's models (the planner refuses others when it
-  // starts).
+  // A pod need not hold the planner's models: the planner sends a model a pod lacks with its
+  // first check (collision.proto). What matters is that every service answers.
   std::vector<std::string> problems;
   for (const ServiceStatus& s : services) {
     if (!s.ok())
       problems.push_back(absl::StrCat(s.kind, " ", s.target, ": ", s.health, " ", s.error));
-  }
-  if (!planner.empty() && services[0].ok()) {
-    for (size_t i = 1; i < services.size(); ++i) {
-      const std::vector<std::string>& planner_models = services[0].model_hashes;
-      if (services[i].ok() && std::find(planner_models.begin(), planner_models.end(),
-                                        services[i].model_hash) == planner_models.end()) {
-        problems.push_back(absl::StrCat("collisiond ", services[i].target, " has model ",
-                                        services[i].model_hash, ", the planner ",
-                                        absl::StrJoin(planner_models, " or ")));
-      }
-    }
   }
   if (json) {
     nlohmann::json j;
@@ -430,6 +446,13 @@ int Status(const std::vector<std::string>& args) {
       std::string line = absl::StrFormat("%-10s %-24s %s", s.kind, s.target, s.health);
       if (!s.model_hash.empty()) {
         absl::StrAppend(&line, "  robot ", s.robot_name, "  model ", s.model_hash);
+      } else if (s.kind == "collisiond" && s.robot_name == "none") {
+        absl::StrAppend(&line, "  robot none (serves the models clients send)");
+      }
+      if (s.kind == "collisiond" && !planner_models.empty() &&
+          s.details.contains("planner_models_held")) {
+        absl::StrAppend(&line, "  holds ", s.details["planner_models_held"].size(), " of the ",
+                        planner_models.size(), " planner models");
       }
       if (s.kind == "planner" && s.details.contains("collision")) {
         absl::StrAppend(&line, "  collision ", s.details["collision"].get<std::string>());
