@@ -16,6 +16,12 @@ vrc_test(planner_e2e_test SRCS planner_e2e_test.cc
   DEPS vrc::testing vrc::cli vrc::collision vrc::scene vrc::model nlohmann_json::nlohmann_json)
 add_dependencies(planner_e2e_test planner hmi vrc_robot_data vrc_data)
 
+# Overload: collisiond and the planner shed what they cannot serve at once (RESOURCE_EXHAUSTED),
+# serve the rest right, stay within memory; several concurrency levels, a row each.
+vrc_test(overload_test SRCS overload_test.cc
+  DEPS vrc::testing vrc::cli vrc::collision vrc::metrics_client vrc::proto gRPC::grpc++)
+add_dependencies(overload_test collisiond planner vrc_robot_data vrc_data)
+
 # Network faults (testing::FaultProxy) between planner and pod and between client and machine box.
 vrc_test(network_fault_test SRCS network_fault_test.cc
   DEPS vrc::testing vrc::cli vrc::collision nlohmann_json::nlohmann_json vrc::proto gRPC::grpc++)

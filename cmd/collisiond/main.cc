@@ -37,7 +37,8 @@ int Main(const std::vector<std::string>& args) {
       "[--robot URDF|none [--tip-link LINK] [--srdf SRDF [--group NAME] [--held-joints "
       "NAME=VALUE,...]] "
       "[--package-path DIR]] [--padding M] [--scene-cache N] "
-      "[--max-batch N] [--max-streams N] [--scene-cache-mib N] [--max-scene-mib N] "
+      "[--max-batch N] [--max-streams N] [--max-waiting-checks N] [--scene-cache-mib N] "
+      "[--max-scene-mib N] "
       "[--max-scene-triangles N] [--model-cache-mib N] [--max-model-mib N] "
       "[--max-model-triangles N]");
   rpc::ServerFlags server_flags{
@@ -47,6 +48,7 @@ int Main(const std::vector<std::string>& args) {
   double padding_m = 0;
   const rpc::CollisionServiceOptions defaults;
   int scene_cache = 64, max_batch = 65536, max_streams = defaults.max_open_streams;
+  int max_waiting = defaults.max_waiting_checks;
   uint64_t scene_cache_mib = defaults.scene_cache_bytes >> 20;
   uint64_t max_scene_mib = defaults.max_scene_bytes >> 20;
   uint64_t max_scene_triangles = defaults.max_scene_triangles;
@@ -78,6 +80,9 @@ int Main(const std::vector<std::string>& args) {
   flags.Add("max-model-triangles", &max_model_triangles,
             "most collision triangles a robot model sent by a client may have");
   flags.Add("max-streams", &max_streams, "CheckStreams open at once (more are refused)");
+  flags.Add(
+      "max-waiting-checks", &max_waiting,
+      "checks waiting for a worker at once; one more is refused at once (RESOURCE_EXHAUSTED)");
   flags.Add("max-batch", &max_batch,
             "largest CheckBatch (configurations) and longest motion (samples) accepted");
   if (std::optional<int> exit_code =
@@ -98,6 +103,7 @@ int Main(const std::vector<std::string>& args) {
   options.scene_cache_size = scene_cache;
   options.max_batch_configurations = max_batch;
   options.max_open_streams = max_streams;
+  options.max_waiting_checks = max_waiting;
   options.scene_cache_bytes = scene_cache_mib << 20;
   options.max_scene_bytes = max_scene_mib << 20;
   options.max_scene_triangles = max_scene_triangles;

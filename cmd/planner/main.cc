@@ -48,7 +48,7 @@ constexpr char kUsage[] =
     "        [--scenario NAME|YAML | --robot URDF [--tip-link LINK] [--tcp x,y,z,rx,ry,rz]]\n"
     "        [--srdf SRDF [--group NAME] [--held-joints NAME=VALUE,...]] [--package-path DIR]\n"
     "        [--scene YAML] [--collision none|links|arm|angles|batch --collision-target TARGET]\n"
-    "        [--padding M] [--machinebox HOST:PORT]\n"
+    "        [--padding M] [--machinebox HOST:PORT] [--max-concurrent-plans N]\n"
     "        [--robots ROBOTS.yaml (instead of the robot flags and --machinebox)]";
 
 int Fail(int code, const absl::Status& status) {
@@ -92,6 +92,8 @@ int Main(const std::vector<std::string>& args) {
             "gRPC target of the collisiond pods (dns:///collisiond:50051, "
             "ipv4:127.0.0.1:50061,127.0.0.1:50062), balanced round-robin");
   flags.Add("padding", &options.padding_m, "robot link padding for collision checks (m)");
+  flags.Add("max-concurrent-plans", &options.max_concurrent_plans,
+            "plan requests in progress at once; one more is refused at once (RESOURCE_EXHAUSTED)");
   flags.Add("progress-every", &options.progress_every,
             "PlanStream: one progress event every this many RRT iterations");
   flags.Add("machinebox", &machinebox,

@@ -161,6 +161,13 @@ CollisionMetrics::CollisionMetrics(prometheus::Registry& registry) {
                          .Help("CheckStream calls ended at once: --max-streams were open")
                          .Register(registry)
                          .Add({});
+  checks_shed = &prometheus::BuildCounter()
+                     .Name("vrc_collisiond_checks_shed_total")
+                     .Help(
+                         "Checks refused at once (RESOURCE_EXHAUSTED): --max-waiting-checks "
+                         "calls were already waiting for a worker")
+                     .Register(registry)
+                     .Add({});
 }
 
 void CollisionMetrics::Record(CollisionMethod m, const absl::Status& status,

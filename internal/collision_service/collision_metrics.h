@@ -67,6 +67,7 @@ struct CollisionMetrics {
   prometheus::Gauge* in_flight = nullptr;
   prometheus::Gauge* open_streams = nullptr;
   prometheus::Counter* streams_refused = nullptr;
+  prometheus::Counter* checks_shed = nullptr;
 };
 
 }  // namespace vrc::rpc

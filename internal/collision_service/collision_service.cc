@@ -14,6 +14,7 @@
 #include "internal/collision/fcl_checker.h"
 #include "internal/collision_service/collision_metrics.h"
 #include "internal/collision_service/model_cache.h"
+#include "internal/collision_service/overload.h"
 #include "internal/collision_service/scene_cache.h"
 #include "internal/common/quote.h"
 #include "internal/common/status_macros.h"
@@ -111,6 +112,8 @@ struct CollisionServiceImpl::Impl {
   // CheckStream calls begun and not yet deleted (the gauge above, for the bound); their operations
   // run on every completion-queue thread.
   std::atomic<int> open_stream_count{0};
+  // Calls waiting in AcquireSlot (bounded by options.max_waiting_checks).
+  std::atomic<int> waiting{0};
 
   explicit Impl(int max_concurrent) : slots(max_concurrent) {}
 
@@ -138,13 +141,23 @@ struct CollisionServiceImpl::Impl {
 
   absl::Status AcquireSlot(grpc::ServerContextBase* context) {
     if (slots.try_acquire()) return absl::OkStatus();
+    // Shed what would only queue: a bounded wait keeps every answer prompt under overload.
+    if (waiting.fetch_add(1) >= options.max_waiting_checks) {
+      waiting.fetch_sub(1);
+      metrics->checks_shed->Increment();
+      return absl::ResourceExhaustedError(absl::StrCat(
+          kOverloadedPrefix, options.max_waiting_checks, " checks already wait for the pod's ",
+          options.max_concurrent_checks, " worker(s) (--max-waiting-checks); try another pod"));
+    }
+    absl::Status status = absl::OkStatus();
     const auto deadline = context->deadline();
     if (deadline == std::chrono::system_clock::time_point::max()) {
       slots.acquire();
-      return absl::OkStatus();
+    } else if (!slots.try_acquire_until(deadline)) {
+      status = absl::DeadlineExceededError("deadline exceeded while waiting for a free worker");
     }
-    if (slots.try_acquire_until(deadline)) return absl::OkStatus();
-    return absl::DeadlineExceededError("deadline exceeded while waiting for a free worker");
+    waiting.fetch_sub(1);
+    return status;
   }
 
   // What `insert` (a cache's Insert with the call's wait) returns. A call holding a compute slot
@@ -587,6 +600,10 @@ absl::StatusOr<std::unique_ptr<CollisionServiceImpl>> CollisionServiceImpl::Crea
   if (options.max_open_streams < 1) {
     return absl::InvalidArgumentError(
         absl::StrCat("--max-streams must be >= 1, got ", options.max_open_streams));
+  }
+  if (options.max_waiting_checks < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--max-waiting-checks must be >= 0, got ", options.max_waiting_checks));
   }
   if (options.max_concurrent_checks < 1 || options.max_concurrent_checks > kMaxConcurrentChecks) {
     return absl::InvalidArgumentError(absl::StrCat("--threads must be in 1..", kMaxConcurrentChecks,

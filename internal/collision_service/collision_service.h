@@ -31,7 +31,10 @@
 // back the calls bound to that queue).
 //
 // At most `max_concurrent_checks` checks compute at once; further calls (and stream messages)
-// wait for a slot until their deadline. Open streams hold no slot while they wait for a message.
+// wait for a slot until their deadline, at most `max_waiting_checks` of them: one more is refused
+// at once with RESOURCE_EXHAUSTED "collisiond overloaded: ..." (overload.h), counted in
+// checks_shed_total, so that a pod under more load than it can serve answers every call
+// promptly (served or refused) instead of queueing it until its deadline. Open streams hold no slot while they wait for a message.
 // A new scene or model (RegisterScene / RegisterModel, or inline) is built on its cache's build
 // thread, not in a slot: its call gives its slot up while it waits, until its deadline or
 // cancellation (DEADLINE_EXCEEDED / CANCELLED; a build nobody waits for is abandoned,
@@ -62,6 +65,7 @@
 //   model_builds_abandoned_total          as the scene ones, for models
 //   in_flight_requests                    calls and stream messages being handled
 //   open_streams                          CheckStream calls open
+//   checks_shed_total                     checks refused at once: max_waiting_checks were waiting
 #pragma once
 
 #include <memory>
@@ -91,6 +95,10 @@ struct CollisionServiceOptions {
   uint64_t max_scene_triangles = SceneCacheOptions().max_scene_triangles;  // one scene, >= 1
   int max_batch_configurations = 65536;  // per CheckBatch, and per motion (its samples), >= 1
   int max_concurrent_checks = 1;         // checks computing at once (collisiond: --threads), >= 1
+  // Calls (and stream messages) waiting for a compute slot at once; one more is refused (see
+  // above). A planner holds one call per pod per plan in progress, so the default serves 64
+  // concurrent plans per pod before it sheds. >= 0 (0: refuse whatever cannot compute at once).
+  int max_waiting_checks = 64;
   // CheckStreams open at once; one more is ended at once with RESOURCE_EXHAUSTED. An open stream
   // whose client writes and never reads still holds its transport buffers and a message, so this
   // bounds what streams can take of the pod's memory (the README's "Under abuse" table has the

@@ -13,6 +13,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "internal/collision_service/overload.h"
 #include "internal/common/check.h"
 #include "internal/rpc/channel.h"
 #include "internal/rpc/convert.h"
@@ -32,12 +33,14 @@ std::chrono::system_clock::time_point DeadlineIn(int timeout_ms) {
   return std::chrono::system_clock::now() + std::chrono::milliseconds(timeout_ms);
 }
 
-// Errors after which another pod may succeed: the pod is gone or going (UNAVAILABLE), or the
-// stream was cut by the server (its maximum connection age, a shutdown: CANCELLED/ABORTED
-// arrive on streams the server closes).
-bool IsPodFailure(absl::StatusCode code) {
+// Errors after which another pod (or the same one after a backoff) may succeed: the pod is gone
+// or going (UNAVAILABLE), the stream was cut by the server (its maximum connection age, a
+// shutdown: CANCELLED/ABORTED arrive on streams the server closes), or the pod shed the call
+// under overload (overload.h).
+bool IsPodFailure(const absl::Status& status) {
+  const absl::StatusCode code = status.code();
   return code == absl::StatusCode::kUnavailable || code == absl::StatusCode::kCancelled ||
-         code == absl::StatusCode::kAborted;
+         code == absl::StatusCode::kAborted || IsOverloaded(status);
 }
 
 int ListedAddresses(absl::string_view target) {
@@ -406,7 +409,7 @@ struct RemoteCollisionChecker::Impl {
       last = FromGrpcStatus(status, absl::StrCat("collision pod ", context.peer(), " ", method));
       if (status.error_code() == grpc::StatusCode::NOT_FOUND) {
         if (!AddMissing(last, request->mutable_context())) return last;
-      } else if (!IsPodFailure(last.code())) {
+      } else if (!IsPodFailure(last)) {
         return last;
       } else {
         Backoff(attempt);
@@ -441,7 +444,7 @@ struct RemoteCollisionChecker::Impl {
         v1::CheckContext* request_context = MutableContext(&(*requests)[k]);
         if (status.code() == absl::StatusCode::kNotFound) {
           if (!AddMissing(status, request_context)) break;
-        } else if (IsPodFailure(status.code())) {
+        } else if (IsPodFailure(status)) {
           Backoff(attempt - 1);
         } else {
           break;

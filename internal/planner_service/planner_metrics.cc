@@ -48,7 +48,12 @@ PlannerMetrics::PlannerMetrics(prometheus::Registry& registry)
       scene_builds_(prometheus::BuildCounter()
                         .Name("vrc_planner_scene_checkers_built_total")
                         .Help("In-process collision checkers built for a new scene")
-                        .Register(registry)) {}
+                        .Register(registry)),
+      shed_(prometheus::BuildCounter()
+                .Name("vrc_planner_plans_shed_total")
+                .Help("Plan requests refused at once (RESOURCE_EXHAUSTED): "
+                      "--max-concurrent-plans were in progress")
+                .Register(registry)) {}
 
 void PlannerMetrics::RecordPlan(absl::string_view robot, absl::string_view type,
                                 absl::string_view result, double seconds) {
@@ -75,6 +80,10 @@ void PlannerMetrics::ObserveRemoteCall(absl::string_view robot, absl::string_vie
       .Add({{"robot", std::string(robot)}, {"method", std::string(method)}},
            metrics::LatencyBucketsSeconds())
       .Observe(seconds);
+}
+
+void PlannerMetrics::RecordShed(absl::string_view robot) {
+  shed_.Add({{"robot", std::string(robot)}}).Increment();
 }
 
 void PlannerMetrics::RecordSceneCheckerBuilt(absl::string_view robot) {

@@ -11,6 +11,8 @@
 //                                                        ObserveRemoteCall
 //   vrc_planner_plans_in_flight{robot}                   gauge
 //   vrc_planner_scene_checkers_built_total{robot}        counter, checker (BVH) builds per scene
+//   vrc_planner_plans_shed_total{robot}                  counter, requests refused at once under
+//                                                        overload (--max-concurrent-plans)
 //
 // Thread-safe.
 #pragma once
@@ -39,6 +41,7 @@ class PlannerMetrics {
   // "CheckStream", "CheckAngles", ...).
   void ObserveRemoteCall(absl::string_view robot, absl::string_view method, double seconds);
   void RecordSceneCheckerBuilt(absl::string_view robot);
+  void RecordShed(absl::string_view robot);
   prometheus::Gauge& in_flight(absl::string_view robot);
 
  private:
@@ -50,6 +53,7 @@ class PlannerMetrics {
   prometheus::Family<prometheus::Histogram>& remote_latency_;
   prometheus::Family<prometheus::Gauge>& in_flight_;
   prometheus::Family<prometheus::Counter>& scene_builds_;
+  prometheus::Family<prometheus::Counter>& shed_;
 };
 
 }  // namespace vrc::planner

@@ -64,6 +64,10 @@ absl::Status ValidatePlannerServiceOptions(const PlannerServiceOptions& options)
     return absl::InvalidArgumentError(
         absl::StrCat("--padding must be >= 0, got ", options.padding_m));
   }
+  if (options.max_concurrent_plans < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--max-concurrent-plans must be >= 1, got ", options.max_concurrent_plans));
+  }
   std::map<std::string, size_t> position_of;
   position_of[NameOf(options)] = 1;
   for (size_t i = 0; i < options.more_robots.size(); ++i) {
@@ -77,7 +81,7 @@ absl::Status ValidatePlannerServiceOptions(const PlannerServiceOptions& options)
 }
 
 PlannerServiceImpl::PlannerServiceImpl(PlannerServiceOptions options)
-    : collision_(options.collision) {
+    : collision_(options.collision), max_concurrent_plans_(options.max_concurrent_plans) {
   std::vector<PlannerRobotOptions> more = std::move(options.more_robots);
   robots_.push_back(std::make_unique<const Robot>(std::move(options)));
   for (PlannerRobotOptions& robot : more) {
@@ -163,11 +167,26 @@ void PlannerServiceImpl::EncodeExecution(const Robot& robot, const v1::PlanReque
   out->set_machinebox(robot.session.options().machinebox->address());
 }
 
+absl::StatusOr<std::shared_ptr<void>> PlannerServiceImpl::Admit(const Robot& robot) {
+  if (plans_in_progress_.fetch_add(1) >= max_concurrent_plans_) {
+    plans_in_progress_.fetch_sub(1);
+    if (robot.session.options().metrics != nullptr) {
+      robot.session.options().metrics->RecordShed(robot.session.robot_name());
+    }
+    return absl::ResourceExhaustedError(
+        absl::StrCat("planner overloaded: ", max_concurrent_plans_,
+                     " plans already in progress (--max-concurrent-plans); try again later"));
+  }
+  return std::shared_ptr<void>(nullptr, [this](void*) { plans_in_progress_.fetch_sub(1); });
+}
+
 grpc::Status PlannerServiceImpl::Plan(grpc::ServerContext* context, const v1::PlanRequest* request,
                                       v1::PlanResponse* response) {
   if (grpc::Status s = AuthorizeExecution(*context, *request); !s.ok()) return s;
   absl::StatusOr<const Robot*> robot = RobotFor(request->robot_name());
   if (!robot.ok()) return ToGrpcStatus(robot.status());
+  const absl::StatusOr<std::shared_ptr<void>> admitted = Admit(**robot);
+  if (!admitted.ok()) return ToGrpcStatus(admitted.status());
   const planner::PlanningSession& session = (*robot)->session;
   const planner::PlanCall call = CallOf(*context, **robot, *request);
   const planner::CallHooks hooks = HooksOf(context);
@@ -187,6 +206,8 @@ grpc::Status PlannerServiceImpl::PlanStream(grpc::ServerContext* context,
   if (grpc::Status s = AuthorizeExecution(*context, *request); !s.ok()) return s;
   absl::StatusOr<const Robot*> robot = RobotFor(request->robot_name());
   if (!robot.ok()) return ToGrpcStatus(robot.status());
+  const absl::StatusOr<std::shared_ptr<void>> admitted = Admit(**robot);
+  if (!admitted.ok()) return ToGrpcStatus(admitted.status());
   const planner::PlanningSession& session = (*robot)->session;
   const planner::PlanCall call = CallOf(*context, **robot, *request);
   const planner::CallHooks hooks = HooksOf(context);

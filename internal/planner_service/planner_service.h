@@ -28,6 +28,7 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <atomic>
 #include <memory>
 #include <string>
 #include <vector>
@@ -63,6 +64,11 @@ struct PlannerServiceOptions : PlannerRobotOptions {
   // Each with its own session (model, factory, machine box); every robot's name
   // (PlanningSession::robot_name) must differ from the others'.
   std::vector<PlannerRobotOptions> more_robots;
+  // Plan requests (Plan, PlanStream) in progress at once, across robots; one more is refused at
+  // once with RESOURCE_EXHAUSTED "planner overloaded: ..." and counted in
+  // vrc_planner_plans_shed_total, rather than sharing the planner's cores ever more thinly until
+  // every plan misses its deadline. >= 1.
+  int max_concurrent_plans = 64;
 };
 
 // ValidatePlanningSessionOptions for every robot, then the padding and the robots' names: OK, or
@@ -106,7 +112,13 @@ class PlannerServiceImpl final : public v1::PlannerService::Service {
                        const planner::PlanReport& plan, const planner::ExecutionSummary& summary,
                        v1::ExecutionResult* out) const;
 
+  // Takes one of the max_concurrent_plans places for the request's duration (the returned holder
+  // gives it back), or RESOURCE_EXHAUSTED naming the bound, counted for `robot`.
+  absl::StatusOr<std::shared_ptr<void>> Admit(const Robot& robot);
+
   const std::string collision_;
+  const int max_concurrent_plans_;
+  std::atomic<int> plans_in_progress_{0};
   std::vector<std::unique_ptr<const Robot>> robots_;  // never empty; [0] the first robot
 };
 
