@@ -67,6 +67,12 @@ vrc_test(vrcbench_elasticity_test SRCS vrcbench_elasticity_test.cc
   DEPS vrc::testing nlohmann_json::nlohmann_json)
 add_dependencies(vrcbench_elasticity_test vrcbench collisiond vrc_robot_data vrc_data)
 
+# vrcbench robots (issue 15): two robots planning at once through a real planner on a real
+# `collisiond --robot none` pod, read back from a real Prometheus (skips that part without one).
+vrc_test(vrcbench_robots_test SRCS vrcbench_robots_test.cc
+  DEPS vrc::testing nlohmann_json::nlohmann_json)
+add_dependencies(vrcbench_robots_test vrcbench collisiond planner vrc_robot_data vrc_data)
+
 # Availability under abuse (issue 16): the real servers under a small descriptor limit (prlimit).
 vrc_test(abuse_test SRCS abuse_test.cc
   DEPS vrc::testing vrc::metrics_client vrc::scene vrc::proto gRPC::grpc++ absl::strings)

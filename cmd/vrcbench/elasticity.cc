@@ -162,25 +162,6 @@ struct ClientResult {
   absl::Status status;
 };
 
-// The pods' file_sd target list: the pods of row `row`, labelled with it.
-absl::Status WriteTargets(const std::string& path, const std::vector<std::string>& addresses,
-                          int row, int pods) {
-  const nlohmann::json targets = nlohmann::json::array(
-      {{{"targets", addresses},
-        {"labels", {{"row", absl::StrCat(row)}, {"pods", absl::StrCat(pods)}}}}});
-  // Written aside and renamed: Prometheus's file watcher must never read half a file.
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp);
-    out << targets.dump(1) << "\n";
-    if (!out) return absl::InternalError(absl::StrCat("cannot write ", tmp));
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    return absl::InternalError(absl::StrCat("cannot rename ", tmp, " to ", path));
-  }
-  return absl::OkStatus();
-}
-
 struct Shared {
   const Config& config;
   const cli::Problem& problem;
@@ -220,7 +201,10 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
   }
   std::fprintf(stderr, "vrcbench elasticity: %d pod(s) at %s, metrics %s\n", pod_count,
                target.c_str(), absl::StrJoin(metrics, ",").c_str());
-  if (absl::Status st = WriteTargets(s.targets_path, metrics, row_index, pod_count); !st.ok()) {
+  if (absl::Status st =
+          WriteFileSdTargets(s.targets_path, metrics,
+                             {{"row", absl::StrCat(row_index)}, {"pods", absl::StrCat(pod_count)}});
+      !st.ok()) {
     return st;
   }
   const std::string selector =
@@ -504,22 +488,44 @@ absl::StatusOr<nlohmann::json> RunRow(const Shared& s, int row_index, int pod_co
   return row;
 }
 
-// "1,2,4" -> {1, 2, 4}; INVALID_ARGUMENT naming a bad entry.
-absl::StatusOr<std::vector<int>> ParsePodCounts(const std::string& text) {
+std::string Cell(double v, int decimals) {
+  if (!std::isfinite(v)) return "-";
+  return absl::StrFormat("%.*f", decimals, v);
+}
+
+}  // namespace
+
+absl::Status WriteFileSdTargets(const std::string& path, const std::vector<std::string>& addresses,
+                                const std::map<std::string, std::string>& labels) {
+  const nlohmann::json targets =
+      nlohmann::json::array({{{"targets", addresses}, {"labels", labels}}});
+  // Written aside and renamed: Prometheus's file watcher must never read half a file.
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp);
+    out << targets.dump(1) << "\n";
+    if (!out) return absl::InternalError(absl::StrCat("cannot write ", tmp));
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    return absl::InternalError(absl::StrCat("cannot rename ", tmp, " to ", path));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::vector<int>> ParseCounts(const std::string& flag, const std::string& text) {
   std::vector<int> out;
   for (absl::string_view entry : absl::StrSplit(text, ',', absl::SkipEmpty())) {
     int k = 0;
     if (!absl::SimpleAtoi(entry, &k) || k < 1 || k > 64) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("--pods: '", entry, "' is not a pod count of 1..64"));
+      return absl::InvalidArgumentError(absl::StrCat(
+          "--", flag, ": '", entry, "' is not a ", flag == "pods" ? "pod " : "", "count of 1..64"));
     }
     out.push_back(k);
   }
-  if (out.empty()) return absl::InvalidArgumentError("--pods is empty");
+  if (out.empty()) return absl::InvalidArgumentError(absl::StrCat("--", flag, " is empty"));
   return out;
 }
 
-// The prometheus binary: the flag's, else the first on PATH. NOT_FOUND saying so.
 absl::StatusOr<std::string> FindPrometheus(const std::string& flag) {
   if (!flag.empty()) return flag;
   absl::StatusOr<std::string> found = process::FindOnPath("prometheus");
@@ -529,23 +535,20 @@ absl::StatusOr<std::string> FindPrometheus(const std::string& flag) {
       "--prometheus PATH)");
 }
 
-// A temp directory removed with everything in it when destroyed (unless kept).
-struct TempDir {
-  std::string path;
-  bool keep = false;
-  ~TempDir() {
-    if (path.empty() || keep) return;
-    std::error_code ec;
-    std::filesystem::remove_all(path, ec);
-  }
-};
-
-std::string Cell(double v, int decimals) {
-  if (!std::isfinite(v)) return "-";
-  return absl::StrFormat("%.*f", decimals, v);
+TempDir::~TempDir() {
+  if (path.empty() || keep) return;
+  std::error_code ec;
+  std::filesystem::remove_all(path, ec);
 }
 
-}  // namespace
+absl::StatusOr<std::string> MakeTempDir(const std::string& prefix) {
+  const char* base = std::getenv("TMPDIR");
+  std::string templ = absl::StrCat(base && *base ? base : "/tmp", "/", prefix, "-XXXXXX");
+  if (mkdtemp(templ.data()) == nullptr) {
+    return absl::InternalError(absl::StrCat("mkdtemp ", templ, " failed"));
+  }
+  return templ;
+}
 
 int Elasticity(const std::vector<std::string>& args) {
   cli::FlagSet flags("vrcbench elasticity [flags]");
@@ -593,7 +596,7 @@ int Elasticity(const std::vector<std::string>& args) {
   }
   if (absl::Status st = flags.ExpectNoPositional(); !st.ok()) return Fail(2, st);
   if (config.collision_target.empty()) {
-    absl::StatusOr<std::vector<int>> counts = ParsePodCounts(pods_text);
+    absl::StatusOr<std::vector<int>> counts = ParseCounts("pods", pods_text);
     if (!counts.ok()) return Fail(2, counts.status());
     config.pod_counts = *counts;
     if (!metrics_text.empty()) {
@@ -681,15 +684,14 @@ int Elasticity(const std::vector<std::string>& args) {
   TempDir tmp;
   tmp.keep = keep_tmp;
   {
-    const char* base = std::getenv("TMPDIR");
-    std::string templ = absl::StrCat(base && *base ? base : "/tmp", "/vrcbench-elasticity-XXXXXX");
-    if (mkdtemp(templ.data()) == nullptr) {
-      return Fail(1, absl::InternalError(absl::StrCat("mkdtemp ", templ, " failed")));
-    }
-    tmp.path = templ;
+    absl::StatusOr<std::string> dir = MakeTempDir("vrcbench-elasticity");
+    if (!dir.ok()) return Fail(1, dir.status());
+    tmp.path = *dir;
   }
   const std::string targets_path = tmp.path + "/collisiond-targets.json";
-  if (absl::Status st = WriteTargets(targets_path, {}, -1, 0); !st.ok()) return Fail(1, st);
+  if (absl::Status st = WriteFileSdTargets(targets_path, {}, {{"row", "-1"}, {"pods", "0"}});
+      !st.ok())
+    return Fail(1, st);
   const int interval_ms = static_cast<int>(std::lround(config.scrape_interval_s * 1e3));
   const std::string config_yaml = absl::StrFormat(
       "# written by vrcbench elasticity\n"

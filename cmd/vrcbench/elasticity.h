@@ -30,8 +30,12 @@
 // ElasticitySvg shares no state.
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
 
 namespace vrc::bench {
 
@@ -52,6 +56,25 @@ struct ElasticityPoint {
 // 0 caps the linear-scaling line there (pods of one worker thread on this many cores); 0: no cap.
 std::string ElasticitySvg(const std::vector<ElasticityPoint>& points, const std::string& subtitle,
                           int machine_cores = 0);
+
+// Shared with the other Prometheus benches (robots.h):
+// "1,2,4" -> {1, 2, 4}; INVALID_ARGUMENT naming --`flag` and a bad entry (not an integer 1..64),
+// or an empty list.
+absl::StatusOr<std::vector<int>> ParseCounts(const std::string& flag, const std::string& text);
+// The prometheus binary: `flag` when set, else the first on PATH; NOT_FOUND saying so.
+absl::StatusOr<std::string> FindPrometheus(const std::string& flag);
+// A Prometheus file_sd target list at `path`: `addresses` (HOST:PORT) with `labels`, written
+// aside and renamed (the watcher never reads half a file). INTERNAL naming the file.
+absl::Status WriteFileSdTargets(const std::string& path, const std::vector<std::string>& addresses,
+                                const std::map<std::string, std::string>& labels);
+// A fresh directory $TMPDIR/PREFIX-XXXXXX (TMPDIR unset: /tmp); INTERNAL when mkdtemp fails.
+absl::StatusOr<std::string> MakeTempDir(const std::string& prefix);
+// A directory removed with everything in it when destroyed (unless `keep`, or `path` empty).
+struct TempDir {
+  std::string path;
+  bool keep = false;
+  ~TempDir();
+};
 
 // `vrcbench elasticity [flags]`; the process exit code (0 ok, 1 a run or a cross-check failed,
 // 2 bad usage).

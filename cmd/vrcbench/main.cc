@@ -25,6 +25,10 @@
 //       Checks per second, p50/p99 query latency and planning time against the number of
 //       collisiond pods, read back from a real Prometheus server scraping them and cross-checked
 //       against the bench's own counts; an SVG plot (see elasticity.h).
+//   vrcbench robots [--robots 2] [--pods 1,2] [--seconds 5] [--type connect|rrt] [--json]
+//       R robots planning at once through one planner on K `collisiond --robot none` pods:
+//       plans per second and p50/p99 planning time read back from Prometheus, per robot too
+//       (see robots.h).
 //   vrcbench mbm --robot URDF --srdf SRDF --group GROUP --package-path DIR --problems DIR
 //                [--families a,b] [--problems-per-family N] [--planners connect,ompl-rrtconnect]
 //                [--time-limit S] [--json] [--ompl-log FILE]
@@ -48,6 +52,7 @@
 #include "absl/strings/str_split.h"
 #include "cmd/vrcbench/elasticity.h"
 #include "cmd/vrcbench/mbm.h"
+#include "cmd/vrcbench/robots.h"
 #include "cmd/vrcbench/setpoints.h"
 #include "internal/cli/flags.h"
 #include "internal/cli/plan_command.h"
@@ -76,6 +81,7 @@ constexpr char kUsage[] =
     "  roundtrip   one check: in-process, unary call, stream message (per-call overhead)\n"
     "  setpoints   machine box setpoint latency, cycle jitter, missed cycles at 25/4/1 ms\n"
     "  elasticity  checks/s and latency against 1..K pods, read back from a real Prometheus\n"
+    "  robots      R robots planning at once on one planner and K pods (see robots.h)\n"
     "  mbm         MotionBenchMaker problems: CONNECT beside OMPL on the same checker (see "
     "mbm.h)\n";
 
@@ -904,6 +910,7 @@ int main(int argc, char** argv) {
   if (experiment == "roundtrip") return vrc::Roundtrip(args);
   if (experiment == "setpoints") return vrc::bench::Setpoints(args);
   if (experiment == "elasticity") return vrc::bench::Elasticity(args);
+  if (experiment == "robots") return vrc::bench::Robots(args);
   if (experiment == "mbm") return vrc::bench::Mbm(args);
   std::fprintf(stderr, "vrcbench: unknown experiment '%s'\n%s", experiment.c_str(), vrc::kUsage);
   return 2;
