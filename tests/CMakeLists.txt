@@ -73,6 +73,12 @@ vrc_test(vrcbench_robots_test SRCS vrcbench_robots_test.cc
   DEPS vrc::testing nlohmann_json::nlohmann_json)
 add_dependencies(vrcbench_robots_test vrcbench collisiond planner vrc_robot_data vrc_data)
 
+# hmi status on a pool of `collisiond --robot none` pods behind a planner of two robots (the
+# deployments' shape): healthy, not a model mismatch.
+vrc_test(hmi_status_any_robot_test SRCS hmi_status_any_robot_test.cc
+  DEPS vrc::testing nlohmann_json::nlohmann_json)
+add_dependencies(hmi_status_any_robot_test hmi collisiond planner vrc_robot_data vrc_data)
+
 # Availability under abuse (issue 16): the real servers under a small descriptor limit (prlimit).
 vrc_test(abuse_test SRCS abuse_test.cc
   DEPS vrc::testing vrc::metrics_client vrc::scene vrc::proto gRPC::grpc++ absl::strings)

@@ -28,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
@@ -350,6 +351,13 @@ ServiceStatus CollisiondStatus(const std::string& target, double timeout_s) {
   SetTimeout(&context, timeout_s);
   v1::ModelInfo info;
   const grpc::Status s = stub->GetModelInfo(&context, v1::GetModelInfoRequest(), &info);
+  // A pod started with --robot none holds no model of its own: it serves the models its clients
+  // send (by hash), so there is none to report or to match against the planner's.
+  if (s.error_code() == grpc::StatusCode::INVALID_ARGUMENT &&
+      absl::StrContains(s.error_message(), "--robot none")) {
+    st.details = {{"robot", "none (serves the models its clients send)"}};
+    return st;
+  }
   if (!s.ok()) {
     st.error = absl::StrCat("GetModelInfo: ", rpc::FromGrpcStatus(s).ToString());
     return st;
@@ -394,8 +402,8 @@ int Status(const std::vector<std::string>& args) {
   for (const std::string& target : collisiond) {
     services.push_back(CollisiondStatus(target, timeout_s));
   }
-  // Every pod must carry one of the planner's models (the planner refuses others when it
-  // starts).
+  // Every pod started with a robot must carry one of the planner's models (the planner refuses
+  // others when it starts); a pod started with --robot none serves any.
   std::vector<std::string> problems;
   for (const ServiceStatus& s : services) {
     if (!s.ok())
@@ -404,8 +412,9 @@ int Status(const std::vector<std::string>& args) {
   if (!planner.empty() && services[0].ok()) {
     for (size_t i = 1; i < services.size(); ++i) {
       const std::vector<std::string>& planner_models = services[0].model_hashes;
-      if (services[i].ok() && std::find(planner_models.begin(), planner_models.end(),
-                                        services[i].model_hash) == planner_models.end()) {
+      if (services[i].ok() && !services[i].model_hash.empty() &&
+          std::find(planner_models.begin(), planner_models.end(), services[i].model_hash) ==
+              planner_models.end()) {
         problems.push_back(absl::StrCat("collisiond ", services[i].target, " has model ",
                                         services[i].model_hash, ", the planner ",
                                         absl::StrJoin(planner_models, " or ")));
@@ -430,6 +439,8 @@ int Status(const std::vector<std::string>& args) {
       std::string line = absl::StrFormat("%-10s %-24s %s", s.kind, s.target, s.health);
       if (!s.model_hash.empty()) {
         absl::StrAppend(&line, "  robot ", s.robot_name, "  model ", s.model_hash);
+      } else if (s.kind == "collisiond" && s.details.contains("robot")) {
+        absl::StrAppend(&line, "  robot ", s.details["robot"].get<std::string>());
       }
       if (s.kind == "planner" && s.details.contains("collision")) {
         absl::StrAppend(&line, "  collision ", s.details["collision"].get<std::string>());

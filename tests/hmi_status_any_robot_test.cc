@@ -1,0 +1,69 @@
+// `hmi status` against the deployments' shape (issue 15): a pool of `collisiond --robot none`
+// pods (no model of their own) behind a planner of two robots. The pod is SERVING and reported
+// as serving any robot, not as a problem; a pod started with a robot the planner does not plan
+// for is still one.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "internal/testing/service_process.h"
+
+namespace vrc {
+namespace {
+
+using testing::Bin;
+using testing::Exec;
+using testing::ExecResult;
+using ::testing::HasSubstr;
+
+std::string ShareDir() { return std::string(VRC_BINARY_DIR) + "/share/vrc"; }
+
+TEST(HmiStatusAnyRobot, APodOfNoRobotBehindAPlannerOfTwoIsHealthy) {
+  auto pod = testing::ServiceProcess::Start(
+      Bin("collisiond"),
+      {"--robot", "none", "--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none"});
+  ASSERT_TRUE(pod.ok()) << pod.status();
+  auto planner = testing::ServiceProcess::Start(
+      Bin("planner"), {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none",
+                       "--robots", ShareDir() + "/cells/two-arms.yaml", "--collision", "batch",
+                       "--collision-target", "ipv4:" + (*pod)->address()});
+  ASSERT_TRUE(planner.ok()) << planner.status();
+  const std::string status = Bin("hmi") + " status --plaintext --planner " + (*planner)->address() +
+                             " --collisiond ipv4:" + (*pod)->address();
+  const ExecResult json = Exec(status + " --json");
+  ASSERT_EQ(json.exit_code, 0) << json.out;
+  const nlohmann::json j = nlohmann::json::parse(json.out);
+  EXPECT_TRUE(j["ok"].get<bool>());
+  EXPECT_TRUE(j["problems"].empty()) << json.out;
+  ASSERT_EQ(j["services"].size(), 2u);
+  const nlohmann::json& collisiond = j["services"][1];
+  EXPECT_EQ(collisiond["kind"], "collisiond");
+  EXPECT_EQ(collisiond["health"], "SERVING");
+  EXPECT_EQ(collisiond["model_hash"], "");
+  EXPECT_THAT(collisiond["details"]["robot"].get<std::string>(),
+              HasSubstr("serves the models its clients send"));
+  const ExecResult text = Exec(status);
+  EXPECT_EQ(text.exit_code, 0) << text.out;
+  EXPECT_THAT(text.out, HasSubstr("robot none (serves the models its clients send)"));
+}
+
+TEST(HmiStatusAnyRobot, APodOfAnotherRobotIsStillAProblem) {
+  // The bundled arm with padding: another model hash than the planner's robots.
+  auto pod = testing::ServiceProcess::Start(
+      Bin("collisiond"),
+      {"--padding", "0.01", "--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none"});
+  ASSERT_TRUE(pod.ok()) << pod.status();
+  auto planner = testing::ServiceProcess::Start(
+      Bin("planner"), {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none",
+                       "--robots", ShareDir() + "/cells/two-arms.yaml"});
+  ASSERT_TRUE(planner.ok()) << planner.status();
+  const ExecResult r = Exec(Bin("hmi") + " status --plaintext --planner " + (*planner)->address() +
+                            " --collisiond ipv4:" + (*pod)->address() + " 2>&1");
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("problem: collisiond ipv4:" + (*pod)->address() + " has model"));
+}
+
+}  // namespace
+}  // namespace vrc
