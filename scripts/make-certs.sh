@@ -4,7 +4,8 @@
 #   DIR/NAME.pem, DIR/NAME.key            for NAME in collisiond planner machinebox operator viewer
 # Each leaf certificate carries the URI SAN spiffe://vrc/NAME (the identity the servers see, see
 # internal/rpc/tls.h) and the DNS SANs localhost, NAME and the Kubernetes service names
-# NAME.vrc.svc(.cluster.local), plus the IP SAN 127.0.0.1, so that it serves as a server's and as a
+# NAME.vrc.svc(.cluster.local) (machinebox: also machinebox-arm-left/-right, the compose stack's
+# per-robot boxes), plus the IP SAN 127.0.0.1, so that it serves as a server's and as a
 # client's certificate on loopback, in Compose and in the cluster.
 #
 #   scripts/make-certs.sh DIR [--days N] [--names "a b c"] [--ca-subject "/CN=..."]
@@ -50,12 +51,18 @@ if [[ ! -f $dir/ca.pem || ! -f $dir/ca.key ]]; then
 fi
 
 for name in $names; do
+  # The machine box's certificate also names every robot's box (compose's services
+  # machinebox-arm-left/-right share it; in the cluster each has its own, components/tls).
+  boxes=""
+  if [[ $name == machinebox ]]; then
+    for b in machinebox-arm-left machinebox-arm-right; do boxes="$boxes,DNS:$b,DNS:$b.vrc.svc.cluster.local"; done
+  fi
   ext=$(mktemp)
   cat >"$ext" <<EXT
 basicConstraints=critical,CA:FALSE
 keyUsage=critical,digitalSignature,keyEncipherment
 extendedKeyUsage=serverAuth,clientAuth
-subjectAltName=URI:spiffe://vrc/$name,DNS:localhost,DNS:$name,DNS:$name.vrc.svc,DNS:$name.vrc.svc.cluster.local,IP:127.0.0.1
+subjectAltName=URI:spiffe://vrc/$name,DNS:localhost,DNS:$name,DNS:$name.vrc.svc,DNS:$name.vrc.svc.cluster.local$boxes,IP:127.0.0.1
 EXT
   # Written beside and renamed into place, key before certificate: a server watching the files
   # (--tls-cert, --tls-key) never reads a half-written file.

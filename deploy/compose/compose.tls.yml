@@ -23,6 +23,8 @@ services:
       - --listen=0.0.0.0:50051
       - --metrics-listen=0.0.0.0:9151
       - --threads=1
+      - --robot=none
+      - --model-cache-mib=64
       - --tls-cert=/etc/vrc/tls/collisiond.pem
       - --tls-key=/etc/vrc/tls/collisiond.key
       - --tls-ca=/etc/vrc/tls/ca.pem
@@ -34,23 +36,40 @@ services:
       - planner
       - --listen=0.0.0.0:50052
       - --metrics-listen=0.0.0.0:9152
-      - --scenario=pick-place
+      - --robots=/etc/vrc/robots/robots.yaml
+      - --scene=/opt/vrc/share/vrc/scenes/pick-place.yaml
       - --collision=batch
       - --collision-target=dns:///collisiond:50051
-      - --machinebox=machinebox:50053
       - --tls-cert=/etc/vrc/tls/planner.pem
       - --tls-key=/etc/vrc/tls/planner.key
       - --tls-ca=/etc/vrc/tls/ca.pem
       - --authz-policy=/etc/vrc/authz/authz-policy.yaml
     volumes: *tls-volumes
 
-  machinebox:
+  # Both boxes share the machinebox certificate (it names machinebox-arm-left/-right too).
+  machinebox-arm-left:
     command:
       - machinebox
       - --listen=0.0.0.0:50053
       - --metrics-listen=0.0.0.0:9153
       - --can=virtual
-      - --can-log=/var/log/vrc/box.candump
+      - --can-log=/var/log/vrc/arm-left.candump
+      - --tls-cert=/etc/vrc/tls/machinebox.pem
+      - --tls-key=/etc/vrc/tls/machinebox.key
+      - --tls-ca=/etc/vrc/tls/ca.pem
+      - --authz-policy=/etc/vrc/authz/authz-policy.yaml
+    volumes:
+      - candump:/var/log/vrc
+      - ./certs:/etc/vrc/tls:ro
+      - ../security:/etc/vrc/authz:ro
+
+  machinebox-arm-right:
+    command:
+      - machinebox
+      - --listen=0.0.0.0:50053
+      - --metrics-listen=0.0.0.0:9153
+      - --can=virtual
+      - --can-log=/var/log/vrc/arm-right.candump
       - --tls-cert=/etc/vrc/tls/machinebox.pem
       - --tls-key=/etc/vrc/tls/machinebox.key
       - --tls-ca=/etc/vrc/tls/ca.pem

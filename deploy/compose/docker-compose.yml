@@ -1,5 +1,6 @@
-# vrc with compose: collisiond replicas behind DNS, a planner balancing across them, a machine
-# box on the virtual bus, Prometheus and Grafana; an nginx gRPC front in the "front" profile.
+# vrc with compose: collisiond replicas behind DNS serving every robot (--robot none), a planner
+# for two robots (robots.yaml) balancing across them, one machine box per robot on its own
+# virtual bus, Prometheus and Grafana; an nginx gRPC front in the "front" profile.
 #   docker compose up -d --scale collisiond=4          (or docker-compose / podman-compose)
 #   docker compose --profile front up -d               (adds nginx on :8080 in front of the planner)
 # Image: vrc:latest (every binary on PATH, bundled data in /opt/vrc/share/vrc), built by
@@ -25,6 +26,9 @@ services:
       - --listen=0.0.0.0:50051
       - --metrics-listen=0.0.0.0:9151
       - --threads=1
+      # One pool for every robot: no robot preloaded, the planner sends each robot's model.
+      - --robot=none
+      - --model-cache-mib=64
     expose: ["50051", "9151"]
     stop_grace_period: 10s
 
@@ -37,15 +41,19 @@ services:
       - --plaintext  # compose.tls.yml: mutual TLS
       - --listen=0.0.0.0:50052
       - --metrics-listen=0.0.0.0:9152
-      - --scenario=pick-place
+      # Two robots (robots.yaml, mounted), each with its own box; one pool of pods for both.
+      - --robots=/etc/vrc/robots/robots.yaml
+      - --scene=/opt/vrc/share/vrc/scenes/pick-place.yaml
       - --collision=batch
       - --collision-target=dns:///collisiond:50051
-      - --machinebox=machinebox:50053
-    depends_on: [collisiond, machinebox]
+    volumes:
+      - ./robots.yaml:/etc/vrc/robots/robots.yaml:ro
+    depends_on: [collisiond, machinebox-arm-left, machinebox-arm-right]
     ports: ["127.0.0.1:50052:50052"]
     stop_grace_period: 25s
 
-  machinebox:
+  # The box of robot arm_left (robots.yaml), on its own virtual bus.
+  machinebox-arm-left: &machinebox
     <<: *vrc
     command:
       - machinebox
@@ -53,7 +61,7 @@ services:
       - --listen=0.0.0.0:50053
       - --metrics-listen=0.0.0.0:9153
       - --can=virtual
-      - --can-log=/var/log/vrc/box.candump
+      - --can-log=/var/log/vrc/arm-left.candump
     volumes:
       - candump:/var/log/vrc
     ports: ["127.0.0.1:50053:50053"]
@@ -70,6 +78,18 @@ services:
       rtprio: 50
     stop_grace_period: 15s
 
+  # The box of robot arm_right: the same, its own bus and log, published on 50054.
+  machinebox-arm-right:
+    <<: *machinebox
+    command:
+      - machinebox
+      - --plaintext  # compose.tls.yml: mutual TLS
+      - --listen=0.0.0.0:50053
+      - --metrics-listen=0.0.0.0:9153
+      - --can=virtual
+      - --can-log=/var/log/vrc/arm-right.candump
+    ports: ["127.0.0.1:50054:50053"]
+
   prometheus:
     image: prom/prometheus:v2.53.0
     command:
@@ -80,7 +100,7 @@ services:
       - ../prometheus:/etc/prometheus:ro
       - prometheus:/prometheus
     ports: ["127.0.0.1:9090:9090"]
-    depends_on: [collisiond, planner, machinebox]
+    depends_on: [collisiond, planner, machinebox-arm-left, machinebox-arm-right]
     restart: on-failure
 
   grafana:

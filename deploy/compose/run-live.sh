@@ -71,9 +71,9 @@ down() { compose down -v >/dev/null 2>&1; podman network rm -f "$NET" >/dev/null
 if [ "$keep" -eq 0 ]; then trap down EXIT; fi
 down   # a stack left over from a --keep run
 
-step "podman-compose up: $REPLICAS collisiond, machinebox, planner, prometheus"
+step "podman-compose up: $REPLICAS collisiond, machinebox-arm-left/-right, planner, prometheus"
 echo "note grafana and nginx skipped: grafana/grafana and nginx images need a registry this machine cannot reach, and Debian 12 packages no Grafana"
-if ! compose up -d collisiond machinebox planner prometheus >"/tmp/$PROJECT-up.log" 2>&1; then
+if ! compose up -d collisiond machinebox-arm-left machinebox-arm-right planner prometheus >"/tmp/$PROJECT-up.log" 2>&1; then
   tail -20 "/tmp/$PROJECT-up.log"
   fail "podman-compose up (log /tmp/$PROJECT-up.log)"
   exit 1
@@ -137,7 +137,7 @@ for r in d["data"]["result"]:
     print(m.get("job", "-"), m.get("instance", "-"), r["value"][1])'
 }
 # dns_sd_configs refreshes every 10 s and scrapes every 5 s: give it a few rounds.
-want=$((REPLICAS + 3))
+want=$((REPLICAS + 4))
 until=$((SECONDS + 60))
 while [ $SECONDS -lt $until ]; do
   up="$(query 'up')"

@@ -17,7 +17,11 @@ scrape_configs:
       - targets: ["planner:9152"]
   - job_name: machinebox
     static_configs:
-      - targets: ["machinebox:9153"]
+      # One box per robot (compose: machinebox-arm-left/-right); the robot label names it.
+      - targets: ["machinebox-arm-left:9153"]
+        labels: {robot: arm_left}
+      - targets: ["machinebox-arm-right:9153"]
+        labels: {robot: arm_right}
   - job_name: prometheus
     static_configs:
       - targets: ["localhost:9090"]

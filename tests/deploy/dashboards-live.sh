@@ -73,7 +73,7 @@ done
 sleep 4   # scrapes (1 s) and two rule evaluations after the traffic
 
 # Panels that this traffic must feed (the rest may be empty: no errors, no stream setpoints ...).
-must='collisiond pods up|CD queries / s \(total\)|CD queries / s per pod|Check latency quantiles|Batch sizes|Planning duration by planner and result|Plans by result|Planner -> pod call latency|Cycle jitter and period|CAN frames / s|Pods up by service'
+must='collisiond pods up|CD queries / s \(total\)|CD queries / s per pod|Check latency quantiles|Batch sizes|Planning duration by robot and result|Plans by robot and result|Planner -> pod call latency by robot|Cycle jitter and period|CAN frames / s|Pods up by service'
 (cd "$ROOT/tools/deploy-validate" && node --input-type=module -e '
   import { readFileSync } from "node:fs";
   const [dash, api, must] = process.argv.slice(1);

@@ -86,7 +86,7 @@ for o in "${overlays[@]}"; do
   f="${o#*=}"
   node --input-type=module -e '
     import { readFileSync } from "node:fs";
-    import { parseAllDocuments } from "yaml";
+    import { parse, parseAllDocuments } from "yaml";
     const objs = parseAllDocuments(readFileSync(process.argv[1], "utf8")).map((d) => d.toJS()).filter(Boolean);
     const get = (k, n) => objs.find((o) => o.kind === k && o.metadata.name === n);
     const errs = [];
@@ -97,22 +97,54 @@ for o in "${overlays[@]}"; do
     if (!args.includes("--collision=batch")) errs.push("planner does not use --collision=batch");
     if (!args.includes("--collision-target=dns:///collisiond.vrc.svc.cluster.local:50051"))
       errs.push("planner --collision-target is not the headless Service");
-    const box = get("Deployment", "machinebox")?.spec.template.spec;
-    if (!box?.hostNetwork) errs.push("machinebox is not on the host network");
-    if (!box?.nodeSelector || Object.keys(box.nodeSelector).length === 0) errs.push("machinebox has no nodeSelector");
-    if (!(box?.containers[0].args || []).includes("--can=socketcan:can0")) errs.push("machinebox is not on socketcan:can0");
-    if (get("Deployment", "machinebox")?.spec.replicas !== 1) errs.push("machinebox replicas is not 1");
+    // One pool for every robot: the pods preload no robot and mount no robot files.
+    const pod = get("Deployment", "collisiond")?.spec.template.spec;
+    if (!(pod?.containers[0].args || []).includes("--robot=none")) errs.push("collisiond does not start with --robot=none");
+    if ((pod?.volumes || []).some((v) => v.configMap?.name?.startsWith("vrc-robot")))
+      errs.push("collisiond mounts a robot ConfigMap");
+    if (!args.includes("--robots=/etc/vrc/robots/robots.yaml")) errs.push("planner has no --robots=/etc/vrc/robots/robots.yaml");
+    if (/--(scenario|robot|machinebox)=/.test(args)) errs.push("planner has single-robot flags beside --robots");
+    // The list (ConfigMap vrc-robots): every robot has a box, named by the DNS of a rendered
+    // Service that selects exactly one machinebox Deployment; each box pinned to its own node,
+    // on the host network, on can0, once, behind its own NetworkPolicy.
+    const matches = (sel, labels) => sel && Object.entries(sel).every(([k, v]) => labels?.[k] === v);
+    const list = objs.find((o) => o.kind === "ConfigMap" && o.metadata.name.startsWith("vrc-robots"));
+    const robots = list ? parse(list.data["robots.yaml"]) : [];
+    if (!Array.isArray(robots) || robots.length < 2) errs.push("the vrc-robots list names fewer than 2 robots");
+    const boxes = objs.filter((o) => o.kind === "Deployment" && o.spec.template.metadata.labels["app.kubernetes.io/name"] === "machinebox");
+    if (boxes.length !== (robots || []).length) errs.push(`${boxes.length} machinebox Deployments for ${(robots || []).length} robots`);
+    const nodes = new Set();
+    for (const r of robots || []) {
+      const m = /^([a-z0-9-]+)\.vrc\.svc\.cluster\.local:(\d+)$/.exec(r.machinebox || "");
+      if (!m) { errs.push(`robot ${r.name}: machinebox ${r.machinebox} is not SERVICE.vrc.svc.cluster.local:PORT`); continue; }
+      const svc = get("Service", m[1]);
+      if (!svc) { errs.push(`robot ${r.name}: no Service ${m[1]}`); continue; }
+      if (!svc.spec.ports.some((p) => String(p.port) === m[2])) errs.push(`robot ${r.name}: Service ${m[1]} has no port ${m[2]}`);
+      const selected = boxes.filter((b) => matches(svc.spec.selector, b.spec.template.metadata.labels));
+      if (selected.length !== 1) { errs.push(`robot ${r.name}: Service ${m[1]} selects ${selected.length} boxes`); continue; }
+      const d = selected[0], box = d.spec.template.spec;
+      if (!box.hostNetwork) errs.push(`${d.metadata.name} is not on the host network`);
+      if (!box.nodeSelector || Object.keys(box.nodeSelector).length === 0) errs.push(`${d.metadata.name} has no nodeSelector`);
+      nodes.add(JSON.stringify(box.nodeSelector));
+      if (!(box.containers[0].args || []).includes("--can=socketcan:can0")) errs.push(`${d.metadata.name} is not on socketcan:can0`);
+      if (d.spec.replicas !== 1) errs.push(`${d.metadata.name} replicas is not 1`);
+      const labels = d.spec.template.metadata.labels;
+      const policies = objs.filter((o) => o.kind === "NetworkPolicy" && matches(o.spec.podSelector.matchLabels, labels));
+      if (!policies.some((o) => o.metadata.name === d.metadata.name)) errs.push(`no NetworkPolicy ${d.metadata.name} selecting its pods`);
+      for (const o of boxes) if (o !== d && policies.some((p) => matches(p.spec.podSelector.matchLabels, o.spec.template.metadata.labels)))
+        errs.push(`the NetworkPolicy of ${d.metadata.name} also selects ${o.metadata.name}`);
+    }
+    if (nodes.size !== boxes.length) errs.push("two machine boxes share a nodeSelector");
     const hpa = get("HorizontalPodAutoscaler", "collisiond");
     const kinds = (hpa?.spec.metrics || []).map((m) => m.type).sort().join(",");
     if (kinds !== "Pods,Resource") errs.push(`collisiond HPA metrics are ${kinds}, want Pods (custom) and Resource (cpu)`);
     if (!get("PodDisruptionBudget", "collisiond")) errs.push("no collisiond PodDisruptionBudget");
-    if (!get("NetworkPolicy", "machinebox")) errs.push("no machinebox NetworkPolicy");
     if (!objs.some((o) => o.kind === "ConfigMap" && o.metadata.name.startsWith("vrc-prometheus-adapter-rules")))
       errs.push("no prometheus-adapter rules ConfigMap");
     if (!objs.some((o) => o.kind === "ServiceMonitor")) errs.push("no ServiceMonitor");
     if (errs.length) { console.log(errs.join("; ")); process.exit(1); }
   ' "$f" >"$TMP/req.out" 2>&1 \
-    && pass "overlay $name: headless collisiond, planner on dns:/// batch, pinned host-network box, HPA cpu+custom, PDB, policy, adapter rules, ServiceMonitor" \
+    && pass "overlay $name: headless collisiond --robot=none, planner --robots on dns:/// batch, one pinned host-network box per listed robot behind its Service and policy, HPA cpu+custom, PDB, adapter rules, ServiceMonitor" \
     || fail "overlay $name: $(cat "$TMP/req.out")"
 done
 
@@ -129,8 +161,12 @@ for o in "${overlays[@]}"; do
     const errs = [];
     for (const id of ["operator", "viewer"])
       if (!certs.some((c) => (c.spec.uris || []).includes(`spiffe://vrc/${id}`))) errs.push(`no certificate for spiffe://vrc/${id}`);
-    for (const name of ["collisiond", "planner", "machinebox"]) {
+    // Every robot box is a machinebox identity whose certificate names its own Service.
+    const boxes = objs.filter((o) => o.kind === "Deployment" && o.spec.template.metadata.labels["app.kubernetes.io/name"] === "machinebox").map((o) => o.metadata.name);
+    if (boxes.length < 2) errs.push(`${boxes.length} machine boxes rendered, want one per robot`);
+    for (const name of ["collisiond", "planner", ...boxes]) {
       const d = objs.find((o) => o.kind === "Deployment" && o.metadata.name === name);
+      const id = boxes.includes(name) ? "machinebox" : name;
       const pod = d.spec.template.spec, c = pod.containers[0], args = c.args || [];
       const flag = (f) => args.find((a) => a.startsWith(`--${f}=`));
       if (args.includes("--plaintext")) errs.push(`${name}: still --plaintext`);
@@ -145,13 +181,13 @@ for o in "${overlays[@]}"; do
       const vol = (pod.volumes || []).find((v) => v.name === mount?.name);
       const cert = certs.find((x) => x.spec.secretName === vol?.secret?.secretName);
       if (!cert) errs.push(`${name}: no Certificate Secret mounted at ${dir}`);
-      else if (!(cert.spec.uris || []).includes(`spiffe://vrc/${name}`)) errs.push(`${name}: mounted certificate is not spiffe://vrc/${name}`);
+      else if (!(cert.spec.uris || []).includes(`spiffe://vrc/${id}`)) errs.push(`${name}: mounted certificate is not spiffe://vrc/${id}`);
       else if (!(cert.spec.dnsNames || []).includes(`${name}.vrc.svc.cluster.local`)) errs.push(`${name}: certificate lacks DNS ${name}.vrc.svc.cluster.local`);
     }
-    if (!objs.some((o) => o.kind === "NetworkPolicy" && o.metadata.name === "machinebox")) errs.push("machinebox NetworkPolicy dropped");
+    for (const b of boxes) if (!objs.some((o) => o.kind === "NetworkPolicy" && o.metadata.name === b)) errs.push(`${b} NetworkPolicy dropped`);
     if (errs.length) { console.log(errs.join("; ")); process.exit(1); }
   ' "$f" >"$TMP/req.out" 2>&1 \
-    && pass "overlay $name: mutual TLS on every service, identities for operator and viewer, probes on the plaintext health port, certificates mounted whole" \
+    && pass "overlay $name: mutual TLS on every service and every robot's box (own certificate each), identities for operator and viewer, probes on the plaintext health port, certificates mounted whole" \
     || fail "overlay $name: $(cat "$TMP/req.out")"
 done
 cmp -s "$ROOT/deploy/k8s/components/tls/files/authz-policy.yaml" "$ROOT/deploy/security/authz-policy.yaml" \
@@ -223,17 +259,20 @@ if docker-compose -f "$compose" --profile front config >"$TMP/compose-full.yml" 
     import { parse } from "yaml";
     const c = parse(readFileSync(process.argv[1], "utf8"));
     const s = c.services, errs = [];
-    for (const n of ["collisiond", "planner", "machinebox", "prometheus", "grafana", "nginx"])
+    const boxes = ["machinebox-arm-left", "machinebox-arm-right"];
+    for (const n of ["collisiond", "planner", ...boxes, "prometheus", "grafana", "nginx"])
       if (!s[n]) errs.push(`no service ${n}`);
     if (s.collisiond?.container_name) errs.push("collisiond has container_name: it cannot scale");
     if (s.collisiond?.ports?.length) errs.push("collisiond publishes host ports: it cannot scale");
     const cmd = [].concat(s.planner?.command || []).join(" ");
     if (!cmd.includes("--collision-target=dns:///collisiond:50051")) errs.push("planner is not balanced by DNS over collisiond");
-    if (![].concat(s.machinebox?.command || []).includes("--can=virtual")) errs.push("machinebox is not on the virtual bus");
+    for (const b of boxes) if (![].concat(s[b]?.command || []).includes("--can=virtual")) errs.push(`${b} is not on the virtual bus`);
+    if (![].concat(s.collisiond?.command || []).includes("--robot=none")) errs.push("collisiond does not start with --robot=none");
+    if (!cmd.includes("--robots=/etc/vrc/robots/robots.yaml")) errs.push("planner has no --robots list");
     if (!(s.nginx?.profiles || []).includes("front")) errs.push("nginx is not in the front profile");
     if (errs.length) { console.log(errs.join("; ")); process.exit(1); }
   ' "$TMP/compose-full.yml" >"$TMP/req.out" 2>&1 \
-    && pass "compose: collisiond scalable (no container_name/ports), planner on dns:///collisiond:50051, virtual bus, nginx in profile front" \
+    && pass "compose: collisiond --robot=none scalable (no container_name/ports), planner --robots on dns:///collisiond:50051, a box per robot on its virtual bus, nginx in profile front" \
     || fail "compose: $(cat "$TMP/req.out")"
 else
   fail "docker-compose --profile front config: $(cat "$TMP/compose.err")"

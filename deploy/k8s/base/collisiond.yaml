@@ -47,9 +47,12 @@ spec:
             - --metrics-listen=0.0.0.0:9151
             # One worker per requested core: more would only queue inside the pod.
             - --threads=1
-            - --robot=/etc/vrc/robots/powercube6/powercube6.urdf
-            - --tip-link=tool
-            - --package-path=/opt/vrc/share/vrc/robots
+            # One pool for every robot: no robot preloaded, no robot files in the pod. The planner
+            # sends each robot's model (URDF, meshes, limits: the bytes its hash covers) the first
+            # time a pod answers NOT_FOUND for its hash; the pod keeps it in a cache bounded here
+            # (package bytes, least recently used out; vrc_collisiond_model_cache_* metrics).
+            - --robot=none
+            - --model-cache-mib=64
             - --shutdown-grace-s=5
           ports:
             - {name: grpc, containerPort: 50051, protocol: TCP}
@@ -57,7 +60,7 @@ spec:
           resources:
             requests: {cpu: "1", memory: 256Mi}
             limits: {cpu: "1", memory: 512Mi}
-          # grpc.health.v1: NOT_SERVING until the robot's BVHs are built, and again on SIGTERM.
+          # grpc.health.v1: SERVING once listening (no robot to build), NOT_SERVING on SIGTERM.
           startupProbe:
             grpc: {port: 50051}
             periodSeconds: 2
@@ -74,11 +77,9 @@ spec:
             allowPrivilegeEscalation: false
             readOnlyRootFilesystem: true
             capabilities: {drop: [ALL]}
-          volumeMounts:
-            - {name: robot, mountPath: /etc/vrc/robots/powercube6, readOnly: true}
-      volumes:
-        - name: robot
-          configMap: {name: vrc-robot}
+          # Nothing mounted (overlays add theirs: components/tls its certificate).
+          volumeMounts: []
+      volumes: []
 ---
 apiVersion: v1
 kind: Service

@@ -13,10 +13,17 @@ resources:
   - namespace.yaml
   - collisiond.yaml
   - planner.yaml
-  - machinebox.yaml
+  # One machine box per robot of the planner's list (files/robots.yaml), each on its own node.
+  - machinebox/arm-left
+  - machinebox/arm-right
   - monitoring.yaml
 configMapGenerator:
-  # The robot model: URDF and MoveIt joint limits. The meshes (5 MB, over a ConfigMap's 1 MiB)
+  # The planner's robots (planner --robots): two arms, each with its machine box by Service DNS.
+  # The collision pods hold no robot: the planner sends them each robot's model.
+  - name: vrc-robots
+    files:
+      - robots.yaml=files/robots.yaml
+  # The robot model (the planner's and the boxes'): URDF and MoveIt joint limits. The meshes (5 MB, over a ConfigMap's 1 MiB)
   # come from the image through --package-path. tests/deploy/validate.sh checks that these
   # copies equal what the build generates (tools/robotgen).
   - name: vrc-robot

@@ -1,9 +1,9 @@
 # planner: plans every planning type; its collision checks go to the collisiond pods with the
 # batch variant (a whole RRT expansion step per CheckStream message), balanced per request by
-# round_robin over the headless Service's DNS records. At start it asks every pod for its model
-# hash and refuses to start against a pod with another model (the pod then shows CrashLoopBackOff
-# with the message naming pod, robot and both hashes). With --machinebox a request may ask for
-# its plan to be executed on the machine box.
+# round_robin over the headless Service's DNS records. It plans for every robot of its list
+# (--robots, ConfigMap vrc-robots: arm_left and arm_right); the pods hold no robot until the
+# planner sends them one (by hash, inline on NOT_FOUND). A request may ask for its plan to be
+# executed on its robot's machine box (the list names each box by its Service).
 apiVersion: apps/v1
 kind: Deployment
 metadata:
@@ -37,11 +37,12 @@ spec:
             - --plaintext  # components/tls (overlay small-tls) turns this into mutual TLS
             - --listen=0.0.0.0:50052
             - --metrics-listen=0.0.0.0:9152
-            - --scenario=/etc/vrc/scenarios/pick-place.yaml
-            - --package-path=/opt/vrc/share/vrc/robots
+            # Every robot it plans for, each with its machine box (ConfigMap vrc-robots); a request
+            # names its robot (robot_name, hmi --robot-name). All robots' checks go to one pool.
+            - --robots=/etc/vrc/robots/robots.yaml
+            - --scene=/etc/vrc/scenes/pick-place.yaml
             - --collision=batch
             - --collision-target=dns:///collisiond.vrc.svc.cluster.local:50051
-            - --machinebox=machinebox.vrc.svc.cluster.local:50053
             - --shutdown-grace-s=20
           ports:
             - {name: grpc, containerPort: 50052, protocol: TCP}
@@ -65,20 +66,25 @@ spec:
             readOnlyRootFilesystem: true
             capabilities: {drop: [ALL]}
           volumeMounts:
-            - {name: robot, mountPath: /etc/vrc/robots/powercube6, readOnly: true}
+            - {name: robots, mountPath: /etc/vrc/robots, readOnly: true}
             - {name: scene, mountPath: /etc/vrc/scenes, readOnly: true}
-            - {name: scenario, mountPath: /etc/vrc/scenarios, readOnly: true}
       volumes:
-        - name: robot
-          configMap: {name: vrc-robot}
+        # One directory: the list and the robot files it names relative to itself.
+        - name: robots
+          projected:
+            sources:
+              - configMap:
+                  name: vrc-robots
+                  items: [{key: robots.yaml, path: robots.yaml}]
+              - configMap:
+                  name: vrc-robot
+                  items:
+                    - {key: powercube6.urdf, path: powercube6/powercube6.urdf}
+                    - {key: joint_limits.yaml, path: powercube6/joint_limits.yaml}
         - name: scene
           configMap:
             name: vrc-scene
             items: [{key: pick-place.yaml, path: pick-place.yaml}]
-        - name: scenario
-          configMap:
-            name: vrc-scene
-            items: [{key: scenario-pick-place.yaml, path: pick-place.yaml}]
 ---
 apiVersion: v1
 kind: Service

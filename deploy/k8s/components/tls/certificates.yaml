@@ -58,15 +58,31 @@ spec:
   privateKey: {algorithm: ECDSA, size: 256, rotationPolicy: Always}
   issuerRef: {name: vrc-ca, kind: Issuer}
 ---
-# the machine box (server)
+# the machine boxes (servers), one certificate each: the same identity spiffe://vrc/machinebox
+# (the policy's role), but each box's DNS names only its own Service, so that one box's key
+# cannot answer for the other arm's box.
 apiVersion: cert-manager.io/v1
 kind: Certificate
 metadata:
-  name: vrc-tls-machinebox
+  name: vrc-tls-machinebox-arm-left
 spec:
-  secretName: vrc-tls-machinebox
+  secretName: vrc-tls-machinebox-arm-left
   uris: [spiffe://vrc/machinebox]
-  dnsNames: [machinebox, machinebox.vrc.svc, machinebox.vrc.svc.cluster.local]
+  dnsNames: [machinebox-arm-left, machinebox-arm-left.vrc.svc, machinebox-arm-left.vrc.svc.cluster.local]
+  usages: [server auth, client auth, digital signature]
+  duration: 2160h      # 90 days, renewed 30 days before
+  renewBefore: 720h
+  privateKey: {algorithm: ECDSA, size: 256, rotationPolicy: Always}
+  issuerRef: {name: vrc-ca, kind: Issuer}
+---
+apiVersion: cert-manager.io/v1
+kind: Certificate
+metadata:
+  name: vrc-tls-machinebox-arm-right
+spec:
+  secretName: vrc-tls-machinebox-arm-right
+  uris: [spiffe://vrc/machinebox]
+  dnsNames: [machinebox-arm-right, machinebox-arm-right.vrc.svc, machinebox-arm-right.vrc.svc.cluster.local]
   usages: [server auth, client auth, digital signature]
   duration: 2160h      # 90 days, renewed 30 days before
   renewBefore: 720h

@@ -59,7 +59,9 @@ patches:
       - {op: add, path: /spec/template/spec/containers/0/volumeMounts/-, value: {name: authz, mountPath: /etc/vrc/authz, readOnly: true}}
       - {op: add, path: /spec/template/spec/volumes/-, value: {name: tls, secret: {secretName: vrc-tls-planner}}}
       - {op: add, path: /spec/template/spec/volumes/-, value: {name: authz, configMap: {name: vrc-authz}}}
-  - target: {kind: Deployment, name: machinebox}
+  # Every robot's box (machinebox-arm-left, machinebox-arm-right): the same flags; each mounts its
+  # own Certificate (the patches below).
+  - target: {kind: Deployment, name: machinebox-.*}
     patch: |-
       # The base's first argument is --plaintext: it must be, and it becomes the certificate.
       - {op: test, path: /spec/template/spec/containers/0/args/0, value: --plaintext}
@@ -77,5 +79,10 @@ patches:
       - {op: replace, path: /spec/template/spec/containers/0/livenessProbe/grpc/port, value: 50153}
       - {op: add, path: /spec/template/spec/containers/0/volumeMounts/-, value: {name: tls, mountPath: /etc/vrc/tls, readOnly: true}}
       - {op: add, path: /spec/template/spec/containers/0/volumeMounts/-, value: {name: authz, mountPath: /etc/vrc/authz, readOnly: true}}
-      - {op: add, path: /spec/template/spec/volumes/-, value: {name: tls, secret: {secretName: vrc-tls-machinebox}}}
       - {op: add, path: /spec/template/spec/volumes/-, value: {name: authz, configMap: {name: vrc-authz}}}
+  - target: {kind: Deployment, name: machinebox-arm-left}
+    patch: |-
+      - {op: add, path: /spec/template/spec/volumes/-, value: {name: tls, secret: {secretName: vrc-tls-machinebox-arm-left}}}
+  - target: {kind: Deployment, name: machinebox-arm-right}
+    patch: |-
+      - {op: add, path: /spec/template/spec/volumes/-, value: {name: tls, secret: {secretName: vrc-tls-machinebox-arm-right}}}

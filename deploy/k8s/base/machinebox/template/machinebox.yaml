@@ -1,5 +1,8 @@
-# machinebox: the daemon beside the robot. It must run on the node wired to the arm's CAN bus
-# (label that node: kubectl label node NODE vrc.io/robot-cell=cell-1), in the host's network
+# machinebox: the daemon beside one robot (the template of every robot's box: ../arm-left and
+# ../arm-right name it machinebox-arm-left / -arm-right, label it with their robot and pin it to
+# their own node). It must run on the node wired to the arm's CAN bus
+# (label that node: kubectl label node NODE vrc.io/robot-cell=cell-1
+# vrc.io/machinebox=arm-left, see the robot's kustomization), in the host's network
 # namespace (SocketCAN interfaces are per network namespace: can0 lives in the host's), and
 # exactly once: two boxes on one bus would fight over the modules, so replicas is 1 and updates
 # Recreate (the old box halts the arm on SIGTERM before the new one starts).
