@@ -512,6 +512,38 @@ absl::Status WriteFileSdTargets(const std::string& path, const std::vector<std::
   return absl::OkStatus();
 }
 
+absl::Status CheckScrapeInterval(double scrape_interval_s) {
+  if (!(scrape_interval_s >= 0.1) || scrape_interval_s > 60) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--scrape-interval-s ", scrape_interval_s, " is not in 0.1..60"));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::unique_ptr<metrics::PrometheusServer>> StartFileSdPrometheus(
+    const std::string& binary, const std::string& dir, const std::string& job,
+    const std::string& targets_path, double scrape_interval_s, const std::string& writer) {
+  const int interval_ms = static_cast<int>(std::lround(scrape_interval_s * 1e3));
+  const std::string config_yaml = absl::StrFormat(
+      "# written by %s\n"
+      "global:\n"
+      "  scrape_interval: %dms\n"
+      "  scrape_timeout: %dms\n"
+      "  evaluation_interval: %dms\n"
+      "scrape_configs:\n"
+      "  - job_name: %s\n"
+      "    file_sd_configs:\n"
+      "      - files: ['%s']\n"
+      "        refresh_interval: 1s\n",
+      writer, interval_ms, interval_ms, interval_ms, job, targets_path);
+  absl::StatusOr<std::unique_ptr<metrics::PrometheusServer>> prom =
+      metrics::PrometheusServer::Start(binary, dir, config_yaml);
+  if (!prom.ok()) return prom.status();
+  std::fprintf(stderr, "%s: prometheus %s at %s (dir %s)\n", writer.c_str(), binary.c_str(),
+               (*prom)->address().c_str(), dir.c_str());
+  return prom;
+}
+
 absl::StatusOr<std::vector<int>> ParseCounts(const std::string& flag, const std::string& text) {
   std::vector<int> out;
   for (absl::string_view entry : absl::StrSplit(text, ',', absl::SkipEmpty())) {
@@ -626,9 +658,8 @@ int Elasticity(const std::vector<std::string>& args) {
     return Fail(2, absl::InvalidArgumentError(
                        absl::StrCat("--batch ", config.batch, " is not in 1..65536")));
   }
-  if (!(config.scrape_interval_s >= 0.1) || config.scrape_interval_s > 60) {
-    return Fail(2, absl::InvalidArgumentError(absl::StrCat(
-                       "--scrape-interval-s ", config.scrape_interval_s, " is not in 0.1..60")));
+  if (absl::Status st = CheckScrapeInterval(config.scrape_interval_s); !st.ok()) {
+    return Fail(2, st);
   }
   // rate() needs at least two scrapes inside the window.
   if (!(config.seconds >= 3 * config.scrape_interval_s)) {
@@ -692,24 +723,10 @@ int Elasticity(const std::vector<std::string>& args) {
   if (absl::Status st = WriteFileSdTargets(targets_path, {}, {{"row", "-1"}, {"pods", "0"}});
       !st.ok())
     return Fail(1, st);
-  const int interval_ms = static_cast<int>(std::lround(config.scrape_interval_s * 1e3));
-  const std::string config_yaml = absl::StrFormat(
-      "# written by vrcbench elasticity\n"
-      "global:\n"
-      "  scrape_interval: %dms\n"
-      "  scrape_timeout: %dms\n"
-      "  evaluation_interval: %dms\n"
-      "scrape_configs:\n"
-      "  - job_name: collisiond\n"
-      "    file_sd_configs:\n"
-      "      - files: ['%s']\n"
-      "        refresh_interval: 1s\n",
-      interval_ms, interval_ms, interval_ms, targets_path);
   absl::StatusOr<std::unique_ptr<metrics::PrometheusServer>> prom =
-      metrics::PrometheusServer::Start(config.prometheus, tmp.path, config_yaml);
+      StartFileSdPrometheus(config.prometheus, tmp.path, "collisiond", targets_path,
+                            config.scrape_interval_s, "vrcbench elasticity");
   if (!prom.ok()) return Fail(1, prom.status());
-  std::fprintf(stderr, "vrcbench elasticity: prometheus %s at %s (dir %s)\n",
-               config.prometheus.c_str(), (*prom)->address().c_str(), tmp.path.c_str());
 
   Shared shared{config, *problem, fcl, *request, batches, **prom, targets_path};
   nlohmann::json rows = nlohmann::json::array();

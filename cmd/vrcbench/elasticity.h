@@ -31,11 +31,13 @@
 #pragma once
 
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "internal/metrics/prometheus_server.h"
 
 namespace vrc::bench {
 
@@ -67,6 +69,14 @@ absl::StatusOr<std::string> FindPrometheus(const std::string& flag);
 // aside and renamed (the watcher never reads half a file). INTERNAL naming the file.
 absl::Status WriteFileSdTargets(const std::string& path, const std::vector<std::string>& addresses,
                                 const std::map<std::string, std::string>& labels);
+// INVALID_ARGUMENT naming --scrape-interval-s unless it is in 0.1..60 s.
+absl::Status CheckScrapeInterval(double scrape_interval_s);
+// A real Prometheus (metrics::PrometheusServer::Start in `dir`) scraping, as job `job`, the
+// file_sd target list at `targets_path` (see WriteFileSdTargets) every scrape_interval_s; its
+// address printed on stderr after "`writer`: ". Errors: PrometheusServer::Start's.
+absl::StatusOr<std::unique_ptr<metrics::PrometheusServer>> StartFileSdPrometheus(
+    const std::string& binary, const std::string& dir, const std::string& job,
+    const std::string& targets_path, double scrape_interval_s, const std::string& writer);
 // A fresh directory $TMPDIR/PREFIX-XXXXXX (TMPDIR unset: /tmp); INTERNAL when mkdtemp fails.
 absl::StatusOr<std::string> MakeTempDir(const std::string& prefix);
 // A directory removed with everything in it when destroyed (unless `keep`, or `path` empty).

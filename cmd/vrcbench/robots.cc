@@ -376,9 +376,8 @@ int Robots(const std::vector<std::string>& args) {
   if (!pod_counts.ok()) return Fail(2, pod_counts.status());
   config.robot_counts = *robot_counts;
   config.pod_counts = *pod_counts;
-  if (!(config.scrape_interval_s >= 0.1) || config.scrape_interval_s > 60) {
-    return Fail(2, absl::InvalidArgumentError(absl::StrCat(
-                       "--scrape-interval-s ", config.scrape_interval_s, " is not in 0.1..60")));
+  if (absl::Status st = CheckScrapeInterval(config.scrape_interval_s); !st.ok()) {
+    return Fail(2, st);
   }
   if (!(config.seconds > 0) || config.seconds > 3600) {
     return Fail(2, absl::InvalidArgumentError(
@@ -428,24 +427,11 @@ int Robots(const std::vector<std::string>& args) {
     if (absl::Status st = WriteFileSdTargets(targets_path, {}, {{"row", "-1"}}); !st.ok()) {
       return Fail(1, st);
     }
-    const int interval_ms = static_cast<int>(std::lround(config.scrape_interval_s * 1e3));
-    const std::string config_yaml = absl::StrFormat(
-        "# written by vrcbench robots\n"
-        "global:\n"
-        "  scrape_interval: %dms\n"
-        "  scrape_timeout: %dms\n"
-        "scrape_configs:\n"
-        "  - job_name: planner\n"
-        "    file_sd_configs:\n"
-        "      - files: ['%s']\n"
-        "        refresh_interval: 1s\n",
-        interval_ms, interval_ms, targets_path);
     absl::StatusOr<std::unique_ptr<metrics::PrometheusServer>> started =
-        metrics::PrometheusServer::Start(config.prometheus, tmp.path, config_yaml);
+        StartFileSdPrometheus(config.prometheus, tmp.path, "planner", targets_path,
+                              config.scrape_interval_s, "vrcbench robots");
     if (!started.ok()) return Fail(1, started.status());
     prom = *std::move(started);
-    std::fprintf(stderr, "vrcbench robots: prometheus %s at %s (dir %s)\n",
-                 config.prometheus.c_str(), prom->address().c_str(), tmp.path.c_str());
   }
 
   Shared shared{config, wire, prom.get(), tmp.path, targets_path};
