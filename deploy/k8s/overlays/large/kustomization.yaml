@@ -31,8 +31,13 @@ patches:
       - op: replace
         path: /spec/template/spec/containers/0/resources
         value: {requests: {cpu: "2", memory: 384Mi}, limits: {cpu: "2", memory: 768Mi}}
+      # args/3 is the base's --threads=1 (the test fails the render if the base's order moves;
+      # args/2, as this patch once said, replaced --metrics-listen and left --threads=1 last).
+      - op: test
+        path: /spec/template/spec/containers/0/args/3
+        value: --threads=1
       - op: replace
-        path: /spec/template/spec/containers/0/args/2
+        path: /spec/template/spec/containers/0/args/3
         value: --threads=2
   - target: {kind: Deployment, name: planner}
     patch: |-
