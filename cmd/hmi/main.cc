@@ -28,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
@@ -416,8 +417,15 @@ int Status(const std::vector<std::string>& args) {
   if (!(timeout_s > 0)) return Fail(2, absl::InvalidArgumentError("--timeout-s must be > 0"));
   std::vector<ServiceStatus> services;
   if (!planner.empty()) services.push_back(PlannerStatus(planner, robot_name, timeout_s));
-  const std::vector<std::string> planner_models =
-      !planner.empty() && services[0].ok() ? services[0].model_hashes : std::vector<std::string>{};
+  // The planner's distinct models (robots of one model share it).
+  std::vector<std::string> planner_models;
+  if (!planner.empty() && services[0].ok()) {
+    for (const std::string& hash : services[0].model_hashes) {
+      if (std::find(planner_models.begin(), planner_models.end(), hash) == planner_models.end()) {
+        planner_models.push_back(hash);
+      }
+    }
+  }
   for (const std::string& target : collisiond) {
     services.push_back(CollisiondStatus(target, timeout_s, planner_models));
   }
