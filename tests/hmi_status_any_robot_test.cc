@@ -1,7 +1,7 @@
 // `hmi status` against the deployments' shape (issue 15): a pool of `collisiond --robot none`
 // pods (no model of their own) behind a planner of two robots. The pod is SERVING and reported
-// as serving any robot, not as a problem; a pod started with a robot the planner does not plan
-// for is still one.
+// as serving any robot, not as a problem; so is a pod started with another model (the planner sends
+// its own with its first check).
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
