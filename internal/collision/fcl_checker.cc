@@ -833,4 +833,57 @@ AllowedCollisionMatrix ComputeAllowedCollisionMatrix(const model::RobotModel& ro
   return acm;
 }
 
+namespace {
+
+// The world AABB of geometry g at X_WG (the exact box around its rotated local AABB, as
+// PlacedObject::Place computes it).
+fcl::AABBd WorldAabb(const CollisionGeometryd& g, const Eigen::Isometry3d& X_WG) {
+  const fcl::AABBd& local = g.aabb_local;
+  const Eigen::Vector3d center = X_WG * (0.5 * (local.min_ + local.max_));
+  const Eigen::Vector3d half = X_WG.linear().cwiseAbs() * (0.5 * (local.max_ - local.min_));
+  return fcl::AABBd(center - half, center + half);
+}
+
+}  // namespace
+
+std::optional<RobotPairContact> FindRobotPairContact(const model::RobotModel& a,
+                                                     absl::Span<const Eigen::Isometry3d> X_WL_a,
+                                                     const model::RobotModel& b,
+                                                     absl::Span<const Eigen::Isometry3d> X_WL_b,
+                                                     double padding_m) {
+  VRC_CHECK(static_cast<int>(X_WL_a.size()) == a.num_links());
+  VRC_CHECK(static_cast<int>(X_WL_b.size()) == b.num_links());
+  const std::shared_ptr<const LinkGeometries> geometry_a = RobotGeometry(a, padding_m);
+  const std::shared_ptr<const LinkGeometries> geometry_b = RobotGeometry(b, padding_m);
+  struct Placed {
+    int link = -1;
+    const CollisionGeometryd* geometry = nullptr;
+    fcl::Transform3d X_WG;
+    fcl::AABBd aabb;
+  };
+  const auto place = [](const model::RobotModel& robot, const LinkGeometries& geometries,
+                        absl::Span<const Eigen::Isometry3d> X_WL) {
+    std::vector<Placed> placed;
+    for (int i = 0; i < robot.num_links(); ++i) {
+      for (size_t k = 0; k < geometries[i].size(); ++k) {
+        const Eigen::Isometry3d X_WG = X_WL[i] * robot.link(i).collision[k].X_FG;
+        placed.push_back(
+            Placed{i, geometries[i][k].get(), X_WG, WorldAabb(*geometries[i][k], X_WG)});
+      }
+    }
+    return placed;
+  };
+  const std::vector<Placed> placed_a = place(a, *geometry_a, X_WL_a);
+  const std::vector<Placed> placed_b = place(b, *geometry_b, X_WL_b);
+  for (const Placed& pa : placed_a) {
+    for (const Placed& pb : placed_b) {
+      if (!pa.aabb.overlap(pb.aabb)) continue;
+      if (Collide(Posed{pa.geometry, &pa.X_WG}, Posed{pb.geometry, &pb.X_WG})) {
+        return RobotPairContact{pa.link, pb.link};
+      }
+    }
+  }
+  return std::nullopt;
+}
+
 }  // namespace vrc::collision

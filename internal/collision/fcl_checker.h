@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "absl/types/span.h"
 #include "internal/collision/allowed_collision_matrix.h"
 #include "internal/collision/collision_checker.h"
 #include "internal/collision/link_spheres.h"
@@ -52,6 +53,24 @@ struct FclFootprint {
 };
 inline constexpr uint64_t kFclObjectBytes = 2048;
 FclFootprint EstimateFclFootprint(const scene::Scene& scene);
+
+// A pair of links of two different robots found in contact (link indices of each model).
+struct RobotPairContact {
+  int link_a = -1;
+  int link_b = -1;
+};
+
+// Whether robot a with its links at X_WL_a (world poses, one per link of a) touches robot b with
+// its links at X_WL_b, every link geometry grown by padding_m (>= 0); the first pair found in
+// contact (a's links in order, then b's), or nullopt. Both robots' geometry is built once per
+// robot and padding and shared (as the checkers'). Each pair is first rejected on the world AABBs
+// of the two geometries; the exact test is the checkers' (MeshesOverlap, MeshOverlapsBox, FCL).
+// Preconditions (checked): one pose per link of each robot. Thread-safe.
+std::optional<RobotPairContact> FindRobotPairContact(const model::RobotModel& a,
+                                                     absl::Span<const Eigen::Isometry3d> X_WL_a,
+                                                     const model::RobotModel& b,
+                                                     absl::Span<const Eigen::Isometry3d> X_WL_b,
+                                                     double padding_m);
 
 // History: a checker remembers the last pair it found in contact (tested first next time) and the
 // verdicts of robot self pairs under the joint values they depend on (at most 32768, about 3 MB).

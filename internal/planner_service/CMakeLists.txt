@@ -6,11 +6,11 @@ vrc_library(plan_convert SRCS plan_convert.cc DEPS vrc::rpc vrc::planning)
 # vrc::planning_session: the planner's work for a request without gRPC (wait for the machine box,
 # check hashes, pick the scene and the checker, plan, count, execute), the in-process checker
 # factory and the planner's metrics. Sees neither gRPC nor the generated protos.
-vrc_library(planning_session SRCS planning_session.cc checker_factory.cc planner_metrics.cc
+vrc_library(planning_session SRCS planning_session.cc checker_factory.cc planner_metrics.cc cell.cc
   DEPS vrc::planning vrc::collision vrc::scene vrc::model vrc::interpolation vrc::metrics
        vrc::common prometheus-cpp::core absl::status absl::statusor absl::strings absl::time
        absl::span)
-vrc_test(planning_session_test SRCS planning_session_test.cc
+vrc_test(planning_session_test SRCS planning_session_test.cc cell_test.cc
   DEPS vrc::planning_session vrc::testing)
 
 # vrc::planner_service: PlannerServiceImpl (the planner's service) over the session, and the
