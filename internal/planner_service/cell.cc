@@ -65,8 +65,7 @@ absl::Status Cell::Begin(const CellMember& member, const interpolation::Trajecto
   for (const auto& [other_name, other] : running_) {
     if (other_name == member.name) continue;
     const double other_elapsed_s = SecondsBetween(other.start, now);
-    const double other_ends_in_s =
-        std::max(0.0, other.trajectory.duration_s() - other_elapsed_s);
+    const double other_ends_in_s = std::max(0.0, other.trajectory.duration_s() - other_elapsed_s);
     for (const interpolation::TrajectoryPoint& p : trajectory.points) {
       const double t_s = p.time_from_start_s;
       CellLinkPoses(member, p.positions, &X_WL_b);
@@ -76,8 +75,8 @@ absl::Status Cell::Begin(const CellMember& member, const interpolation::Trajecto
           *member.robot, X_WL_b, *other.member.robot, X_WL_a, padding_m_);
       if (!contact.has_value()) continue;
       return absl::FailedPreconditionError(absl::StrFormat(
-          "robot %s would touch %s at t=%.3f s (%s / %s); %s's motion ends in %.3f s",
-          member.name, other_name, t_s, member.robot->link(contact->link_a).name,
+          "robot %s would touch %s at t=%.3f s (%s / %s); %s's motion ends in %.3f s", member.name,
+          other_name, t_s, member.robot->link(contact->link_a).name,
           other.member.robot->link(contact->link_b).name, other_name, other_ends_in_s));
     }
   }

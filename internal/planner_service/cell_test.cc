@@ -84,10 +84,12 @@ TEST_F(CellTest, CrossingMotionIsRefusedNamingThePairTheTimeAndTheLinks) {
   ASSERT_TRUE(cell_.Begin(left_, Line(stretched_, stretched_, 2.0)).ok());
   const absl::Status status = cell_.Begin(right_, Line(up_, stretched_, 1.0));
   EXPECT_EQ(status.code(), absl::StatusCode::kFailedPrecondition) << status;
-  EXPECT_THAT(std::string(status.message()), StartsWith("robot arm_right would touch arm_left at t="));
+  EXPECT_THAT(std::string(status.message()),
+              StartsWith("robot arm_right would touch arm_left at t="));
   // At t = 0.93 s the right arm is 0.11 rad from stretched: its link_1 reaches x = 0.80, the end
   // of the left arm's link_2.
-  EXPECT_THAT(std::string(status.message()), HasSubstr("at t=0.930 s (link_1 / link_2); arm_left's motion ends in 2.000 s"));
+  EXPECT_THAT(std::string(status.message()),
+              HasSubstr("at t=0.930 s (link_1 / link_2); arm_left's motion ends in 2.000 s"));
   // Refused: not registered, so the left arm's next motion is not checked against it.
   EXPECT_TRUE(cell_.Begin(left_, Line(stretched_, stretched_, 1.0)).ok());
   EXPECT_DOUBLE_EQ(cell_.OthersBusyFor("arm_left"), 0);

@@ -194,6 +194,16 @@ absl::StatusOr<ExecutionSummary> PlanningSession::Execute(const PlanCall& call,
     named.joint_names = options_.robot->joint_names();
     trajectory = &named;
   }
+  if (options_.cell != nullptr) {
+    const CellMember member{robot_name_, options_.robot, options_.X_WB};
+    absl::Status admitted = options_.cell->Begin(member, *trajectory);
+    while (admitted.code() == absl::StatusCode::kFailedPrecondition && call.wait_for_cell &&
+           !hooks.deadline_passed() && !hooks.cancelled()) {
+      clock_->SleepUntil(clock_->Now() + absl::ToChronoNanoseconds(kCellWaitPoll));
+      admitted = options_.cell->Begin(member, *trajectory);
+    }
+    if (!admitted.ok()) return admitted;
+  }
   // A client that goes away stops the arm: the observer's false cancels the box call.
   bool client_gone = false;
   const ExecutionObserver observer = [&](const ExecutionProgress& p) {
@@ -212,6 +222,8 @@ absl::StatusOr<ExecutionSummary> PlanningSession::Execute(const PlanCall& call,
           ? options_.machinebox->Stream(*trajectory, plan.cycle_s, client_id,
                                         options_.stream_lead_cycles, observer)
           : options_.machinebox->Execute(*trajectory, plan.cycle_s, client_id, observer);
+  // The motion ends in the cell however the box call ended.
+  if (options_.cell != nullptr) options_.cell->End(robot_name_);
   if (!summary.ok() && client_gone) {
     return absl::CancelledError(
         absl::StrCat("the client went away during the execution: ", summary.status().message()));

@@ -11,7 +11,11 @@
 //   5. plans (planning::Plan) until done, the deadline passes (DEADLINE_EXCEEDED), the caller goes
 //      away or a progress event cannot be delivered (CANCELLED);
 //   6. counts the request in PlannerMetrics (robot label: robot_name()) and reports the plan.
-// Execute() then plays the plan on the box (whole, or streamed one sample per box cycle).
+// Execute() then plays the plan on the box (whole, or streamed one sample per box cycle). In a
+// shared cell (PlanningSessionOptions::cell) it first asks the cell to admit the trajectory
+// (Cell::Begin: checked against the other robots' running motions at the same times; refused
+// FAILED_PRECONDITION "robot B would touch A at t=... s (link / link); A's motion ends in ... s",
+// and then the box is not asked to move), and ends it in the cell when the box call returns.
 //
 // Errors keep the most specific code, with these texts (others pass through from the box, the
 // decoder, the factory and planning::Plan):
@@ -42,6 +46,7 @@
 #include "absl/time/time.h"
 #include "internal/common/clock.h"
 #include "internal/model/robot_model.h"
+#include "internal/planner_service/cell.h"
 #include "internal/planner_service/checker_factory.h"
 #include "internal/planner_service/machinebox_port.h"
 #include "internal/planner_service/planner_metrics.h"
@@ -72,11 +77,19 @@ struct PlanningSessionOptions {
   // Measures the time a plan takes (messages, progress, metrics); null: a steady clock of the
   // session's own, else borrowed (must outlive the session).
   Clock* clock = nullptr;
+  // The shared cell this robot works in (cell.h), shared with the cell's other robots' sessions;
+  // null: none (the robot's motions are checked against no other robot's). X_WB: the robot's
+  // root link in the cell's world.
+  std::shared_ptr<Cell> cell;
+  Eigen::Isometry3d X_WB = Eigen::Isometry3d::Identity();
 };
 
 // OK, or INVALID_ARGUMENT naming the planner's flag: "--progress-every must be >= 1",
 // "--stream-lead-cycles 0 must be >= 1".
 absl::Status ValidatePlanningSessionOptions(const PlanningSessionOptions& options);
+
+// PlanCall::wait_for_cell: how often a waiting motion asks the cell again.
+inline constexpr absl::Duration kCellWaitPoll = absl::Milliseconds(20);
 
 enum class ExecuteMode {
   kNone,           // plan only
@@ -106,6 +119,10 @@ struct PlanCall {
   std::string robot_hash;     // RobotModel::content_hash the client planned for; empty: any
   std::string model_hash;     // collision model hash the client expects; empty: any
   std::string client_id;      // who takes control of the box; empty: "planner"
+  // In a shared cell, a motion that would touch another robot's running motion waits (polling
+  // every kCellWaitPoll, until the caller's deadline) for the others' motions to end and is then
+  // checked again, instead of being refused.
+  bool wait_for_cell = false;
   // Decodes and validates the request (INVALID_ARGUMENT naming the field). `start` null: as sent;
   // else with its start and cycle in place of the request's. Called at most once per Plan, after
   // the checks above, so that their errors come first.

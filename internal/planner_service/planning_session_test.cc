@@ -551,3 +551,106 @@ TEST_F(PlanningSessionTest, TheInProcessFactoryBuildsAScenesCheckerOnce) {
 
 }  // namespace
 }  // namespace vrc::planner
+
+namespace vrc::planner {
+namespace {
+
+// A shared cell: this session's robot (arm_right) stands 1.2 m from arm_left, facing it, so that
+// its PTP move (joint 1 from -0.8 through 0 to 0.8, joint 2 from 0.3 through 0 to -0.3) sweeps
+// through the place where arm_left's stretched-out arm (q = 0) reaches.
+class PlanningSessionCellTest : public PlanningSessionTest {
+ protected:
+  void SetUp() override {
+    PlanningSessionTest::SetUp();
+    cell_ = std::make_shared<Cell>("table", 0.0, &clock_);
+    options_.cell = cell_;
+    options_.robot_name = "arm_right";
+    options_.X_WB.translation() = Eigen::Vector3d(1.2, 0, 0);
+    options_.X_WB.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    left_ = CellMember{"arm_left", robot_, Eigen::Isometry3d::Identity()};
+  }
+
+  // arm_left's motion from q0 to q1 in 1 s (sampled every 10 ms), then 9 s at rest at q1.
+  static interpolation::Trajectory LeftMotion(const Eigen::Vector2d& q0,
+                                              const Eigen::Vector2d& q1) {
+    interpolation::Trajectory trajectory;
+    for (int i = 0; i <= 100; ++i) {
+      interpolation::TrajectoryPoint p;
+      p.time_from_start_s = i * 0.01;
+      p.positions = q0 + (i / 100.0) * (q1 - q0);
+      trajectory.points.push_back(p);
+    }
+    interpolation::TrajectoryPoint rest = trajectory.points.back();
+    rest.time_from_start_s = 10;
+    trajectory.points.push_back(rest);
+    return trajectory;
+  }
+
+  std::shared_ptr<Cell> cell_;
+  CellMember left_;
+  const Eigen::Vector2d stretched_{0, 0};
+  const Eigen::Vector2d up_{M_PI / 2, 0};
+};
+
+TEST_F(PlanningSessionCellTest, AMotionThatWouldTouchARunningOneIsRefusedAndNothingMoves) {
+  ASSERT_TRUE(cell_->Begin(left_, LeftMotion(stretched_, stretched_)).ok());
+  const PlanningSession session(options_);
+  const PlanCall call = Call(ExecuteMode::kAfterPlanning);
+  absl::StatusOr<PlanReport> report = session.Plan(call, Hooks(), nullptr);
+  ASSERT_TRUE(report.ok()) << report.status();
+  const absl::Status refused = session.Execute(call, *report, Hooks(), nullptr).status();
+  EXPECT_EQ(refused.code(), absl::StatusCode::kFailedPrecondition) << refused;
+  EXPECT_THAT(std::string(refused.message()),
+              StartsWith("robot arm_right would touch arm_left at t="));
+  EXPECT_THAT(std::string(refused.message()), HasSubstr("; arm_left's motion ends in 10.000 s"));
+  EXPECT_TRUE(box_->played.points.empty());               // the box got no frame
+  EXPECT_DOUBLE_EQ(cell_->OthersBusyFor("arm_left"), 0);  // and arm_right is not running
+}
+
+TEST_F(PlanningSessionCellTest, MotionsThatDoNotTouchRunAtOnce) {
+  ASSERT_TRUE(cell_->Begin(left_, LeftMotion(up_, up_)).ok());
+  const PlanningSession session(options_);
+  const PlanCall call = Call(ExecuteMode::kAfterPlanning);
+  absl::StatusOr<PlanReport> report = session.Plan(call, Hooks(), nullptr);
+  ASSERT_TRUE(report.ok()) << report.status();
+  // While the box plays it, arm_right's motion is in the cell.
+  box_->cycles.resize(1);
+  double busy_for_left_s = -1;
+  const absl::StatusOr<ExecutionSummary> summary =
+      session.Execute(call, *report, Hooks(), [&](const ExecutionProgress&) {
+        busy_for_left_s = cell_->OthersBusyFor("arm_left");
+        return true;
+      });
+  ASSERT_TRUE(summary.ok()) << summary.status();
+  EXPECT_FALSE(box_->played.points.empty());
+  EXPECT_DOUBLE_EQ(busy_for_left_s, report->result.trajectory.duration_s());
+  EXPECT_DOUBLE_EQ(cell_->OthersBusyFor("arm_left"), 0);  // ended with the box call
+}
+
+TEST_F(PlanningSessionCellTest, AWaitingMotionStartsOnceTheOtherIsOutOfTheWay) {
+  ASSERT_TRUE(cell_->Begin(left_, LeftMotion(stretched_, up_)).ok());  // up within 1 s
+  const PlanningSession session(options_);
+  PlanCall call = Call(ExecuteMode::kAfterPlanning);
+  call.wait_for_cell = true;
+  absl::StatusOr<PlanReport> report = session.Plan(call, Hooks(), nullptr);
+  ASSERT_TRUE(report.ok()) << report.status();
+  const MonoTime before = clock_.Now();
+  const absl::StatusOr<ExecutionSummary> summary = session.Execute(call, *report, Hooks(), nullptr);
+  ASSERT_TRUE(summary.ok()) << summary.status();
+  EXPECT_FALSE(box_->played.points.empty());
+  const double waited_s = std::chrono::duration<double>(clock_.Now() - before).count();
+  EXPECT_GT(waited_s, 0.1);
+  EXPECT_LE(waited_s, 1.0);
+
+  // Waiting ends at the caller's deadline, with the refusal.
+  box_->played = {};
+  ASSERT_TRUE(cell_->Begin(left_, LeftMotion(stretched_, stretched_)).ok());
+  int asked = 0;
+  deadline_passed_ = [&] { return ++asked > 3; };
+  EXPECT_EQ(session.Execute(call, *report, Hooks(), nullptr).status().code(),
+            absl::StatusCode::kFailedPrecondition);
+  EXPECT_TRUE(box_->played.points.empty());
+}
+
+}  // namespace
+}  // namespace vrc::planner
