@@ -166,6 +166,9 @@ int Main(const std::vector<std::string>& args) {
   // any robot will make every robot's entry the same pool: --collision-target.)
   std::map<std::pair<std::string, std::string>, std::shared_ptr<const rpc::CollisionPods>> pods_of;
   std::vector<rpc::PlannerRobotOptions> robot_options;
+  // The shared cells (the list's `cell:`): one planner::Cell for the robots naming it, which checks
+  // their motions against each other at the planner's padding.
+  std::map<std::string, std::shared_ptr<planner::Cell>> cells;
   for (cli::ListedRobot& r : robots) {
     const std::shared_ptr<const model::RobotModel> robot = r.loaded.robot;
     collision::FclOptions fcl;
@@ -180,6 +183,12 @@ int Main(const std::vector<std::string>& args) {
     o.collision_model_hash = model_hash;
     o.default_scene = default_scene;
     o.metrics = metrics;
+    if (!r.cell.empty()) {
+      std::shared_ptr<planner::Cell>& cell = cells[r.cell];
+      if (cell == nullptr) cell = std::make_shared<planner::Cell>(r.cell, options.padding_m);
+      o.cell = cell;
+      o.X_WB = r.X_WB;
+    }
     if (!r.machinebox.empty()) {
       // Not contacted now: the box may start after the planner; each executing request asks it.
       o.machinebox = std::make_shared<rpc::MachineBoxAdapter>(r.machinebox);
@@ -232,10 +241,11 @@ int Main(const std::vector<std::string>& args) {
       };
     }
     std::fprintf(
-        stderr, "planner: robot %s (%s, %d joints), model %s, collision %s%s%s\n", r.name.c_str(),
+        stderr, "planner: robot %s (%s, %d joints), model %s, collision %s%s%s%s\n", r.name.c_str(),
         robot->name().c_str(), robot->num_positions(), model_hash.c_str(), collision.c_str(),
         o.collision_target.empty() ? "" : absl::StrCat(" via ", o.collision_target).c_str(),
-        r.machinebox.empty() ? "" : absl::StrCat(", machine box ", r.machinebox).c_str());
+        r.machinebox.empty() ? "" : absl::StrCat(", machine box ", r.machinebox).c_str(),
+        r.cell.empty() ? "" : absl::StrCat(", cell ", r.cell).c_str());
     robot_options.push_back(std::move(o));
   }
   options.collision = collision;

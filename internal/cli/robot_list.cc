@@ -21,13 +21,14 @@ using scene::yaml::ReadString;
 constexpr size_t kMaxNameLength = 64;
 
 // The name is a metric label, a flag value (hmi --robot-name) and part of messages.
-absl::Status CheckName(const std::string& name, const YAML::Node& node) {
+absl::Status CheckName(const std::string& name, const YAML::Node& node,
+                       absl::string_view field = "name") {
   if (name.size() > kMaxNameLength) {
-    return FieldError("name", node, absl::StrCat("longer than ", kMaxNameLength, " characters"));
+    return FieldError(field, node, absl::StrCat("longer than ", kMaxNameLength, " characters"));
   }
   for (char c : name) {
     if (!absl::ascii_isalnum(static_cast<unsigned char>(c)) && c != '_' && c != '-' && c != '.') {
-      return FieldError("name", node,
+      return FieldError(field, node,
                         absl::StrCat("'", name, "' may hold only letters, digits, '_', '-', '.'"));
     }
   }
@@ -54,7 +55,7 @@ absl::Status ParseEntryFields(const YAML::Node& node, const std::filesystem::pat
   VRC_RETURN_IF_ERROR(
       scene::yaml::CheckKeys("", node,
                              {"name", "urdf", "srdf", "group", "tip_link", "tcp", "package_path",
-                              "held_joints", "machinebox", "collision_target"}));
+                              "held_joints", "machinebox", "collision_target", "base", "cell"}));
   if (!node["urdf"]) return FieldError("urdf", node, "missing");
   VRC_ASSIGN_OR_RETURN(entry->flags.urdf, ReadPath("urdf", node["urdf"], base, false));
   if (const YAML::Node srdf = node["srdf"]) {
@@ -69,6 +70,13 @@ absl::Status ParseEntryFields(const YAML::Node& node, const std::filesystem::pat
   }
   if (const YAML::Node tcp = node["tcp"]) {
     VRC_ASSIGN_OR_RETURN(entry->flags.X_TipE, scene::yaml::ReadXyzRpyPose("tcp", tcp));
+  }
+  if (const YAML::Node base_pose = node["base"]) {
+    VRC_ASSIGN_OR_RETURN(entry->X_WB, scene::yaml::ReadXyzRpyPose("base", base_pose));
+  }
+  if (const YAML::Node cell = node["cell"]) {
+    VRC_ASSIGN_OR_RETURN(entry->cell, ReadString("cell", cell));
+    VRC_RETURN_IF_ERROR(CheckName(entry->cell, cell, "cell"));
   }
   if (const YAML::Node paths = node["package_path"]) {
     if (paths.IsSequence()) {
@@ -180,7 +188,9 @@ absl::StatusOr<std::vector<ListedRobot>> LoadRobotList(const std::string& path) 
     robots.push_back(ListedRobot{.name = std::move(entry.name),
                                  .loaded = *std::move(loaded),
                                  .machinebox = std::move(entry.machinebox),
-                                 .collision_target = std::move(entry.collision_target)});
+                                 .collision_target = std::move(entry.collision_target),
+                                 .X_WB = entry.X_WB,
+                                 .cell = std::move(entry.cell)});
   }
   return robots;
 }

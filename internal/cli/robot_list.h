@@ -13,19 +13,31 @@
 //     machinebox: 127.0.0.1:50071            # optional: the box that executes its plans
 //     collision_target: ipv4:127.0.0.1:50061 # optional: its collisiond pods; default the
 //                                            # planner's --collision-target (one pool for all)
+//     base: {xyz: [0, -0.6, 0], rpy: [0, 0, 1.5707963267948966]}  # optional: X_WB, its root
+//                                            # link in its cell's world (default identity)
+//     cell: table                            # optional: robots naming the same cell share one
+//                                            # workspace (planner::Cell: their motions are
+//                                            # checked against each other); "": in none
+//
+// A robot plans in its own frame (its URDF root, B): its requests' scenes, starts and goals are
+// in B. The base pose places it in the cell's world W only for the check between the cell's
+// robots (a robot in no cell ignores its base pose, and robots in different cells ignore each
+// other).
 //
 // Errors name the file, the entry (its name and 1-based position) and the field:
 //   NOT_FOUND "robot list file 'F' not found", "robot list file 'F': robot 'arm' (entry 2):
 //     field 'urdf' (line 4): file '/abs/arm.urdf' not found" (urdf, srdf, package_path);
 //   INVALID_ARGUMENT malformed YAML (with line and column), not a non-empty list, an entry that
 //     is not a map, an unknown field, a missing or malformed name or urdf, a name given twice
-//     ("... is also entry 1's name"), a bad tcp ("field 'tcp.xyz' ... expected a list of 3
-//     numbers"), group without srdf, a held joint that is not a finite number;
+//     ("... is also entry 1's name"), a bad tcp or base, a cell name as a bad robot name ("field
+//     'tcp.xyz' ... expected a list of 3 numbers"), group without srdf, a held joint that is not a
+//     finite number;
 //   LoadRobotList: LoadRobot's errors, same code, prefixed with the file and the entry.
 //
 // Thread-safe (reads files only).
 #pragma once
 
+#include <Eigen/Geometry>
 #include <string>
 #include <vector>
 
@@ -40,6 +52,8 @@ struct RobotListEntry {
   RobotFlags flags;              // urdf, srdf, group, tip_link, X_TipE, package_paths, held_*
   std::string machinebox;        // "" none
   std::string collision_target;  // "" the planner's
+  Eigen::Isometry3d X_WB = Eigen::Isometry3d::Identity();  // base: in its cell's world
+  std::string cell;                                        // "" none
 };
 
 // One robot of the list, loaded.
@@ -48,6 +62,8 @@ struct ListedRobot {
   LoadedRobot loaded;
   std::string machinebox;
   std::string collision_target;
+  Eigen::Isometry3d X_WB = Eigen::Isometry3d::Identity();
+  std::string cell;
 };
 
 // Parses the list and checks that its files exist (no robot is loaded).

@@ -65,6 +65,8 @@ TEST_F(RobotListTest, EveryFieldReachesTheRobotFlags) {
       "  held_joints: {j9: 0.5}\n"
       "  machinebox: 127.0.0.1:7\n"
       "  collision_target: ipv4:127.0.0.1:8\n"
+      "  base: {xyz: [1, 2, 3], rpy: [0, 0, 0.5]}\n"
+      "  cell: table\n"
       "- name: b.2-x_y\n"
       "  urdf: " +
       dir_ +
@@ -85,6 +87,9 @@ TEST_F(RobotListTest, EveryFieldReachesTheRobotFlags) {
   EXPECT_EQ(a.flags.held_positions.at("j9"), 0.5);
   EXPECT_EQ(a.machinebox, "127.0.0.1:7");
   EXPECT_EQ(a.collision_target, "ipv4:127.0.0.1:8");
+  EXPECT_TRUE(a.X_WB.isApprox(
+      geometry::PoseFromXyzRpy(Eigen::Vector3d(1, 2, 3), Eigen::Vector3d(0, 0, 0.5))));
+  EXPECT_EQ(a.cell, "table");
   const RobotListEntry& b = (*entries)[1];
   EXPECT_EQ(b.name, "b.2-x_y");
   EXPECT_EQ(b.flags.urdf, dir_ + "/arm2.urdf");
@@ -92,6 +97,8 @@ TEST_F(RobotListTest, EveryFieldReachesTheRobotFlags) {
   EXPECT_EQ(b.flags.held_joints, "j8=0.25");
   EXPECT_FALSE(b.flags.X_TipE.has_value());
   EXPECT_TRUE(b.machinebox.empty());
+  EXPECT_TRUE(b.X_WB.isApprox(Eigen::Isometry3d::Identity()));
+  EXPECT_TRUE(b.cell.empty());
 }
 
 TEST_F(RobotListTest, LoadingUsesLoadRobotWithTheEntrysTcp) {
@@ -158,6 +165,10 @@ TEST_F(RobotListTest, ErrorsNameTheFileTheEntryAndTheField) {
        "field 'held_joints.j' (line 1): 'x' is not a number"},
       {"- {name: a, urdf: arm.urdf, machinebox: ''}\n", absl::StatusCode::kInvalidArgument,
        "field 'machinebox' (line 1): expected a non-empty string"},
+      {"- {name: a, urdf: arm.urdf, base: {xyz: [0, 1]}}\n", absl::StatusCode::kInvalidArgument,
+       "robot 'a' (entry 1): field 'base.xyz' (line 1): expected a list of 3 numbers"},
+      {"- {name: a, urdf: arm.urdf, cell: 'my cell'}\n", absl::StatusCode::kInvalidArgument,
+       "field 'cell' (line 1): 'my cell' may hold only letters, digits"},
       {"- {name: a, urdf: [arm.urdf\n", absl::StatusCode::kInvalidArgument, "malformed YAML"},
   };
   for (const Case& c : cases) {

@@ -117,6 +117,7 @@ planner::PlanCall PlannerServiceImpl::CallOf(const grpc::ServerContext& context,
   call.cycle_s = request.cycle_s();
   call.robot_hash = request.robot_hash();
   call.model_hash = request.model_hash();
+  call.wait_for_cell = request.wait_for_cell();
   // Under TLS the box's log and lease name the caller's identity, not the request's free text.
   call.client_id = ClientOf(context, request.client_id());
   const int num_joints = robot.session.options().robot->num_positions();
