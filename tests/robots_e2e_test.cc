@@ -4,12 +4,15 @@
 // (its own candump log), both robots' collision checks on one collisiond pod. `hmi plan/move
 // --robot-name` picks the robot; each box must receive only its robot's trajectory (read back as
 // the SETMOVE frames of its log) and end where that robot's plan ends. Also: the example list
-// starts a planner as it is, and the planner refuses --robots with the single-robot flags.
+// starts a planner as it is, and the planner refuses --robots with the single-robot flags. A shared
+// cell (data/cells/shared-table.yaml): a motion that would cross the other arm's running one is
+// refused and its box gets nothing; two that do not cross run at once.
 #include <gmock/gmock.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -65,11 +68,19 @@ struct Box {
 
 class RobotsEndToEnd : public ::testing::Test {
  protected:
+  // The robot list (in share/vrc/cells/) and where both simulated arms start.
+  virtual std::string ListFile() const { return "two-arms.yaml"; }
+  virtual std::string InitialJoints() const { return kA; }
+  // collisiond --robot (""; the pod's default).
+  virtual std::string PodRobot() const { return ""; }
+
   void SetUp() override {
     const std::string dir = absl::StrCat(::testing::TempDir(), "/robots_e2e.", getpid());
     std::filesystem::create_directories(dir);
-    auto pod = testing::ServiceProcess::Start(
-        Bin("collisiond"), {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none"});
+    std::vector<std::string> pod_args = {"--plaintext", "--listen", "127.0.0.1:0",
+                                         "--metrics-listen", "none"};
+    if (!PodRobot().empty()) pod_args.insert(pod_args.end(), {"--robot", PodRobot()});
+    auto pod = testing::ServiceProcess::Start(Bin("collisiond"), pod_args);
     ASSERT_TRUE(pod.ok()) << pod.status();
     pod_ = *std::move(pod);
     for (const char* name : {"left", "right"}) {
@@ -79,14 +90,14 @@ class RobotsEndToEnd : public ::testing::Test {
       auto process = testing::ServiceProcess::Start(
           Bin("machinebox"),
           {"--plaintext", "--listen", "127.0.0.1:0", "--metrics-listen", "none", "--can", "virtual",
-           "--can-log", box.log, "--stall-cycles", "4", "--initial-joints", kA});
+           "--can-log", box.log, "--stall-cycles", "4", "--initial-joints", InitialJoints()});
       ASSERT_TRUE(process.ok()) << process.status();
       box.process = *std::move(process);
       boxes_.push_back(std::move(box));
     }
     // The example list the README shows (data/cells/two-arms.yaml), with the boxes' ports and its
     // relative robot path made absolute for its copy here.
-    const std::string example = testing::ReadFile(ShareDir() + "/cells/two-arms.yaml");
+    const std::string example = testing::ReadFile(ShareDir() + "/cells/" + ListFile());
     ASSERT_FALSE(example.empty());
     const std::string list =
         absl::StrReplaceAll(example, {{"127.0.0.1:50071", boxes_[0].process->address()},
@@ -206,6 +217,82 @@ TEST_F(RobotsEndToEnd, PlanNamesItsRobotAndStatusShowsBoth) {
   EXPECT_EQ(missing.exit_code, 1) << missing.out;
   EXPECT_THAT(missing.out, HasSubstr("--robot-name arm_middle: the planner serves arm_left, "
                                      "arm_right"));
+}
+
+// Two arms in one cell (data/cells/shared-table.yaml: facing each other 0.9 m apart), both from
+// the upright zero configuration. A tilt of joint_2 by +1.2 rad leans an arm towards the other
+// (its base's +x).
+const std::string kSideways = "1.5707963267948966,1.2,0,0,0,0";
+
+class CellEndToEnd : public RobotsEndToEnd {
+ protected:
+  std::string ListFile() const override { return "shared-table.yaml"; }
+  std::string InitialJoints() const override { return "0,0,0,0,0,0"; }
+  std::string PodRobot() const override { return "none"; }  // it gets the model from the planner
+
+  // The list's robot, tip and TCP in no scene: a scenario file of the test's own.
+  void SetUp() override {
+    ASSERT_NO_FATAL_FAILURE(RobotsEndToEnd::SetUp());
+    scenario_ = robots_yaml_ + ".scenario.yaml";
+    std::ofstream(scenario_) << "name: empty-cell\nrobot: " << ShareDir()
+                             << "/robots/powercube6/powercube6.urdf\ntip_link: tool\n"
+                             << "tcp: {xyz: [0, 0, 0.095], rpy: [3.141592653589793, 0, 0]}\n"
+                             << "start_joints: [0, 0, 0, 0, 0, 0]\n"
+                             << "goal_joints: [0, 0, 0, 0, 0, 0]\n";
+  }
+
+  // hmi move of `robot` to `goal` (PTP) in that scenario.
+  ExecResult Move(const std::string& robot, const std::string& goal, double velocity_scaling) {
+    return Exec(Bin("hmi") + " move --plaintext --planner " + planner_->address() + " --scenario " +
+                scenario_ + " --type ptp --robot-name " + robot + " --goal-joints " + goal +
+                " --velocity-scaling " + std::to_string(velocity_scaling) + " --quiet 2>&1");
+  }
+
+  // Starts arm_left's slow move to `goal` on a thread and returns once its box plays it.
+  void StartLeft(const std::string& goal) {
+    left_ = std::thread([this, goal] {
+      left_result_ = Move("arm_left", goal, 0.25);
+      left_done_ = true;
+    });
+    for (int k = 0; k < 400 && SetMoveFrames(boxes_[0].log) == 0 && !left_done_; ++k) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(25));
+    }
+    ASSERT_GT(SetMoveFrames(boxes_[0].log), 0)
+        << "arm_left does not move: " << (left_done_ ? left_result_.out : "");
+  }
+  void TearDown() override {
+    if (left_.joinable()) left_.join();
+  }
+
+  std::string scenario_;
+  std::thread left_;
+  std::atomic<bool> left_done_{false};
+  ExecResult left_result_;
+};
+
+TEST_F(CellEndToEnd, AMotionThatWouldCrossTheRunningOneIsRefusedAndNothingMoves) {
+  ASSERT_NO_FATAL_FAILURE(StartLeft("0,1.2,0,0,0,0"));
+  const ExecResult right = Move("arm_right", "0,1.2,0,0,0,0", 1.0);
+  EXPECT_FALSE(left_done_) << "arm_left's motion ended before arm_right asked";
+  EXPECT_EQ(right.exit_code, 1) << right.out;
+  EXPECT_THAT(right.out, HasSubstr("robot arm_right would touch arm_left at t="));
+  EXPECT_THAT(right.out, HasSubstr("; arm_left's motion ends in ")) << right.out;
+  EXPECT_EQ(SetMoveFrames(boxes_[1].log), 0) << "arm_right's box got frames";
+  left_.join();
+  EXPECT_EQ(left_result_.exit_code, 0) << left_result_.out;
+}
+
+TEST_F(CellEndToEnd, MotionsThatDoNotCrossRunAtOnce) {
+  // Both turn a quarter turn to their left while leaning (world +y for arm_left, -y for
+  // arm_right): their tips pass at least 0.7 m apart.
+  ASSERT_NO_FATAL_FAILURE(StartLeft(kSideways));
+  const ExecResult right = Move("arm_right", kSideways, 1.0);
+  EXPECT_EQ(right.exit_code, 0) << right.out;
+  EXPECT_FALSE(left_done_) << "arm_left's motion ended before arm_right's: not at once";
+  EXPECT_GT(SetMoveFrames(boxes_[1].log), 0);
+  left_.join();
+  EXPECT_EQ(left_result_.exit_code, 0) << left_result_.out;
+  EXPECT_NEAR(RestOf(1)[1], 1.2, 0.005);
 }
 
 // The example list the README shows (data/cells/two-arms.yaml) starts a planner; its boxes are

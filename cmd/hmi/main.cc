@@ -482,12 +482,15 @@ int Move(const std::vector<std::string>& args) {
   cli::FlagSet flags(kMoveUsage);
   cli::ProblemFlags problem_flags;
   cli::PlannerFlags planner_flags;
-  bool stream = false, quiet = false;
+  bool stream = false, quiet = false, wait_for_cell = false;
   std::string planner, out, client_id, robot_name;
   double deadline_s = 0;
   flags.Add("planner", &planner, "the planner service at HOST:PORT (started with --machinebox)");
   AddRobotNameFlag(&flags, &robot_name);
   flags.Add("stream", &stream, "execute as a setpoint stream (default: the whole trajectory)");
+  flags.Add("wait-for-cell", &wait_for_cell,
+            "in a shared cell: wait for the other arms' motions to be out of the way (until "
+            "--deadline-s) instead of being refused");
   flags.Add("client-id", &client_id, "name the planner takes the box's control under");
   flags.Add("deadline-s", &deadline_s,
             "give up (stopping the arm) after this many seconds; 0: none");
@@ -529,6 +532,7 @@ int Move(const std::vector<std::string>& args) {
   if (!start_given) wire.clear_start();
   wire.set_robot_name(robot_name);
   wire.set_execute(stream ? v1::EXECUTE_MODE_STREAM : v1::EXECUTE_MODE_AFTER_PLANNING);
+  wire.set_wait_for_cell(wait_for_cell);
   wire.set_client_id(client_id.empty() ? absl::StrCat("hmi-move-", getpid()) : client_id);
 
   auto stub = v1::PlannerService::NewStub(rpc::MakeChannel(planner));

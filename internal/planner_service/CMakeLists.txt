@@ -23,3 +23,7 @@ add_dependencies(planner_service_test vrc_robot_data vrc_data)
 vrc_test(machinebox_adapter_test SRCS machinebox_adapter_test.cc DEPS vrc::planner_service)
 vrc_test(planner_service_options_test SRCS planner_service_options_test.cc
   DEPS vrc::planner_service)
+# The shared cell's cross-check of two trajectories (not a test: build/bin/cell_benchmark).
+add_executable(cell_benchmark cell_benchmark.cc)
+target_link_libraries(cell_benchmark PRIVATE vrc::planning_session vrc::testing benchmark::benchmark)
+add_dependencies(cell_benchmark vrc_robot_data vrc_data)

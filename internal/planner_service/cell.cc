@@ -74,19 +74,29 @@ absl::Status Cell::Begin(const CellMember& member, const interpolation::Trajecto
       const std::optional<collision::RobotPairContact> contact = collision::FindRobotPairContact(
           *member.robot, X_WL_b, *other.member.robot, X_WL_a, padding_m_);
       if (!contact.has_value()) continue;
-      return absl::FailedPreconditionError(absl::StrFormat(
-          "robot %s would touch %s at t=%.3f s (%s / %s); %s's motion ends in %.3f s", member.name,
-          other_name, t_s, member.robot->link(contact->link_a).name,
-          other.member.robot->link(contact->link_b).name, other_name, other_ends_in_s));
+      const std::string other_state =
+          other.moving ? absl::StrFormat("%s's motion ends in %.3f s", other_name, other_ends_in_s)
+                       : absl::StrFormat("%s is at rest there", other_name);
+      return absl::FailedPreconditionError(
+          absl::StrFormat("robot %s would touch %s at t=%.3f s (%s / %s); %s", member.name,
+                          other_name, t_s, member.robot->link(contact->link_a).name,
+                          other.member.robot->link(contact->link_b).name, other_state));
     }
   }
-  running_.insert_or_assign(member.name, Running{member, trajectory, now});
+  running_.insert_or_assign(member.name, Running{member, trajectory, now, /*moving=*/true});
   return absl::OkStatus();
 }
 
 void Cell::End(const std::string& name) {
   MutexLock lock(&mu_);
-  running_.erase(name);
+  const auto it = running_.find(name);
+  if (it == running_.end() || !it->second.moving) return;
+  Running& ended = it->second;
+  interpolation::TrajectoryPoint rest;
+  rest.positions =
+      TrajectoryPositionAt(ended.trajectory, SecondsBetween(ended.start, clock_->Now()));
+  ended.trajectory.points = {rest};
+  ended.moving = false;
 }
 
 double Cell::OthersBusyFor(const std::string& name) const {
@@ -94,7 +104,7 @@ double Cell::OthersBusyFor(const std::string& name) const {
   const MonoTime now = clock_->Now();
   double busy_s = 0;
   for (const auto& [other_name, other] : running_) {
-    if (other_name == name) continue;
+    if (other_name == name || !other.moving) continue;
     busy_s = std::max(busy_s, other.trajectory.duration_s() - SecondsBetween(other.start, now));
   }
   return busy_s;

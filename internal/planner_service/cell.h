@@ -11,8 +11,10 @@
 // the cell's padding). The first touch refuses B's motion, FAILED_PRECONDITION:
 //   "robot arm_right would touch arm_left at t=1.250 s (link_3 / link_5); arm_left's motion ends
 //   in 2.400 s"
-// (B's link first, then A's; t from B's start). A robot with no running motion is not checked
-// here (a robot at rest is an obstacle to the planner's scene, not to this check).
+// (B's link first, then A's; t from B's start). A robot whose motion ended (End) rests in the cell
+// where its trajectory was when it ended (its end, or where the box stopped it early as far as the
+// trajectory's timing tells), and is checked there: "...; arm_left is at rest there". A robot
+// that has not moved through the cell since the planner started is unknown to it (not checked).
 //
 // Frames: each robot's model plans in its own base frame B (the URDF root); only this check puts
 // the robots in one world. Thread-safety: all methods may be called concurrently; Begin's check
@@ -59,9 +61,10 @@ class Cell {
   // FAILED_PRECONDITION as above and nothing is registered. INVALID_ARGUMENT for a trajectory
   // with no point or with positions of the wrong size.
   absl::Status Begin(const CellMember& member, const interpolation::Trajectory& trajectory);
-  // member's motion ended (or was refused by its box): no longer checked against. Idempotent.
+  // member's motion ended (or was refused by its box): from now on it rests at its trajectory's
+  // position at the time elapsed since its start (clamped to the end). Idempotent.
   void End(const std::string& name);
-  // Seconds until the last running motion of the others of `name` ends (0: none runs).
+  // Seconds until the last running motion of the others of `name` ends (0: none moves).
   double OthersBusyFor(const std::string& name) const;
 
  private:
@@ -69,6 +72,7 @@ class Cell {
     CellMember member;
     interpolation::Trajectory trajectory;
     MonoTime start;
+    bool moving = true;  // false: ended; `trajectory` is then one point, where it rests
   };
 
   const std::string name_;

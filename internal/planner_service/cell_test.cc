@@ -115,8 +115,15 @@ TEST_F(CellTest, BothAreSampledAtTheSameTimes) {
   EXPECT_TRUE(cell_.Begin(right_, right).ok());
 }
 
-TEST_F(CellTest, AnEndedMotionIsNoLongerChecked) {
+TEST_F(CellTest, AnEndedMotionRestsWhereItEndedAndIsCheckedThere) {
   ASSERT_TRUE(cell_.Begin(left_, Line(stretched_, stretched_, 2.0)).ok());
+  cell_.End("arm_left");
+  EXPECT_DOUBLE_EQ(cell_.OthersBusyFor("arm_right"), 0);
+  const absl::Status refused = cell_.Begin(right_, Line(up_, stretched_, 1.0));
+  EXPECT_THAT(std::string(refused.message()), HasSubstr("; arm_left is at rest there"));
+  // Stopped half-way up (0.5 s into its 1 s swing): it rests there, out of the way.
+  ASSERT_TRUE(cell_.Begin(left_, Line(stretched_, up_ + up_, 1.0)).ok());
+  clock_.Advance(std::chrono::milliseconds(500));
   cell_.End("arm_left");
   EXPECT_TRUE(cell_.Begin(right_, Line(up_, stretched_, 1.0)).ok());
 }

@@ -197,8 +197,10 @@ absl::StatusOr<ExecutionSummary> PlanningSession::Execute(const PlanCall& call,
   if (options_.cell != nullptr) {
     const CellMember member{robot_name_, options_.robot, options_.X_WB};
     absl::Status admitted = options_.cell->Begin(member, *trajectory);
+    // Waiting helps only while another robot moves (one at rest stays in the way).
     while (admitted.code() == absl::StatusCode::kFailedPrecondition && call.wait_for_cell &&
-           !hooks.deadline_passed() && !hooks.cancelled()) {
+           options_.cell->OthersBusyFor(robot_name_) > 0 && !hooks.deadline_passed() &&
+           !hooks.cancelled()) {
       clock_->SleepUntil(clock_->Now() + absl::ToChronoNanoseconds(kCellWaitPoll));
       admitted = options_.cell->Begin(member, *trajectory);
     }

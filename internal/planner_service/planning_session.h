@@ -120,8 +120,8 @@ struct PlanCall {
   std::string model_hash;     // collision model hash the client expects; empty: any
   std::string client_id;      // who takes control of the box; empty: "planner"
   // In a shared cell, a motion that would touch another robot's running motion waits (polling
-  // every kCellWaitPoll, until the caller's deadline) for the others' motions to end and is then
-  // checked again, instead of being refused.
+  // every kCellWaitPoll, until the caller's deadline or until no other robot moves) and is checked
+  // again, instead of being refused at once.
   bool wait_for_cell = false;
   // Decodes and validates the request (INVALID_ARGUMENT naming the field). `start` null: as sent;
   // else with its start and cycle in place of the request's. Called at most once per Plan, after
