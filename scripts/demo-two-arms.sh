@@ -2,19 +2,21 @@
 # Two arms doing pick and place in one cell at the same time, on loopback (plaintext): one
 # collisiond pod started with no robot (--robot none: the planner sends it both arms' model), two
 # machine boxes each driving a simulated PowerCube arm on its own virtual CAN bus (logged to
-# out/two-arms-{left,right}.candump), one planner serving both arms from
+# OUT/two-arms-{left,right}.candump), one planner serving both arms from
 # data/cells/shared-table.yaml (both in the cell `table`, 0.9 m apart facing each other), and two
 # hmi moves at once per leg. Each arm runs the Pick & Place scenario in its own base frame: from
 # A (where both boxes start) to B and back to A, both arms at the same time. The planner checks
 # each trajectory against the other arm's running one before its box moves; with --wait-for-cell
 # an arm whose motion would touch the other's waits for it instead of being refused.
 # Usage: scripts/demo-two-arms.sh [BIN] (default build/bin; the binaries must be built, and
-# BIN/../share/vrc holds the installed data). Services pick free ports; logs go to out/.
+# BIN/../share/vrc holds the installed data). Services pick free ports; logs go to out/ (or
+# $VRC_DEMO_OUT). Exit 0 when every move of both arms executed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=${1:-build/bin}
 share=$bin/../share/vrc
-mkdir -p out
+out=${VRC_DEMO_OUT:-out}
+mkdir -p "$out"
 pids=()
 cleanup() {
   for pid in "${pids[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
@@ -27,16 +29,16 @@ trap cleanup EXIT
 start() {
   local name=$1
   shift
-  "$@" >"out/$name.out" 2>"out/$name.log" &
+  "$@" >"$out/$name.out" 2>"$out/$name.log" &
   pids+=($!)
   for _ in $(seq 1 300); do
-    address=$(sed -n 's/.* listening on //p' "out/$name.out" | head -n1)
+    address=$(sed -n 's/.* listening on //p' "$out/$name.out" | head -n1)
     if [ -n "$address" ]; then return 0; fi
     if ! kill -0 "${pids[-1]}" 2>/dev/null; then break; fi
     sleep 0.1
   done
   echo "demo-two-arms: $name did not start; its log:" >&2
-  cat "out/$name.log" >&2
+  cat "$out/$name.log" >&2
   exit 1
 }
 
@@ -49,20 +51,20 @@ start two-arms-pod "$bin/collisiond" --plaintext --listen 127.0.0.1:0 --metrics-
 pod=$address
 boxes=()
 for arm in left right; do
-  rm -f "out/two-arms-$arm.candump"
+  rm -f "$out/two-arms-$arm.candump"
   start "two-arms-box-$arm" "$bin/machinebox" --plaintext --listen 127.0.0.1:0 \
-    --metrics-listen none --can virtual --can-log "out/two-arms-$arm.candump" --initial-joints "$A"
+    --metrics-listen none --can virtual --can-log "$out/two-arms-$arm.candump" --initial-joints "$A"
   boxes+=("$address")
 done
 # The cell's list with these boxes and absolute robot paths.
 sed -e "s|127.0.0.1:50071|${boxes[0]}|" -e "s|127.0.0.1:50072|${boxes[1]}|" \
   -e "s|\.\./robots/|$(cd "$share" && pwd)/robots/|" "$share/cells/shared-table.yaml" \
-  >out/two-arms.yaml
+  >"$out/two-arms.yaml"
 start two-arms-planner "$bin/planner" --plaintext --listen 127.0.0.1:0 --metrics-listen none \
-  --robots out/two-arms.yaml --collision batch --collision-target "ipv4:$pod"
+  --robots "$out/two-arms.yaml" --collision batch --collision-target "ipv4:$pod"
 planner=$address
 echo "== pod $pod (no robot preloaded), planner $planner, boxes ${boxes[0]} (arm_left) and ${boxes[1]} (arm_right)"
-"$bin/hmi" status --plaintext --planner "$planner" --collisiond "$pod"
+"$bin/hmi" status --plaintext --planner "$planner"
 
 # leg NAME GOAL: both arms move to GOAL at once; fails when either does.
 leg() {
@@ -73,12 +75,12 @@ leg() {
   t0=$(date +%s%N)
   for arm in arm_left arm_right; do
     "$bin/hmi" move --plaintext --planner "$planner" --robot-name "$arm" --scenario pick-place \
-      --goal-joints "$goal" --wait-for-cell --deadline-s 120 --quiet >"out/two-arms-$arm.txt" 2>&1 &
+      --goal-joints "$goal" --wait-for-cell --deadline-s 120 --quiet >"$out/two-arms-$arm.txt" 2>&1 &
     eval "pid_$arm=\$!"
   done
   for arm in arm_left arm_right; do
     eval "wait \$pid_$arm" || failed=1
-    sed "s/^/  $arm: /" "out/two-arms-$arm.txt"
+    sed "s/^/  $arm: /" "$out/two-arms-$arm.txt"
   done
   echo "  both done in $((($(date +%s%N) - t0) / 1000000)) ms"
   return $failed
@@ -86,4 +88,4 @@ leg() {
 leg "A to B (pick, then carry to the place table)" "$B"
 leg "B to A (back to the conveyor)" "$A"
 echo
-echo "== CAN frames logged: arm_left's bus $(wc -l <out/two-arms-left.candump), arm_right's $(wc -l <out/two-arms-right.candump)"
+echo "== CAN frames logged: arm_left's bus $(wc -l <"$out/two-arms-left.candump"), arm_right's $(wc -l <"$out/two-arms-right.candump")"

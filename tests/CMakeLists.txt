@@ -110,3 +110,10 @@ add_dependencies(property_test vrc_robot_data vrc_data)
 # Fuzz targets and their corpora (tests/fuzz/CMakeLists.txt): replayed here, fuzzed with
 # -DVRC_FUZZ=ON (scripts/fuzz.sh).
 add_subdirectory(fuzz)
+
+# scripts/demo-two-arms.sh: both arms' pick and place at once in the shared cell (one planner, one
+# pod --robot none, two boxes on virtual buses); passes when every move executed.
+add_test(NAME demo_two_arms
+  COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/demo-two-arms.sh ${PROJECT_BINARY_DIR}/bin)
+set_tests_properties(demo_two_arms PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE LABELS demo
+  ENVIRONMENT VRC_DEMO_OUT=${PROJECT_BINARY_DIR}/demo-two-arms)

@@ -47,8 +47,8 @@ void BM_CrossCheck(benchmark::State& state) {
     benchmark::DoNotOptimize(admitted);
   }
   state.counters["samples"] = static_cast<double>(trajectory.points.size());
-  state.counters["per_sample_us"] = benchmark::Counter(
-      static_cast<double>(trajectory.points.size()) * 1e-6,
+  state.counters["per_sample"] = benchmark::Counter(
+      static_cast<double>(trajectory.points.size()),
       benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_CrossCheck)->Arg(4)->Arg(25)->Unit(benchmark::kMillisecond);
