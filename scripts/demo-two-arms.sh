@@ -17,30 +17,9 @@ bin=${1:-build/bin}
 share=$bin/../share/vrc
 out=${VRC_DEMO_OUT:-out}
 mkdir -p "$out"
-pids=()
-cleanup() {
-  for pid in "${pids[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
-  for pid in "${pids[@]}"; do wait "$pid" 2>/dev/null || true; done
-}
-trap cleanup EXIT
-
-# start NAME ARGS...: runs a server in the background and sets $address to the HOST:PORT it
-# printed ("NAME listening on HOST:PORT").
-start() {
-  local name=$1
-  shift
-  "$@" >"$out/$name.out" 2>"$out/$name.log" &
-  pids+=($!)
-  for _ in $(seq 1 300); do
-    address=$(sed -n 's/.* listening on //p' "$out/$name.out" | head -n1)
-    if [ -n "$address" ]; then return 0; fi
-    if ! kill -0 "${pids[-1]}" 2>/dev/null; then break; fi
-    sleep 0.1
-  done
-  echo "demo-two-arms: $name did not start; its log:" >&2
-  cat "$out/$name.log" >&2
-  exit 1
-}
+demo_name=demo-two-arms
+# shellcheck source=scripts/services.sh
+. scripts/services.sh
 
 # A and B of data/scenarios/pick-place.yaml, in each arm's own frame.
 A=1.5707963267948966,0.5226,1.2266,0,1.3923926535897935,0

@@ -27,30 +27,8 @@ else
   tls() { echo --tls-cert "out/certs/$1.pem" --tls-key "out/certs/$1.key" --tls-ca out/certs/ca.pem; }
   policy=(--authz-policy deploy/security/authz-policy.yaml)
 fi
-pids=()
-cleanup() {
-  for pid in "${pids[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
-  for pid in "${pids[@]}"; do wait "$pid" 2>/dev/null || true; done
-}
-trap cleanup EXIT
-
-# start NAME ARGS...: runs a server in the background and sets $address to the HOST:PORT it
-# printed ("NAME listening on HOST:PORT").
-start() {
-  local name=$1
-  shift
-  "$@" >"out/$name.out" 2>"out/$name.log" &
-  pids+=($!)
-  for _ in $(seq 1 300); do
-    address=$(sed -n 's/.* listening on //p' "out/$name.out" | head -n1)
-    if [ -n "$address" ]; then return 0; fi
-    if ! kill -0 "${pids[-1]}" 2>/dev/null; then break; fi
-    sleep 0.1
-  done
-  echo "demo: $name did not start; its log:" >&2
-  cat "out/$name.log" >&2
-  exit 1
-}
+# shellcheck source=scripts/services.sh
+. scripts/services.sh
 
 start collisiond-1 "$bin/collisiond" $(tls collisiond) "${policy[@]}" --listen 127.0.0.1:0 --metrics-listen 127.0.0.1:0
 pod1=$address
