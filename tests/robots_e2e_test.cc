@@ -220,8 +220,8 @@ TEST_F(RobotsEndToEnd, PlanNamesItsRobotAndStatusShowsBoth) {
 }
 
 // Two arms in one cell (data/cells/shared-table.yaml: facing each other 0.9 m apart), both from
-// the upright zero configuration. A tilt of joint_2 by +1.2 rad leans an arm towards the other
-// (its base's +x).
+// the upright zero configuration. A positive joint_2 leans an arm towards the other (its base's
+// +x); leaning 1.2 rad it reaches the other's upright body.
 const std::string kSideways = "1.5707963267948966,1.2,0,0,0,0";
 
 class CellEndToEnd : public RobotsEndToEnd {
@@ -271,8 +271,9 @@ class CellEndToEnd : public RobotsEndToEnd {
 };
 
 TEST_F(CellEndToEnd, AMotionThatWouldCrossTheRunningOneIsRefusedAndNothingMoves) {
-  ASSERT_NO_FATAL_FAILURE(StartLeft("0,1.2,0,0,0,0"));
-  const ExecResult right = Move("arm_right", "0,1.2,0,0,0,0", 1.0);
+  // Both lean 0.7 rad towards each other: their arms would cross above the table's middle.
+  ASSERT_NO_FATAL_FAILURE(StartLeft("0,0.7,0,0,0,0"));
+  const ExecResult right = Move("arm_right", "0,0.7,0,0,0,0", 1.0);
   EXPECT_FALSE(left_done_) << "arm_left's motion ended before arm_right asked";
   EXPECT_EQ(right.exit_code, 1) << right.out;
   EXPECT_THAT(right.out, HasSubstr("robot arm_right would touch arm_left at t="));
@@ -293,6 +294,15 @@ TEST_F(CellEndToEnd, MotionsThatDoNotCrossRunAtOnce) {
   left_.join();
   EXPECT_EQ(left_result_.exit_code, 0) << left_result_.out;
   EXPECT_NEAR(RestOf(1)[1], 1.2, 0.005);
+}
+
+TEST_F(CellEndToEnd, AnArmThatHasNotMovedIsAnObstacleWhereItsBoxMeasuresIt) {
+  // arm_right leaning all the way over reaches arm_left's upright body.
+  const ExecResult right = Move("arm_right", "0,1.2,0,0,0,0", 1.0);
+  EXPECT_EQ(right.exit_code, 1) << right.out;
+  EXPECT_THAT(right.out, HasSubstr("robot arm_right would touch arm_left at t="));
+  EXPECT_THAT(right.out, HasSubstr("; arm_left is at rest there")) << right.out;
+  EXPECT_EQ(SetMoveFrames(boxes_[1].log), 0) << "arm_right's box got frames";
 }
 
 // The example list the README shows (data/cells/two-arms.yaml) starts a planner; its boxes are

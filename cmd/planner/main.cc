@@ -141,7 +141,9 @@ int Main(const std::vector<std::string>& args) {
     robots.push_back(cli::ListedRobot{.name = name,
                                       .loaded = *std::move(loaded),
                                       .machinebox = machinebox,
-                                      .collision_target = ""});
+                                      .collision_target = "",
+                                      .X_WB = Eigen::Isometry3d::Identity(),
+                                      .cell = ""});
   }
   for (const cli::ListedRobot& r : robots) {
     if (!r.collision_target.empty() && !remote_mode.has_value()) {

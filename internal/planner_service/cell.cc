@@ -59,11 +59,38 @@ absl::Status Cell::Begin(const CellMember& member, const interpolation::Trajecto
                           member.name, p.positions.size(), member.robot->num_positions()));
     }
   }
+  // The robots that have not moved yet, measured before the lock (their boxes are asked).
+  std::vector<std::pair<CellMember, Measure>> unmoved;
+  {
+    MutexLock lock(&mu_);
+    for (const auto& [name, joined] : joined_) {
+      if (name != member.name && !running_.contains(name)) unmoved.push_back(joined);
+    }
+  }
+  std::vector<std::pair<CellMember, Eigen::VectorXd>> measured;
+  for (const auto& [other, measure] : unmoved) {
+    absl::StatusOr<Eigen::VectorXd> q = measure();
+    if (q.ok() && q->size() == other.robot->num_positions()) measured.emplace_back(other, *q);
+  }
   MutexLock lock(&mu_);
   const MonoTime now = clock_->Now();
-  std::vector<Eigen::Isometry3d> X_WL_b, X_WL_a;
+  // Every other robot: those that moved as the cell keeps them, the others where measured.
+  std::vector<Running> at_rest;
+  for (auto& [other, q] : measured) {
+    if (running_.contains(other.name)) continue;  // it started meanwhile
+    interpolation::TrajectoryPoint rest;
+    rest.positions = std::move(q);
+    at_rest.push_back(Running{other, interpolation::Trajectory{{}, {rest}}, now, false});
+  }
+  std::vector<const Running*> others;
   for (const auto& [other_name, other] : running_) {
-    if (other_name == member.name) continue;
+    if (other_name != member.name) others.push_back(&other);
+  }
+  for (const Running& other : at_rest) others.push_back(&other);
+  std::vector<Eigen::Isometry3d> X_WL_b, X_WL_a;
+  for (const Running* other_running : others) {
+    const Running& other = *other_running;
+    const std::string& other_name = other.member.name;
     const double other_elapsed_s = SecondsBetween(other.start, now);
     const double other_ends_in_s = std::max(0.0, other.trajectory.duration_s() - other_elapsed_s);
     for (const interpolation::TrajectoryPoint& p : trajectory.points) {
@@ -85,6 +112,12 @@ absl::Status Cell::Begin(const CellMember& member, const interpolation::Trajecto
   }
   running_.insert_or_assign(member.name, Running{member, trajectory, now, /*moving=*/true});
   return absl::OkStatus();
+}
+
+void Cell::Join(const CellMember& member, Measure measure) {
+  VRC_CHECK(member.robot != nullptr);
+  MutexLock lock(&mu_);
+  joined_.insert_or_assign(member.name, std::make_pair(member, std::move(measure)));
 }
 
 void Cell::End(const std::string& name) {

@@ -14,7 +14,9 @@
 // (B's link first, then A's; t from B's start). A robot whose motion ended (End) rests in the cell
 // where its trajectory was when it ended (its end, or where the box stopped it early as far as the
 // trajectory's timing tells), and is checked there: "...; arm_left is at rest there". A robot
-// that has not moved through the cell since the planner started is unknown to it (not checked).
+// that has not moved through the cell since the planner started rests where Join's measurement
+// says (its box's measured joints, asked at every Begin of another robot until it moves); one
+// that cannot be measured (no box, box unreachable or its arm moving) is not checked.
 //
 // Frames: each robot's model plans in its own base frame B (the URDF root); only this check puts
 // the robots in one world. Thread-safety: all methods may be called concurrently; Begin's check
@@ -22,11 +24,13 @@
 #pragma once
 
 #include <Eigen/Geometry>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
 
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "internal/common/clock.h"
 #include "internal/common/mutex.h"
 #include "internal/interpolation/trajectory.h"
@@ -56,6 +60,12 @@ class Cell {
 
   const std::string& name() const { return name_; }
 
+  // Where a robot is, when asked: its measured chain positions, or an error (then unknown).
+  using Measure = std::function<absl::StatusOr<Eigen::VectorXd>()>;
+  // Makes `member` known to the cell before it moves: until its first Begin, every other robot's
+  // Begin asks `measure` (outside the cell's lock) and checks against it at rest there.
+  void Join(const CellMember& member, Measure measure);
+
   // Checks `trajectory` of `member` (starting now) against every other running motion of the
   // cell; OK registers it as member's running motion (replacing any it had), else
   // FAILED_PRECONDITION as above and nothing is registered. INVALID_ARGUMENT for a trajectory
@@ -81,6 +91,7 @@ class Cell {
   Clock* clock_;
   mutable Mutex mu_;
   std::map<std::string, Running> running_ ABSL_GUARDED_BY(mu_);
+  std::map<std::string, std::pair<CellMember, Measure>> joined_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace vrc::planner

@@ -128,6 +128,32 @@ TEST_F(CellTest, AnEndedMotionRestsWhereItEndedAndIsCheckedThere) {
   EXPECT_TRUE(cell_.Begin(right_, Line(up_, stretched_, 1.0)).ok());
 }
 
+TEST_F(CellTest, ARobotThatHasNotMovedIsCheckedWhereItIsMeasured) {
+  int asked = 0;
+  Eigen::VectorXd left_at = stretched_;
+  absl::Status box_state;
+  cell_.Join(left_, [&]() -> absl::StatusOr<Eigen::VectorXd> {
+    ++asked;
+    if (!box_state.ok()) return box_state;
+    return left_at;
+  });
+  const absl::Status refused = cell_.Begin(right_, Line(up_, stretched_, 1.0));
+  EXPECT_THAT(std::string(refused.message()), HasSubstr("; arm_left is at rest there"));
+  EXPECT_EQ(asked, 1);
+  left_at = up_;  // measured again at the next Begin
+  EXPECT_TRUE(cell_.Begin(right_, Line(up_, stretched_, 1.0)).ok());
+  EXPECT_EQ(asked, 2);
+  box_state = absl::UnavailableError("box down");  // unknown: not checked
+  left_at = stretched_;
+  EXPECT_TRUE(cell_.Begin(right_, Line(up_, stretched_, 1.0)).ok());
+  // Once it moves through the cell, the cell knows where it is.
+  box_state = absl::OkStatus();
+  ASSERT_TRUE(cell_.Begin(left_, Line(up_, up_, 0.1)).ok());
+  cell_.End("arm_left");
+  EXPECT_TRUE(cell_.Begin(right_, Line(up_, stretched_, 1.0)).ok());
+  EXPECT_EQ(asked, 3);
+}
+
 TEST_F(CellTest, BadTrajectoriesAreInvalid) {
   EXPECT_EQ(cell_.Begin(left_, interpolation::Trajectory{}).code(),
             absl::StatusCode::kInvalidArgument);

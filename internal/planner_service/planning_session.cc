@@ -59,6 +59,18 @@ PlanningSession::PlanningSession(PlanningSessionOptions options)
   VRC_CHECK(options_.progress_every >= 1);
   // The robot's in-flight series exists (at 0) from the start, as the planner's always did.
   if (options_.metrics != nullptr) options_.metrics->in_flight(robot_name_);
+  // Until it moves, the other robots of the cell see this one where its box measures it (at rest).
+  if (options_.cell != nullptr && options_.machinebox != nullptr) {
+    options_.cell->Join(
+        CellMember{robot_name_, options_.robot, options_.X_WB},
+        [box = options_.machinebox,
+         tolerance = options_.rest_tolerance]() -> absl::StatusOr<Eigen::VectorXd> {
+          absl::StatusOr<BoxState> state = box->WaitForRest(absl::ZeroDuration(), tolerance);
+          if (!state.ok()) return state.status();
+          return Eigen::Map<const Eigen::VectorXd>(
+              state->measured.data(), static_cast<Eigen::Index>(state->measured.size()));
+        });
+  }
 }
 
 absl::StatusOr<PlanReport> PlanningSession::Plan(const PlanCall& call, const CallHooks& hooks,

@@ -79,7 +79,8 @@ struct PlanningSessionOptions {
   Clock* clock = nullptr;
   // The shared cell this robot works in (cell.h), shared with the cell's other robots' sessions;
   // null: none (the robot's motions are checked against no other robot's). X_WB: the robot's
-  // root link in the cell's world.
+  // root link in the cell's world. With a machine box too, the session joins the cell (Cell::Join)
+  // measured by its box (WaitForRest with no wait: the measured joints when at rest).
   std::shared_ptr<Cell> cell;
   Eigen::Isometry3d X_WB = Eigen::Isometry3d::Identity();
 };
