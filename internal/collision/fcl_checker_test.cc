@@ -48,6 +48,27 @@ TEST(FclCheckerTest, TouchingCollidesAndOneMillimetreApartIsFree) {
   EXPECT_TRUE(*apart->IsConfigurationFree(q));
 }
 
+// Two TwoLinkArms (link_1 along x over [0, 0.4], link_2 over [0.4, 0.8] at q = 0, 0.05 m square)
+// side by side, the second shifted along x: link_2 of the first against link_1 of the second.
+TEST(FclCheckerTest, RobotPairContactNamesTheLinksAndPaddingGrowsBoth) {
+  const model::RobotModel arm = vrc::testing::TwoLinkArm();
+  std::vector<Eigen::Isometry3d> X_WL_a, X_WL_b;
+  arm.CalcLinkPoses(Eigen::Vector2d(0, 0), &X_WL_a);
+  const auto shifted = [&](double x) {
+    arm.CalcLinkPoses(Eigen::Vector2d(0, 0), &X_WL_b);
+    for (Eigen::Isometry3d& X : X_WL_b) X.translation().x() += x;
+  };
+  shifted(0.79);  // the second's link_1 starts 1 cm before the first's link_2 ends
+  const std::optional<RobotPairContact> contact =
+      FindRobotPairContact(arm, X_WL_a, arm, X_WL_b, 0.0);
+  ASSERT_TRUE(contact.has_value());
+  EXPECT_EQ(arm.link(contact->link_a).name, "link_2");
+  EXPECT_EQ(arm.link(contact->link_b).name, "link_1");
+  shifted(0.81);  // 1 cm apart
+  EXPECT_FALSE(FindRobotPairContact(arm, X_WL_a, arm, X_WL_b, 0.0).has_value());
+  EXPECT_TRUE(FindRobotPairContact(arm, X_WL_a, arm, X_WL_b, 0.006).has_value());
+}
+
 TEST(FclCheckerTest, PaddingGrowsTheRobot) {
   const auto robot = Planar(2);
   const Eigen::VectorXd q = Eigen::VectorXd::Zero(2);
