@@ -59,6 +59,18 @@ PlanningSession::PlanningSession(PlanningSessionOptions options)
   VRC_CHECK(options_.progress_every >= 1);
   // The robot's in-flight series exists (at 0) from the start, as the planner's always did.
   if (options_.metrics != nullptr) options_.metrics->in_flight(robot_name_);
+  // Until it moves, the other robots of the cell see this one where its box measures it (at rest).
+  if (options_.cell != nullptr && options_.machinebox != nullptr) {
+    options_.cell->Join(
+        CellMember{robot_name_, options_.robot, options_.X_WB},
+        [box = options_.machinebox,
+         tolerance = options_.rest_tolerance]() -> absl::StatusOr<Eigen::VectorXd> {
+          absl::StatusOr<BoxState> state = box->WaitForRest(absl::ZeroDuration(), tolerance);
+          if (!state.ok()) return state.status();
+          return Eigen::Map<const Eigen::VectorXd>(
+              state->measured.data(), static_cast<Eigen::Index>(state->measured.size()));
+        });
+  }
 }
 
 absl::StatusOr<PlanReport> PlanningSession::Plan(const PlanCall& call, const CallHooks& hooks,
@@ -194,6 +206,18 @@ absl::StatusOr<ExecutionSummary> PlanningSession::Execute(const PlanCall& call,
     named.joint_names = options_.robot->joint_names();
     trajectory = &named;
   }
+  if (options_.cell != nullptr) {
+    const CellMember member{robot_name_, options_.robot, options_.X_WB};
+    absl::Status admitted = options_.cell->Begin(member, *trajectory);
+    // Waiting helps only while another robot moves (one at rest stays in the way).
+    while (admitted.code() == absl::StatusCode::kFailedPrecondition && call.wait_for_cell &&
+           options_.cell->OthersBusyFor(robot_name_) > 0 && !hooks.deadline_passed() &&
+           !hooks.cancelled()) {
+      clock_->SleepUntil(clock_->Now() + absl::ToChronoNanoseconds(kCellWaitPoll));
+      admitted = options_.cell->Begin(member, *trajectory);
+    }
+    if (!admitted.ok()) return admitted;
+  }
   // A client that goes away stops the arm: the observer's false cancels the box call.
   bool client_gone = false;
   const ExecutionObserver observer = [&](const ExecutionProgress& p) {
@@ -212,6 +236,8 @@ absl::StatusOr<ExecutionSummary> PlanningSession::Execute(const PlanCall& call,
           ? options_.machinebox->Stream(*trajectory, plan.cycle_s, client_id,
                                         options_.stream_lead_cycles, observer)
           : options_.machinebox->Execute(*trajectory, plan.cycle_s, client_id, observer);
+  // The motion ends in the cell however the box call ended.
+  if (options_.cell != nullptr) options_.cell->End(robot_name_);
   if (!summary.ok() && client_gone) {
     return absl::CancelledError(
         absl::StrCat("the client went away during the execution: ", summary.status().message()));
