@@ -44,6 +44,13 @@ start two-arms-planner "$bin/planner" --plaintext --listen 127.0.0.1:0 --metrics
 planner=$address
 echo "== pod $pod (no robot preloaded), planner $planner, boxes ${boxes[0]} (arm_left) and ${boxes[1]} (arm_right)"
 "$bin/hmi" status --plaintext --planner "$planner"
+# A plan per arm first (not executed): the pod receives and builds the arms' model and the scene's
+# checker now, while both arms stand still; a build during a motion competes with the boxes'
+# cycles for this machine's cores.
+for arm in arm_left arm_right; do
+  "$bin/hmi" plan --plaintext --planner "$planner" --robot-name "$arm" --scenario pick-place \
+    --start-joints "$A" --goal-joints "$B" --quiet >/dev/null
+done
 
 # leg NAME GOAL: both arms move to GOAL at once; fails when either does.
 leg() {

@@ -162,7 +162,9 @@ TEST(Overload, CollisiondShedsWhatItCannotServeAtOnceAndServesTheRestRight) {
     EXPECT_EQ(wrong.load(), 0) << "a served verdict differs from the in-process checker's";
     EXPECT_EQ(other.load(), 0) << "a call ended otherwise (a deadline: it waited)";
     // One worker and kWaiting waiting places: more clients than that must see refusals.
-    if (clients > kWaiting + 1) EXPECT_GT(refused.load(), 0) << clients << " clients";
+    if (clients > kWaiting + 1) {
+      EXPECT_GT(refused.load(), 0) << clients << " clients";
+    }
   }
   EXPECT_GT(MetricValue((*pod)->metrics_address(), "vrc_collisiond_checks_shed_total"), 0);
   EXPECT_LT(PeakRssKb((*pod)->pid()), 512 * 1024) << "the manifests' memory limit";
