@@ -198,14 +198,17 @@ TEST_F(TlsTest, HealthPortAnswersProbesWithoutACertificateAndServesNothingElse) 
       pod->address(), {.cert = "", .key = "", .ca = "", .plaintext = true, .reload_s = 10}));
   EXPECT_EQ(plain_main.error_code(), grpc::StatusCode::UNAVAILABLE) << plain_main.error_message();
   EXPECT_TRUE(ModelInfo(As(pod->address(), "planner")).ok());
-  // On SIGTERM the health port reports NOT_SERVING (or is gone once the pod drained): a probe
-  // never sees SERVING from a stopping pod.
+  // On SIGTERM the health port turns NOT_SERVING (or is gone once the pod drained): a probe sees
+  // the pod leave. (Polled: the signal takes a moment to arrive.)
   pod->Signal(SIGTERM);
-  const grpc::Status after = grpc::health::v1::Health::NewStub(probe)->Check(
-      Context().get(), grpc::health::v1::HealthCheckRequest(), &response);
-  EXPECT_TRUE(!after.ok() ||
-              response.status() == grpc::health::v1::HealthCheckResponse::NOT_SERVING)
-      << after.error_message();
+  bool left = false;
+  for (int i = 0; i < 100 && !left; ++i) {
+    const grpc::Status after = grpc::health::v1::Health::NewStub(probe)->Check(
+        Context().get(), grpc::health::v1::HealthCheckRequest(), &response);
+    left = !after.ok() || response.status() == grpc::health::v1::HealthCheckResponse::NOT_SERVING;
+    if (!left) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_TRUE(left) << "the health port still said SERVING 5 s after SIGTERM";
   EXPECT_EQ(pod->Wait(10).value_or(-1), 0);
 }
 
