@@ -181,36 +181,45 @@ absl::StatusOr<std::shared_ptr<void>> PlannerServiceImpl::Admit(const Robot& rob
   return std::shared_ptr<void>(nullptr, [this](void*) { plans_in_progress_.fetch_sub(1); });
 }
 
+grpc::Status PlannerServiceImpl::Begin(const grpc::ServerContext& context,
+                                       const v1::PlanRequest& request, const Robot** robot,
+                                       std::shared_ptr<void>* place) {
+  if (grpc::Status s = AuthorizeExecution(context, request); !s.ok()) return s;
+  absl::StatusOr<const Robot*> named = RobotFor(request.robot_name());
+  if (!named.ok()) return ToGrpcStatus(named.status());
+  absl::StatusOr<std::shared_ptr<void>> admitted = Admit(**named);
+  if (!admitted.ok()) return ToGrpcStatus(admitted.status());
+  *robot = *named;
+  *place = *std::move(admitted);
+  return grpc::Status::OK;
+}
+
 grpc::Status PlannerServiceImpl::Plan(grpc::ServerContext* context, const v1::PlanRequest* request,
                                       v1::PlanResponse* response) {
-  if (grpc::Status s = AuthorizeExecution(*context, *request); !s.ok()) return s;
-  absl::StatusOr<const Robot*> robot = RobotFor(request->robot_name());
-  if (!robot.ok()) return ToGrpcStatus(robot.status());
-  const absl::StatusOr<std::shared_ptr<void>> admitted = Admit(**robot);
-  if (!admitted.ok()) return ToGrpcStatus(admitted.status());
-  const planner::PlanningSession& session = (*robot)->session;
-  const planner::PlanCall call = CallOf(*context, **robot, *request);
+  const Robot* robot = nullptr;
+  std::shared_ptr<void> place;
+  if (grpc::Status s = Begin(*context, *request, &robot, &place); !s.ok()) return s;
+  const planner::PlanningSession& session = robot->session;
+  const planner::PlanCall call = CallOf(*context, *robot, *request);
   const planner::CallHooks hooks = HooksOf(context);
   absl::StatusOr<planner::PlanReport> plan = session.Plan(call, hooks, nullptr);
   if (!plan.ok()) return ToGrpcStatus(plan.status());
-  EncodePlan(**robot, *plan, response);
+  EncodePlan(*robot, *plan, response);
   if (call.execute == planner::ExecuteMode::kNone) return grpc::Status::OK;
   absl::StatusOr<planner::ExecutionSummary> summary = session.Execute(call, *plan, hooks, nullptr);
   if (!summary.ok()) return ToGrpcStatus(summary.status());
-  EncodeExecution(**robot, *request, *plan, *summary, response->mutable_execution());
+  EncodeExecution(*robot, *request, *plan, *summary, response->mutable_execution());
   return grpc::Status::OK;
 }
 
 grpc::Status PlannerServiceImpl::PlanStream(grpc::ServerContext* context,
                                             const v1::PlanRequest* request,
                                             grpc::ServerWriter<v1::PlanEvent>* writer) {
-  if (grpc::Status s = AuthorizeExecution(*context, *request); !s.ok()) return s;
-  absl::StatusOr<const Robot*> robot = RobotFor(request->robot_name());
-  if (!robot.ok()) return ToGrpcStatus(robot.status());
-  const absl::StatusOr<std::shared_ptr<void>> admitted = Admit(**robot);
-  if (!admitted.ok()) return ToGrpcStatus(admitted.status());
-  const planner::PlanningSession& session = (*robot)->session;
-  const planner::PlanCall call = CallOf(*context, **robot, *request);
+  const Robot* robot = nullptr;
+  std::shared_ptr<void> place;
+  if (grpc::Status s = Begin(*context, *request, &robot, &place); !s.ok()) return s;
+  const planner::PlanningSession& session = robot->session;
+  const planner::PlanCall call = CallOf(*context, *robot, *request);
   const planner::CallHooks hooks = HooksOf(context);
   absl::StatusOr<planner::PlanReport> plan =
       session.Plan(call, hooks, [writer](const planning::RrtProgress& progress, double elapsed_s) {
@@ -220,7 +229,7 @@ grpc::Status PlannerServiceImpl::PlanStream(grpc::ServerContext* context,
       });
   if (!plan.ok()) return ToGrpcStatus(plan.status());
   v1::PlanEvent result_event;
-  EncodePlan(**robot, *plan, result_event.mutable_result());
+  EncodePlan(*robot, *plan, result_event.mutable_result());
   if (!writer->Write(result_event)) {
     return grpc::Status(grpc::StatusCode::CANCELLED, "the client went away before the result");
   }
@@ -235,7 +244,7 @@ grpc::Status PlannerServiceImpl::PlanStream(grpc::ServerContext* context,
       });
   if (!summary.ok()) return ToGrpcStatus(summary.status());
   v1::PlanEvent end_event;
-  EncodeExecution(**robot, *request, *plan, *summary, end_event.mutable_execution_result());
+  EncodeExecution(*robot, *request, *plan, *summary, end_event.mutable_execution_result());
   if (!writer->Write(end_event)) {
     return grpc::Status(grpc::StatusCode::CANCELLED,
                         "the client went away before the execution result");

@@ -115,6 +115,11 @@ class PlannerServiceImpl final : public v1::PlannerService::Service {
   // Takes one of the max_concurrent_plans places for the request's duration (the returned holder
   // gives it back), or RESOURCE_EXHAUSTED naming the bound, counted for `robot`.
   absl::StatusOr<std::shared_ptr<void>> Admit(const Robot& robot);
+  // What every plan request passes before its work: the right to execute (when it does), the
+  // robot it names (RobotFor), a place (Admit). On OK *robot is its robot and *place holds the
+  // place until released.
+  grpc::Status Begin(const grpc::ServerContext& context, const v1::PlanRequest& request,
+                     const Robot** robot, std::shared_ptr<void>* place);
 
   const std::string collision_;
   const int max_concurrent_plans_;
