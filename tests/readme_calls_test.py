@@ -10,7 +10,7 @@ address at the started program, runs it, and checks it:
   - each `#=> TEXT` line right below a command must appear in what the command printed (stdout
     and stderr; whitespace removed on both sides, so a one-line JSON in the README matches buf's
     indented output);
-  - a command with no `#=>` line must exit 0.
+  - a command with no `#=>` line must exit 0; `#=> (fails)` means it must exit non-zero.
 
 Addresses of the README and what serves them here:
   localhost:50051  collisiond, plaintext
@@ -138,7 +138,13 @@ def main():
             result = subprocess.run(["bash", "-c", run_command], capture_output=True, text=True,
                                     timeout=60)
             output = result.stdout + result.stderr
-            missing = [e for e in expected if squash(e) not in squash(output)]
+            # "(fails)": the command must fail, however the client words it (a refused handshake
+            # reads "unavailable" or "broken pipe" depending on which side notices first).
+            must_fail = "(fails)" in expected
+            texts = [e for e in expected if e != "(fails)"]
+            missing = [e for e in texts if squash(e) not in squash(output)]
+            if must_fail and result.returncode == 0:
+                missing.append("(fails): it exited 0")
             ok = not missing and (expected or result.returncode == 0)
             where = f"README.md:{number}"
             if ok:
