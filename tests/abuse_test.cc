@@ -162,14 +162,6 @@ TEST(AbuseTest, RequestsThatDoNotParseDoNotFloodTheLog) {
                       << log.substr(0, 2000);
 }
 
-// The pod's resident memory (kB) from /proc; -1 when unreadable.
-long ResidentKb(pid_t pid) {
-  const std::string status = testing::ReadFile(absl::StrCat("/proc/", pid, "/status"));
-  const size_t at = status.find("VmRSS:");
-  if (at == std::string::npos) return -1;
-  return std::strtol(status.c_str() + at + 6, nullptr, 10);
-}
-
 // Clients that open CheckStreams, send 256-configuration batches and never read the answers:
 // the pod's memory for them is bounded, its health is answered within a second, and a client that
 // does read gets its check answered meanwhile.
@@ -193,7 +185,7 @@ TEST(AbuseTest, StreamsThatNeverReadAreBoundedAndHealthAnswers) {
   batch->set_num_joints(n);
   for (int i = 0; i < 256 * n; ++i) batch->add_positions(0.0);
 
-  const long rss_before = ResidentKb(pod->pid());
+  const long rss_before = testing::ProcStatusKb(pod->pid(), "VmRSS");
   constexpr int kChannels = 30, kStreamsPerChannel = 10;
   std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
   std::vector<std::thread> writers;
@@ -212,7 +204,7 @@ TEST(AbuseTest, StreamsThatNeverReadAreBoundedAndHealthAnswers) {
     }
   }
   std::this_thread::sleep_for(std::chrono::seconds(4));
-  const long rss_during = ResidentKb(pod->pid());
+  const long rss_during = testing::ProcStatusKb(pod->pid(), "VmRSS");
   const auto health_start = Clock::now();
   const grpc::Status health = CheckHealth(NewChannel(pod->address()), 5);
   const double health_s = std::chrono::duration<double>(Clock::now() - health_start).count();
@@ -263,9 +255,8 @@ v1::Trajectory Hold(const v1::MachineBoxState& state, double duration_s) {
   return t;
 }
 
-// Issue 16: four concurrent 35 MiB ExecuteTrajectory calls from a client without control took the
-// box from 39 MB to about 1 GB before they were refused. A request's control is now judged before
-// it is read: while client-a plays a motion, rounds of four concurrent 7 MiB requests from clients
+// A request's control is judged before its body is read (issue 16, defect 4): while client-a plays
+// a motion, rounds of four concurrent 7 MiB requests from clients
 // that do not control the box (and send no client id in their metadata, as a client nobody here
 // wrote) are each refused FAILED_PRECONDITION quickly, and the box's memory does not grow by what
 // they sent (4 x 7 MiB a round; the box reads 64 KiB of each).
@@ -293,7 +284,7 @@ TEST(AbuseTest, MachineBoxRefusesLargeRequestsOfAClientWithoutControlUnread) {
   *big.mutable_trajectory() = Hold(state, 18 * 60.0);
   ASSERT_GT(big.ByteSizeLong(), 6u << 20);
   ASSERT_LT(big.ByteSizeLong(), 8u << 20) << "under the box's message limit: the handler decides";
-  const long rss_before = ResidentKb(box->pid());
+  const long rss_before = testing::ProcStatusKb(box->pid(), "VmRSS");
   constexpr int kRounds = 3, kConcurrent = 4;
   std::vector<grpc::Status> statuses(kRounds * kConcurrent);
   std::vector<double> seconds(kRounds * kConcurrent);
@@ -319,7 +310,7 @@ TEST(AbuseTest, MachineBoxRefusesLargeRequestsOfAClientWithoutControlUnread) {
       });
     }
     for (std::thread& t : intruders) t.join();
-    rss_peak = std::max(rss_peak, ResidentKb(box->pid()));
+    rss_peak = std::max(rss_peak, testing::ProcStatusKb(box->pid(), "VmRSS"));
   }
   a_context.TryCancel();
   while (a_reader->Read(&feedback)) {

@@ -40,9 +40,9 @@
 namespace vrc {
 namespace {
 
-using ::testing::HasSubstr;
 using rpc::RobotPackageToProto;
 using rpc::SceneToProto;
+using ::testing::HasSubstr;
 
 // One robot as a planner holds it: the model, its package, its scene, the checker settings and
 // the collision-model hash.

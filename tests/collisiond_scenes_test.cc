@@ -83,17 +83,6 @@ double MetricValue(const std::string& page, const std::string& sample) {
   return -1;
 }
 
-// A /proc/PID/status field in kB (VmRSS, VmHWM); -1 when absent.
-long ProcStatusKb(pid_t pid, const std::string& field) {
-  std::ifstream in(absl::StrCat("/proc/", pid, "/status"));
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.rfind(field + ":", 0) == 0)
-      return std::strtol(line.c_str() + field.size() + 1, nullptr, 10);
-  }
-  return -1;
-}
-
 class CollisiondScenesTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -264,7 +253,7 @@ TEST_F(CollisiondScenesTest, MeasureARandomMesh) {
     const scene::Scene big = With(RandomMesh(triangles, seed));
     v1::RegisterSceneRequest request;
     rpc::SceneToProto(big, request.mutable_scene());
-    const long before_kb = ProcStatusKb(pod_->pid(), "VmHWM");
+    const long before_kb = testing::ProcStatusKb(pod_->pid(), "VmHWM");
     v1::RegisterSceneResponse response;
     const Clock::time_point start = Clock::now();
     const grpc::Status s = stub_->RegisterScene(Context(120).get(), request, &response);
@@ -274,8 +263,8 @@ TEST_F(CollisiondScenesTest, MeasureARandomMesh) {
         "%d triangles, %zu bytes on the wire: %s (%s) in %.2f s; pod VmHWM %ld -> %ld kB, VmRSS "
         "after %ld kB; vrc_collisiond_scene_cache_bytes %.0f\n",
         triangles, request.ByteSizeLong(), s.ok() ? "OK" : "error", s.error_message().c_str(), took,
-        before_kb, ProcStatusKb(pod_->pid(), "VmHWM"), ProcStatusKb(pod_->pid(), "VmRSS"),
-        cached_bytes);
+        before_kb, testing::ProcStatusKb(pod_->pid(), "VmHWM"),
+        testing::ProcStatusKb(pod_->pid(), "VmRSS"), cached_bytes);
   }
 }
 

@@ -35,10 +35,6 @@ using testing::Faults;
 using ::testing::HasSubstr;
 using Clock = std::chrono::steady_clock;
 
-Faults None() {
-  return {.delay_ms = 0, .bytes_per_s = 0, .cut_after_bytes = -1, .blackhole = false};
-}
-
 int PortOf(const std::string& address) { return std::stoi(address.substr(address.rfind(':') + 1)); }
 
 std::unique_ptr<testing::ServiceProcess> StartService(const std::string& program,
@@ -99,7 +95,7 @@ class PlannerPodFaults : public ::testing::Test {
   }
   void SetUp() override {
     ASSERT_NE(proxied_, nullptr);
-    proxy_->Set(None());
+    proxy_->Set(Faults{});
   }
 
   // The plan through the proxy equals the direct one: every trajectory point and the counts.
@@ -187,7 +183,7 @@ TEST_F(PlannerPodFaults, ABlackholedPodEndsThePlanWithinItsDeadline) {
               AnyOf(HasSubstr("DEADLINE_EXCEEDED: "), HasSubstr("UNAVAILABLE: ")));
   EXPECT_LT(lost.seconds, 3 + 3) << "the plan must end at its deadline, not the checker's";
   // Lifted, the same planner plans again (its channel recovers).
-  proxy_->Set(None());
+  proxy_->Set(Faults{});
   const PlanRun after = Plan(proxied_->address(), "--type connect --seed 3 --deadline-s 30");
   EXPECT_EQ(after.exec.exit_code, 0) << after.exec.out;
 }

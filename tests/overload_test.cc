@@ -12,7 +12,6 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <fstream>
 #include <memory>
 #include <string>
 #include <thread>
@@ -33,16 +32,6 @@ namespace {
 
 using ::testing::HasSubstr;
 using Clock = std::chrono::steady_clock;
-
-// Peak resident memory of a process (VmHWM, kB).
-long PeakRssKb(pid_t pid) {
-  std::ifstream status(absl::StrCat("/proc/", pid, "/status"));
-  std::string line;
-  while (std::getline(status, line)) {
-    if (line.rfind("VmHWM:", 0) == 0) return std::stol(line.substr(6));
-  }
-  return -1;
-}
 
 double MetricValue(const std::string& address, const std::string& sample) {
   absl::StatusOr<std::string> page = metrics::HttpGet(address, "/metrics");
@@ -157,7 +146,7 @@ TEST(Overload, CollisiondShedsWhatItCannotServeAtOnceAndServesTheRestRight) {
     }
     std::printf("| %d | %.0f | %.1f | %d | %.2f | %.0f |\n", clients, served.load() / 2.0,
                 Percentile(all_served, 0.99), refused.load(), Percentile(all_refused, 0.99),
-                PeakRssKb((*pod)->pid()) / 1024.0);
+                testing::ProcStatusKb((*pod)->pid(), "VmHWM") / 1024.0);
     EXPECT_GT(served.load(), 0);
     EXPECT_EQ(wrong.load(), 0) << "a served verdict differs from the in-process checker's";
     EXPECT_EQ(other.load(), 0) << "a call ended otherwise (a deadline: it waited)";
@@ -167,7 +156,8 @@ TEST(Overload, CollisiondShedsWhatItCannotServeAtOnceAndServesTheRestRight) {
     }
   }
   EXPECT_GT(MetricValue((*pod)->metrics_address(), "vrc_collisiond_checks_shed_total"), 0);
-  EXPECT_LT(PeakRssKb((*pod)->pid()), 512 * 1024) << "the manifests' memory limit";
+  EXPECT_LT(testing::ProcStatusKb((*pod)->pid(), "VmHWM"), 512 * 1024)
+      << "the manifests' memory limit";
 }
 
 TEST(Overload, PlannerRefusesPlansBeyondItsBoundAtOnce) {

@@ -180,8 +180,7 @@ TEST_F(TlsTest, HealthPortAnswersProbesWithoutACertificateAndServesNothingElse) 
   ASSERT_NE(pod, nullptr);
   ASSERT_FALSE(pod->health_address().empty());
   ASSERT_NE(pod->health_address(), pod->address());
-  const auto probe = Channel(pod->health_address(),
-                             {.cert = "", .key = "", .ca = "", .plaintext = true, .reload_s = 10});
+  const auto probe = Channel(pod->health_address(), {});
   EXPECT_TRUE(Health(probe).ok());
   grpc::health::v1::HealthCheckRequest request;
   request.set_service("vrc.v1.CollisionService");
@@ -194,8 +193,7 @@ TEST_F(TlsTest, HealthPortAnswersProbesWithoutACertificateAndServesNothingElse) 
   const grpc::Status on_health_port = ModelInfo(probe);
   EXPECT_EQ(on_health_port.error_code(), grpc::StatusCode::UNIMPLEMENTED)
       << on_health_port.error_message();
-  const grpc::Status plain_main = ModelInfo(Channel(
-      pod->address(), {.cert = "", .key = "", .ca = "", .plaintext = true, .reload_s = 10}));
+  const grpc::Status plain_main = ModelInfo(Channel(pod->address(), {}));
   EXPECT_EQ(plain_main.error_code(), grpc::StatusCode::UNAVAILABLE) << plain_main.error_message();
   EXPECT_TRUE(ModelInfo(As(pod->address(), "planner")).ok());
   // On SIGTERM the health port turns NOT_SERVING (or is gone once the pod drained): a probe sees

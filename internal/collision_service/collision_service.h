@@ -34,13 +34,13 @@
 // wait for a slot until their deadline, at most `max_waiting_checks` of them: one more is refused
 // at once with RESOURCE_EXHAUSTED "collisiond overloaded: ..." (overload.h), counted in
 // checks_shed_total, so that a pod under more load than it can serve answers every call
-// promptly (served or refused) instead of queueing it until its deadline. Open streams hold no slot while they wait for a message.
-// A new scene or model (RegisterScene / RegisterModel, or inline) is built on its cache's build
-// thread, not in a slot: its call gives its slot up while it waits, until its deadline or
-// cancellation (DEADLINE_EXCEEDED / CANCELLED; a build nobody waits for is abandoned,
-// content_cache.h), so checks on cached models and scenes go on during a long build. A stream
-// message waiting for a build still holds its completion queue's thread (see above), until the
-// stream's deadline.
+// promptly (served or refused) instead of queueing it until its deadline. Open streams hold no slot
+// while they wait for a message. A new scene or model (RegisterScene / RegisterModel, or inline) is
+// built on its cache's build thread, not in a slot: its call gives its slot up while it waits,
+// until its deadline or cancellation (DEADLINE_EXCEEDED / CANCELLED; a build nobody waits for is
+// abandoned, content_cache.h), so checks on cached models and scenes go on during a long build. A
+// stream message waiting for a build still holds its completion queue's thread (see above), until
+// the stream's deadline.
 //
 // Metrics (registry given at construction), names vrc_collisiond_*:
 //   queries_total{method}                 calls (stream: messages) answered, any status

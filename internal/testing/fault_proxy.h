@@ -30,6 +30,7 @@
 
 namespace vrc::testing {
 
+// Faults{} forwards everything unchanged.
 struct Faults {
   int delay_ms = 0;         // each chunk is forwarded this much later (>= 0)
   int64_t bytes_per_s = 0;  // per direction and connection; 0: no cap

@@ -83,10 +83,6 @@ void Send(int fd, const std::string& data) {
   ASSERT_EQ(send(fd, data.data(), data.size(), MSG_NOSIGNAL), static_cast<ssize_t>(data.size()));
 }
 
-Faults None() {
-  return {.delay_ms = 0, .bytes_per_s = 0, .cut_after_bytes = -1, .blackhole = false};
-}
-
 class FaultProxyTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -172,7 +168,7 @@ TEST_F(FaultProxyTest, BlackholeHoldsEverythingUntilLiftedAndKeepsTheConnection)
   EXPECT_EQ(proxy_->bytes_forwarded(), 0);
   EXPECT_EQ(proxy_->open_connections(), 1);
   // Lifted: what was held arrives first, in order, then what comes next.
-  proxy_->Set(None());
+  proxy_->Set(Faults{});
   Send(fd, "back");
   EXPECT_EQ(ReadUpTo(fd, 8, 5000), "heldback");
   close(fd);

@@ -4,6 +4,8 @@
 // Thread-safety: see process/child_process.h; Bin and ReadFile share no state.
 #pragma once
 
+#include <sys/types.h>
+
 #include <string>
 
 #include "internal/process/child_process.h"
@@ -21,5 +23,8 @@ std::string Bin(const std::string& name);
 
 // The whole content of a file; "" when it cannot be read.
 std::string ReadFile(const std::string& path);
+
+// A /proc/PID/status field in kB ("VmRSS", "VmHWM"); -1 when absent or unreadable.
+long ProcStatusKb(pid_t pid, const std::string& field);
 
 }  // namespace vrc::testing
